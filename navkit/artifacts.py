@@ -1,0 +1,334 @@
+"""One small I/O layer for navkit artifacts: Zarr v3 by default, HDF5 where the path ends in ``.h5``.
+
+Every artifact is a group of named arrays whose attributes hold ``kind``, ``schema_version``,
+``navkit_version``, the stage's ``params`` and its ``inputs``. Writes are atomic: an artifact
+is built beside its target under a hidden temporary name and renamed into place only when
+complete, so an interrupted stage never leaves anything at the target path.
+
+Attributes are JSON values. Zarr stores them natively; HDF5 stores each one as a JSON string,
+decoded again on reading, so both formats read back the same Python values.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from navkit import __version__
+from navkit.errors import ArtifactError
+
+#: Newest schema version of every artifact kind this navkit writes and reads.
+SCHEMA_VERSIONS = {
+    "scene_maps": 1,
+    "frames": 1,
+    "maps": 1,
+    "frontiers": 1,
+    "dataset": 1,
+}
+
+HDF5_SUFFIXES = (".h5", ".hdf5")
+
+
+def is_hdf5(path) -> bool:
+    return str(path).lower().endswith(HDF5_SUFFIXES)
+
+
+def describe_input(path) -> dict:
+    """Provenance of one input: its path and, for files under 64 MiB, a sha256 of the content."""
+    path = Path(path)
+    entry: dict[str, Any] = {"path": str(path)}
+    if path.is_file() and path.stat().st_size < 64 * 2**20:
+        entry["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return entry
+
+
+# --------------------------------------------------------------------------- atomic files
+
+
+def _temporary_sibling(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
+
+
+def check_output(path, overwrite: bool) -> Path:
+    """Refuse to replace an existing output unless ``overwrite``; create the parent folder."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise ArtifactError(f"{path} already exists; pass --overwrite to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` if the block succeeds.
+
+    On an exception the temporary is removed and ``path`` is untouched.
+    """
+    path = check_output(path, overwrite)
+    tmp = _temporary_sibling(path)
+    _remove(tmp)
+    try:
+        yield tmp
+    except BaseException:
+        _remove(tmp)
+        raise
+    if path.exists():
+        old = path.with_name(f".{path.name}.old-{os.getpid()}")
+        os.replace(path, old)
+        os.replace(tmp, path)
+        _remove(old)
+    else:
+        os.replace(tmp, path)
+
+
+def write_json(path, data, *, overwrite: bool = False) -> None:
+    """Atomically write JSON (gzip-compressed when the name ends in ``.gz``)."""
+    import gzip
+
+    text = json.dumps(data, indent=None if str(path).endswith(".gz") else 2).encode()
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        if str(path).endswith(".gz"):
+            with gzip.open(tmp, "wb") as handle:
+                handle.write(text)
+        else:
+            tmp.write_bytes(text)
+
+
+def read_json(path):
+    """Read JSON written by :func:`write_json` (gzip when the name ends in ``.gz``)."""
+    import gzip
+
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path} does not exist")
+    try:
+        if str(path).endswith(".gz"):
+            with gzip.open(path, "rb") as handle:
+                return json.loads(handle.read())
+        return json.loads(path.read_text())
+    except (OSError, ValueError, EOFError) as exc:
+        raise ArtifactError(f"{path} is not valid JSON ({exc}); regenerate it") from None
+
+
+# --------------------------------------------------------------------------- groups
+
+
+def _encode_attr(value, hdf5: bool):
+    value = json.loads(json.dumps(value, default=_json_default))
+    return json.dumps(value) if hdf5 else value
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot store {type(value).__name__} in artifact attributes")
+
+
+def _decode_attrs(raw, hdf5: bool) -> dict:
+    out = {}
+    for key, value in raw.items():
+        if hdf5:
+            if isinstance(value, bytes):
+                value = value.decode()
+            try:
+                value = json.loads(value)
+            except (TypeError, ValueError):
+                pass
+        out[key] = value
+    return out
+
+
+class Artifact:
+    """An open artifact: named arrays (read lazily) and decoded attributes.
+
+    ``artifact["occupancy"]`` returns the backend's array (``zarr.Array`` or ``h5py.Dataset``),
+    which supports numpy slicing, ``.shape``, ``.dtype`` and ``.chunks``. Nested names use ``/``.
+    """
+
+    def __init__(self, path, root, hdf5: bool, writable: bool):
+        self.path = Path(path)
+        self._root = root
+        self.hdf5 = hdf5
+        self.writable = writable
+
+    # -- reading
+    @property
+    def attrs(self) -> dict:
+        return _decode_attrs(dict(self._root.attrs), self.hdf5)
+
+    @property
+    def kind(self) -> str:
+        return self.attrs.get("kind")
+
+    def __getitem__(self, name):
+        try:
+            return self._root[name]
+        except KeyError:
+            raise ArtifactError(f"{self.path} has no array {name!r}; it holds {', '.join(self.array_names())}") from None
+
+    def __contains__(self, name) -> bool:
+        return name in self.array_names()
+
+    def read(self, name) -> np.ndarray:
+        return np.asarray(self[name][...])
+
+    def group_attrs(self, name) -> dict:
+        return _decode_attrs(dict(self._root[name].attrs), self.hdf5)
+
+    def array_names(self) -> list[str]:
+        """Every array in the artifact, as ``/``-joined paths, sorted."""
+        names: list[str] = []
+
+        def walk(group, prefix):
+            for key in sorted(group.keys()):
+                node = group[key]
+                if hasattr(node, "shape") and hasattr(node, "dtype"):
+                    names.append(prefix + key)
+                else:
+                    walk(node, prefix + key + "/")
+
+        walk(self._root, "")
+        return names
+
+    # -- writing
+    def create_array(self, name: str, data=None, *, shape=None, dtype=None, chunks=None, fill_value=0):
+        """Create array ``name`` (``/`` makes groups) from ``data`` or empty with ``shape``/``dtype``.
+
+        ``chunks`` defaults to the whole array; pass e.g. ``(1, H, W)`` for one sample a chunk.
+        A leading dimension of size 0 is allowed and can grow with :meth:`append`.
+        """
+        if not self.writable:
+            raise ArtifactError(f"{self.path} is open read-only")
+        if data is not None:
+            data = np.asarray(data)
+            shape, dtype = data.shape, data.dtype
+        shape = tuple(int(s) for s in shape)
+        dtype = np.dtype(dtype)
+        if chunks is None:
+            chunks = tuple(max(1, s) for s in shape) if shape else None
+        chunks = tuple(max(1, int(c)) for c in chunks) if chunks else chunks
+        parent, _, leaf = name.rpartition("/")
+        group = self._root.require_group(parent) if parent else self._root
+        if self.hdf5:
+            maxshape = (None,) + shape[1:] if shape else None
+            array = group.create_dataset(leaf, shape=shape, dtype=dtype, chunks=chunks if shape else None,
+                                         maxshape=maxshape, fillvalue=fill_value,
+                                         compression="gzip" if shape else None, compression_opts=1 if shape else None)
+        else:
+            array = group.create_array(leaf, shape=shape, dtype=dtype, chunks=chunks, fill_value=fill_value)
+        if data is not None and data.size:
+            array[...] = data
+        return array
+
+    def append(self, name: str, data) -> int:
+        """Append ``data`` along axis 0 of array ``name``; return the new length."""
+        array = self[name]
+        data = np.asarray(data, dtype=array.dtype)
+        start = array.shape[0]
+        new_shape = (start + data.shape[0],) + tuple(array.shape[1:])
+        array.resize(new_shape)
+        array[start:] = data
+        return new_shape[0]
+
+    def set_attrs(self, **attrs) -> None:
+        for key, value in attrs.items():
+            self._root.attrs[key] = _encode_attr(value, self.hdf5)
+
+    def set_group_attrs(self, name: str, **attrs) -> None:
+        group = self._root.require_group(name)
+        for key, value in attrs.items():
+            group.attrs[key] = _encode_attr(value, self.hdf5)
+
+    def close(self) -> None:
+        if self.hdf5:
+            self._root.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _open_root(path: Path, mode: str, hdf5: bool):
+    if hdf5:
+        import h5py
+
+        return h5py.File(path, {"r": "r", "a": "r+", "w": "w"}[mode]), True
+    import zarr
+
+    if mode == "w":
+        return zarr.open_group(store=str(path), mode="w", zarr_format=3), False
+    return zarr.open_group(store=str(path), mode={"r": "r", "a": "r+"}[mode]), False
+
+
+def open_artifact(path, kind=None, *, mode: str = "r") -> Artifact:
+    """Open an existing artifact, checking that it is a finished navkit artifact of ``kind``.
+
+    ``kind`` may be a string or a tuple of accepted kinds. ``mode`` is ``"r"`` or ``"a"``
+    (append in place, used by stages that resume).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path} does not exist; check the path or run the stage that writes it")
+    try:
+        root, hdf5 = _open_root(path, mode, is_hdf5(path))
+    except Exception as exc:  # the backends raise many types for damaged stores
+        raise ArtifactError(f"{path} cannot be read as {'HDF5' if is_hdf5(path) else 'Zarr'} ({exc.__class__.__name__}: {exc}); "
+                            "it is damaged or not a navkit artifact, regenerate it") from None
+    artifact = Artifact(path, root, hdf5, writable=(mode == "a"))
+    found = artifact.kind
+    if found is None:
+        artifact.close()
+        raise ArtifactError(f"{path} is not a navkit artifact (no 'kind' attribute); regenerate it with navkit")
+    accepted = (kind,) if isinstance(kind, str) else kind
+    if accepted and found not in accepted:
+        artifact.close()
+        raise ArtifactError(f"{path} is a {found!r} artifact, expected {' or '.join(repr(k) for k in accepted)}")
+    version = artifact.attrs.get("schema_version")
+    newest = SCHEMA_VERSIONS.get(found)
+    if newest is not None and (not isinstance(version, int) or version > newest):
+        artifact.close()
+        raise ArtifactError(f"{path} has {found} schema version {version}, newer than this navkit reads ({newest}); "
+                            "upgrade navkit")
+    return artifact
+
+
+@contextlib.contextmanager
+def write_artifact(path, kind: str, *, params: dict | None = None, inputs: list | None = None,
+                   overwrite: bool = False) -> Iterator[Artifact]:
+    """Create an artifact atomically; yields a writable :class:`Artifact`.
+
+    The identifying attributes are written last, after every array, so a half-written store
+    never looks finished even before the final rename.
+    """
+    if kind not in SCHEMA_VERSIONS:
+        raise ValueError(f"unknown artifact kind {kind!r}")
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        root, hdf5 = _open_root(tmp, "w", is_hdf5(path))
+        artifact = Artifact(tmp, root, hdf5, writable=True)
+        try:
+            yield artifact
+            artifact.set_attrs(params=params or {}, inputs=inputs or [], navkit_version=__version__,
+                               schema_version=SCHEMA_VERSIONS[kind])
+            artifact.set_attrs(kind=kind)
+        finally:
+            artifact.close()

@@ -1,0 +1,97 @@
+"""Frames, quaternions and the camera model shared by every stage (DESIGN.md section 2).
+
+World frame is Habitat's: metres, +y up, +x right, forward is -z. Quaternions are
+``[x, y, z, w]`` (scalar last). Heading (yaw) t = 0 faces -z; positive t turns left
+(counter-clockwise seen from above). The camera frame is OpenGL's: x right, y up, looking
+along -z, so planar depth is ``-z_camera``.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Habitat agent defaults.
+AGENT_RADIUS = 0.10
+AGENT_HEIGHT = 1.5
+AGENT_MAX_CLIMB = 0.2
+CAMERA_HEIGHT = 1.25
+FORWARD_STEP = 0.25
+TURN_ANGLE = np.deg2rad(30.0)
+MAX_DEPTH = 10.0
+
+
+def yaw_to_quat(yaw: float) -> np.ndarray:
+    """Return the yaw-only rotation ``[0, sin(t/2), 0, cos(t/2)]`` (Habitat order).
+
+    >>> yaw_to_quat(0.0).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
+    return np.array([0.0, np.sin(yaw / 2.0), 0.0, np.cos(yaw / 2.0)])
+
+
+def quat_to_matrix(quat) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion ``[x, y, z, w]``."""
+    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_to_yaw(quat) -> float:
+    """Heading of a rotation: the angle from -z to its forward vector, positive to the left."""
+    forward = quat_to_matrix(quat) @ np.array([0.0, 0.0, -1.0])
+    return float(np.arctan2(-forward[0], -forward[2]))
+
+
+def heading_vector(yaw: float) -> np.ndarray:
+    """Unit forward vector ``[x, 0, z]`` of heading ``yaw``: (0, 0, -1) at 0, (-1, 0, 0) at +90 deg."""
+    return np.array([-np.sin(yaw), 0.0, -np.cos(yaw)])
+
+
+def wrap_angle(angle):
+    """Wrap an angle (or array of them) to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics; pixel (u, v) has its centre at (u + 0.5, v + 0.5)."""
+
+    width: int = 256
+    height: int = 256
+    hfov_deg: float = 90.0
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2.0) / np.tan(np.deg2rad(self.hfov_deg) / 2.0)
+
+    @property
+    def fy(self) -> float:
+        return self.fx  # square pixels
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2.0
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2.0
+
+    def camera_rays(self) -> np.ndarray:
+        """(H, W, 3) ray directions in the camera frame with z = -1 (so depth scales them)."""
+        u = (np.arange(self.width) + 0.5 - self.cx) / self.fx
+        v = (np.arange(self.height) + 0.5 - self.cy) / self.fy
+        uu, vv = np.meshgrid(u, v)
+        return np.stack([uu, -vv, -np.ones_like(uu)], axis=-1)
+
+
+def world_from_camera(position, rotation, camera_height: float = CAMERA_HEIGHT) -> np.ndarray:
+    """4x4 transform of the camera of an agent standing at ``position`` with ``rotation``."""
+    transform = np.eye(4)
+    transform[:3, :3] = quat_to_matrix(rotation)
+    transform[:3, 3] = np.asarray(position, dtype=float) + np.array([0.0, camera_height, 0.0])
+    return transform

@@ -1,0 +1,66 @@
+"""Top-down grids (DESIGN.md section 2).
+
+Cell ``(row, col)`` has its centre at ``x = origin_x + (col + 0.5) * res`` and
+``z = origin_z + (row + 0.5) * res``. Rows grow with +z, so a grid drawn as an image (row 0 at
+the top) is the floor seen from above with forward (-z) pointing up the page.
+Occupancy values: 0 unknown, 1 occupied, 2 free.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+UNKNOWN = 0
+OCCUPIED = 1
+FREE = 2
+
+RESOLUTION = 0.05
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Placement of a top-down grid in the world: origin (x, z) of cell (0, 0)'s corner."""
+
+    origin_x: float
+    origin_z: float
+    resolution: float
+    rows: int
+    cols: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.rows, self.cols)
+
+    @classmethod
+    def from_bounds(cls, min_x, min_z, max_x, max_z, resolution=RESOLUTION, margin=0.0) -> "GridSpec":
+        """The grid of ``resolution`` cells covering [min, max] plus ``margin`` metres each side."""
+        origin_x = min_x - margin
+        origin_z = min_z - margin
+        cols = int(np.ceil((max_x + margin - origin_x) / resolution))
+        rows = int(np.ceil((max_z + margin - origin_z) / resolution))
+        return cls(float(origin_x), float(origin_z), float(resolution), rows, cols)
+
+    def cell_centre(self, row, col):
+        """World (x, z) of cell centres; accepts scalars or arrays."""
+        x = self.origin_x + (np.asarray(col) + 0.5) * self.resolution
+        z = self.origin_z + (np.asarray(row) + 0.5) * self.resolution
+        return x, z
+
+    def world_to_cell(self, x, z):
+        """(row, col) integer indices of the cells holding world points (may lie off the grid)."""
+        col = np.floor((np.asarray(x) - self.origin_x) / self.resolution).astype(np.int64)
+        row = np.floor((np.asarray(z) - self.origin_z) / self.resolution).astype(np.int64)
+        return row, col
+
+    def contains(self, row, col):
+        row, col = np.asarray(row), np.asarray(col)
+        return (row >= 0) & (row < self.rows) & (col >= 0) & (col < self.cols)
+
+    def to_attrs(self) -> dict:
+        return {"origin": [self.origin_x, self.origin_z], "resolution": self.resolution,
+                "shape": [self.rows, self.cols]}
+
+    @classmethod
+    def from_attrs(cls, attrs: dict) -> "GridSpec":
+        (ox, oz), (rows, cols) = attrs["origin"], attrs["shape"]
+        return cls(float(ox), float(oz), float(attrs["resolution"]), int(rows), int(cols))
