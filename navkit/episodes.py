@@ -1,0 +1,353 @@
+"""PointNav episodes in Habitat's PointNav-v1 dataset format: sampling, reading, writing.
+
+File format (``.json.gz``, as habitat-lab reads it)::
+
+    {"episodes": [
+        {"episode_id": "0",                       # str, unique within the file
+         "scene_id": "apartment_0007",            # str, see resolve_scene
+         "start_position": [x, y, z],             # metres, Habitat world frame
+         "start_rotation": [0, sin(t/2), 0, cos(t/2)],   # [x, y, z, w], yaw t
+         "info": {"geodesic_distance": 7.31,      # metres, start to goal
+                  "difficulty": "medium"},        # easy | medium | hard
+         "goals": [{"position": [x, y, z], "radius": 0.2}],
+         "shortest_paths": null,
+         "start_room": null}
+    ]}
+
+Sampling follows habitat-lab's ``pointnav_generator`` (read to learn, not copied):
+
+- start and goal lie on the same floor (one ``floor_y`` per scene, so always true here) and
+  the same navigable island, at cell centres of the navigable grid;
+- the geodesic distance lies in ``[min_geodesic, max_geodesic]`` (Habitat: 1 and 30 m);
+- near-straight episodes, geodesic / Euclidean ratio below ``ratio_threshold`` (1.1), are
+  kept only with probability ``20 * (ratio - 0.98) ** 2`` (0.008 at ratio 1, 0.288 at 1.1),
+  Habitat's ``_ratio_sample_rate``;
+- starts lie on the largest island of the navigable grid (4-connected, as
+  :mod:`navkit.geodesic` passes the front); Habitat instead drops points whose island radius
+  is under 1.5 m, and navkit's scene maps already hold only their largest island;
+- the start yaw is uniform in [0, 2 pi), written as ``[0, sin(t/2), 0, cos(t/2)]``;
+- the goal radius is 0.2 m (Habitat writes its success distance there).
+
+Habitat samples the goal first and tries up to 10 starts; geodesic distance is symmetric, so
+here one distance field is computed per start and up to ``goals_per_start`` goals are drawn
+from the cells whose distance passes the bounds. Drawing uniformly among those cells is the
+same as Habitat's uniform draw over navigable points followed by rejection of the ones out
+of bounds, and far cheaper.
+
+Difficulty by geodesic distance, with the thresholds of the generator that made Habitat's
+PointNav-v1 Gibson / MP3D sets (habitat-lab's current generator writes no difficulty):
+easy below 6 m, medium from 6 m to below 8 m, hard from 8 m.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+from scipy import ndimage
+
+from navkit.artifacts import read_json, write_json
+from navkit.errors import NavkitError
+from navkit.geodesic import distance_field
+from navkit.geometry import quat_to_yaw, yaw_to_quat
+from navkit.grid import GridSpec
+
+#: Keys of every episode, as habitat-lab's PointNav-v1 files hold them.
+EPISODE_KEYS = ("episode_id", "scene_id", "start_position", "start_rotation", "info", "goals",
+                "shortest_paths", "start_room")
+#: Keys an episode must have to be read; the others are optional (habitat-lab defaults them).
+REQUIRED_KEYS = ("episode_id", "scene_id", "start_position", "start_rotation", "goals")
+DIFFICULTIES = ("easy", "medium", "hard")
+#: Upper geodesic bounds (metres, exclusive) of "easy" and "medium".
+EASY_BELOW = 6.0
+MEDIUM_BELOW = 8.0
+GOAL_RADIUS = 0.2
+
+
+def difficulty(geodesic: float) -> str:
+    """Habitat PointNav-v1 difficulty of an episode of this geodesic length (metres).
+
+    >>> difficulty(5.99), difficulty(6.0), difficulty(8.0)
+    ('easy', 'medium', 'hard')
+    """
+    if geodesic < EASY_BELOW:
+        return "easy"
+    if geodesic < MEDIUM_BELOW:
+        return "medium"
+    return "hard"
+
+
+def ratio_keep_probability(ratio: float, ratio_threshold: float = 1.1) -> float:
+    """Probability Habitat keeps an episode of geodesic / Euclidean ``ratio`` (1 above the threshold)."""
+    if ratio >= ratio_threshold:
+        return 1.0
+    return min(1.0, 20.0 * (ratio - 0.98) ** 2)
+
+
+def make_episode(*, episode_id, scene_id: str, start_position, start_yaw: float, goal_position,
+                 geodesic: float, goal_radius: float | None = GOAL_RADIUS) -> dict:
+    """One episode dict with exactly Habitat's PointNav-v1 keys."""
+    return {
+        "episode_id": str(episode_id),
+        "scene_id": str(scene_id),
+        "start_position": [float(v) for v in start_position],
+        "start_rotation": [float(v) for v in yaw_to_quat(start_yaw)],
+        "info": {"geodesic_distance": float(geodesic), "difficulty": difficulty(geodesic)},
+        "goals": [{"position": [float(v) for v in goal_position],
+                   "radius": None if goal_radius is None else float(goal_radius)}],
+        "shortest_paths": None,
+        "start_room": None,
+    }
+
+
+def _scene_rng(seed: int, scene_id: str) -> np.random.Generator:
+    # One stream per (seed, scene name): a scene's episodes do not change when other scenes
+    # are added to or removed from the list.
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(scene_id.encode())]))
+
+
+def largest_island(navigable: np.ndarray) -> np.ndarray:
+    """The largest 4-connected component of ``navigable`` (empty mask if none)."""
+    labels, count = ndimage.label(navigable)
+    if count == 0:
+        return np.zeros_like(navigable, dtype=bool)
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == (1 + int(np.argmax(sizes)))
+
+
+def sample_scene_episodes(scene_id: str, navigable, grid: GridSpec, floor_y: float, *, n: int, seed: int,
+                          min_geodesic: float = 1.0, max_geodesic: float = 30.0, ratio_threshold: float = 1.1,
+                          goals_per_start: int = 10, max_starts: int | None = None,
+                          goal_radius: float | None = GOAL_RADIUS, first_id: int = 0) -> list[dict]:
+    """``n`` episodes of one scene (see the module docstring); deterministic for ``seed``.
+
+    Raises
+    ------
+    NavkitError
+        When fewer than ``n`` episodes pass after ``max_starts`` starts (default ``50 * n``):
+        the navigable map is too small for the distance bounds.
+    """
+    navigable = np.asarray(navigable)
+    if navigable.dtype != bool or navigable.shape != grid.shape:
+        raise NavkitError(f"scene {scene_id!r}: navigable must be a bool array of the grid's shape {grid.shape}, "
+                          f"got {navigable.dtype} {navigable.shape}")
+    if not 0 <= min_geodesic < max_geodesic:
+        raise NavkitError(f"need 0 <= min_geodesic < max_geodesic, got {min_geodesic} and {max_geodesic}")
+    rng = _scene_rng(seed, scene_id)
+    island = largest_island(navigable)
+    start_cells = np.argwhere(island)
+    if len(start_cells) == 0:
+        raise NavkitError(f"scene {scene_id!r} has no navigable cell; check its gt_maps")
+    max_starts = 50 * n if max_starts is None else max_starts
+    episodes: list[dict] = []
+    for _ in range(max_starts):
+        if len(episodes) >= n:
+            break
+        start = start_cells[rng.integers(len(start_cells))]
+        field = distance_field(island, start[None, :], resolution=grid.resolution, max_distance=max_geodesic)
+        candidates = np.argwhere((field >= min_geodesic) & (field <= max_geodesic))
+        if len(candidates) == 0:
+            continue
+        sx, sz = grid.cell_centre(start[0], start[1])
+        for _ in range(goals_per_start):
+            goal = candidates[rng.integers(len(candidates))]
+            geodesic = float(field[goal[0], goal[1]])
+            gx, gz = grid.cell_centre(goal[0], goal[1])
+            euclid = math.hypot(float(gx - sx), float(gz - sz))
+            # Draw the keep test for every candidate, like Habitat, so the random stream
+            # does not depend on which branch was taken.
+            keep_draw = rng.random()
+            if euclid > 0 and keep_draw < ratio_keep_probability(geodesic / euclid, ratio_threshold):
+                yaw = rng.uniform(0.0, 2.0 * np.pi)
+                episodes.append(make_episode(
+                    episode_id=first_id + len(episodes), scene_id=scene_id,
+                    start_position=(sx, floor_y, sz), start_yaw=yaw, goal_position=(gx, floor_y, gz),
+                    geodesic=geodesic, goal_radius=goal_radius))
+                break
+    if len(episodes) < n:
+        raise NavkitError(f"scene {scene_id!r}: only {len(episodes)} of {n} episodes with geodesic distance in "
+                          f"[{min_geodesic}, {max_geodesic}] m after {max_starts} starts; lower min_geodesic "
+                          "or check the scene's navigable map")
+    return episodes
+
+
+def sample_episodes(scenes, *, n_per_scene: int, seed: int, min_geodesic: float = 1.0, max_geodesic: float = 30.0,
+                    ratio_threshold: float = 1.1, goals_per_start: int = 10, max_starts: int | None = None,
+                    goal_radius: float | None = GOAL_RADIUS) -> list[dict]:
+    """PointNav-v1 episodes for several scenes, ``n_per_scene`` each, ids "0", "1", ... in order.
+
+    Parameters
+    ----------
+    scenes : list of (scene_id, navigable, grid, floor_y)
+        ``scene_id`` is written as the episodes' ``scene_id`` (navkit: the scene directory's
+        name); ``navigable`` a bool (R, C) grid on ``grid``; ``floor_y`` the floor height
+        given to every position.
+    n_per_scene, seed : int
+        A scene's episodes depend only on ``seed`` and its ``scene_id``.
+    min_geodesic, max_geodesic : float
+        Bounds (metres) of the start-goal geodesic distance.
+    ratio_threshold : float
+        Episodes with geodesic / Euclidean below it are mostly rejected (Habitat's rule).
+
+    Returns
+    -------
+    list of episode dicts (Habitat's keys, see the module docstring).
+    """
+    if n_per_scene < 1:
+        raise NavkitError(f"n_per_scene must be at least 1, got {n_per_scene}")
+    episodes: list[dict] = []
+    for scene_id, navigable, grid, floor_y in scenes:
+        episodes += sample_scene_episodes(
+            scene_id, navigable, grid, float(floor_y), n=n_per_scene, seed=seed, min_geodesic=min_geodesic,
+            max_geodesic=max_geodesic, ratio_threshold=ratio_threshold, goals_per_start=goals_per_start,
+            max_starts=max_starts, goal_radius=goal_radius, first_id=len(episodes))
+    return episodes
+
+
+# --------------------------------------------------------------------------- validation and I/O
+
+
+def _is_vector(value, size: int) -> bool:
+    return (isinstance(value, (list, tuple)) and len(value) == size
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value))
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def validate_episode(episode) -> str | None:
+    """The first problem with one episode dict, or ``None`` when it is a valid PointNav-v1 episode.
+
+    Required: ``episode_id`` (str), ``scene_id`` (str), ``start_position`` (3 numbers),
+    ``start_rotation`` (unit quaternion, 4 numbers), ``goals`` (non-empty list of
+    ``{"position": 3 numbers, "radius": number or null}``). Optional: ``info`` (a dict;
+    ``geodesic_distance`` a non-negative number, ``difficulty`` easy / medium / hard when
+    present), ``shortest_paths``, ``start_room``.
+
+    >>> validate_episode({"episode_id": "0"})
+    "missing key 'scene_id'"
+    """
+    if not isinstance(episode, dict):
+        return f"is a {type(episode).__name__}, not an object"
+    for key in REQUIRED_KEYS:
+        if key not in episode:
+            return f"missing key {key!r}"
+    if not isinstance(episode["episode_id"], str):
+        return f"'episode_id' must be a string, got {episode['episode_id']!r}"
+    if not isinstance(episode["scene_id"], str) or not episode["scene_id"]:
+        return f"'scene_id' must be a non-empty string, got {episode['scene_id']!r}"
+    if not _is_vector(episode["start_position"], 3):
+        return f"'start_position' must be 3 finite numbers [x, y, z], got {episode['start_position']!r}"
+    rotation = episode["start_rotation"]
+    if not _is_vector(rotation, 4):
+        return f"'start_rotation' must be 4 finite numbers [x, y, z, w], got {rotation!r}"
+    if abs(math.sqrt(sum(v * v for v in rotation)) - 1.0) > 1e-3:
+        return f"'start_rotation' {rotation!r} is not a unit quaternion"
+    goals = episode["goals"]
+    if not isinstance(goals, list) or not goals:
+        return f"'goals' must be a non-empty list, got {goals!r}"
+    for index, goal in enumerate(goals):
+        if not isinstance(goal, dict) or "position" not in goal:
+            return f"goals[{index}] must be an object with a 'position'"
+        if not _is_vector(goal["position"], 3):
+            return f"goals[{index}].position must be 3 finite numbers [x, y, z], got {goal['position']!r}"
+        radius = goal.get("radius")
+        if radius is not None and not (_is_number(radius) and radius >= 0):
+            return f"goals[{index}].radius must be null or a non-negative number, got {radius!r}"
+    info = episode.get("info")
+    if info is not None:
+        if not isinstance(info, dict):
+            return f"'info' must be an object or null, got {info!r}"
+        if "geodesic_distance" in info and not (_is_number(info["geodesic_distance"])
+                                                and info["geodesic_distance"] >= 0):
+            return f"info.geodesic_distance must be a non-negative number, got {info['geodesic_distance']!r}"
+        if "difficulty" in info and info["difficulty"] not in DIFFICULTIES:
+            return f"info.difficulty must be one of {', '.join(DIFFICULTIES)}, got {info['difficulty']!r}"
+    return None
+
+
+def _episodes_list(data, path) -> list:
+    if not isinstance(data, dict) or not isinstance(data.get("episodes"), list):
+        raise NavkitError(f"{path} is not a PointNav-v1 dataset: expected an object with an 'episodes' list; "
+                          "regenerate it with `navkit episodes`")
+    return data["episodes"]
+
+
+def read_episodes(path, *, validate: bool = True) -> list[dict]:
+    """Read a PointNav-v1 ``.json.gz`` (or ``.json``) file's episodes.
+
+    Parameters
+    ----------
+    validate : bool
+        Check every episode with :func:`validate_episode` and raise on the first bad one.
+        Pass ``False`` to get them all and record bad ones individually (the evaluator).
+
+    Raises
+    ------
+    NavkitError
+        Unreadable file, no ``episodes`` list, or (when validating) a bad episode, naming it.
+    """
+    episodes = _episodes_list(read_json(path), path)
+    if validate:
+        for index, episode in enumerate(episodes):
+            problem = validate_episode(episode)
+            if problem is not None:
+                name = episode.get("episode_id", "?") if isinstance(episode, dict) else "?"
+                raise NavkitError(f"{path}: episode {index} (id {name!r}): {problem}; fix or regenerate the file")
+    return episodes
+
+
+def write_episodes(path, episodes, *, overwrite: bool = False) -> None:
+    """Write episodes atomically as a PointNav-v1 file (gzip when ``path`` ends in ``.gz``)."""
+    episodes = list(episodes)
+    for index, episode in enumerate(episodes):
+        problem = validate_episode(episode)
+        if problem is not None:
+            raise NavkitError(f"episode {index} cannot be written: {problem}")
+    write_json(path, {"episodes": episodes}, overwrite=overwrite)
+
+
+def start_yaw(episode: dict) -> float:
+    """Heading (radians, 0 faces -z, positive to the left) of an episode's start rotation."""
+    return quat_to_yaw(episode["start_rotation"])
+
+
+def goal_position(episode: dict) -> np.ndarray:
+    """``[x, y, z]`` of the episode's first goal (PointNav has one)."""
+    return np.asarray(episode["goals"][0]["position"], dtype=float)
+
+
+def resolve_scene(scene_id: str, scenes_dir) -> Path:
+    """The scene directory an episode's ``scene_id`` names.
+
+    Tried in order, under ``scenes_dir``:
+
+    1. ``scene_id`` itself, as navkit writes it (the scene directory's name, or a relative path);
+    2. for a Habitat-style file id such as ``"mp3d/17DRP5sb8fy/17DRP5sb8fy.glb"`` or
+       ``"data/scene_datasets/gibson/Adrian.glb"``: the directory named by the file's stem
+       (``17DRP5sb8fy``, ``Adrian``), then by its parent directory's name.
+
+    Raises
+    ------
+    NavkitError
+        When no candidate is a directory, listing what was tried.
+    """
+    scenes_dir = Path(scenes_dir)
+    text = str(scene_id).replace("\\", "/").strip()
+    pure = PurePosixPath(text)
+    if not text or pure.is_absolute() or ".." in pure.parts:
+        raise NavkitError(f"scene_id {scene_id!r} must be a scene name or a relative path without '..'")
+    candidates = [text]
+    if pure.suffix:
+        candidates.append(pure.stem)
+        if pure.parent.name:
+            candidates.append(pure.parent.name)
+    for candidate in candidates:
+        path = scenes_dir / candidate
+        if path.is_dir():
+            return path
+    raise NavkitError(f"scene {scene_id!r} not found under {scenes_dir} (tried {', '.join(dict.fromkeys(candidates))}); "
+                      "pass the folder holding the scene directories")
