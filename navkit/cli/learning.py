@@ -1,0 +1,68 @@
+"""Commands over learning: label and train."""
+
+import click
+
+from navkit.cli.options import output_opt, overwrite_opt, seed_opt, workers_opt
+
+
+@click.command("label")
+@click.argument("scene_dir", type=click.Path(exists=True, file_okay=False))
+@click.option("--trials", type=click.IntRange(min=1), default=10, show_default=True,
+              help="Optimistic trials (random start/goal pairs); raise it to extend a dataset.")
+@click.option("--save-prob", type=click.FloatRange(0.0, 1.0, min_open=True), default=0.2, show_default=True,
+              help="Probability that a step becomes a training sample.")
+@click.option("--map", "map_kind", type=click.Choice(["built", "oracle"]), default="built", show_default=True,
+              help="Map the trials with the built or the oracle mapper.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=500, show_default=True, help="Steps per trial.")
+@seed_opt
+@workers_opt
+@output_opt("Dataset (.zarr, or .h5 for HDF5); resumed or extended when it exists.")
+@overwrite_opt
+def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, workers, output, overwrite):
+    """Generate training data: frontier labels P_S, R_S, R_E from optimistic trials.
+
+    \b
+    Example:
+      navkit label scenes/gen-apartment-0000 --trials 50 -o data/apt0.zarr --workers 2
+    """
+    from navkit.label import LabelOptions, label_scene
+
+    options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps)
+    result = label_scene(scene_dir, output, options, workers=workers, overwrite=overwrite)
+    click.echo(f"{output}: {result['samples']} samples after {result['trials_done']} trials "
+               f"({result['new_samples']} new)")
+
+
+@click.command("train")
+@click.argument("datasets", nargs=-1, required=True, type=click.Path(exists=True))
+@click.option("--val", "val", multiple=True, type=click.Path(exists=True), help="Validation dataset(s).")
+@click.option("--epochs", type=click.IntRange(min=1), default=6, show_default=True)
+@click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True)
+@click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True)
+@click.option("--resume", is_flag=True, help="Continue the run saved in the output checkpoint.")
+@seed_opt
+@workers_opt
+@output_opt("Model checkpoint (.pt).")
+@overwrite_opt
+def train_command(datasets, val, epochs, batch_size, lr, resume, seed, workers, output, overwrite):
+    """Train the frontier-property U-Net on label datasets.
+
+    Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
+
+    \b
+    Example:
+      navkit train data/*.zarr --val data/val.zarr -o model.pt
+    """
+    from pathlib import Path
+
+    from navkit.errors import NavkitError
+    from navkit.train import train
+
+    if Path(output).exists() and not (overwrite or resume):
+        raise NavkitError(f"{output} already exists; pass --resume to continue it or --overwrite to replace it")
+    metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
+                    workers=workers, resume=resume, seed=seed)
+    click.echo(f"wrote {output}")
+    if metrics:
+        last = metrics[-1] if isinstance(metrics, list) else metrics
+        click.echo(", ".join(f"{k} {v:.3f}" for k, v in last.items() if isinstance(v, float)))

@@ -1,0 +1,138 @@
+"""Commands over navigation: episodes, eval, plan."""
+
+import click
+
+from navkit.cli.options import XZ, output_opt, overwrite_opt, seed_opt, workers_opt
+
+
+def _scene_paths(scenes, split):
+    from pathlib import Path
+
+    from navkit.scene.io import list_scenes
+
+    paths = []
+    for entry in scenes:
+        entry = Path(entry)
+        if (entry / "scene.json").exists():
+            if split:
+                raise click.BadParameter("--split selects scenes of a suite folder, not of a scene directory",
+                                         param_hint="'--split'")
+            paths.append(entry)
+        else:
+            paths.extend(list_scenes(entry, split))
+    if not paths:
+        raise click.BadParameter("no scene directories found; pass scene directories or a suite folder",
+                                 param_hint="SCENES")
+    return paths
+
+
+@click.command("episodes")
+@click.argument("scenes", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+@click.option("-n", "--num", "num", type=click.IntRange(min=1), default=10, show_default=True,
+              help="Episodes per scene.")
+@click.option("--split", type=click.Choice(["train", "val", "test"]), default=None,
+              help="With a suite folder: take the scenes its <split>.txt lists.")
+@click.option("--min-geodesic", type=click.FloatRange(min=0.1), default=1.0, show_default=True,
+              help="Shortest start-goal geodesic distance (m).")
+@click.option("--max-geodesic", type=click.FloatRange(min=0.1), default=30.0, show_default=True,
+              help="Longest start-goal geodesic distance (m).")
+@seed_opt
+@output_opt("Episodes file (Habitat PointNav-v1, .json.gz).")
+@overwrite_opt
+def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, output, overwrite):
+    """Sample PointNav episodes the way Habitat's generator does (PointNav-v1 format).
+
+    The scene_id written is the scene directory's name, so the folder holding the scenes is the
+    --scenes-dir that resolves it in `navkit eval`.
+
+    \b
+    Example:
+      navkit episodes scenes/ --split test -n 20 --seed 0 -o test.json.gz
+    """
+    from navkit.episodes import sample_episodes, write_episodes
+    from navkit.scene.io import load_scene
+
+    if min_geodesic >= max_geodesic:
+        raise click.BadParameter("must be below --max-geodesic", param_hint="'--min-geodesic'")
+    entries = []
+    for path in _scene_paths(scenes, split):
+        scene = load_scene(path)
+        entries.append((scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y))
+    episodes = sample_episodes(entries, n_per_scene=num, seed=seed, min_geodesic=min_geodesic,
+                               max_geodesic=max_geodesic)
+    write_episodes(output, episodes, overwrite=overwrite)
+    click.echo(f"wrote {len(episodes)} episodes over {len(entries)} scenes to {output}")
+
+
+@click.command("eval")
+@click.option("--planner", type=click.Choice(["optimistic", "lsp", "known"]), required=True,
+              help="optimistic: unknown is free; lsp: Learning over Subgoals; known: the ground-truth map.")
+@click.option("--oracle-map", is_flag=True, help="Map with ground-truth occupancy on observed cells (the paper's *).")
+@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="LSP model checkpoint (default: the model shipped with navkit).")
+@click.option("--scenes-dir", type=click.Path(exists=True, file_okay=False), required=True,
+              help="Folder holding the scene directories the episodes name.")
+@click.option("--episodes", "episodes_path", type=click.Path(exists=True, dir_okay=False), required=True,
+              help="Habitat PointNav-v1 episodes (.json or .json.gz).")
+@click.option("--limit", type=click.IntRange(min=1), default=None, help="Evaluate only the first K episodes.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=500, show_default=True, help="Step limit.")
+@click.option("--depth-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="Gaussian depth noise sigma (m), for robustness studies.")
+@click.option("--video", is_flag=True, help="Also write an MP4 (or GIF) of the egocentric view beside the map.")
+@workers_opt
+@output_opt("Results folder (resumes when it holds a run of the same configuration).")
+@overwrite_opt
+def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, max_steps, depth_noise, video, workers,
+                 output, overwrite):
+    """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
+
+    \b
+    Example:
+      navkit eval --planner optimistic --oracle-map --scenes-dir scenes \\
+          --episodes test.json.gz -o results/optimistic-oracle --workers 2
+    """
+    from pathlib import Path
+
+    from navkit.evaluate import EvalConfig, evaluate, format_summary
+
+    if planner == "lsp" and model is None:
+        from navkit.model import shipped_model_path
+
+        model = shipped_model_path()
+    if planner != "lsp" and model is not None:
+        raise click.BadParameter("only the lsp planner uses a model", param_hint="'--model'")
+    config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes_path)),
+                        oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
+                        depth_noise=depth_noise)
+    summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite)
+    click.echo(format_summary(summary))
+
+
+@click.command("plan")
+@click.argument("maps", type=click.Path(exists=True))
+@click.option("--goal", type=XZ(), required=True, help="Goal position x,z (m).")
+@click.option("--robot", type=XZ(), default=None, help="Robot position x,z (default: the last pose in the maps).")
+@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Model checkpoint (default: the model shipped with navkit).")
+@click.option("--step", type=int, default=-1, show_default=True, help="Step of an --every-step maps artifact.")
+@output_opt("Plan JSON to write.", required=False)
+@click.option("--png", type=click.Path(dir_okay=False), default=None, help="Also draw the plan on the map.")
+@overwrite_opt
+def plan_command(maps, goal, robot, model, step, output, png, overwrite):
+    """One LSP decision: every frontier's P_S, R_S, R_E and expected cost Q, and the choice.
+
+    \b
+    Example:
+      navkit plan maps.zarr --goal 3.0,-4.5 --model model.pt -o plan.json --png plan.png
+    """
+    from navkit.lsp_plan import plan_on_maps
+
+    if output is None and png is None:
+        raise click.BadParameter("give -o plan.json and/or --png plan.png", param_hint="'-o'")
+    if model is None:
+        from navkit.model import shipped_model_path
+
+        model = shipped_model_path()
+    plan = plan_on_maps(maps, goal_xz=goal, robot_xz=robot, model_path=model, step=step, out=output, png=png,
+                        overwrite=overwrite)
+    click.echo(plan["summary"])

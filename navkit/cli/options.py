@@ -1,0 +1,41 @@
+"""Options shared by several commands, and small parsers.
+
+- ``overwrite_opt``: every command that writes an output (scene, render, map, frontiers,
+  episodes, label, train, plan, eval).
+- ``output_opt``: the output path, ``-o/--output``, same commands.
+- ``workers_opt``: commands that fan out over processes (eval, label, train).
+- ``seed_opt``: commands that sample (scene generate, episodes, label, train).
+"""
+
+import click
+
+overwrite_opt = click.option("--overwrite", is_flag=True, help="Replace the output if it already exists.")
+workers_opt = click.option("--workers", type=click.IntRange(min=0), default=1, show_default=True,
+                           help="Parallel worker processes.")
+seed_opt = click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+
+
+def output_opt(help_text="Output path.", required=True):
+    return click.option("-o", "--output", "output", type=click.Path(dir_okay=True), required=required, help=help_text)
+
+
+def parse_xz(value: str, param_hint: str) -> tuple[float, float]:
+    """Parse ``"x,z"`` into two floats, or raise ``click.BadParameter`` naming the option."""
+    try:
+        x, z = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected two numbers 'x,z' in metres, got {value!r}", param_hint=param_hint) from None
+    if not all(map(lambda v: v == v and abs(v) != float("inf"), (x, z))):
+        raise click.BadParameter(f"coordinates must be finite, got {value!r}", param_hint=param_hint)
+    return x, z
+
+
+class XZ(click.ParamType):
+    """A world point on the floor, written ``x,z`` (metres)."""
+
+    name = "x,z"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        return parse_xz(value, f"'--{param.name}'" if param else "x,z")

@@ -1,0 +1,83 @@
+"""``navkit scene generate`` and ``navkit scene import-mp3d``."""
+
+import click
+
+from navkit.cli.options import output_opt, overwrite_opt
+
+
+@click.group()
+def scene():
+    """Create scene directories (mesh + ground-truth maps).
+
+    \b
+    Example:
+      navkit scene generate --style office --seed 3 -o scenes/office3
+      navkit scene generate --count 90 --split 61:11:18 -o scenes/
+    """
+
+
+def _parse_split(value):
+    if value is None:
+        return None
+    try:
+        parts = tuple(int(v) for v in value.split(":"))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or min(parts) < 0 or sum(parts) == 0:
+        raise click.BadParameter(f"expected TRAIN:VAL:TEST counts such as 61:11:18, got {value!r}", param_hint="'--split'")
+    return parts
+
+
+@scene.command("generate")
+@click.option("--style", type=click.Choice(["apartment", "office", "mixed"]), default="apartment", show_default=True,
+              help="Building style ('mixed' alternates, for suites).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed; the same seed gives the same building.")
+@click.option("--count", type=click.IntRange(min=1), default=None,
+              help="Write a suite of this many scenes into the output folder, with train/val/test lists.")
+@click.option("--split", default=None, help="Suite split TRAIN:VAL:TEST (scaled to --count). [default: 61:11:18]")
+@output_opt("Scene directory (or, with --count, the folder of scenes).")
+@overwrite_opt
+def generate(style, seed, count, split, output, overwrite):
+    """Generate a procedural multi-room building with mpcat40 semantics.
+
+    \b
+    Example:
+      navkit scene generate --style apartment --seed 0 -o scenes/apt0
+    """
+    split = _parse_split(split)
+    if count is None:
+        if split is not None:
+            raise click.BadParameter("--split needs --count", param_hint="'--split'")
+        if style == "mixed":
+            raise click.BadParameter("'mixed' is for suites (--count); pick apartment or office", param_hint="'--style'")
+        from navkit.scene.generate import generate_scene
+        from navkit.scene.gtmaps import compute_gt_maps
+        from navkit.scene.io import save_scene
+
+        mesh, meta = generate_scene(style=style, seed=seed)
+        gt = compute_gt_maps(mesh, floor_y=meta["floor_y"])
+        save_scene(output, mesh, meta, gt, overwrite=overwrite)
+        click.echo(f"wrote {output}")
+    else:
+        from navkit.scene.generate import generate_suite
+
+        generate_suite(output, count=count, split=split or (61, 11, 18), seed=seed, style=style, overwrite=overwrite)
+        click.echo(f"wrote {count} scenes and train/val/test lists to {output}")
+
+
+@scene.command("import-mp3d")
+@click.argument("scan_dir", type=click.Path(exists=True, file_okay=False))
+@click.option("--level", type=click.IntRange(min=0), default=None, help="Keep only this level of the .house file.")
+@output_opt("Scene directory to write.")
+@overwrite_opt
+def import_mp3d_command(scan_dir, level, output, overwrite):
+    """Import a Matterport3D scan in Habitat's layout (<scan>_semantic.ply + <scan>.house).
+
+    \b
+    Example:
+      navkit scene import-mp3d data/mp3d/17DRP5sb8fy -o scenes/17DRP5sb8fy --level 0
+    """
+    from navkit.scene.mp3d import import_mp3d
+
+    import_mp3d(scan_dir, output, level=level, overwrite=overwrite)
+    click.echo(f"wrote {output}")

@@ -1,0 +1,119 @@
+"""Commands over the perception stages: render, map, frontiers, show."""
+
+import click
+
+from navkit.cli.options import XZ, output_opt, overwrite_opt
+
+
+@click.command("render")
+@click.argument("scene_dir", type=click.Path(exists=True, file_okay=False))
+@click.option("--poses", "poses_path", type=click.Path(exists=True, dir_okay=False), required=True,
+              help='JSON list of {"position": [x,y,z], "rotation": [x,y,z,w]} (or "yaw" in radians).')
+@click.option("--width", type=click.IntRange(min=8), default=256, show_default=True, help="Image width (px).")
+@click.option("--height", type=click.IntRange(min=8), default=256, show_default=True, help="Image height (px).")
+@click.option("--hfov", type=click.FloatRange(1.0, 179.0), default=90.0, show_default=True,
+              help="Horizontal field of view (degrees).")
+@click.option("--batch-size", type=click.IntRange(min=1), default=64, show_default=True,
+              help="Frames per ray cast.")
+@output_opt("Frames artifact (.zarr, or .h5 for HDF5).")
+@overwrite_opt
+def render_command(scene_dir, poses_path, width, height, hfov, batch_size, output, overwrite):
+    """Render RGB, depth and semantic frames of a scene at the given agent poses.
+
+    Poses are Habitat agent positions on the floor; the camera sits 1.25 m above.
+
+    \b
+    Example:
+      navkit render scenes/apt0 --poses walk.json -o frames.zarr
+    """
+    from navkit.frames import read_poses, render_poses
+    from navkit.geometry import CameraIntrinsics
+    from navkit.scene.io import load_scene
+
+    scene = load_scene(scene_dir)
+    positions, rotations = read_poses(poses_path)
+    render_poses(scene, positions, rotations, output, intrinsics=CameraIntrinsics(width, height, hfov),
+                 batch_size=batch_size, overwrite=overwrite, poses_path=poses_path)
+    click.echo(f"wrote {len(positions)} frames to {output}")
+
+
+@click.command("map")
+@click.argument("frames", type=click.Path(exists=True))
+@click.option("--oracle", "oracle_scene", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Oracle mapping: observed cells take this scene's ground-truth values.")
+@click.option("--scene", "scene_dir", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Map on this scene's grid (default: the scene recorded in the frames, if present).")
+@click.option("--every-step", is_flag=True, help="Store the map after every frame, not only the last.")
+@output_opt("Maps artifact (.zarr or .h5).")
+@overwrite_opt
+def map_command(frames, oracle_scene, scene_dir, every_step, output, overwrite):
+    """Build occupancy and semantic maps (5 cm cells) from rendered frames.
+
+    \b
+    Example:
+      navkit map frames.zarr -o maps.zarr
+      navkit map frames.zarr --oracle scenes/apt0 -o oracle_maps.zarr
+    """
+    from pathlib import Path
+
+    from navkit.artifacts import open_artifact
+    from navkit.maps import build_maps
+    from navkit.scene.io import load_scene
+
+    scene_path = oracle_scene or scene_dir
+    if scene_path is None:
+        with open_artifact(frames, "frames") as artifact:
+            recorded = artifact.attrs.get("params", {}).get("scene")
+        if recorded and (Path(recorded) / "scene.json").exists():
+            scene_path = recorded
+    scene = load_scene(scene_path) if scene_path else None
+    state = build_maps(frames, output, scene=scene, oracle=oracle_scene is not None, every_step=every_step,
+                       overwrite=overwrite)
+    click.echo(f"wrote {output} ({state.grid.rows} x {state.grid.cols} cells, "
+               f"{100 * state.observed.mean():.1f}% observed)")
+
+
+@click.command("frontiers")
+@click.argument("maps", type=click.Path(exists=True))
+@click.option("--robot", type=XZ(), default=None, help="Robot position x,z (default: the last pose in the maps).")
+@click.option("--min-size", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Drop frontiers with fewer cells.")
+@click.option("--inflation", type=click.IntRange(min=0), default=2, show_default=True,
+              help="Obstacle inflation (cells) for the reachability test.")
+@click.option("--step", type=int, default=-1, show_default=True, help="Step of an --every-step maps artifact.")
+@output_opt("Frontiers artifact (.zarr or .h5).")
+@overwrite_opt
+def frontiers_command(maps, robot, min_size, inflation, step, output, overwrite):
+    """Extract frontiers (free cells next to unknown, 8-connected) and their subgoal points.
+
+    \b
+    Example:
+      navkit frontiers maps.zarr --robot 1.5,-2.0 -o frontiers.zarr
+    """
+    from navkit.maps import compute_frontiers
+
+    frontier_set = compute_frontiers(maps, output, robot_xz=robot, min_size=min_size, inflation_cells=inflation,
+                                     step=step, overwrite=overwrite)
+    reachable = sum(f.reachable for f in frontier_set.frontiers)
+    click.echo(f"wrote {output}: {len(frontier_set.frontiers)} frontiers, {reachable} reachable")
+
+
+@click.command("show")
+@click.argument("path", type=click.Path(exists=True))
+@click.option("--index", type=click.IntRange(min=0), default=0, show_default=True, help="Dataset sample to draw.")
+@click.option("--frontiers", type=click.Path(exists=True), default=None, help="Frontiers to overlay on a map.")
+@click.option("--step", type=int, default=-1, show_default=True, help="Step of an --every-step maps artifact.")
+@output_opt("PNG to write.")
+@overwrite_opt
+def show_command(path, index, frontiers, step, output, overwrite):
+    """Draw an artifact as a PNG: scene, frames, maps (with frontiers) or a dataset sample.
+
+    \b
+    Example:
+      navkit show scenes/apt0 -o apt0.png
+      navkit show maps.zarr --frontiers frontiers.zarr -o map.png
+    """
+    from navkit.show import show
+
+    show(path, output, index=index, frontiers=frontiers, step=step, overwrite=overwrite)
+    click.echo(f"wrote {output}")

@@ -1,0 +1,126 @@
+"""The render stage: a poses file in, a ``frames`` artifact out (rgb, depth, semantic, pose)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from navkit.artifacts import describe_input, open_artifact, read_json, write_artifact
+from navkit.errors import NavkitError
+from navkit.geometry import CameraIntrinsics, yaw_to_quat
+
+
+def parse_poses(data, *, source="poses") -> tuple[np.ndarray, np.ndarray]:
+    """Parse a JSON list of ``{"position": [x, y, z], "rotation": [x, y, z, w]}`` (or ``"yaw"``).
+
+    Returns positions (N, 3) and rotations (N, 4) as float64; raises NavkitError naming the
+    first bad entry.
+    """
+    if not isinstance(data, list) or not data:
+        raise NavkitError(f"{source}: expected a non-empty JSON list of poses "
+                          '({"position": [x, y, z], "rotation": [x, y, z, w]} or "yaw")')
+    positions, rotations = [], []
+    for i, pose in enumerate(data):
+        where = f"{source}: pose {i}"
+        if not isinstance(pose, dict) or "position" not in pose:
+            raise NavkitError(f"{where} has no 'position'; each pose needs position and rotation (or yaw)")
+        position = np.asarray(pose["position"], dtype=float)
+        if "rotation" in pose:
+            rotation = np.asarray(pose["rotation"], dtype=float)
+        elif "yaw" in pose:
+            rotation = yaw_to_quat(float(pose["yaw"]))
+        else:
+            raise NavkitError(f"{where} has neither 'rotation' [x, y, z, w] nor 'yaw' (radians)")
+        if position.shape != (3,) or rotation.shape != (4,):
+            raise NavkitError(f"{where}: position must have 3 numbers and rotation 4 ([x, y, z, w])")
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(rotation))):
+            raise NavkitError(f"{where} contains NaN or infinite values")
+        norm = np.linalg.norm(rotation)
+        if norm < 1e-6:
+            raise NavkitError(f"{where}: rotation quaternion has zero length")
+        positions.append(position)
+        rotations.append(rotation / norm)
+    return np.array(positions), np.array(rotations)
+
+
+def read_poses(path) -> tuple[np.ndarray, np.ndarray]:
+    return parse_poses(read_json(path), source=str(path))
+
+
+def check_poses_in_scene(scene, positions) -> None:
+    """Every pose must stand inside the scene's ground-truth grid, on a floor cell."""
+    gt = scene.gt
+    rows, cols = gt.grid.world_to_cell(positions[:, 0], positions[:, 2])
+    inside = gt.grid.contains(rows, cols)
+    if not inside.all():
+        i = int(np.flatnonzero(~inside)[0])
+        raise NavkitError(f"pose {i} at x={positions[i, 0]:.2f}, z={positions[i, 2]:.2f} is outside the scene "
+                          f"{scene.name}; poses must lie within its bounds")
+
+
+def write_frames(path, frames: dict, positions, rotations, *, intrinsics: CameraIntrinsics, params=None,
+                 inputs=None, overwrite=False) -> None:
+    """Write a ``frames`` artifact from arrays already in memory."""
+    n = len(positions)
+    pose = np.concatenate([np.asarray(positions, np.float32), np.asarray(rotations, np.float32)], axis=1)
+    h, w = intrinsics.height, intrinsics.width
+    with write_artifact(path, "frames", params=params, inputs=inputs, overwrite=overwrite) as out:
+        out.create_array("rgb", frames["rgb"], chunks=(1, h, w, 3))
+        out.create_array("depth", frames["depth"], chunks=(1, h, w))
+        out.create_array("semantic", frames["semantic"], chunks=(1, h, w))
+        out.create_array("pose", pose, chunks=(max(n, 1), 7))
+        out.set_attrs(intrinsics=intrinsics_attrs(intrinsics), num_frames=n)
+
+
+def intrinsics_attrs(intrinsics: CameraIntrinsics) -> dict:
+    return {"width": intrinsics.width, "height": intrinsics.height, "hfov_deg": intrinsics.hfov_deg,
+            "fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx, "cy": intrinsics.cy}
+
+
+def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsics(), batch_size=64,
+                 overwrite=False, poses_path=None, progress=True) -> None:
+    """Render every pose of ``scene`` and write the frames artifact at ``out``."""
+    from tqdm import tqdm
+
+    from navkit.render import Renderer
+
+    check_poses_in_scene(scene, positions)
+    renderer = Renderer(scene.mesh, intrinsics, camera_height=scene.meta.get("agent", {}).get("camera_height", 1.25))
+    n = len(positions)
+    h, w = intrinsics.height, intrinsics.width
+    frames = {"rgb": np.zeros((n, h, w, 3), np.uint8), "depth": np.zeros((n, h, w), np.float32),
+              "semantic": np.zeros((n, h, w), np.uint8)}
+    for start in tqdm(range(0, n, batch_size), desc="render", unit="batch", disable=not progress):
+        stop = min(n, start + batch_size)
+        batch = renderer.render(positions[start:stop], rotations[start:stop])
+        for key in frames:
+            frames[key][start:stop] = batch[key]
+    inputs = [describe_input(Path(scene.path) / "scene.json")]
+    if poses_path is not None:
+        inputs.append(describe_input(poses_path))
+    params = {"batch_size": batch_size, "scene": str(scene.path)}
+    write_frames(out, frames, positions, rotations, intrinsics=intrinsics, params=params, inputs=inputs,
+                 overwrite=overwrite)
+
+
+def load_frames(path):
+    """Open a frames artifact, checking it has what the mapper needs."""
+    artifact = open_artifact(path, "frames")
+    for name in ("depth", "semantic", "pose"):
+        if name not in artifact:
+            artifact.close()
+            raise NavkitError(f"{path} has no '{name}' array; frames need depth, semantic and pose (re-render them)")
+    n = artifact["depth"].shape[0]
+    if artifact["semantic"].shape != artifact["depth"].shape or artifact["pose"].shape != (n, 7):
+        artifact.close()
+        raise NavkitError(f"{path}: depth {artifact['depth'].shape}, semantic {artifact['semantic'].shape} and pose "
+                          f"{artifact['pose'].shape} do not match; re-render the frames")
+    return artifact
+
+
+def frames_intrinsics(artifact) -> CameraIntrinsics:
+    attrs = artifact.attrs.get("intrinsics", {})
+    h, w = artifact["depth"].shape[1:]
+    return CameraIntrinsics(width=int(attrs.get("width", w)), height=int(attrs.get("height", h)),
+                            hfov_deg=float(attrs.get("hfov_deg", 90.0)))

@@ -1,0 +1,110 @@
+"""Describe any navkit artifact as plain data (for ``navkit inspect``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from navkit.artifacts import is_hdf5, open_artifact, read_json
+from navkit.errors import ArtifactError
+
+
+def _array_entry(array) -> dict:
+    chunks = getattr(array, "chunks", None)
+    return {"shape": list(array.shape), "dtype": str(array.dtype), "chunks": list(chunks) if chunks else None}
+
+
+def describe_artifact(path) -> dict:
+    with open_artifact(path) as artifact:
+        out = {"path": str(path), "format": "hdf5" if artifact.hdf5 else "zarr", "kind": artifact.kind,
+               "attrs": artifact.attrs,
+               "arrays": {name: _array_entry(artifact[name]) for name in artifact.array_names()}}
+        if artifact.kind == "dataset":
+            out["summary"] = summarize_dataset(artifact)
+        return out
+
+
+def summarize_dataset(artifact) -> dict:
+    """Counts and value ranges of a label dataset, read one sample at a time."""
+    n = int(artifact.attrs.get("num_samples", artifact["occupancy"].shape[0]))
+    frontier_pixels = positive_pixels = 0
+    rs_range = [np.inf, -np.inf]
+    re_range = [np.inf, -np.inf]
+    frontiers = positives = 0
+    for i in range(n):
+        mask_ps = np.asarray(artifact["mask_ps"][i])
+        ps = np.asarray(artifact["label_ps"][i])
+        frontier_pixels += int(mask_ps.sum())
+        positive_pixels += int((ps[mask_ps] > 0.5).sum())
+        for name, bounds in (("rs", rs_range), ("re", re_range)):
+            mask = np.asarray(artifact[f"mask_{name}"][i])
+            if mask.any():
+                values = np.asarray(artifact[f"label_{name}"][i])[mask]
+                bounds[0] = min(bounds[0], float(values.min()))
+                bounds[1] = max(bounds[1], float(values.max()))
+    if "frontier_count" in artifact:
+        counts = np.asarray(artifact["frontier_count"][:n])
+        frontiers = int(counts.sum())
+        positives = int(np.asarray(artifact["frontier_positive"][:n]).sum())
+
+    def finite(bounds):
+        return bounds if np.isfinite(bounds[0]) else None
+
+    return {"samples": n, "frontiers": frontiers, "share_ps_1_frontiers": positives / frontiers if frontiers else None,
+            "frontier_pixels": frontier_pixels,
+            "share_ps_1_pixels": positive_pixels / frontier_pixels if frontier_pixels else None,
+            "rs_range_m": finite(rs_range), "re_range_m": finite(re_range)}
+
+
+def describe(path) -> dict:
+    path = Path(path)
+    if path.is_dir() and (path / "scene.json").exists():
+        meta = read_json(path / "scene.json")
+        out = {"path": str(path), "kind": "scene", "scene": {k: v for k, v in meta.items() if k != "categories"}}
+        if (path / "gt_maps.zarr").exists():
+            out["gt_maps"] = describe_artifact(path / "gt_maps.zarr")
+        if (path / "mesh.ply").exists():
+            out["mesh_bytes"] = (path / "mesh.ply").stat().st_size
+        return out
+    if path.is_dir() and (path / "summary.json").exists():
+        return {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}
+    if path.suffix == ".pt":
+        from navkit.model import checkpoint_info
+
+        return {"path": str(path), "kind": "model", **checkpoint_info(path)}
+    if path.name.endswith((".json", ".json.gz")):
+        data = read_json(path)
+        if isinstance(data, dict) and "episodes" in data:
+            episodes = data["episodes"]
+            geodesic = [e.get("info", {}).get("geodesic_distance") for e in episodes]
+            geodesic = [g for g in geodesic if isinstance(g, (int, float))]
+            scenes = sorted({str(e.get("scene_id")) for e in episodes})
+            return {"path": str(path), "kind": "episodes", "episodes": len(episodes), "scenes": scenes,
+                    "geodesic_m": [min(geodesic), float(np.mean(geodesic)), max(geodesic)] if geodesic else None}
+        return {"path": str(path), "kind": data.get("kind", "json") if isinstance(data, dict) else "json", "data": data}
+    if path.is_dir() or is_hdf5(path):
+        return describe_artifact(path)
+    raise ArtifactError(f"{path} is not a navkit artifact (expected a Zarr/HDF5 artifact, a scene directory, "
+                        "a .pt model, an episodes .json.gz or a results folder)")
+
+
+def format_description(description: dict, indent: int = 0) -> str:
+    """Render :func:`describe` output as an indented tree."""
+    lines: list[str] = []
+    pad = "  " * indent
+    for key, value in description.items():
+        if key == "arrays":
+            lines.append(f"{pad}arrays:")
+            for name, entry in value.items():
+                chunks = "x".join(map(str, entry["chunks"])) if entry["chunks"] else "-"
+                lines.append(f"{pad}  {name:<24} {str(tuple(entry['shape'])):<24} {entry['dtype']:<8} chunks {chunks}")
+        elif isinstance(value, dict):
+            lines.append(f"{pad}{key}:")
+            lines.append(format_description(value, indent + 1))
+        else:
+            text = repr(value) if not isinstance(value, str) else value
+            if len(text) > 160:
+                text = text[:157] + "..."
+            lines.append(f"{pad}{key}: {text}")
+    return "\n".join(line for line in lines if line)

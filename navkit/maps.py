@@ -1,0 +1,157 @@
+"""The map and frontiers stages: frames -> ``maps`` artifact -> ``frontiers`` artifact."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from navkit.artifacts import describe_input, open_artifact, write_artifact
+from navkit.errors import NavkitError
+from navkit.grid import FREE, OCCUPIED, GridSpec
+
+
+@dataclass
+class MapState:
+    """One top-down map on its grid (what a maps artifact holds for one step)."""
+
+    grid: GridSpec
+    occupancy: np.ndarray
+    semantic: np.ndarray
+    observed: np.ndarray
+
+
+def grid_for_frames(positions, *, scene=None, max_depth=10.0, resolution=0.05) -> GridSpec:
+    """The scene's ground-truth grid when the scene is known (so built and oracle maps share
+    one grid), else a grid covering every pose plus the sensor range."""
+    if scene is not None:
+        return scene.gt.grid
+    lo = positions[:, [0, 2]].min(axis=0) - max_depth
+    hi = positions[:, [0, 2]].max(axis=0) + max_depth
+    return GridSpec.from_bounds(lo[0], lo[1], hi[0], hi[1], resolution=resolution)
+
+
+def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, overwrite=False,
+               progress=True) -> MapState:
+    """Map every frame of ``frames_path`` in order; write the final map (or every step's).
+
+    With ``oracle``, ``scene`` supplies the ground truth and depth only decides which cells are
+    observed. Returns the final :class:`MapState`.
+    """
+    from tqdm import tqdm
+
+    from navkit.frames import frames_intrinsics, load_frames
+    from navkit.mapping import Mapper, OracleMapper
+
+    if oracle and scene is None:
+        raise NavkitError("the oracle mapper needs the scene: pass --oracle SCENE")
+    frames = load_frames(frames_path)
+    with frames:
+        poses = frames.read("pose").astype(np.float64)
+        n = len(poses)
+        if n == 0:
+            raise NavkitError(f"{frames_path} holds no frames; render some poses first")
+        if not np.all(np.isfinite(poses)):
+            raise NavkitError(f"{frames_path} has NaN poses; re-render the frames")
+        intrinsics = frames_intrinsics(frames)
+        grid = grid_for_frames(poses[:, :3], scene=scene)
+        floor_y = float(scene.floor_y) if scene is not None else float(np.median(poses[:, 1]))
+        if oracle:
+            mapper = OracleMapper(scene.gt, intrinsics, floor_y=floor_y)
+        else:
+            mapper = Mapper(grid, intrinsics, floor_y=floor_y)
+        history = []
+        for i in tqdm(range(n), desc="map", unit="frame", disable=not progress):
+            mapper.update(np.asarray(frames["depth"][i]), np.asarray(frames["semantic"][i]), poses[i, :3], poses[i, 3:])
+            if every_step:
+                history.append((mapper.occupancy.copy(), mapper.semantic.copy(), mapper.observed.copy()))
+    inputs = [describe_input(frames_path)]
+    if scene is not None:
+        inputs.append(describe_input(Path(scene.path) / "scene.json"))
+    params = {"oracle": bool(oracle), "every_step": bool(every_step), "scene": str(scene.path) if scene else None}
+    with write_artifact(out, "maps", params=params, inputs=inputs, overwrite=overwrite) as artifact:
+        r, c = grid.shape
+        if every_step:
+            for index, name in enumerate(("occupancy", "semantic", "observed")):
+                artifact.create_array(name, np.stack([h[index] for h in history]), chunks=(1, r, c))
+        else:
+            artifact.create_array("occupancy", mapper.occupancy)
+            artifact.create_array("semantic", mapper.semantic)
+            artifact.create_array("observed", mapper.observed)
+        artifact.create_array("pose", poses.astype(np.float32))
+        artifact.set_attrs(grid=grid.to_attrs(), floor_y=floor_y, num_steps=n, oracle=bool(oracle))
+    return MapState(grid, mapper.occupancy, mapper.semantic, mapper.observed)
+
+
+def load_map(path, *, step=-1) -> tuple[MapState, dict]:
+    """Read one step (default: the last) of a maps artifact and its attributes."""
+    with open_artifact(path, "maps") as artifact:
+        attrs = artifact.attrs
+        grid = GridSpec.from_attrs(attrs["grid"])
+        arrays = []
+        for name in ("occupancy", "semantic", "observed"):
+            array = artifact[name]
+            if array.ndim == 3:
+                if not -array.shape[0] <= step < array.shape[0]:
+                    raise NavkitError(f"{path} has {array.shape[0]} steps; --step {step} is out of range")
+                arrays.append(np.asarray(array[step]))
+            else:
+                arrays.append(np.asarray(array[...]))
+        pose = artifact.read("pose")
+    occupancy, semantic, observed = arrays
+    if occupancy.shape != grid.shape:
+        raise NavkitError(f"{path}: occupancy {occupancy.shape} does not match its grid {grid.shape}; regenerate it")
+    attrs["last_pose"] = pose[step].tolist() if len(pose) else None
+    return MapState(grid, occupancy, semantic, observed.astype(bool)), attrs
+
+
+def robot_cell_on_map(state: MapState, robot_xz, *, option="--robot") -> tuple[int, int]:
+    """The robot's cell, refusing positions off the map or inside an obstacle."""
+    row, col = state.grid.world_to_cell(robot_xz[0], robot_xz[1])
+    if not state.grid.contains(row, col):
+        raise NavkitError(f"{option} {robot_xz[0]:.2f},{robot_xz[1]:.2f} is off the map "
+                          f"(x from {state.grid.origin_x:.2f}, z from {state.grid.origin_z:.2f}, "
+                          f"{state.grid.cols} x {state.grid.rows} cells of {state.grid.resolution} m)")
+    if state.occupancy[row, col] == OCCUPIED:
+        raise NavkitError(f"{option} {robot_xz[0]:.2f},{robot_xz[1]:.2f} lies inside an obstacle on the map; "
+                          "give the robot's position on free space")
+    return int(row), int(col)
+
+
+def write_frontiers(out, frontier_set, grid: GridSpec, *, robot_xz, params=None, inputs=None, overwrite=False):
+    frontiers = frontier_set.frontiers
+    k = len(frontiers)
+    with write_artifact(out, "frontiers", params=params, inputs=inputs, overwrite=overwrite) as artifact:
+        artifact.create_array("id_map", frontier_set.id_map.astype(np.int32))
+        artifact.create_array("frontier_id", np.array([f.id for f in frontiers], np.int32))
+        artifact.create_array("size", np.array([f.size for f in frontiers], np.int32))
+        cells = np.array([f.subgoal_cell for f in frontiers], np.int32).reshape(k, 2)
+        artifact.create_array("subgoal_cell", cells)
+        x, z = grid.cell_centre(cells[:, 0], cells[:, 1])
+        artifact.create_array("subgoal_xz", np.stack([x, z], axis=1).astype(np.float32).reshape(k, 2))
+        artifact.create_array("reachable", np.array([f.reachable for f in frontiers], bool))
+        artifact.set_attrs(grid=grid.to_attrs(), robot_xz=list(robot_xz), num_frontiers=k,
+                           num_reachable=int(sum(f.reachable for f in frontiers)))
+
+
+def compute_frontiers(maps_path, out, *, robot_xz=None, min_size=1, inflation_cells=2, step=-1, overwrite=False):
+    """Extract the frontiers of one step of a maps artifact and write a frontiers artifact."""
+    from navkit.frontiers import extract_frontiers
+
+    state, attrs = load_map(maps_path, step=step)
+    if robot_xz is None:
+        if attrs.get("last_pose") is None:
+            raise NavkitError(f"{maps_path} has no robot pose; pass --robot x,z")
+        robot_xz = (attrs["last_pose"][0], attrs["last_pose"][2])
+    cell = robot_cell_on_map(state, robot_xz)
+    frontier_set = extract_frontiers(state.occupancy, robot_cell=cell, inflation_cells=inflation_cells,
+                                     min_size=min_size)
+    write_frontiers(out, frontier_set, state.grid, robot_xz=robot_xz,
+                    params={"min_size": min_size, "inflation_cells": inflation_cells, "step": step},
+                    inputs=[describe_input(maps_path)], overwrite=overwrite)
+    return frontier_set
+
+
+def free_fraction(occupancy) -> float:
+    return float((occupancy == FREE).mean())
