@@ -136,3 +136,24 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
     plan = plan_on_maps(maps, goal_xz=goal, robot_xz=robot, model_path=model, step=step, out=output, png=png,
                         overwrite=overwrite)
     click.echo(plan["summary"])
+
+
+@click.command("report")
+@click.argument("summaries", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=True))
+@click.option("--model", type=click.Path(), default=None, help="Model checkpoint the LSP rows used (for the note).")
+@output_opt("Folder for table1.json, table1.md and table1.png.")
+@overwrite_opt
+def report_command(summaries, model, output, overwrite):
+    """Collect eval summaries into the results table (Markdown, JSON) and a bar plot.
+
+    \b
+    Example:
+      navkit report results/*/summary.json -o results/
+    """
+    from pathlib import Path
+
+    from navkit.report import markdown, write_report
+
+    paths = [Path(s) / "summary.json" if Path(s).is_dir() else Path(s) for s in summaries]
+    rows = write_report(paths, output, model=model, overwrite=overwrite)
+    click.echo(markdown(rows))

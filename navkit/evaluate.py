@@ -1,0 +1,276 @@
+"""The eval stage: run a planner on PointNav episodes and write per-episode results and a summary.
+
+Output folder ``results/RUN``:
+
+- ``run.json``: the configuration (planner, map, model and its hash, episodes file, limits);
+- ``episodes.jsonl``: one JSON line per finished episode (appended as episodes finish, so a
+  rerun resumes and skips them);
+- ``summary.json``: Success / SPL / SoftSPL in percent with 95 % bootstrap intervals;
+- ``episodes/<scene>__<id>.png``: the final map with the path, the subgoals chosen, start and goal;
+- ``videos/<scene>__<id>.mp4`` (or ``.gif``) with ``--video``.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from navkit import __version__
+from navkit.artifacts import atomic_path, describe_input, read_json, write_json
+from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
+from navkit.errors import NavkitError
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    planner: str
+    scenes_dir: str
+    episodes: str
+    oracle_map: bool = False
+    model: str | None = None
+    max_steps: int = 500
+    video: bool = False
+    depth_noise: float = 0.0
+
+    def comparable(self) -> dict:
+        """The fields a resumed run must share with the run it continues."""
+        data = asdict(self)
+        data.pop("video")
+        return data
+
+
+def episode_key(episode) -> str:
+    return f"{episode.get('scene_id')}::{episode.get('episode_id')}"
+
+
+def _safe(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(text))
+
+
+# Worker state: one scene (and its renderer) cached per process, one planner per process.
+_WORKER: dict = {}
+
+
+def _init_worker(config: EvalConfig):
+    _WORKER.clear()
+    _WORKER["config"] = config
+    _WORKER["scenes"] = {}
+    model = None
+    if config.planner == "lsp":
+        from navkit.model import load_checkpoint
+
+        model, _ = load_checkpoint(config.model)
+    from navkit.planners import make_planner
+
+    _WORKER["planner"] = make_planner(config.planner, model=model)
+
+
+def _scene(scene_id):
+    from navkit.episodes import resolve_scene
+    from navkit.render import Renderer
+    from navkit.scene.io import load_scene
+
+    cache = _WORKER["scenes"]
+    if scene_id not in cache:
+        cache.clear()  # one scene at a time keeps memory flat
+        path = resolve_scene(scene_id, _WORKER["config"].scenes_dir)
+        scene = load_scene(path)
+        cache[scene_id] = (scene, Renderer(scene.mesh))
+    return cache[scene_id]
+
+
+def _run_one(task):
+    index, episode, out_dir = task
+    config: EvalConfig = _WORKER["config"]
+    from navkit.episodes import validate_episode
+
+    base = {"episode_id": str(episode.get("episode_id")) if isinstance(episode, dict) else str(index),
+            "scene_id": str(episode.get("scene_id")) if isinstance(episode, dict) else None, "index": index}
+    problem = validate_episode(episode)
+    if problem is not None:
+        return {**base, "valid": False, "invalid_reason": f"malformed episode: {problem}"}
+    try:
+        scene, renderer = _scene(episode["scene_id"])
+        options = LoopOptions(max_steps=config.max_steps, oracle_map=config.oracle_map, record_video=config.video,
+                              depth_noise=config.depth_noise, seed=index)
+        row, record = run_episode(scene, renderer, episode, _WORKER["planner"], options)
+    except InvalidEpisode as exc:
+        return {**base, "valid": False, "invalid_reason": str(exc)}
+    except NavkitError as exc:  # e.g. the scene directory is missing or damaged
+        return {**base, "valid": False, "invalid_reason": str(exc)}
+    row["index"] = index
+    row["subgoals"] = record.subgoals
+    if config.planner == "lsp":
+        row["planning_ms"] = record.planning_ms
+    name = f"{_safe(episode['scene_id'])}__{_safe(episode['episode_id'])}"
+    draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row)
+    if config.video:
+        write_video(record, Path(out_dir) / "videos" / name, scene)
+    return row
+
+
+def draw_episode(scene, episode, record, out, row):
+    """Top-down PNG: final map, path, subgoals chosen, start and goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.show import grid_extent, occupancy_image
+
+    grid = scene.gt.grid
+    fig, ax = plt.subplots(figsize=(6, 6))
+    occupancy = record.final_occupancy if record.final_occupancy is not None else scene.gt.occupancy
+    ax.imshow(occupancy_image(occupancy), extent=grid_extent(grid), interpolation="nearest")
+    path = np.asarray(record.positions)
+    ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1.5, label="path")
+    subgoals = np.array([s for s in record.subgoals if s is not None]).reshape(-1, 2)
+    if len(subgoals):
+        ax.scatter(subgoals[:, 0], subgoals[:, 1], s=8, c="tab:purple", label="subgoals", zorder=3)
+    start = episode["start_position"]
+    goal = episode["goals"][0]["position"]
+    ax.plot(start[0], start[2], "o", color="tab:green", ms=8, label="start")
+    ax.plot(goal[0], goal[2], "*", color="tab:red", ms=12, label="goal")
+    ax.set_title(f"{episode['scene_id']} #{episode['episode_id']}: success {row['success']:.0f}, "
+                 f"SPL {row['spl']:.2f}, {row['end_reason']}", fontsize=9)
+    ax.legend(loc="lower right", fontsize=7)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out, overwrite=True) as tmp:
+        fig.savefig(tmp, format="png", dpi=80, bbox_inches="tight")
+    plt.close(fig)
+
+
+def write_video(record, stem: Path, scene):
+    """Egocentric RGB beside the growing map, as MP4 (or GIF when no MP4 encoder is available)."""
+    import cv2
+
+    from navkit.show import occupancy_image
+
+    if not record.frames:
+        return None
+    h = record.frames[0].shape[0]
+    frames = []
+    for rgb, occupancy in zip(record.frames, record.maps):
+        image = occupancy_image(occupancy)
+        scale = h / image.shape[0]
+        image = cv2.resize(image, (max(1, int(image.shape[1] * scale)), h), interpolation=cv2.INTER_NEAREST)
+        frames.append(np.concatenate([rgb, image], axis=1))
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    width = frames[0].shape[1]
+    out = stem.with_suffix(".mp4")
+    with atomic_path(out, overwrite=True) as tmp:
+        writer = cv2.VideoWriter(str(tmp) + ".mp4", cv2.VideoWriter_fourcc(*"mp4v"), 8, (width, h))
+        ok = writer.isOpened()
+        if ok:
+            for frame in frames:
+                writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+            writer.release()
+            os.replace(str(tmp) + ".mp4", tmp)
+    if ok:
+        return out
+    out.unlink(missing_ok=True)
+    from PIL import Image
+
+    gif = stem.with_suffix(".gif")
+    with atomic_path(gif, overwrite=True) as tmp:
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=125, loop=0)
+    return gif
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Finished rows of an ``episodes.jsonl``; a torn last line (killed run) is dropped."""
+    rows = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except ValueError:
+                continue
+    return rows
+
+
+def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, progress=True) -> dict:
+    """Run (or resume) an evaluation; return the summary."""
+    from tqdm import tqdm
+
+    from navkit.episodes import read_episodes
+    from navkit.metrics import summarize
+
+    out_dir = Path(out_dir)
+    episodes = read_episodes(config.episodes, validate=False)
+    if limit is not None:
+        episodes = episodes[:limit]
+    run_path = out_dir / "run.json"
+    rows_path = out_dir / "episodes.jsonl"
+    if out_dir.exists() and overwrite:
+        import shutil
+
+        shutil.rmtree(out_dir)
+    if run_path.exists():
+        previous = read_json(run_path)
+        if previous.get("config") != config.comparable():
+            raise NavkitError(f"{out_dir} holds a run with another configuration ({previous.get('config')}); "
+                              "use another output folder or pass --overwrite")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
+    write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
+                          "video": config.video, "inputs": inputs}, overwrite=True)
+    done = {episode_key(r) for r in read_rows(rows_path)}
+    tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)
+             if not (isinstance(e, dict) and episode_key(e) in done)]
+    tasks.sort(key=lambda t: (str(t[1].get("scene_id")) if isinstance(t[1], dict) else "", t[0]))
+    bar = tqdm(total=len(episodes), initial=len(episodes) - len(tasks), desc=f"eval {config.planner}",
+               unit="episode", disable=not progress)
+    with open(rows_path, "a") as handle:
+        def record(row):
+            handle.write(json.dumps(row) + "\n")
+            handle.flush()
+            bar.update(1)
+            if row.get("valid"):
+                bar.set_postfix(success=row["success"], spl=round(row["spl"], 2))
+
+        if workers <= 1:
+            _init_worker(config)
+            for task in tasks:
+                record(_run_one(task))
+        else:
+            context = multiprocessing.get_context("spawn")
+            with context.Pool(workers, initializer=_init_worker, initargs=(config,)) as pool:
+                for row in pool.imap_unordered(_run_one, tasks, chunksize=1):
+                    record(row)
+    bar.close()
+    keys = {episode_key(e) for e in episodes if isinstance(e, dict)}
+    rows = sorted((r for r in read_rows(rows_path) if f"{r.get('scene_id')}::{r.get('episode_id')}" in keys),
+                  key=lambda r: r.get("index", 0))
+    summary = summarize(rows)
+    summary.update({"planner": config.planner, "map": "known" if config.planner == "known" else
+                    ("oracle" if config.oracle_map else "built"),
+                    "invalid": [{"episode_id": r["episode_id"], "scene_id": r["scene_id"],
+                                 "reason": r.get("invalid_reason")} for r in rows if not r.get("valid")],
+                    "mean_steps": float(np.mean([r["steps"] for r in rows if r.get("valid")] or [0])),
+                    "mean_wall_time_s": float(np.mean([r["wall_time_s"] for r in rows if r.get("valid")] or [0]))})
+    write_json(out_dir / "summary.json", summary, overwrite=True)
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    """The printed table: Success, SPL, SoftSPL in percent with 95 % intervals."""
+    lines = [f"{summary['planner']} ({summary['map']} map): {summary['num_valid']} valid episodes, "
+             f"{summary['num_invalid']} invalid",
+             f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
+    for name in ("success", "spl", "softspl"):
+        entry = summary.get(name)
+        if entry and entry.get("mean") is not None:
+            interval = "[{:.1f}, {:.1f}]".format(entry["ci_low"], entry["ci_high"])
+            lines.append(f"{name:<10}{entry['mean']:>9.1f}{interval:>18}")
+        else:
+            lines.append(f"{name:<10}{'-':>9}")
+    return "\n".join(lines)

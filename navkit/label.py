@@ -1,0 +1,217 @@
+"""The label stage (the paper's Section 5.1): optimistic trials on a scene, with frontier labels
+from the ground truth at randomly saved steps, appended to a ``dataset`` artifact.
+
+Deterministic for a seed: trial ``t`` always gets the same start/goal pair and the same
+save draws, whatever the number of workers. The dataset records ``trials_done`` and
+``num_samples`` after each finished trial, so a killed run loses at most the trials in flight
+and a rerun (or a rerun with more ``--trials``) continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from navkit.artifacts import describe_input, open_artifact, write_artifact
+from navkit.errors import NavkitError
+
+#: Dataset arrays with one (row, col) map per sample, and their dtypes.
+MAP_ARRAYS = {"occupancy": np.uint8, "semantic": np.uint8, "label_ps": np.float32, "label_rs": np.float32,
+              "label_re": np.float32, "mask_ps": bool, "mask_rs": bool, "mask_re": bool}
+#: Per-sample vectors.
+VECTOR_ARRAYS = {"robot": ((3,), np.float32), "goal": ((3,), np.float32), "episode": ((), np.int32),
+                 "step": ((), np.int32), "frontier_count": ((), np.int32), "frontier_positive": ((), np.int32)}
+
+
+@dataclass(frozen=True)
+class LabelOptions:
+    trials: int = 10
+    save_prob: float = 0.2
+    seed: int = 0
+    map: str = "built"  # built | oracle
+    max_steps: int = 500
+    min_frontier_size: int = 3
+    inflation_cells: int = 2
+
+    def identity(self) -> dict:
+        """Parameters that must match for a dataset to be resumed or extended."""
+        data = asdict(self)
+        data.pop("trials")
+        return data
+
+
+_WORKER: dict = {}
+
+
+def trial_episode(scene, trial: int, seed: int) -> dict:
+    """The start/goal pair of trial ``trial``: drawn on its own seed, so trials 0..N-1 are the
+    same whatever N is (a dataset can be extended with more trials)."""
+    from navkit.episodes import sample_scene_episodes
+
+    gt = scene.gt
+    return sample_scene_episodes(scene.name, gt.navigable, gt.grid, scene.floor_y, n=1,
+                                 seed=int(np.random.SeedSequence([seed, trial]).generate_state(1)[0]))[0]
+
+
+def _init_worker(scene_path: str, options: LabelOptions):
+    from navkit.labels import SceneLabeller
+    from navkit.render import Renderer
+    from navkit.scene.io import load_scene
+
+    scene = load_scene(scene_path)
+    _WORKER.update(scene=scene, renderer=Renderer(scene.mesh), options=options,
+                   labeller=SceneLabeller(scene.gt.navigable, resolution=scene.gt.grid.resolution, seed=options.seed))
+
+
+def _pack(sample: dict) -> dict:
+    """Keep label maps sparse (values on frontier cells only) for the trip between processes."""
+    mask = sample["mask_ps"]
+    packed = {"occupancy": sample["occupancy"], "semantic": sample["semantic"], "cells": np.argwhere(mask)}
+    for name in ("label_ps", "label_rs", "label_re", "mask_rs", "mask_re"):
+        packed[name] = sample[name][mask]
+    packed["goal_map"] = sample["goal_map"][:, mask]
+    return packed
+
+
+def _unpack(packed: dict) -> dict:
+    shape = packed["occupancy"].shape
+    rows, cols = packed["cells"].T
+    sample = {"occupancy": packed["occupancy"], "semantic": packed["semantic"]}
+    mask = np.zeros(shape, bool)
+    mask[rows, cols] = True
+    sample["mask_ps"] = mask
+    for name in ("label_ps", "label_rs", "label_re", "mask_rs", "mask_re"):
+        dense = np.zeros(shape, MAP_ARRAYS[name])
+        dense[rows, cols] = packed[name]
+        sample[name] = dense
+    goal_map = np.zeros((2,) + shape, np.float32)
+    goal_map[:, rows, cols] = packed["goal_map"]
+    sample["goal_map"] = goal_map
+    return sample
+
+
+def _run_trial(trial: int) -> list[dict]:
+    from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
+    from navkit.frontiers import extract_frontiers
+    from navkit.labels import make_sample
+    from navkit.planners import OptimisticPlanner, known_traversable, nearest_true
+
+    scene, options = _WORKER["scene"], _WORKER["options"]
+    episode = trial_episode(scene, trial, options.seed)
+    grid = scene.gt.grid
+    rng = np.random.default_rng([options.seed, trial])
+    samples: list[dict] = []
+
+    def on_step(step, mapper, agent, setup):
+        if rng.random() >= options.save_prob:
+            return
+        occupancy = mapper.occupancy
+        robot = grid.world_to_cell(agent.position[0], agent.position[2])
+        start = nearest_true(known_traversable(occupancy, options.inflation_cells), robot) or robot
+        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=options.inflation_cells,
+                                         min_size=options.min_frontier_size)
+        reachable = [f for f in frontier_set.frontiers if f.reachable]
+        if not reachable:
+            return
+        goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
+        labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell)
+        sample = make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
+                             labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
+        packed = _pack(sample)
+        packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
+                      episode=trial, step=step, frontier_count=len(reachable),
+                      frontier_positive=int(np.nansum(labels.ps)))
+        samples.append(packed)
+
+    loop = LoopOptions(max_steps=options.max_steps, oracle_map=options.map == "oracle", seed=trial)
+    try:
+        run_episode(scene, _WORKER["renderer"], episode, OptimisticPlanner(), loop, on_step=on_step)
+    except InvalidEpisode:
+        return []
+    return samples
+
+
+def _create_dataset(out, scene, options: LabelOptions, *, overwrite: bool):
+    from navkit.labels import MAX_TSP_NODES
+
+    r, c = scene.gt.grid.shape
+    with write_artifact(out, "dataset", params={**options.identity(), "max_tsp_nodes": MAX_TSP_NODES},
+                        inputs=[describe_input(Path(scene.path) / "scene.json")], overwrite=overwrite) as artifact:
+        for name, dtype in MAP_ARRAYS.items():
+            artifact.create_array(name, shape=(0, r, c), dtype=dtype, chunks=(1, r, c))
+        artifact.create_array("goal_map", shape=(0, 2, r, c), dtype=np.float32, chunks=(1, 2, r, c))
+        for name, (shape, dtype) in VECTOR_ARRAYS.items():
+            artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(4096,) + shape)
+        artifact.set_attrs(grid=scene.gt.grid.to_attrs(), scene=scene.name, scene_path=str(scene.path),
+                           num_samples=0, trials_done=0)
+
+
+def _truncate(artifact, n: int):
+    for name in list(MAP_ARRAYS) + ["goal_map"] + list(VECTOR_ARRAYS):
+        array = artifact[name]
+        if array.shape[0] != n:
+            array.resize((n,) + tuple(array.shape[1:]))
+
+
+def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, overwrite: bool = False,
+                progress: bool = True) -> dict:
+    """Label ``options.trials`` optimistic trials of one scene into the dataset at ``out``."""
+    from tqdm import tqdm
+
+    from navkit.scene.io import load_scene
+
+    scene = load_scene(scene_path)
+    gt = scene.gt
+    if not gt.navigable.any():
+        raise NavkitError(f"scene {scene.name} has no navigable ground truth; regenerate its gt_maps")
+    out = Path(out)
+    if overwrite or not out.exists():
+        _create_dataset(out, scene, options, overwrite=overwrite)
+    with open_artifact(out, "dataset") as existing:
+        attrs = existing.attrs
+    params = {k: v for k, v in attrs.get("params", {}).items() if k != "max_tsp_nodes"}
+    if params != options.identity() or attrs.get("scene") != scene.name:
+        raise NavkitError(f"{out} was labelled with other settings ({attrs.get('scene')}, {params}); "
+                          "use the same --seed/--save-prob/--map, another output, or --overwrite")
+    done = int(attrs["trials_done"])
+    if done >= options.trials:
+        return {"samples": int(attrs["num_samples"]), "trials_done": done, "new_samples": 0}
+    trials = range(done, options.trials)
+    artifact = open_artifact(out, "dataset", mode="a")
+    n = int(attrs["num_samples"])
+    _truncate(artifact, n)
+    new = 0
+    bar = tqdm(total=options.trials, initial=done, desc=f"label {scene.name}", unit="trial", disable=not progress)
+    try:
+        if workers <= 1:
+            _init_worker(str(scene.path), options)
+            results = map(_run_trial, trials)
+            pool = None
+        else:
+            pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker,
+                                                             initargs=(str(scene.path), options))
+            results = pool.imap(_run_trial, trials)
+        for trial, samples in zip(trials, results):
+            for packed in samples:
+                sample = _unpack(packed)
+                for name in MAP_ARRAYS:
+                    artifact.append(name, sample[name][None])
+                artifact.append("goal_map", sample["goal_map"][None])
+                for name, (shape, dtype) in VECTOR_ARRAYS.items():
+                    artifact.append(name, np.asarray(packed[name], dtype).reshape((1,) + shape))
+            n += len(samples)
+            new += len(samples)
+            # Commit point: everything up to this trial is now part of the dataset.
+            artifact.set_attrs(num_samples=n, trials_done=trial + 1)
+            bar.update(1)
+            bar.set_postfix(samples=n)
+        if pool is not None:
+            pool.close()
+            pool.join()
+    finally:
+        bar.close()
+        artifact.close()
+    return {"samples": n, "trials_done": options.trials, "new_samples": new}

@@ -1,0 +1,78 @@
+"""``navkit plan``: one LSP decision on a saved map, written as JSON (and drawn as PNG)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navkit.artifacts import atomic_path, write_json
+from navkit.errors import NavkitError
+
+
+def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=None, png=None, overwrite=False):
+    from navkit.maps import load_map, robot_cell_on_map
+    from navkit.model import load_checkpoint
+    from navkit.planners import LSPPlanner, PlanningContext
+
+    state, attrs = load_map(maps_path, step=step)
+    if robot_xz is None:
+        if attrs.get("last_pose") is None:
+            raise NavkitError(f"{maps_path} has no robot pose; pass --robot x,z")
+        robot_xz = (attrs["last_pose"][0], attrs["last_pose"][2])
+    robot_cell_on_map(state, robot_xz)
+    model, info = load_checkpoint(model_path)
+    planner = LSPPlanner(model)
+    position = np.array([robot_xz[0], attrs.get("floor_y", 0.0), robot_xz[1]])
+    context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal_xz))
+    result = planner.evaluate(context, with_q=True)
+    plan = {"kind": "plan", "maps": str(maps_path), "model": str(model_path), "robot_xz": list(robot_xz),
+            "goal_xz": list(goal_xz), "mode": result["mode"], "frontiers": []}
+    if result["mode"] == "goal":
+        plan["summary"] = f"goal reachable through known space ({result['goal_distance']:.2f} m): go to the goal"
+    elif result["mode"] in ("none", "nan"):
+        plan["summary"] = ("no reachable frontier: fall back to the optimistic planner" if result["mode"] == "none"
+                           else "the model predicted NaN: fall back to the optimistic planner")
+    else:
+        for i, f in enumerate(result["frontiers"]):
+            x, z = state.grid.cell_centre(*f.subgoal_cell)
+            plan["frontiers"].append({"id": int(f.id), "size": int(f.size), "subgoal_xz": [float(x), float(z)],
+                                      "ps": float(result["ps"][i]), "rs": float(result["rs"][i]),
+                                      "re": float(result["re"][i]), "distance": float(result["robot_to"][i]),
+                                      "q": None if np.isnan(result["q"][i]) else float(result["q"][i]),
+                                      "considered": i in result["kept"]})
+        ordering = [int(result["frontiers"][i].id) for i in result["ordering"]]
+        plan.update(chosen=ordering[0], ordering=ordering, expected_cost=result["cost"],
+                    truncated=result["truncated"])
+        note = f" (kept {len(result['kept'])} of {len(result['frontiers'])} frontiers)" if result["truncated"] else ""
+        plan["summary"] = (f"{len(result['frontiers'])} frontiers; chosen frontier {ordering[0]}, expected cost "
+                           f"{result['cost']:.2f} m{note}")
+    if out is not None:
+        write_json(out, {k: v for k, v in plan.items()}, overwrite=overwrite)
+    if png is not None:
+        draw_plan(state, plan, png, overwrite=overwrite)
+    return plan
+
+
+def draw_plan(state, plan, out, *, overwrite=False):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.show import grid_extent, occupancy_image
+
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.imshow(occupancy_image(state.occupancy), extent=grid_extent(state.grid), interpolation="nearest")
+    for f in plan["frontiers"]:
+        x, z = f["subgoal_xz"]
+        chosen = f["id"] == plan.get("chosen")
+        ax.scatter([x], [z], s=60 if chosen else 25, c=[[f["ps"], 0.2, 1 - f["ps"]]], edgecolors="k" if chosen else None)
+        q = "-" if f["q"] is None else f"{f['q']:.1f}"
+        ax.text(x, z, f" #{f['id']} P={f['ps']:.2f} Rs={f['rs']:.1f} Re={f['re']:.1f} Q={q}", fontsize=6,
+                bbox=dict(facecolor="white", alpha=0.7, lw=0, pad=0.5))
+    ax.plot(*plan["robot_xz"], "o", color="tab:green", ms=8, label="robot")
+    ax.plot(*plan["goal_xz"], "*", color="tab:red", ms=12, label="goal")
+    ax.set_title(plan["summary"], fontsize=8)
+    ax.legend(loc="lower right", fontsize=7)
+    with atomic_path(out, overwrite=overwrite) as tmp:
+        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,259 @@
+"""High-level planners: one small protocol, three implementations (DESIGN.md section 4).
+
+Each step the closed loop hands a planner a :class:`PlanningContext` (the current map, the
+robot and the goal) and gets back a :class:`Decision`: the point the local planner should
+head for, whether unknown space may be crossed on the way, and what was chosen and why.
+
+- :class:`OptimisticPlanner`: unknown space counts as free; head straight for the goal along
+  the shortest such path (the frontier it crosses is recorded as the subgoal).
+- :class:`LSPPlanner`: Learning over Subgoals; the U-Net estimates P_S, R_S, R_E of every
+  reachable frontier and the exact expected-cost programme picks the frontier to visit.
+- :class:`KnownMapPlanner`: plans on the full ground-truth map, the upper bound a reader
+  compares with.
+
+Planners are constructed with explicit parameters (never a CLI object) and chosen by name in
+:func:`make_planner`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy import ndimage
+
+from navkit.errors import NavkitError
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
+
+
+@dataclass
+class PlanningContext:
+    """What a planner sees at one step."""
+
+    occupancy: np.ndarray
+    semantic: np.ndarray
+    grid: GridSpec
+    position: np.ndarray
+    yaw: float
+    goal_xz: tuple[float, float]
+    step: int = 0
+
+
+@dataclass
+class Decision:
+    """A planner's choice for one step."""
+
+    target_xz: tuple[float, float]
+    unknown_is_free: bool
+    subgoal_xz: tuple[float, float] | None = None
+    reason: str = ""
+    occupancy: np.ndarray | None = None  # plan on this map instead of the built one (known-map oracle)
+    info: dict = field(default_factory=dict)
+
+
+class Planner(Protocol):
+    name: str
+
+    def reset(self, *, gt=None) -> None: ...
+
+    def plan(self, context: PlanningContext) -> Decision: ...
+
+
+def inflate(occupied: np.ndarray, cells: int) -> np.ndarray:
+    """Occupied cells grown by a disk of ``cells`` radius."""
+    if cells <= 0:
+        return occupied.copy()
+    yy, xx = np.mgrid[-cells:cells + 1, -cells:cells + 1]
+    return ndimage.binary_dilation(occupied, structure=(yy ** 2 + xx ** 2) <= cells ** 2)
+
+
+def known_traversable(occupancy: np.ndarray, inflation_cells: int) -> np.ndarray:
+    return (occupancy == FREE) & ~inflate(occupancy == OCCUPIED, inflation_cells)
+
+
+def nearest_true(mask: np.ndarray, cell) -> tuple[int, int] | None:
+    """The cell of ``mask`` nearest ``cell`` (itself when set); None when mask is empty."""
+    row, col = cell
+    if 0 <= row < mask.shape[0] and 0 <= col < mask.shape[1] and mask[row, col]:
+        return int(row), int(col)
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return None
+    k = int(np.argmin((rows - row) ** 2 + (cols - col) ** 2))
+    return int(rows[k]), int(cols[k])
+
+
+class OptimisticPlanner:
+    """Treat unknown space as free and go for the goal (the paper's baseline)."""
+
+    name = "optimistic"
+
+    def reset(self, *, gt=None) -> None:
+        pass
+
+    def plan(self, context: PlanningContext) -> Decision:
+        return Decision(target_xz=tuple(context.goal_xz), unknown_is_free=True, reason="optimistic")
+
+
+class KnownMapPlanner:
+    """Shortest path on the full ground-truth map (an upper bound, not a navigation method)."""
+
+    name = "known"
+
+    def __init__(self):
+        self._occupancy = None
+
+    def reset(self, *, gt=None) -> None:
+        if gt is None:
+            raise NavkitError("the known-map planner needs the scene's ground-truth maps")
+        occupancy = np.where(gt.navigable, FREE, OCCUPIED).astype(np.uint8)
+        self._occupancy = occupancy
+
+    def plan(self, context: PlanningContext) -> Decision:
+        return Decision(target_xz=tuple(context.goal_xz), unknown_is_free=False, reason="known map",
+                        occupancy=self._occupancy)
+
+
+class LSPPlanner:
+    """Learning over Subgoals with the frontier-property U-Net.
+
+    Every step: when the goal is reachable through known free space, go to it. Otherwise
+    extract the reachable frontiers, predict P_S, R_S, R_E for each with the model, compute
+    known-space distances robot->frontier and frontier->frontier, and head for the first
+    frontier of the ordering with the least expected cost (:func:`navkit.expected_cost.best_ordering`).
+    With more than ``max_frontiers`` frontiers, the most promising are kept by
+    :func:`navkit.expected_cost.select_frontiers` and the decision says so.
+    """
+
+    name = "lsp"
+
+    def __init__(self, model, *, inflation_cells: int = 2, min_frontier_size: int = 3, max_frontiers: int | None = None):
+        from navkit.expected_cost import MAX_EXACT_FRONTIERS
+
+        self.model = model
+        self.inflation_cells = inflation_cells
+        self.min_frontier_size = min_frontier_size
+        self.max_frontiers = max_frontiers or MAX_EXACT_FRONTIERS
+        self.fallbacks = 0
+
+    def reset(self, *, gt=None) -> None:
+        self.fallbacks = 0
+
+    def evaluate(self, context: PlanningContext, *, with_q: bool = False) -> dict:
+        """Everything one high-level decision uses: frontiers, predictions, distances, Q, ordering."""
+        from navkit.expected_cost import best_ordering, select_frontiers
+        from navkit.frontiers import extract_frontiers
+        from navkit.geodesic import distance_field
+        from navkit.labels import goal_offset_map
+        from navkit.model import predict_frontiers
+
+        grid = context.grid
+        occupancy = context.occupancy
+        res = grid.resolution
+        robot = grid.world_to_cell(context.position[0], context.position[2])
+        goal_cell = grid.world_to_cell(*context.goal_xz)
+        traversable = known_traversable(occupancy, self.inflation_cells)
+        start = nearest_true(traversable, robot) or (int(robot[0]), int(robot[1]))
+        robot_field = distance_field(traversable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
+        goal_distance = _near_value(robot_field, goal_cell, radius=2)
+        if np.isfinite(goal_distance):
+            return {"mode": "goal", "goal_distance": goal_distance}
+        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=self.inflation_cells,
+                                         min_size=self.min_frontier_size)
+        frontiers = [f for f in frontier_set.frontiers if f.reachable]
+        if not frontiers:
+            return {"mode": "none", "frontier_set": frontier_set}
+        # Known-space distances: the field from the robot, one field per frontier (its cells as sources).
+        passable = traversable | (frontier_set.id_map > 0)
+        robot_field = distance_field(passable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
+        fields = [distance_field(passable, f.cells, resolution=res) for f in frontiers]
+        robot_to = np.array([robot_field[tuple(f.cells.T)].min() for f in frontiers])
+        between = np.array([[0.0 if i == j else fields[i][tuple(frontiers[j].cells.T)].min()
+                             for j in range(len(frontiers))] for i in range(len(frontiers))])
+        # The same goal channels the training samples were built with.
+        goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
+        ids = [f.id for f in frontiers]
+        ps, rs, re = predict_frontiers(self.model, occupancy, context.semantic, goal_map, frontier_set.id_map, ids)
+        if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
+            return {"mode": "nan", "frontier_set": frontier_set}
+        # Unreachable-in-known-space pairs (should not happen for reachable frontiers) get a large finite cost.
+        big = 1e6
+        robot_to = np.where(np.isfinite(robot_to), robot_to, big)
+        between = np.where(np.isfinite(between), between, big)
+        keep = np.arange(len(frontiers))
+        truncated = False
+        if len(frontiers) > self.max_frontiers:
+            keep = np.asarray(select_frontiers(robot_to, ps, rs, re, limit=self.max_frontiers))
+            truncated = True
+        cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
+        ordering = [int(keep[i]) for i in order]
+        # Q of each frontier: the best expected cost among orderings that start with it.
+        q = np.full(len(frontiers), np.nan)
+        for local, index in enumerate(keep if with_q else []):
+            rest = [k for k in range(len(keep)) if k != local]
+            if rest:
+                sub_cost, _ = best_ordering(between[np.ix_(keep, keep)][local, rest],
+                                            between[np.ix_(keep[rest], keep[rest])], ps[keep][rest], rs[keep][rest],
+                                            re[keep][rest])
+            else:
+                sub_cost = 0.0
+            q[index] = robot_to[index] + ps[index] * rs[index] + (1 - ps[index]) * (re[index] + sub_cost)
+        return {"mode": "frontier", "frontier_set": frontier_set, "frontiers": frontiers, "ps": ps, "rs": rs,
+                "re": re, "q": q, "robot_to": robot_to, "cost": float(cost), "ordering": ordering,
+                "truncated": truncated, "kept": keep.tolist()}
+
+    def plan(self, context: PlanningContext) -> Decision:
+        started = time.perf_counter()
+        result = self.evaluate(context)
+        ms = 1000 * (time.perf_counter() - started)
+        mode = result["mode"]
+        if mode == "goal":
+            return Decision(tuple(context.goal_xz), unknown_is_free=False, reason="goal reachable in known space",
+                            info={"planning_ms": ms})
+        if mode in ("none", "nan"):
+            # Documented fallback: with no usable frontier prediction, behave optimistically.
+            self.fallbacks += 1
+            return Decision(tuple(context.goal_xz), unknown_is_free=True,
+                            reason="no reachable frontier" if mode == "none" else "NaN prediction; optimistic fallback",
+                            info={"planning_ms": ms, "fallback": mode})
+        chosen = result["frontiers"][result["ordering"][0]]
+        x, z = context.grid.cell_centre(*chosen.subgoal_cell)
+        return Decision((float(x), float(z)), unknown_is_free=False, subgoal_xz=(float(x), float(z)),
+                        reason="least expected cost",
+                        info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
+                              "truncated": result["truncated"]})
+
+
+def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
+    """Smallest finite value of ``field`` within ``radius`` cells of ``cell`` (inf if none or off the grid)."""
+    row, col = int(cell[0]), int(cell[1])
+    window = field[max(0, row - radius):row + radius + 1, max(0, col - radius):col + radius + 1]
+    return float(window.min()) if window.size else float("inf")
+
+
+def _cell_mask(shape, cell) -> np.ndarray:
+    mask = np.zeros(shape, bool)
+    mask[cell] = True
+    return mask
+
+
+PLANNERS = ("optimistic", "lsp", "known")
+
+
+def make_planner(name: str, *, model=None, **options) -> Planner:
+    """Build the planner called ``name`` (one of :data:`PLANNERS`)."""
+    if name == "optimistic":
+        return OptimisticPlanner()
+    if name == "known":
+        return KnownMapPlanner()
+    if name == "lsp":
+        if model is None:
+            raise NavkitError("the lsp planner needs a model: pass --model model.pt")
+        return LSPPlanner(model, **options)
+    raise NavkitError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
+
+
+__all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "KnownMapPlanner",
+           "make_planner", "PLANNERS", "UNKNOWN"]

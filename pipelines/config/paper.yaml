@@ -1,0 +1,13 @@
+# The paper's scale: 61 / 11 / 18 scenes, at least 20 test episodes per test scene.
+out: out/paper
+scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
+episodes: {per_scene: 20, seed: 0}
+label: {trials: {train: 60, val: 10}, save_prob: 0.2, seed: 0, max_steps: 500}
+train: {epochs: 6, batch_size: 8}
+eval: {workers: 2}
+runs:
+  optimistic-built: {planner: optimistic, oracle_map: false}
+  optimistic-oracle: {planner: optimistic, oracle_map: true}
+  lsp-built: {planner: lsp, oracle_map: false}
+  lsp-oracle: {planner: lsp, oracle_map: true}
+  known: {planner: known, oracle_map: true}

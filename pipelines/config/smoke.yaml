@@ -1,0 +1,13 @@
+# Finishes in a few minutes on 2 cores; CI runs it.
+out: out/smoke
+scenes: {count: 3, split: [1, 1, 1], seed: 7, style: apartment}
+episodes: {per_scene: 2, seed: 0}
+label: {trials: {train: 2, val: 1}, save_prob: 0.2, seed: 0, max_steps: 150}
+train: {epochs: 1, batch_size: 4}
+eval: {workers: 1, limit: 2}
+runs:
+  optimistic-built: {planner: optimistic, oracle_map: false}
+  optimistic-oracle: {planner: optimistic, oracle_map: true}
+  lsp-built: {planner: lsp, oracle_map: false}
+  lsp-oracle: {planner: lsp, oracle_map: true}
+  known: {planner: known, oracle_map: true}
