@@ -49,7 +49,7 @@ def read_poses(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_poses_in_scene(scene, positions) -> None:
-    """Every pose must stand inside the scene's ground-truth grid, on a floor cell."""
+    """Every pose must stand inside the scene's ground-truth grid (its bounds plus the margin)."""
     gt = scene.gt
     rows, cols = gt.grid.world_to_cell(positions[:, 0], positions[:, 2])
     inside = gt.grid.contains(rows, cols)

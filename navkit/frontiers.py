@@ -1,0 +1,247 @@
+"""Frontiers of a partial occupancy map (DESIGN.md section 4).
+
+A frontier cell is a free cell (occupancy 2) with an unknown cell (0) among its 8
+neighbours; cells beyond the grid's edge count as known (the grid covers the whole scene,
+so there is nothing to explore out there). Frontier cells are grouped into 8-connected
+components, one :class:`Frontier` each, numbered 1..K in the row-major order of their first
+cell. A frontier's subgoal cell is the frontier cell nearest the mean of its cells.
+
+Reachability. The robot moves through known free space kept ``inflation_cells`` away from
+occupied cells (occupied cells dilated by a disk of that radius); call the edge-connected
+component of that space holding the robot its *reachable region*. A frontier is reachable if
+one of its cells lies within ``reach_cells`` (default ``inflation_cells``) of the reachable
+region, through free cells: a frontier cell hugging a wall sits inside the inflation, but a
+robot standing on the region's edge touches it. The reach cannot cross a wall: every region
+cell is more than ``inflation_cells`` from any occupied cell, so a disk of that radius around
+it holds free or unknown cells only (a ``reach_cells`` above ``inflation_cells`` gives up
+that guarantee).
+
+Where the robot stands matters: off the grid or on an occupied cell is an error. In a tight
+spot (its cell is free but inside the inflation) the region grows from the nearest
+non-inflated cell of the robot's own free component; if that component has none, the
+component itself (uninflated) is the region. On an unknown cell (the mapper may not see the
+floor under the camera) the robot stands in for the nearest free cell.
+"""
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy import ndimage
+from skimage.morphology import disk
+
+from navkit.errors import NavkitError
+from navkit.grid import FREE, OCCUPIED, UNKNOWN
+
+_EIGHT = np.ones((3, 3), dtype=bool)
+_FOUR = ndimage.generate_binary_structure(2, 1)
+
+
+@dataclass(frozen=True, eq=False)
+class Frontier:
+    """One 8-connected group of frontier cells.
+
+    Attributes
+    ----------
+    id : int
+        1..K; the value of its cells in :attr:`FrontierSet.id_map`.
+    cells : int64 ndarray (n, 2)
+        (row, col) of its cells, row-major order.
+    size : int
+        Number of cells, ``n``.
+    subgoal_cell : tuple[int, int]
+        The frontier cell nearest the mean of ``cells``.
+    reachable : bool
+        Whether the robot can get to it through known free space (module docstring).
+    """
+
+    id: int
+    cells: np.ndarray
+    size: int
+    subgoal_cell: tuple[int, int]
+    reachable: bool
+
+
+@dataclass(frozen=True, eq=False)
+class FrontierSet:
+    """The frontiers of one map, and what they were computed against.
+
+    Attributes
+    ----------
+    frontiers : list[Frontier]
+        All frontiers of at least ``min_size`` cells, ``frontiers[k].id == k + 1``.
+    id_map : int32 ndarray (R, C)
+        Frontier id of every cell, 0 where there is none.
+    reachable_mask : bool ndarray (R, C)
+        The robot's reachable region (module docstring).
+    robot_cell : tuple[int, int]
+        The cell the region was grown from (the robot's, or its stand-in).
+    """
+
+    frontiers: list = field(default_factory=list)
+    id_map: np.ndarray | None = None
+    reachable_mask: np.ndarray | None = None
+    robot_cell: tuple[int, int] | None = None
+
+    @property
+    def reachable_frontiers(self) -> list:
+        """The frontiers the robot can reach."""
+        return [f for f in self.frontiers if f.reachable]
+
+    def __len__(self) -> int:
+        return len(self.frontiers)
+
+
+def frontier_mask(occupancy) -> np.ndarray:
+    """Bool (R, C): free cells with an unknown cell among their 8 neighbours.
+
+    Examples
+    --------
+    >>> occ = np.full((3, 4), 2, dtype=np.uint8)
+    >>> occ[:, 3] = 0
+    >>> frontier_mask(occ).astype(int).tolist()
+    [[0, 0, 1, 0], [0, 0, 1, 0], [0, 0, 1, 0]]
+    """
+    occupancy = np.asarray(occupancy)
+    unknown = (occupancy == UNKNOWN).view(np.uint8)
+    # 3x3 max filter = "some 8-neighbour (or the cell) is unknown"; off-grid counts as known.
+    near_unknown = cv2.dilate(unknown, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                              borderValue=0).astype(bool)
+    return (occupancy == FREE) & near_unknown
+
+
+def inflate(obstacles, radius_cells: int) -> np.ndarray:
+    """Bool (R, C): cells within ``radius_cells`` (a digital disk) of an obstacle cell."""
+    obstacles = np.asarray(obstacles, dtype=bool)
+    if radius_cells <= 0:
+        return obstacles.copy()
+    kernel = disk(int(radius_cells)).astype(np.uint8)
+    return cv2.dilate(np.ascontiguousarray(obstacles, dtype=np.uint8), kernel, borderType=cv2.BORDER_CONSTANT,
+                      borderValue=0).astype(bool)
+
+
+def _validate(occupancy, robot_cell, inflation_cells, min_size):
+    occupancy = np.asarray(occupancy)
+    if occupancy.ndim != 2:
+        raise NavkitError(f"occupancy must be a 2-D grid, got shape {occupancy.shape}")
+    if not np.issubdtype(occupancy.dtype, np.integer):
+        raise NavkitError(f"occupancy must hold integer codes 0/1/2, got dtype {occupancy.dtype}")
+    if occupancy.dtype != np.uint8:
+        occupancy = occupancy.astype(np.uint8)
+    cell = np.asarray(robot_cell).reshape(-1)
+    if cell.size != 2:
+        raise NavkitError(f"robot_cell must be one (row, col) pair, got {cell.tolist()}")
+    row, col = int(cell[0]), int(cell[1])
+    rows, cols = occupancy.shape
+    if not (0 <= row < rows and 0 <= col < cols):
+        raise NavkitError(f"robot_cell ({row}, {col}) lies off the {rows} x {cols} map; "
+                          "convert the robot's position with the map's GridSpec")
+    if occupancy[row, col] == OCCUPIED:
+        raise NavkitError(f"robot_cell ({row}, {col}) is an occupied cell; the robot cannot stand "
+                          "there (check the pose or the map's GridSpec)")
+    if int(inflation_cells) < 0 or int(min_size) < 1:
+        raise NavkitError(f"inflation_cells must be >= 0 and min_size >= 1, got "
+                          f"{inflation_cells} and {min_size}")
+    return occupancy, (row, col)
+
+
+def _nearest(mask, cell) -> tuple[int, int] | None:
+    """The cell of ``mask`` nearest ``cell`` (Euclidean), or None if the mask is empty."""
+    where = np.flatnonzero(mask)
+    if where.size == 0:
+        return None
+    rows, cols = np.divmod(where, mask.shape[1])
+    k = int(np.argmin((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2))
+    return int(rows[k]), int(cols[k])
+
+
+def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
+                     reach_cells: int | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """The robot's reachable region and the cells it can touch from there.
+
+    Returns
+    -------
+    region : bool ndarray (R, C)
+        Edge-connected non-inflated free space holding the robot (module docstring).
+    reach : bool ndarray (R, C)
+        Free cells within ``reach_cells`` of ``region`` (``region`` included).
+    seed : (row, col)
+        The cell the region was grown from.
+    """
+    occupancy, robot = _validate(occupancy, robot_cell, inflation_cells, 1)
+    free = occupancy == FREE
+    reach_cells = int(inflation_cells if reach_cells is None else reach_cells)
+    empty = np.zeros(occupancy.shape, dtype=bool)
+    if not free[robot]:
+        # Unknown cell under the robot: stand in the nearest free cell.
+        stand_in = _nearest(free, robot)
+        if stand_in is None:
+            return empty, empty.copy(), robot
+        robot = stand_in
+    free_labels, _ = ndimage.label(free, structure=_FOUR)
+    own = free_labels == free_labels[robot]
+    traversable = own & ~inflate(occupancy == OCCUPIED, int(inflation_cells))
+    seed = robot if traversable[robot] else _nearest(traversable, robot)
+    if seed is None:
+        # Everything around is inside the inflation: the robot still stands somewhere free.
+        region, seed = own, robot
+    else:
+        labels, _ = ndimage.label(traversable, structure=_FOUR)
+        region = labels == labels[seed]
+    reach = inflate(region, reach_cells) & free
+    return region, reach, seed
+
+
+def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_size: int = 1,
+                      reach_cells: int | None = None) -> FrontierSet:
+    """Find the frontiers of a partial map and which of them the robot can reach.
+
+    Parameters
+    ----------
+    occupancy : uint8 ndarray (R, C)
+        0 unknown, 1 occupied, 2 free.
+    robot_cell : (row, col)
+        The robot's cell. Off the map or on an occupied cell raises :class:`NavkitError`.
+    inflation_cells : int
+        Obstacle inflation (agent radius in cells) for reachability.
+    min_size : int
+        Drop frontiers of fewer cells (noise along the map's ragged edge).
+    reach_cells : int, optional
+        How far outside the reachable region a frontier cell still counts as reached;
+        defaults to ``inflation_cells``.
+
+    Returns
+    -------
+    FrontierSet
+
+    Examples
+    --------
+    >>> occ = np.full((5, 6), 2, dtype=np.uint8)
+    >>> occ[:, 5] = 0
+    >>> fs = extract_frontiers(occ, robot_cell=(2, 0), inflation_cells=0)
+    >>> [(f.id, f.size, f.subgoal_cell, f.reachable) for f in fs.frontiers]
+    [(1, 5, (2, 4), True)]
+    """
+    occupancy, robot = _validate(occupancy, robot_cell, inflation_cells, min_size)
+    mask = frontier_mask(occupancy)
+    labels, count = ndimage.label(mask, structure=_EIGHT)
+    id_map = np.zeros(occupancy.shape, dtype=np.int32)
+    region, reach, seed = reachable_region(occupancy, robot_cell=robot, inflation_cells=inflation_cells,
+                                           reach_cells=reach_cells)
+    frontiers = []
+    if count:
+        # value_indices gives each label's cells in row-major order in one pass.
+        groups = ndimage.value_indices(labels, ignore_value=0)
+        for label in sorted(groups):
+            rows, cols = groups[label]
+            if rows.size < min_size:
+                continue
+            cells = np.stack([rows, cols], axis=1).astype(np.int64)
+            mean = cells.mean(axis=0)
+            k = int(np.argmin(((cells - mean) ** 2).sum(axis=1)))
+            fid = len(frontiers) + 1
+            id_map[rows, cols] = fid
+            frontiers.append(Frontier(id=fid, cells=cells, size=int(rows.size),
+                                      subgoal_cell=(int(cells[k, 0]), int(cells[k, 1])),
+                                      reachable=bool(reach[rows, cols].any())))
+    return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region, robot_cell=seed)

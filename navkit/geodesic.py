@@ -1,0 +1,223 @@
+"""Geodesic distance fields on top-down grids (DESIGN.md sections 2 and 4).
+
+Distances are computed by the fast marching method (``skfmm.distance``, second-order
+stencil) on a masked array: non-traversable cells are masked out, so the front flows only
+through traversable cells and around obstacles. Fast marching solves the eikonal equation
+``|grad d| = 1`` in continuous space, so unlike a Dijkstra on the 4- or 8-connected grid graph
+(whose metric is Manhattan or octagonal: up to 8 % long on some angles) its distances are
+Euclidean-like in every direction.
+
+Error bound (measured in ``tests/test_geodesic.py`` against analytic shortest paths):
+
+- open space, point source: the value is at most 0.35 cell widths above the Euclidean
+  distance, at any range and angle (the excess comes from the first ring around a point
+  source, where the front is not yet a circle, and stays roughly constant), and never below
+  it by more than 0.05 cells;
+- around obstacles the stencil is first order beside masked cells, which adds up to about
+  1 % of the path length on top of that (the L-bend test bounds it).
+
+Connectivity is through cell edges: two traversable cells that touch only at a corner do not
+pass the front (a zero-width gap is no passage for a robot).
+"""
+
+import numpy as np
+import skfmm
+
+from navkit.errors import NavkitError
+
+#: Offsets (drow, dcol) of the 8 neighbours, and their step lengths in cells.
+_NEIGHBOURS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
+_STEP_LENGTHS = np.hypot(_NEIGHBOURS[:, 0], _NEIGHBOURS[:, 1])
+
+
+def _source_mask(sources, shape) -> np.ndarray:
+    """A bool (R, C) mask from a mask or an (n, 2) array of (row, col) cells."""
+    sources = np.asarray(sources)
+    if sources.dtype == bool:
+        if sources.shape != shape:
+            raise NavkitError(
+                f"sources mask has shape {sources.shape} but the grid is {shape}; "
+                "pass a mask of the grid's shape or an (n, 2) array of (row, col) cells")
+        return sources
+    cells = sources.reshape(-1, 2) if sources.size else np.zeros((0, 2), np.int64)
+    if sources.size and (sources.ndim > 2 or sources.shape[-1] != 2):
+        raise NavkitError(
+            f"sources has shape {sources.shape}; pass an (n, 2) array of (row, col) cells or a bool mask")
+    if not np.issubdtype(cells.dtype, np.integer):
+        if not np.all(np.equal(np.mod(cells, 1), 0)):
+            raise NavkitError("source cells must be integer (row, col) indices; round them first")
+        cells = cells.astype(np.int64)
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < shape[1])
+    if not np.all(inside):
+        bad = cells[~inside][0].tolist()
+        raise NavkitError(f"source cell {bad} lies off the {shape[0]} x {shape[1]} grid; clip or drop it")
+    mask = np.zeros(shape, dtype=bool)
+    mask[cells[:, 0], cells[:, 1]] = True
+    return mask
+
+
+def distance_field(traversable, sources, *, resolution: float, max_distance: float | None = None,
+                   speed=None) -> np.ndarray:
+    """Travel distance in metres from the nearest source through traversable cells.
+
+    Parameters
+    ----------
+    traversable : bool ndarray (R, C)
+        Cells the path may cross.
+    sources : bool ndarray (R, C) or int ndarray (n, 2)
+        Source cells, as a mask or as (row, col) rows. Sources on non-traversable cells are
+        ignored.
+    resolution : float
+        Cell width in metres.
+    max_distance : float, optional
+        Stop marching beyond this distance (metres); cells farther away read ``inf``. Saves
+        time when only the neighbourhood of the sources matters.
+    speed : float ndarray (R, C), optional
+        Relative speed (0 < speed <= 1 on traversable cells): the field is then a travel
+        time, metres at unit speed, a cell of speed s costing 1/s per metre crossed (a
+        planner's way to prefer clearance). Default: 1 everywhere, plain distance.
+
+    Returns
+    -------
+    float64 ndarray (R, C)
+        Distance in metres (0 on sources); ``inf`` on non-traversable cells and cells no
+        source can reach. See the module docstring for the error bound.
+
+    Examples
+    --------
+    >>> free = np.ones((5, 5), dtype=bool)
+    >>> free[1:4, 2] = False
+    >>> d = distance_field(free, [(2, 0)], resolution=1.0)
+    >>> float(d[2, 1]), bool(np.isinf(d[2, 2])), float(d[2, 4]) > 4.0
+    (1.0, True, True)
+    """
+    traversable = np.asarray(traversable)
+    if traversable.ndim != 2 or traversable.dtype != bool:
+        raise NavkitError(
+            f"traversable must be a 2-D bool grid, got {traversable.dtype} of shape {traversable.shape}")
+    if not resolution > 0:
+        raise NavkitError(f"resolution must be positive metres per cell, got {resolution}")
+    source = _source_mask(sources, traversable.shape) & traversable
+    out = np.full(traversable.shape, np.inf)
+    if not source.any():
+        return out
+    if source.sum() == traversable.sum():
+        out[source] = 0.0
+        return out
+    # March only over the bounding box of the traversable cells: partial maps are mostly
+    # unknown margin, and the cost of fast marching grows with the cells it sees.
+    rows = np.flatnonzero(traversable.any(axis=1))
+    cols = np.flatnonzero(traversable.any(axis=0))
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    free, src = traversable[box], source[box]
+    # Zero exactly on the sources, positive elsewhere: skfmm freezes zero cells at distance 0
+    # and marches outwards from them; masked cells neither hold nor pass the front.
+    phi = np.ma.MaskedArray(np.where(src, 0.0, 1.0), mask=~free)
+    narrow = 0.0 if max_distance is None else float(max_distance) / resolution + 1.0
+    if speed is None:
+        dist = skfmm.distance(phi, dx=1.0, order=2, narrow=narrow)
+    else:
+        speed = np.asarray(speed, dtype=float)
+        if speed.shape != traversable.shape:
+            raise NavkitError(f"speed has shape {speed.shape} but the grid is {traversable.shape}")
+        local_speed = speed[box]
+        if not np.all(local_speed[free] > 0):
+            raise NavkitError("speed must be positive on every traversable cell; clip it above 0")
+        dist = skfmm.travel_time(phi, np.ma.MaskedArray(local_speed, mask=~free), dx=1.0, order=2,
+                                 narrow=narrow)
+    # Cells the front never reached (other components, beyond the narrow band) come back masked.
+    reached = ~np.ma.getmaskarray(dist) & free
+    inner = np.full(free.shape, np.inf)
+    inner[reached] = np.abs(np.ma.getdata(dist)[reached]) * resolution
+    out[box] = inner
+    if max_distance is not None:
+        out[out > max_distance] = np.inf
+    return out
+
+
+def _check_cell(cell, shape, what: str) -> tuple[int, int]:
+    cell = np.asarray(cell).reshape(-1)
+    if cell.size != 2:
+        raise NavkitError(f"{what} must be one (row, col) pair, got {cell.tolist()}")
+    row, col = int(cell[0]), int(cell[1])
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
+        raise NavkitError(f"{what} ({row}, {col}) lies off the {shape[0]} x {shape[1]} grid")
+    return row, col
+
+
+def geodesic_distance(traversable, start_cell, goal_cell, *, resolution: float) -> float:
+    """Travel distance in metres between two cells through traversable cells (``inf`` if none).
+
+    Examples
+    --------
+    >>> free = np.ones((5, 5), dtype=bool)
+    >>> round(geodesic_distance(free, (0, 0), (0, 4), resolution=0.5), 9)
+    2.0
+    """
+    traversable = np.asarray(traversable)
+    start = _check_cell(start_cell, traversable.shape, "start_cell")
+    goal = _check_cell(goal_cell, traversable.shape, "goal_cell")
+    if not (traversable[start] and traversable[goal]):
+        return float("inf")
+    field = distance_field(traversable, np.array([goal]), resolution=resolution)
+    return float(field[start])
+
+
+def descend(distance, start_cell, *, max_steps: int | None = None) -> np.ndarray:
+    """Follow a distance field downhill from ``start_cell`` to a source (distance 0).
+
+    Each step moves to the 8-neighbour with the steepest descent (drop in distance per unit
+    step length). A diagonal step is allowed only when both cells it brushes are finite, so the
+    path never cuts the corner of an obstacle. The walk stops at a source, or where no
+    neighbour is lower (a plateau; does not happen on fields from :func:`distance_field`,
+    where every non-source cell has a lower edge neighbour upwind).
+
+    Parameters
+    ----------
+    distance : float ndarray (R, C)
+        A field such as :func:`distance_field` returns (``inf`` = not traversable).
+    start_cell : (row, col)
+    max_steps : int, optional
+        Stop after this many steps (a local planner needs only the first few).
+
+    Returns
+    -------
+    int64 ndarray (n, 2)
+        The cells visited, ``start_cell`` first.
+
+    Examples
+    --------
+    >>> d = distance_field(np.ones((5, 5), dtype=bool), [(0, 0)], resolution=1.0)
+    >>> descend(d, (2, 2)).tolist()
+    [[2, 2], [1, 1], [0, 0]]
+    """
+    distance = np.asarray(distance, dtype=float)
+    rows, cols = distance.shape
+    row, col = _check_cell(start_cell, distance.shape, "start_cell")
+    if not np.isfinite(distance[row, col]):
+        raise NavkitError(
+            f"start_cell ({row}, {col}) has no finite distance: it is not traversable or no "
+            "source can be reached from it")
+    # Pad with inf so neighbours of border cells need no bounds checks.
+    padded = np.pad(distance, 1, constant_values=np.inf)
+    path = [(row, col)]
+    r, c = row + 1, col + 1
+    limit = distance.size if max_steps is None else int(max_steps)
+    for _ in range(limit):
+        here = padded[r, c]
+        if here <= 0.0:
+            break
+        around = padded[r + _NEIGHBOURS[:, 0], c + _NEIGHBOURS[:, 1]]
+        slope = (here - around) / _STEP_LENGTHS
+        # A diagonal (indices 4..7) needs both of its edge neighbours finite.
+        finite = np.isfinite(around)
+        edge_ok = np.array([finite[0] and finite[2], finite[0] and finite[3],
+                            finite[1] and finite[2], finite[1] and finite[3]])
+        slope[4:][~edge_ok] = -np.inf
+        slope[~finite] = -np.inf
+        best = int(np.argmax(slope))
+        if not slope[best] > 0.0:
+            break
+        r, c = r + _NEIGHBOURS[best, 0], c + _NEIGHBOURS[best, 1]
+        path.append((r - 1, c - 1))
+    return np.asarray(path, dtype=np.int64).reshape(-1, 2)

@@ -1,0 +1,166 @@
+"""Frontier extraction on hand-made grids."""
+
+import numpy as np
+import pytest
+
+from navkit.errors import NavkitError
+from navkit.frontiers import extract_frontiers, frontier_mask
+
+U, O, F = 0, 1, 2
+
+
+def _room_with_openings():
+    """A 10 x 10 room (rows/cols 5..14) walled in, unknown outside, two 2-cell openings."""
+    occ = np.full((20, 20), U, dtype=np.uint8)
+    occ[4:16, 4:16] = O
+    occ[5:15, 5:15] = F
+    occ[4, 7:9] = F      # opening in the top wall
+    occ[10:12, 15] = F   # opening in the right wall
+    return occ
+
+
+def test_frontier_mask_matches_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        occ = rng.choice([U, O, F], size=(9, 11), p=[0.3, 0.2, 0.5]).astype(np.uint8)
+        expected = np.zeros(occ.shape, dtype=bool)
+        for r in range(9):
+            for c in range(11):
+                if occ[r, c] != F:
+                    continue
+                for dr in (-1, 0, 1):
+                    for dc in (-1, 0, 1):
+                        rr, cc = r + dr, c + dc
+                        if 0 <= rr < 9 and 0 <= cc < 11 and occ[rr, cc] == U:
+                            expected[r, c] = True
+        np.testing.assert_array_equal(frontier_mask(occ), expected)
+
+
+def test_two_openings_give_two_frontiers():
+    fs = extract_frontiers(_room_with_openings(), robot_cell=(10, 10), inflation_cells=2)
+    assert len(fs.frontiers) == 2
+    cells = [sorted(map(tuple, f.cells.tolist())) for f in fs.frontiers]
+    assert cells == [[(4, 7), (4, 8)], [(10, 15), (11, 15)]]
+    assert [f.id for f in fs.frontiers] == [1, 2]
+    assert [f.size for f in fs.frontiers] == [2, 2]
+    # Both sit in a wall gap, inside the inflation, yet the robot reaches them.
+    assert all(f.reachable for f in fs.frontiers)
+    assert len(fs.reachable_frontiers) == 2
+    assert fs.id_map.dtype == np.int32
+    assert set(np.unique(fs.id_map)) == {0, 1, 2}
+    assert fs.id_map[4, 7] == 1 and fs.id_map[11, 15] == 2 and fs.id_map[10, 10] == 0
+
+
+def test_diagonal_contact_joins_frontiers():
+    occ = np.full((6, 6), O, dtype=np.uint8)
+    occ[2, 2] = occ[3, 3] = F
+    occ[2, 3] = U  # 8-neighbour of both free cells
+    fs = extract_frontiers(occ, robot_cell=(2, 2), inflation_cells=0)
+    assert len(fs.frontiers) == 1 and fs.frontiers[0].size == 2
+
+    apart = np.full((7, 7), O, dtype=np.uint8)
+    apart[2, 2] = apart[4, 4] = F
+    apart[3, 3] = U
+    fs = extract_frontiers(apart, robot_cell=(2, 2), inflation_cells=0)
+    assert len(fs.frontiers) == 2
+
+
+def test_enclosed_pocket_is_unreachable():
+    occ = np.full((30, 30), F, dtype=np.uint8)
+    occ[0:12, 0:12] = O          # a sealed box ...
+    occ[1:11, 1:11] = F          # ... with free floor inside ...
+    occ[4:7, 4:7] = U            # ... and an unseen patch in it
+    occ[20:25, 25:30] = U        # an unseen patch in the robot's open space
+    fs = extract_frontiers(occ, robot_cell=(20, 5), inflation_cells=2)
+    assert len(fs.frontiers) == 2
+    pocket = fs.frontiers[fs.id_map[3, 5] - 1]
+    outside = fs.frontiers[fs.id_map[20, 24] - 1]
+    assert pocket.id != outside.id
+    assert not pocket.reachable
+    assert outside.reachable
+    assert [f.id for f in fs.reachable_frontiers] == [outside.id]
+    assert not fs.reachable_mask[5, 2] and fs.reachable_mask[20, 5]
+
+
+def test_subgoal_is_the_frontier_cell_nearest_the_mean():
+    # Unknown block rows 0..3 x cols 0..5 in free space: the frontier is the L of
+    # row 4, cols 0..6 (7 cells) and col 6, rows 0..3 (4 cells). Its mean,
+    # (34/11, 45/11) = (3.09, 4.09), is not a frontier cell; the nearest one is (4, 4).
+    occ = np.full((12, 12), F, dtype=np.uint8)
+    occ[0:4, 0:6] = U
+    fs = extract_frontiers(occ, robot_cell=(10, 10), inflation_cells=0)
+    (f,) = fs.frontiers
+    assert f.size == 11
+    assert f.subgoal_cell == (4, 4)
+    # A straight frontier: the subgoal is its middle cell.
+    occ = np.full((8, 9), F, dtype=np.uint8)
+    occ[0, 2:7] = U
+    occ[0, :2] = O
+    occ[0, 7:] = O
+    occ[1, :] = O
+    occ[1, 2:7] = F
+    fs = extract_frontiers(occ, robot_cell=(5, 4), inflation_cells=0)
+    assert [f.subgoal_cell for f in fs.frontiers] == [(1, 4)]
+
+
+def test_min_size_drops_small_frontiers_and_renumbers():
+    occ = np.full((20, 20), F, dtype=np.uint8)
+    occ[0, 0] = U              # frontier of 3 cells: (0,1), (1,0), (1,1)
+    occ[10:13, 17:20] = U      # a bigger one
+    every = extract_frontiers(occ, robot_cell=(10, 5), inflation_cells=0)
+    assert [f.size for f in every.frontiers] == [3, 11]
+    big = extract_frontiers(occ, robot_cell=(10, 5), inflation_cells=0, min_size=4)
+    assert [(f.id, f.size) for f in big.frontiers] == [(1, 11)]
+    assert big.id_map[1, 1] == 0 and big.id_map[9, 17] == 1
+    np.testing.assert_array_equal(big.frontiers[0].cells, every.frontiers[1].cells)
+
+
+def test_narrow_corridor_blocks_an_inflated_robot():
+    # A room, then a corridor 2 cells wide leading to unknown space.
+    occ = np.full((30, 40), O, dtype=np.uint8)
+    occ[5:25, 2:20] = F
+    occ[14:16, 20:34] = F
+    occ[12:18, 34:40] = U
+    wide = extract_frontiers(occ, robot_cell=(10, 10), inflation_cells=0)
+    tight = extract_frontiers(occ, robot_cell=(10, 10), inflation_cells=2)
+    assert [f.reachable for f in wide.frontiers] == [True]
+    assert [f.reachable for f in tight.frontiers] == [False]
+    # A frontier hugging the room's wall is touched from the region's edge.
+    occ2 = occ.copy()
+    occ2[5, 10] = U
+    fs = extract_frontiers(occ2, robot_cell=(10, 10), inflation_cells=2)
+    wall_side = fs.frontiers[fs.id_map[6, 10] - 1]
+    assert wall_side.reachable
+    # With no reach allowance it is not (it lies inside the inflation).
+    fs = extract_frontiers(occ2, robot_cell=(10, 10), inflation_cells=2, reach_cells=0)
+    assert not fs.frontiers[fs.id_map[6, 10] - 1].reachable
+
+
+def test_robot_in_a_tight_spot_uses_the_nearest_free_cell():
+    occ = np.full((30, 40), O, dtype=np.uint8)
+    occ[5:25, 2:20] = F
+    occ[14:16, 20:34] = F
+    occ[5:8, 10:14] = U  # frontier in the room
+    # The robot stands in the corridor, all of which is inside the inflation.
+    fs = extract_frontiers(occ, robot_cell=(14, 25), inflation_cells=2)
+    assert fs.reachable_mask[20, 10]
+    assert fs.frontiers[0].reachable
+    assert fs.robot_cell != (14, 25)
+    # Unknown under the robot: it stands in for the nearest free cell.
+    occ[10, 10] = U
+    fs = extract_frontiers(occ, robot_cell=(10, 10), inflation_cells=2)
+    assert fs.reachable_mask[20, 10]
+
+
+def test_bad_robot_cell_raises():
+    occ = _room_with_openings()
+    with pytest.raises(NavkitError, match="off"):
+        extract_frontiers(occ, robot_cell=(25, 3))
+    with pytest.raises(NavkitError, match="occupied"):
+        extract_frontiers(occ, robot_cell=(4, 4))
+
+
+def test_no_frontiers():
+    occ = np.full((10, 10), F, dtype=np.uint8)
+    fs = extract_frontiers(occ, robot_cell=(5, 5))
+    assert fs.frontiers == [] and not fs.id_map.any() and fs.reachable_frontiers == []

@@ -1,0 +1,296 @@
+"""The local planner in hand-made worlds, driven by a small kinematic simulator."""
+
+import time
+
+import numpy as np
+import pytest
+
+from navkit.errors import NavkitError
+from navkit.frontiers import inflate
+from navkit.grid import GridSpec
+from navkit.localnav import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, LocalPlanner, heading_error
+
+RES = 0.05
+U, O, F = 0, 1, 2
+
+
+class Sim:
+    """Point robot of radius 0.1 m on a grid: its centre must stay on navigable cells.
+
+    ``MOVE_FORWARD`` advances 0.25 m in 1 cm sub-steps and stops before the first
+    non-navigable cell (a collision); turns change the heading by 30 degrees.
+    """
+
+    def __init__(self, occupancy, grid, position, yaw):
+        self.grid = grid
+        self.occupied = occupancy == O
+        self.navigable = (occupancy == F) & ~inflate(self.occupied, 2)
+        self.position = np.array([position[0], 0.0, position[1]], dtype=float)
+        self.yaw = float(yaw)
+        assert self.ok(self.position)
+
+    def ok(self, p):
+        r, c = self.grid.world_to_cell(p[0], p[2])
+        return bool(self.grid.contains(r, c) and self.navigable[r, c])
+
+    def step(self, action) -> bool:
+        if action == TURN_LEFT:
+            self.yaw += np.deg2rad(30)
+            return False
+        if action == TURN_RIGHT:
+            self.yaw -= np.deg2rad(30)
+            return False
+        assert action == MOVE_FORWARD
+        direction = np.array([-np.sin(self.yaw), 0.0, -np.cos(self.yaw)])
+        for _ in range(25):
+            nxt = self.position + 0.01 * direction
+            if not self.ok(nxt):
+                return True
+            self.position = nxt
+        return False
+
+
+def run(planner, occupancy_seen, sim, target_xz, *, steps=300, unknown_is_free=False, reveal=None):
+    """Drive until within 0.2 m of the target; returns (reached, trajectory, collisions)."""
+    trajectory, collisions = [sim.position.copy()], 0
+    for _ in range(steps):
+        if np.hypot(sim.position[0] - target_xz[0], sim.position[2] - target_xz[1]) < 0.2:
+            return True, np.array(trajectory), collisions
+        seen = occupancy_seen if reveal is None else reveal(sim.position)
+        action = planner.act(seen, sim.grid, sim.position, sim.yaw, target_xz,
+                             unknown_is_free=unknown_is_free)
+        assert action in (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT)
+        if sim.step(action):
+            collisions += 1
+            planner.record_collision(sim.position, sim.yaw)
+        trajectory.append(sim.position.copy())
+    return False, np.array(trajectory), collisions
+
+
+def two_rooms(door=0.8, wall=0.2):
+    """8 m x 4 m, split at x = 4 by a wall with a door centred at z = 3."""
+    grid = GridSpec(0.0, 0.0, RES, 80, 160)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = O, O, O, O
+    half = int(round(wall / RES / 2))
+    occ[:, 80 - half:80 + half] = O
+    d = int(round(door / RES / 2))
+    occ[60 - d:60 + d, 80 - half:80 + half] = F
+    return occ, grid
+
+
+def assert_never_in_walls(trajectory, occ, grid):
+    rows, cols = grid.world_to_cell(trajectory[:, 0], trajectory[:, 2])
+    assert not (occ[rows, cols] == O).any()
+    # And the robot's body (radius 0.1 m) stays off the walls: centre >= 0.1 m from them.
+    near = inflate(occ == O, 1)
+    assert not near[rows, cols].any()
+
+
+@pytest.mark.parametrize("door,wall", [(0.8, 0.2), (0.8, 0.4), (1.0, 0.1)])
+def test_goes_through_the_door(door, wall):
+    occ, grid = two_rooms(door, wall)
+    sim = Sim(occ, grid, (1.0, 1.0), yaw=0.0)
+    target = (7.0, 1.0)
+    planner = LocalPlanner(resolution=RES)
+    reached, trajectory, collisions = run(planner, occ, sim, target)
+    assert reached
+    assert collisions == 0
+    assert_never_in_walls(trajectory, occ, grid)
+    # It crossed x = 4 only through the door (2.6 < z < 3.4).
+    crossing = np.flatnonzero(np.diff(np.sign(trajectory[:, 0] - 4.0)) != 0)
+    assert len(crossing) >= 1
+    z = trajectory[crossing, 2]
+    assert np.all((z > 3.0 - door / 2) & (z < 3.0 + door / 2))
+    # Reasonably direct: the geodesic is about 7.6 m; allow 30 % more.
+    length = np.linalg.norm(np.diff(trajectory, axis=0), axis=1).sum()
+    assert length < 1.3 * 7.6
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_door_from_random_starts(seed):
+    rng = np.random.default_rng(seed)
+    occ, grid = two_rooms(0.8, 0.2)
+    start = (rng.uniform(0.5, 3.5), rng.uniform(0.5, 3.5))
+    target = (rng.uniform(4.5, 7.5), rng.uniform(0.5, 3.5))
+    sim = Sim(occ, grid, start, yaw=rng.uniform(-np.pi, np.pi))
+    reached, trajectory, _ = run(LocalPlanner(resolution=RES), occ, sim, target)
+    assert reached
+    assert_never_in_walls(trajectory, occ, grid)
+
+
+def test_explores_through_unknown_when_unknown_is_free():
+    occ, grid = two_rooms(0.8, 0.2)
+    rows, cols = np.mgrid[:grid.rows, :grid.cols]
+    xs, zs = grid.cell_centre(rows, cols)
+    seen = np.zeros(grid.shape, dtype=bool)
+
+    def reveal(position):
+        # A crude mapper: everything within 1.5 m is observed (no occlusion).
+        seen[:] |= np.hypot(xs - position[0], zs - position[2]) < 1.5
+        return np.where(seen, occ, U).astype(np.uint8)
+
+    sim = Sim(occ, grid, (1.0, 1.0), yaw=0.0)
+    reached, trajectory, _ = run(LocalPlanner(resolution=RES), None, sim, (7.0, 1.0),
+                                 unknown_is_free=True, reveal=reveal, steps=400)
+    assert reached
+    assert_never_in_walls(trajectory, occ, grid)
+
+
+def test_turn_direction():
+    grid = GridSpec(-5.0, -5.0, RES, 200, 200)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    planner = LocalPlanner(resolution=RES)
+    here = np.array([0.0, 0.0, 0.0])
+    # Yaw 0 faces -z; the left is -x.
+    assert planner.act(occ, grid, here, 0.0, (0.0, -3.0)) == MOVE_FORWARD
+    assert planner.act(occ, grid, here, 0.0, (-3.0, 0.0)) == TURN_LEFT
+    assert planner.act(occ, grid, here, 0.0, (3.0, 0.0)) == TURN_RIGHT
+    # Behind, slightly to the left / right.
+    assert planner.act(occ, grid, here, 0.0, (-0.5, 3.0)) == TURN_LEFT
+    assert planner.act(occ, grid, here, 0.0, (0.5, 3.0)) == TURN_RIGHT
+    # Facing +x (yaw -90 deg): a target at -z is to the left.
+    assert planner.act(occ, grid, here, -np.pi / 2, (0.0, -3.0)) == TURN_LEFT
+    # Within the tolerance (15 deg) it goes forward: 10 deg off to the right.
+    off = np.deg2rad(-10)
+    assert planner.act(occ, grid, here, 0.0, (-3 * np.sin(off), -3 * np.cos(off))) == MOVE_FORWARD
+    assert heading_error((0, 0), 0.0, (3.0, 0.0)) == pytest.approx(-np.pi / 2)
+
+
+def test_turns_toward_a_target_behind_and_reaches_it():
+    grid = GridSpec(-3.0, -3.0, RES, 120, 120)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = O, O, O, O
+    sim = Sim(occ, grid, (0.0, 0.0), yaw=0.0)
+    planner = LocalPlanner(resolution=RES)
+    first = planner.act(occ, grid, sim.position, sim.yaw, (-0.6, 2.0))
+    assert first == TURN_LEFT
+    reached, _, _ = run(planner, occ, sim, (-0.6, 2.0))
+    assert reached
+
+
+def test_record_collision_marks_the_cell_ahead():
+    grid = GridSpec(0.0, 0.0, RES, 40, 40)
+    planner = LocalPlanner(resolution=RES, agent_radius=0.1)
+    # At (1.025, 1.025), cell (20, 20); facing -z the cell ahead by 0.15 m is row 17.
+    planner.record_collision([1.025, 0.0, 1.025], 0.0)
+    assert np.argwhere(planner.collision_mask(grid)).tolist() == [[17, 20]]
+    # Facing +x (yaw -90 deg): col 23.
+    planner.record_collision([1.025, 0.0, 1.025], -np.pi / 2)
+    assert np.argwhere(planner.collision_mask(grid)).tolist() == [[17, 20], [20, 23]]
+    planner.reset()
+    assert not planner.collision_mask(grid).any()
+
+
+def test_collision_memory_routes_around_an_unmapped_obstacle():
+    grid = GridSpec(0.0, 0.0, RES, 80, 80)
+    truth = np.full(grid.shape, F, dtype=np.uint8)
+    truth[:2], truth[-2:], truth[:, :2], truth[:, -2:] = O, O, O, O
+    truth[38:42, 30:50] = O          # a 1 m bench the map does not show
+    seen = truth.copy()
+    seen[38:42, 30:50] = F
+    sim = Sim(truth, grid, (2.0, 3.2), yaw=0.0)
+    planner = LocalPlanner(resolution=RES)
+    reached, trajectory, collisions = run(planner, seen, sim, (2.0, 0.8), steps=200)
+    assert reached
+    assert collisions >= 1
+    memory = np.argwhere(planner.collision_mask(grid))
+    # Each remembered cell lies within 0.2 m of the bench (rows 38..41, cols 30..49): the
+    # robot stops 0.1-0.15 m short of it and marks the cell 0.15 m ahead, obliquely at its ends.
+    assert len(memory)
+    assert np.all((memory[:, 0] >= 34) & (memory[:, 0] <= 45))
+    assert np.all((memory[:, 1] >= 26) & (memory[:, 1] <= 53))
+    assert collisions <= 12
+    # The remembered obstacle changes the plan: a fresh planner would go straight again.
+    planner2 = LocalPlanner(resolution=RES)
+    sim2 = Sim(truth, grid, (2.0, 2.5), yaw=0.0)
+    assert planner2.act(seen, grid, sim2.position, 0.0, (2.0, 0.8)) == MOVE_FORWARD
+    assert planner.act(seen, grid, sim2.position, 0.0, (2.0, 0.8)) in (TURN_LEFT, TURN_RIGHT)
+
+
+def test_recovery_after_repeated_collisions():
+    grid = GridSpec(0.0, 0.0, RES, 60, 60)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    planner = LocalPlanner(resolution=RES, stuck_collisions=3, recovery_turns=3, recovery_forward=2)
+    here = np.array([1.5, 0.0, 1.5])
+    # Pretend three forward steps in a row collided, each at a different heading so the
+    # memory alone does not explain them.
+    for yaw in (0.0, 0.3, -0.3):
+        assert planner.act(occ, grid, here, 0.0, (1.5, 0.2)) == MOVE_FORWARD
+        planner.record_collision(here, yaw + np.pi)  # behind: leaves the path open
+    actions = [planner.act(occ, grid, here, 0.0, (1.5, 0.2)) for _ in range(5)]
+    assert actions == [TURN_LEFT] * 3 + [MOVE_FORWARD] * 2
+    assert planner.last_plan.status == "recovery"
+    # The next recovery turns the other way.
+    for _ in range(3):
+        planner.act(occ, grid, here, 0.0, (1.5, 0.2))
+        planner.record_collision(here, np.pi)
+    assert planner.act(occ, grid, here, 0.0, (1.5, 0.2)) == TURN_RIGHT
+
+
+def test_never_plans_through_a_wall():
+    grid = GridSpec(0.0, 0.0, RES, 40, 80)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    occ[:, 40] = O                    # a one-cell wall ...
+    occ[10, 40] = F                   # ... with holes no robot fits through
+    occ[20:22, 40] = F
+    planner = LocalPlanner(resolution=RES)
+    planner.act(occ, grid, [1.0, 0.0, 1.0], 0.0, (3.0, 1.0))
+    assert planner.last_plan.status == "path"  # level 0 squeezes through the 2-cell hole ...
+    assert planner.last_plan.level == 0
+    # ... but a wall with only corner contacts blocks every level.
+    occ2 = np.full(grid.shape, F, dtype=np.uint8)
+    for r in range(40):
+        occ2[r, 40 + (r % 2)] = O  # a zig-zag wall, diagonal gaps only
+    planner.reset()
+    planner.act(occ2, grid, [1.0, 0.0, 1.0], 0.0, (3.0, 1.0))
+    assert planner.last_plan.status == "no_path"
+
+
+def test_bad_inputs_raise():
+    grid = GridSpec(0.0, 0.0, RES, 40, 40)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    planner = LocalPlanner(resolution=RES)
+    with pytest.raises(NavkitError, match="off the map"):
+        planner.act(occ, grid, [5.0, 0.0, 0.5], 0.0, (1.0, 1.0))
+    with pytest.raises(NavkitError, match="shape"):
+        planner.act(occ[:10], grid, [0.5, 0.0, 0.5], 0.0, (1.0, 1.0))
+    with pytest.raises(NavkitError, match="resolution"):
+        LocalPlanner(resolution=0.1).act(occ, grid, [0.5, 0.0, 0.5], 0.0, (1.0, 1.0))
+
+
+def _rooms_400(rng):
+    occ = np.full((400, 400), F, dtype=np.uint8)
+    occ[:3], occ[-3:], occ[:, :3], occ[:, -3:] = O, O, O, O
+    for k in range(80, 400, 80):
+        occ[k:k + 4, :] = O
+        occ[:, k:k + 4] = O
+        for j in range(0, 400, 80):
+            occ[k:k + 4, j + 30:j + 48] = F
+            occ[j + 30:j + 48, k:k + 4] = F
+    return occ
+
+
+def test_cache_and_speed_on_a_400_map():
+    grid = GridSpec(0.0, 0.0, RES, 400, 400)
+    occ = _rooms_400(np.random.default_rng(0))
+    planner = LocalPlanner(resolution=RES)
+    here, target = [5.0, 0.0, 5.0], (8.0, 7.0)
+    planner.act(occ, grid, here, 0.0, target)
+    assert not planner.last_plan.cached
+    planner.act(occ, grid, here, 0.0, target)
+    assert planner.last_plan.cached
+    changed = occ.copy()
+    changed[390, 390] = U
+    planner.act(changed, grid, here, 0.0, target)
+    assert not planner.last_plan.cached
+    # A fresh field every call (the map changes every step while exploring).
+    times = []
+    for k in range(10):
+        changed = occ.copy()
+        changed[395, k] = U
+        t0 = time.perf_counter()
+        planner.act(changed, grid, here, 0.0, target)
+        times.append(time.perf_counter() - t0)
+    print(f"LocalPlanner.act on 400x400, uncached: {np.median(times) * 1e3:.1f} ms")
+    assert np.median(times) < 0.05
