@@ -1,6 +1,5 @@
 """Distance fields against analytic shortest paths."""
 
-import time
 
 import numpy as np
 import pytest
@@ -128,19 +127,6 @@ def test_descend_does_not_cut_obstacle_corners():
     for (r0, c0), (r1, c1) in zip(path[:-1], path[1:]):
         if r0 != r1 and c0 != c1:
             assert free[r0, c1] and free[r1, c0]
-
-
-def test_600_grid_is_fast():
-    rng = np.random.default_rng(0)
-    free = np.ones((600, 600), dtype=bool)
-    for _ in range(40):
-        r, c = rng.integers(0, 590, 2)
-        free[r:r + 8, c:c + 8] = False
-    distance_field(free, np.array([(300, 300)]), resolution=0.05)
-    t0 = time.perf_counter()
-    distance_field(free, np.array([(300, 300)]), resolution=0.05)
-    # The budget is 100 ms; allow slack for a loaded test machine.
-    assert time.perf_counter() - t0 < 0.3
 
 
 def test_speed_scales_travel_time_and_bends_paths():

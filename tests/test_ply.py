@@ -163,14 +163,10 @@ def test_truncated_and_garbage_files_raise_navkit_error_naming_the_file(tmp_path
 
 
 def test_large_mesh_reads_vectorised(tmp_path):
-    # 200k faces through the structured-dtype path: fast, and exact
+    # 200k faces through the structured-dtype path: exact (speed is measured in bench/)
     rng = np.random.default_rng(1)
     mesh = SceneMesh(rng.random((100_000, 3)), rng.integers(0, 256, (100_000, 3)),
                      rng.integers(0, 100_000, (200_000, 3)), rng.integers(0, 41, 200_000), rng.integers(0, 9, 200_000))
     write_mesh_ply(tmp_path / "big.ply", mesh)
-    import time
-
-    start = time.perf_counter()
     back = read_mesh_ply(tmp_path / "big.ply")
-    assert time.perf_counter() - start < 2.0
     np.testing.assert_array_equal(back.faces, mesh.faces)
