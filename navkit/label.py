@@ -135,10 +135,11 @@ def _run_trial(trial: int) -> list[dict]:
 
 
 def _create_dataset(out, scene, options: LabelOptions, *, overwrite: bool):
-    from navkit.labels import MAX_TSP_NODES
+    from navkit.labels import SceneLabeller
 
     r, c = scene.gt.grid.shape
-    with write_artifact(out, "dataset", params={**options.identity(), "max_tsp_nodes": MAX_TSP_NODES},
+    labeller = SceneLabeller(scene.gt.navigable, resolution=scene.gt.grid.resolution, seed=options.seed)
+    with write_artifact(out, "dataset", params={**options.identity(), "labeller": labeller.attrs()},
                         inputs=[describe_input(Path(scene.path) / "scene.json")], overwrite=overwrite) as artifact:
         for name, dtype in MAP_ARRAYS.items():
             artifact.create_array(name, shape=(0, r, c), dtype=dtype, chunks=(1, r, c))
@@ -172,7 +173,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
         _create_dataset(out, scene, options, overwrite=overwrite)
     with open_artifact(out, "dataset") as existing:
         attrs = existing.attrs
-    params = {k: v for k, v in attrs.get("params", {}).items() if k != "max_tsp_nodes"}
+    params = {k: v for k, v in attrs.get("params", {}).items() if k != "labeller"}
     if params != options.identity() or attrs.get("scene") != scene.name:
         raise NavkitError(f"{out} was labelled with other settings ({attrs.get('scene')}, {params}); "
                           "use the same --seed/--save-prob/--map, another output, or --overwrite")

@@ -1,0 +1,70 @@
+"""Closed-loop speed: agent steps per second, one step as a ratio to rendering one frame, and an
+LSP step as a ratio to an optimistic step (issue goals: a step within 4x of a render, LSP within 2x).
+
+Run: .venv/bin/python bench/bench_closedloop.py [--episodes N]
+"""
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from navkit.closedloop import LoopOptions, run_episode
+from navkit.episodes import sample_scene_episodes
+from navkit.planners import LSPPlanner, OptimisticPlanner
+from navkit.render import Renderer
+from navkit.scene.generate import generate_scene
+from navkit.scene.gtmaps import compute_gt_maps
+from navkit.scene.io import load_scene, save_scene
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--episodes", type=int, default=4)
+    args = parser.parse_args()
+    folder = Path(tempfile.mkdtemp())
+    mesh, meta = generate_scene(style="apartment", seed=0)
+    save_scene(folder / "apt", mesh, meta, compute_gt_maps(mesh, floor_y=meta["floor_y"]))
+    scene = load_scene(folder / "apt")
+    renderer = Renderer(scene.mesh)
+    episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y,
+                                     n=args.episodes, seed=0)
+    position = np.asarray(episodes[0]["start_position"])[None]
+    rotation = np.asarray(episodes[0]["start_rotation"])[None]
+    renderer.render(position, rotation)
+    t0 = time.perf_counter()
+    for _ in range(30):
+        renderer.render(position, rotation)
+    render_ms = 1000 * (time.perf_counter() - t0) / 30
+    print(f"render one 256x256 frame: {render_ms:.1f} ms")
+
+    from navkit.model import FrontierUNet, ModelConfig, shipped_model_path, load_checkpoint
+
+    try:
+        model, _ = load_checkpoint(shipped_model_path())
+        model_note = "shipped model"
+    except Exception:
+        model = FrontierUNet(ModelConfig()).eval()
+        model_note = "untrained model of the default configuration"
+    results = {}
+    for name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model))):
+        steps = 0
+        seconds = 0.0
+        successes = 0
+        for episode in episodes:
+            t0 = time.perf_counter()
+            row, _ = run_episode(scene, renderer, episode, planner, LoopOptions())
+            seconds += time.perf_counter() - t0
+            steps += row["steps"]
+            successes += row["success"]
+        step_ms = 1000 * seconds / max(steps, 1)
+        results[name] = step_ms
+        print(f"{name:>10}: {steps} steps over {len(episodes)} episodes, {1000 / step_ms:.1f} steps/s, "
+              f"{step_ms:.1f} ms/step = {step_ms / render_ms:.2f}x a render (goal <= 4x); success {successes}/{len(episodes)}")
+    print(f"LSP step / optimistic step: {results['lsp'] / results['optimistic']:.2f}x (goal <= 2x; {model_note})")
+
+
+if __name__ == "__main__":
+    main()

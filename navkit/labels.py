@@ -1,0 +1,722 @@
+"""Training labels for frontiers (DESIGN.md section 4, "Labels"; the paper's Section 5.1).
+
+For a partial map (the cells it has ``observed``), a goal cell and the partial map's
+frontiers, each frontier f gets three labels computed from the ground truth:
+
+- the *unknown region* is ground-truth free space the partial map has not observed,
+  ``gt_free & ~observed``; f's *unknown components* are the edge-connected (4-connected)
+  components of that region that touch one of f's cells through a cell edge;
+- ``P_S`` = 1 if the goal cell lies in, or shares an edge with, one of f's components;
+- ``R_S`` (only where P_S = 1) = travel distance from f to the goal through the goal's
+  components: one step over a cell edge from one of f's cells into them, then the distance
+  of :func:`navkit.geodesic.distance_field` marched from the goal through those components
+  (one field per partial map, shared by all frontiers; fast marching is as accurate from
+  either end, to about 0.35 cells);
+- ``R_E`` (only where P_S = 0) = the length of a closed tour that starts at f's subgoal
+  cell, visits every node of the skeleton of the ground-truth free space inside f's
+  components and comes back (a TSP over the skeleton's shortest-path metric).
+
+Which free space. ``gt_free`` should be the scene's *navigable* map (free space eroded by the
+agent radius, ``GroundTruthMaps.navigable``): the unknown region is then where the robot
+could go, and the skeleton runs where it would drive. Raw floor (``occupancy == 2``) works
+too but lets paths and tours squeeze through gaps narrower than the robot.
+
+Why edge connectivity (not 8). Distances come from ``navkit.geodesic``, whose fast marching
+front passes only through cell edges (a corner-only contact is no passage). Components and
+adjacency use the same rule, so P_S = 1 always comes with a finite R_S.
+
+The skeleton and its graph are computed once per scene (:class:`SceneLabeller`):
+``skimage.morphology.skeletonize`` of ``gt_free``, and a weighted pixel graph over its pixels
+with *m-adjacency* (edge neighbours at one cell width, diagonal neighbours at sqrt(2) cell
+widths only where the two pixels share no edge neighbour on the skeleton). Plain
+8-adjacency would close little triangles at every junction, so a skeleton that is a tree would
+not give a tree graph and the doubled-tree identity below would fail.
+
+R_E, per frontier (only the restricted subgraph is touched):
+
+1. the skeleton pixels inside f's components and the pixel graph restricted to them; its
+   connected pieces;
+2. the nodes to visit: pixels that are junctions or endpoints of the whole skeleton, pixels
+   whose degree inside the components is not 2 (where the skeleton leaves the components:
+   its ends as seen from f), one pixel of any piece that is a pure cycle, and each piece's
+   attachment pixel (below);
+3. the start node (f's subgoal cell) joins each piece at the piece's pixel nearest to it
+   through the components (fast marching from the subgoal through the components and f's
+   cells); the edge's weight is that distance. A piece the subgoal cannot reach that way is
+   joined by its distance from f's nearest cell; a piece unreachable even so is left out;
+4. degree-2 chains between nodes are contracted (edge weight = the chain's length), so the
+   shortest-path metric between nodes is a Dijkstra (``scipy.sparse.csgraph``) over a graph
+   of nodes only;
+5. at most ``max_tsp_nodes`` nodes (start included) enter the TSP: beyond that, the start and
+   then repeatedly the node farthest (in the metric) from those already chosen
+   (farthest-point sampling, deterministic); the far ends of the skeleton are kept, nodes in
+   between dropped (a tour of a subset, shortcutting the full tour, is never longer);
+6. the tour: exact (``python_tsp.exact.solve_tsp_dynamic_programming``) up to
+   ``exact_tsp_max_nodes`` nodes; beyond that the preorder walk of the metric's minimum
+   spanning tree (a 2-approximation, and optimal when the skeleton is a tree) improved by
+   iterated 2-opt: best-improvement 2-opt, then :data:`TOUR_KICKS` seeded double-bridge
+   restarts, keeping the best (vectorised here: python-tsp's own local search spends about
+   0.15 s per 60-node tour re-summing tours in Python). Quality is bounded by the MST weight,
+   a lower bound on any tour; ``FrontierLabels.tour_to_mst`` holds the ratio (between 1 and
+   2 by construction; exactly 2 on a tree, where the optimum is the doubled tree).
+
+Special cases: a component of a single cell costs two cell widths (``2 * resolution``); a
+component holding no skeleton pixel costs twice the farthest travel distance from the
+subgoal into it (there and back to its far end); a frontier with no unknown component has
+P_S = 0 and R_E = 0 (nothing lies behind it). Costs of several components add up (tours of
+separate components meet only at the start).
+
+Key property (tested): where f's components hold a skeleton that is a tree, R_E equals twice
+the sum of its edge lengths plus twice the subgoal's distance to the skeleton.
+
+Caps, so no sample stalls: ``max_tsp_nodes`` (default :data:`MAX_TSP_NODES`), the exact
+solver's size :data:`EXACT_TSP_MAX_NODES` (python-tsp's Held-Karp takes about 12 ms at 10
+nodes but 90 ms at 12 and triples per node), and 2-opt moves (at most n^2 per run, each
+strictly shortening the tour). Everything is deterministic for a given ``seed``.
+:meth:`SceneLabeller.attrs` lists the parameters for the dataset's attributes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from python_tsp.exact import solve_tsp_dynamic_programming
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
+from skimage.morphology import skeletonize
+
+from navkit.errors import NavkitError
+from navkit.geodesic import distance_field
+from navkit.grid import GridSpec
+
+#: Most nodes (start included) a frontier's TSP sees; more are farthest-point subsampled.
+MAX_TSP_NODES = 60
+#: Largest TSP solved exactly (python-tsp's dynamic programme); larger ones use 2-opt.
+EXACT_TSP_MAX_NODES = 10
+#: Double-bridge restarts of the iterated 2-opt used beyond the exact solver's size.
+TOUR_KICKS = 8
+#: Metres the first fast-marching pass looks for attachment pixels (most lie within it).
+ATTACH_SEARCH_RADIUS = 2.0
+
+_FOUR = ndimage.generate_binary_structure(2, 1)
+_EDGE_OFFSETS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
+
+
+@dataclass(frozen=True)
+class FrontierLabels:
+    """Labels of K frontiers, in the order they were given.
+
+    Attributes
+    ----------
+    ps : float64 (K,)
+        1.0 or 0.0; ``nan`` for frontiers that were not labelled (unreachable).
+    rs : float64 (K,)
+        Metres; ``nan`` where ``ps != 1``.
+    re : float64 (K,)
+        Metres; ``nan`` where ``ps != 0``.
+    tsp_nodes : int64 (K,)
+        Nodes (start included) the exploration tour had to visit before the cap; 0 where no
+        tour was solved.
+    tsp_capped : bool (K,)
+        Whether those nodes were subsampled to ``max_tsp_nodes``.
+    tsp_exact : bool (K,)
+        Whether the tour came from the exact solver (trivial tours of <= 3 nodes count).
+    tour_to_mst : float64 (K,)
+        Tour length / MST weight of its metric (lower bound); ``nan`` where no tour.
+    """
+
+    ps: np.ndarray
+    rs: np.ndarray
+    re: np.ndarray
+    tsp_nodes: np.ndarray
+    tsp_capped: np.ndarray
+    tsp_exact: np.ndarray
+    tour_to_mst: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.ps.shape[0])
+
+
+@dataclass(frozen=True)
+class Tour:
+    """A closed tour: its length, node order (starting at node 0) and how it was found."""
+
+    length: float
+    order: tuple[int, ...]
+    exact: bool
+    mst_weight: float
+
+
+def solve_closed_tour(distance, *, exact_max_nodes: int = EXACT_TSP_MAX_NODES, seed: int = 0,
+                      kicks: int = TOUR_KICKS) -> Tour:
+    """Shortest closed tour through all nodes of a symmetric metric (a TSP), from node 0.
+
+    Parameters
+    ----------
+    distance : float ndarray (n, n)
+        Symmetric, finite, zero diagonal (a shortest-path metric).
+    exact_max_nodes : int
+        Up to this many nodes the tour is exact (python-tsp's dynamic programme); beyond,
+        an iterated 2-opt from the MST preorder walk (module docstring).
+    seed : int
+        Seeds the random double-bridge kicks of the iterated 2-opt.
+    kicks : int
+        Restarts of 2-opt from a kicked copy of the best tour (0: plain 2-opt).
+
+    Examples
+    --------
+    >>> d = np.array([[0., 1., 2.], [1., 0., 1.], [2., 1., 0.]])
+    >>> solve_closed_tour(d).length
+    4.0
+    """
+    distance = np.asarray(distance, dtype=np.float64)
+    n = distance.shape[0]
+    if distance.shape != (n, n) or not np.all(np.isfinite(distance)):
+        raise NavkitError(f"distance must be a finite square matrix, got shape {distance.shape}")
+    if n <= 1:
+        return Tour(0.0, tuple(range(n)), True, 0.0)
+    mst = _mst(distance)
+    mst_weight = float(mst.sum())
+    if n <= 3:
+        order = tuple(range(n))
+        return Tour(_tour_length(distance, order), order, True, mst_weight)
+    if n <= exact_max_nodes:
+        order, length = solve_tsp_dynamic_programming(distance)
+        return Tour(float(length), tuple(int(i) for i in order), True, mst_weight)
+    # The MST's preorder walk shortcuts the doubled MST: at most 2x optimal, and exactly
+    # optimal on a tree metric, which is what most skeleton pieces give.
+    start = csgraph.depth_first_order(mst, 0, directed=False, return_predecessors=False)
+    best = _two_opt(distance, np.asarray(start, dtype=np.int64))
+    best_length = _tour_length(distance, best)
+    rng = np.random.default_rng(seed)
+    for _ in range(kicks):
+        # Double bridge: A B C D -> A C B D, a move 2-opt cannot undo in one step.
+        cut = np.sort(rng.choice(np.arange(1, n), 3, replace=False))
+        kicked = np.concatenate([best[:cut[0]], best[cut[1]:cut[2]], best[cut[0]:cut[1]], best[cut[2]:]])
+        kicked = _two_opt(distance, kicked)
+        length = _tour_length(distance, kicked)
+        if length < best_length - 1e-12:
+            best, best_length = kicked, length
+    return Tour(best_length, tuple(int(i) for i in best), False, mst_weight)
+
+
+def _two_opt(distance: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Best-improvement 2-opt, every move's gain evaluated at once; node ``order[0]`` stays first.
+
+    Written out because python-tsp's ``solve_tsp_local_search`` re-sums the whole tour for
+    each of its O(n^2) neighbours in Python (about 0.15 s per 60-node tour here), while the
+    gains of all 2-opt moves are one vectorised expression.
+    """
+    n = order.size
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
+    i, j = i[keep], j[keep]
+    order = order.copy()
+    for _ in range(n * n):                      # each move shortens the tour; bound the loop anyway
+        a, b, c, e = order[i], order[i + 1], order[j], order[(j + 1) % n]
+        gain = distance[a, b] + distance[c, e] - distance[a, c] - distance[b, e]
+        k = int(np.argmax(gain))
+        if not gain[k] > 1e-12:
+            break
+        order[i[k] + 1:j[k] + 1] = order[i[k] + 1:j[k] + 1][::-1].copy()
+    return order
+
+
+def _mst(distance: np.ndarray) -> sparse.csr_matrix:
+    # csgraph reads 0 as "no edge": distinct nodes at zero distance still need an edge.
+    tiny = np.where(np.eye(distance.shape[0], dtype=bool), 0.0, np.maximum(distance, 1e-12))
+    return csgraph.minimum_spanning_tree(tiny)
+
+
+def _tour_length(distance: np.ndarray, order) -> float:
+    order = np.asarray(order)
+    return float(distance[order, np.roll(order, -1)].sum())
+
+
+def skeleton_graph(skeleton, *, resolution: float) -> sparse.csr_matrix:
+    """Weighted m-adjacency graph over the pixels of a skeleton, in their row-major order.
+
+    Edge neighbours weigh ``resolution``; diagonal neighbours ``sqrt(2) * resolution``, and
+    only where the two share no edge neighbour on the skeleton (which would already link
+    them), so a skeleton drawn as a tree gives a tree.
+
+    Examples
+    --------
+    >>> s = np.zeros((3, 3), dtype=bool); s[1, :] = True; s[0, 1] = True   # a T
+    >>> float(skeleton_graph(s, resolution=1.0).sum() / 2)   # three unit edges, no diagonals
+    3.0
+    """
+    skeleton = np.asarray(skeleton, dtype=bool)
+    rows, cols = skeleton.shape
+    ids = np.full((rows + 2, cols + 2), -1, dtype=np.int64)
+    ids[1:-1, 1:-1][skeleton] = np.arange(int(skeleton.sum()))
+    on = ids >= 0
+    heads, tails, weights = [], [], []
+    core = (slice(1, -1), slice(1, -1))
+
+    def shifted(dr, dc):
+        return (slice(1 + dr, rows + 1 + dr), slice(1 + dc, cols + 1 + dc))
+
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        pair = on[core] & on[shifted(dr, dc)]
+        if dr and dc:
+            # The two pixels sharing an edge with both ends of the diagonal.
+            pair &= ~on[shifted(dr, 0)] & ~on[shifted(0, dc)]
+        heads.append(ids[core][pair])
+        tails.append(ids[shifted(dr, dc)][pair])
+        weights.append(np.full(int(pair.sum()), resolution * (np.sqrt(2.0) if dr and dc else 1.0)))
+    head, tail, weight = (np.concatenate(a) for a in (heads, tails, weights))
+    n = int(skeleton.sum())
+    graph = sparse.coo_matrix((np.r_[weight, weight], (np.r_[head, tail], np.r_[tail, head])), shape=(n, n))
+    return graph.tocsr()
+
+
+class SceneLabeller:
+    """Labels frontiers of partial maps of one scene; holds the scene's skeleton and graph.
+
+    Parameters
+    ----------
+    gt_free : bool ndarray (R, C)
+        Ground-truth free space; pass the navigable map (module docstring).
+    resolution : float
+        Metres per cell.
+    max_tsp_nodes : int
+        Cap on a tour's nodes (start included); see the module docstring, step 5.
+    exact_tsp_max_nodes : int
+        Largest tour solved exactly.
+    seed : int
+        Seed of the double-bridge kicks of the heuristic tour search.
+
+    Attributes
+    ----------
+    skeleton : bool ndarray (R, C)
+        ``skeletonize(gt_free)``.
+    graph : scipy.sparse.csr_matrix
+        :func:`skeleton_graph` of it (metres), nodes = skeleton pixels in row-major order.
+    """
+
+    def __init__(self, gt_free, *, resolution: float, max_tsp_nodes: int = MAX_TSP_NODES,
+                 exact_tsp_max_nodes: int = EXACT_TSP_MAX_NODES, seed: int = 0):
+        gt_free = np.asarray(gt_free)
+        if gt_free.ndim != 2 or gt_free.dtype != bool:
+            raise NavkitError(f"gt_free must be a 2-D bool grid (e.g. gt.navigable), got "
+                              f"{gt_free.dtype} of shape {gt_free.shape}")
+        if not resolution > 0:
+            raise NavkitError(f"resolution must be positive metres per cell, got {resolution}")
+        if int(max_tsp_nodes) < 2:
+            raise NavkitError(f"max_tsp_nodes must be at least 2 (the start and one node), got {max_tsp_nodes}")
+        self.gt_free = gt_free.copy()
+        self.gt_free.setflags(write=False)
+        self.resolution = float(resolution)
+        self.max_tsp_nodes = int(max_tsp_nodes)
+        self.exact_tsp_max_nodes = int(exact_tsp_max_nodes)
+        self.seed = int(seed)
+        self.skeleton = skeletonize(gt_free)
+        self.skeleton.setflags(write=False)
+        self._pixel_id = np.full(gt_free.shape, -1, dtype=np.int64)
+        self._pixel_id[self.skeleton] = np.arange(int(self.skeleton.sum()))
+        self.graph = skeleton_graph(self.skeleton, resolution=self.resolution)
+        self._degree = np.diff(self.graph.indptr)
+        upper = sparse.triu(self.graph, k=1).tocoo()
+        self._edge_head, self._edge_tail = upper.row.astype(np.int64), upper.col.astype(np.int64)
+        self._edge_weight = upper.data
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.gt_free.shape
+
+    def attrs(self) -> dict:
+        """The labelling parameters, for a dataset's attributes."""
+        return {"connectivity": 4, "max_tsp_nodes": self.max_tsp_nodes,
+                "exact_tsp_max_nodes": self.exact_tsp_max_nodes, "seed": self.seed,
+                "tour_kicks": TOUR_KICKS,
+                "single_cell_cost": "2 * resolution",
+                "no_skeleton_cost": "2 * farthest travel distance from the subgoal"}
+
+    # ------------------------------------------------------------------ public entry point
+
+    def label(self, observed, frontiers, goal_cell, *, only_reachable: bool = True) -> FrontierLabels:
+        """Labels of each frontier of a partial map.
+
+        Parameters
+        ----------
+        observed : bool ndarray (R, C)
+            Cells the partial map has observed (``occupancy != 0``).
+        frontiers : sequence of Frontier
+            Objects with ``cells`` (n, 2), ``subgoal_cell`` and ``reachable``
+            (``FrontierSet.frontiers``).
+        goal_cell : (row, col)
+        only_reachable : bool
+            Leave frontiers with ``reachable=False`` unlabelled (all ``nan``): the planner never
+            picks them, and labelling costs time.
+
+        Returns
+        -------
+        FrontierLabels
+        """
+        observed = np.asarray(observed)
+        if observed.shape != self.shape or observed.dtype != bool:
+            raise NavkitError(f"observed must be a bool grid of the scene's shape {self.shape}, got "
+                              f"{observed.dtype} of shape {observed.shape}")
+        goal = _cell(goal_cell, self.shape, "goal_cell")
+        unknown = self.gt_free & ~observed
+        components, count = ndimage.label(unknown, structure=_FOUR)
+        sizes = np.bincount(components.ravel(), minlength=count + 1)
+        boxes = ndimage.find_objects(components)
+        goal_components = set(_touching(components, np.array([goal])).tolist())
+        if components[goal[0], goal[1]]:
+            goal_components.add(int(components[goal[0], goal[1]]))
+        scene = _Scratch(components=components, sizes=sizes, boxes=boxes)
+
+        k = len(frontiers)
+        ps, rs, re = np.full(k, np.nan), np.full(k, np.nan), np.full(k, np.nan)
+        nodes, capped, exact = np.zeros(k, np.int64), np.zeros(k, bool), np.zeros(k, bool)
+        ratio = np.full(k, np.nan)
+        for i, frontier in enumerate(frontiers):
+            if only_reachable and not frontier.reachable:
+                continue
+            cells = _cells(frontier.cells, self.shape)
+            subgoal = _cell(frontier.subgoal_cell, self.shape, "subgoal_cell")
+            touched = [int(c) for c in _touching(components, cells)]
+            if goal_components.intersection(touched):
+                ps[i] = 1.0
+                rs[i] = self._success_cost(scene, goal_components, cells, goal)
+            else:
+                ps[i] = 0.0
+                re[i], tour, n_nodes = self._exploration_cost(scene, touched, cells, subgoal)
+                if tour is not None:
+                    nodes[i], capped[i], exact[i] = n_nodes, n_nodes > self.max_tsp_nodes, tour.exact
+                    ratio[i] = tour.length / tour.mst_weight if tour.mst_weight > 0 else np.nan
+        return FrontierLabels(ps, rs, re, nodes, capped, exact, ratio)
+
+    # ------------------------------------------------------------------ the two costs
+
+    def _success_cost(self, scene, goal_components, cells, goal) -> float:
+        if (cells == goal).all(axis=1).any():
+            return 0.0
+        if scene.goal_field is None:
+            # One field from the goal through its components serves every frontier: geodesic
+            # distance is symmetric, and on a large map one march per frontier would dominate.
+            box = _union_box([scene.boxes[c - 1] for c in goal_components], goal[None], self.shape)
+            offset = np.array([box[0].start, box[1].start])
+            passable = _member(scene.components[box], sorted(goal_components))
+            passable[goal[0] - offset[0], goal[1] - offset[1]] = True
+            field = np.full(self.shape, np.inf)
+            field[box] = distance_field(passable, [goal - offset], resolution=self.resolution)
+            scene.goal_field = field
+        # One step from a frontier cell over a cell edge, then the field to the goal.
+        rows, cols = self.shape
+        around = (cells[:, None, :] + _EDGE_OFFSETS[None]).reshape(-1, 2)
+        ok = (around[:, 0] >= 0) & (around[:, 0] < rows) & (around[:, 1] >= 0) & (around[:, 1] < cols)
+        return float(scene.goal_field[around[ok, 0], around[ok, 1]].min()) + self.resolution
+
+    def _exploration_cost(self, scene, touched, cells, subgoal):
+        """(R_E, the Tour or None, nodes before the cap)."""
+        res = self.resolution
+        single = [c for c in touched if scene.sizes[c] == 1]
+        cost = 2.0 * res * len(single)
+        rest = [c for c in touched if scene.sizes[c] > 1]
+        if not rest:
+            return cost, None, 0
+        box = _union_box([scene.boxes[c - 1] for c in rest], np.vstack([cells, subgoal]), self.shape)
+        offset = np.array([box[0].start, box[1].start])
+        comp = scene.components[box]
+        inside = _member(comp, rest)
+        local_cells, local_subgoal = cells - offset, np.asarray(subgoal) - offset
+        passable = inside.copy()
+        passable[local_cells[:, 0], local_cells[:, 1]] = True
+        passable[local_subgoal[0], local_subgoal[1]] = True
+        skeleton = self.skeleton[box] & inside
+        with_skeleton = set(np.unique(comp[skeleton]).tolist())
+        bare = [c for c in rest if c not in with_skeleton]
+        if bare:
+            # No skeleton to follow: walk to the component's far end and back.
+            field = distance_field(passable & (_member(comp, bare) | ~inside), [local_subgoal],
+                                   resolution=res)
+            far = ndimage.maximum(np.where(np.isfinite(field), field, 0.0), comp, bare)
+            cost += 2.0 * float(np.sum(far))
+        if not with_skeleton:
+            return cost, None, 0
+        tour, n_nodes = self._skeleton_tour(skeleton, passable, local_cells, local_subgoal, offset)
+        return cost + (tour.length if tour is not None else 0.0), tour, n_nodes
+
+    def _skeleton_tour(self, skeleton, passable, cells, subgoal, offset):
+        rr, cc = np.nonzero(skeleton)
+        ids = self._pixel_id[rr + offset[0], cc + offset[1]]
+        # The scene graph's edges with both ends inside, renumbered (cheaper than slicing a
+        # sparse matrix by rows and columns).
+        local = np.full(self._degree.shape[0], -1, dtype=np.int64)
+        local[ids] = np.arange(ids.shape[0])
+        head, tail = local[self._edge_head], local[self._edge_tail]
+        inside = (head >= 0) & (tail >= 0)
+        head, tail, weight = head[inside], tail[inside], self._edge_weight[inside]
+        _, piece = csgraph.connected_components(_symmetric(head, tail, weight, ids.shape[0]), directed=False)
+
+        # Attach each piece to the start at its pixel nearest the subgoal (module docstring).
+        reach = np.full(ids.shape[0], np.inf)
+        for sources, limit in (([subgoal], ATTACH_SEARCH_RADIUS), ([subgoal], None), (cells, None)):
+            missing = ~_member(piece, piece[np.isfinite(reach)])
+            if not missing.any():
+                break
+            reach = np.where(missing, self._reach(passable, np.asarray(sources), limit, rr, cc), reach)
+        order = np.lexsort((reach, piece))
+        first = order[np.r_[0, np.flatnonzero(np.diff(piece[order])) + 1]]
+        first = first[np.isfinite(reach[first])]
+        if first.size == 0:
+            return None, 0
+        keep = _member(piece, piece[first])
+
+        degree_inside = np.bincount(head, minlength=ids.shape[0]) + np.bincount(tail, minlength=ids.shape[0])
+        is_node = (self._degree[ids] != 2) | (degree_inside != 2)
+        is_node[first] = True
+        is_node &= keep
+        # A piece that is a bare cycle has no junction or end: its attachment pixel stands in.
+        node_index = np.full(ids.shape[0], -1, dtype=np.int64)
+        node_index[is_node] = np.arange(int(is_node.sum()))
+        graph = _contract(head, tail, weight, is_node, node_index, keep)
+        n = int(is_node.sum())
+        start = n
+        edges = graph + [(np.full(first.size, start), node_index[first], reach[first])]
+        metric_graph = _graph_from_edges(edges, n + 1)
+        chosen, distance = self._choose_nodes(metric_graph, start, n + 1)
+        tour = solve_closed_tour(distance, exact_max_nodes=self.exact_tsp_max_nodes, seed=self.seed)
+        return tour, n + 1
+
+    def _reach(self, passable, sources, limit, rr, cc):
+        """Travel distance from the sources to the cells (rr, cc); ``inf`` beyond ``limit``."""
+        if limit is None:
+            return distance_field(passable, sources, resolution=self.resolution)[rr, cc]
+        # A path no longer than the limit stays within that Euclidean radius of its source, so
+        # marching over that window alone is exact, and far cheaper than the whole box.
+        pad = int(np.ceil(limit / self.resolution)) + 1
+        r0, c0 = np.maximum(sources.min(axis=0) - pad, 0)
+        r1, c1 = np.minimum(sources.max(axis=0) + pad + 1, passable.shape)
+        field = distance_field(passable[r0:r1, c0:c1], sources - [r0, c0], resolution=self.resolution,
+                               max_distance=limit)
+        out = np.full(rr.shape, np.inf)
+        inside = (rr >= r0) & (rr < r1) & (cc >= c0) & (cc < c1)
+        out[inside] = field[rr[inside] - r0, cc[inside] - c0]
+        return out
+
+    def _choose_nodes(self, metric_graph, start, n):
+        """Indices of the nodes entering the TSP (start first) and their distance matrix."""
+        # One Dijkstra call from every node: nodes are junctions and ends only (hundreds at
+        # most), so the full matrix is cheap, cheaper than one call per sampled node.
+        distance = csgraph.dijkstra(metric_graph, directed=False)
+        if n <= self.max_tsp_nodes:
+            order = np.r_[start, np.arange(start)]
+            return order, distance[np.ix_(order, order)]
+        chosen = [start]
+        nearest = distance[start].copy()
+        while len(chosen) < self.max_tsp_nodes:
+            chosen.append(int(np.argmax(nearest)))
+            nearest = np.minimum(nearest, distance[chosen[-1]])
+        chosen = np.asarray(chosen)
+        return chosen, distance[np.ix_(chosen, chosen)]
+
+
+@dataclass
+class _Scratch:
+    """What one partial map's frontiers share."""
+
+    components: np.ndarray
+    sizes: np.ndarray
+    boxes: list
+    goal_field: np.ndarray | None = None
+
+
+def _symmetric(head, tail, weight, n) -> sparse.csr_matrix:
+    return sparse.coo_matrix((np.r_[weight, weight], (np.r_[head, tail], np.r_[tail, head])),
+                             shape=(n, n)).tocsr()
+
+
+def _contract(head, tail, weight, is_node, node_index, keep):
+    """Edges (a, b, w) between nodes, degree-2 chains between them summed into one edge.
+
+    ``head``, ``tail``, ``weight``: each undirected pixel edge once.
+    """
+    live = keep[head] & keep[tail]
+    head, tail, weight = head[live], tail[live], weight[live]
+    chain = ~is_node & keep
+    label = np.full(is_node.shape[0], -1, dtype=np.int64)
+    if chain.any():
+        chain_id = np.cumsum(chain) - 1
+        on_chain = chain[head] & chain[tail]
+        graph = _symmetric(chain_id[head[on_chain]], chain_id[tail[on_chain]], weight[on_chain],
+                           int(chain.sum()))
+        label[chain] = csgraph.connected_components(graph, directed=False)[1]
+    both_nodes = is_node[head] & is_node[tail]
+    both_chain = chain[head] & chain[tail]
+    mixed = ~both_nodes & ~both_chain
+    edges = [(node_index[head[both_nodes]], node_index[tail[both_nodes]], weight[both_nodes])]
+    if mixed.any():
+        n_chains = int(label.max()) + 1
+        length = np.bincount(label[head[both_chain]], weights=weight[both_chain], minlength=n_chains)
+        h, t, w = head[mixed], tail[mixed], weight[mixed]
+        chain_end = np.where(chain[h], h, t)
+        node_end = np.where(chain[h], t, h)
+        which = label[chain_end]
+        order = np.argsort(which, kind="stable")
+        which, node_end, w = which[order], node_end[order], w[order]
+        # Every chain is a path with exactly two ends, each next to a node (pure cycles got a
+        # node of their own), so its mixed edges come in pairs.
+        counts = np.bincount(which, minlength=n_chains)
+        pairs = np.flatnonzero(counts == 2)
+        starts = np.searchsorted(which, pairs)
+        a, b = node_index[node_end[starts]], node_index[node_end[starts + 1]]
+        total = length[pairs] + w[starts] + w[starts + 1]
+        loop = a == b
+        edges.append((a[~loop], b[~loop], total[~loop]))
+    return edges
+
+
+def _graph_from_edges(edges, n):
+    head = np.concatenate([e[0] for e in edges]).astype(np.int64)
+    tail = np.concatenate([e[1] for e in edges]).astype(np.int64)
+    weight = np.concatenate([e[2] for e in edges]).astype(np.float64)
+    lo, hi = np.minimum(head, tail), np.maximum(head, tail)
+    # Parallel chains between two nodes: keep the shortest (a sparse matrix would add them).
+    order = np.lexsort((weight, hi, lo))
+    lo, hi, weight = lo[order], hi[order], weight[order]
+    first = np.r_[True, (np.diff(lo) != 0) | (np.diff(hi) != 0)]
+    lo, hi, weight = lo[first], hi[first], weight[first]
+    return sparse.coo_matrix((weight, (lo, hi)), shape=(n, n)).tocsr()
+
+
+def _member(labels, wanted) -> np.ndarray:
+    """``np.isin(labels, wanted)`` for non-negative integer labels, by a lookup table (faster)."""
+    table = np.zeros(int(labels.max(initial=0)) + 1, dtype=bool)
+    wanted = np.asarray(wanted, dtype=np.int64)
+    table[wanted[wanted < table.size]] = True
+    return table[labels]
+
+
+def _touching(components, cells) -> np.ndarray:
+    """Labels (> 0) of components sharing an edge with any of ``cells``."""
+    rows, cols = components.shape
+    around = (cells[:, None, :] + _EDGE_OFFSETS[None]).reshape(-1, 2)
+    ok = (around[:, 0] >= 0) & (around[:, 0] < rows) & (around[:, 1] >= 0) & (around[:, 1] < cols)
+    labels = components[around[ok, 0], around[ok, 1]]
+    return np.unique(labels[labels > 0])
+
+
+def _union_box(boxes, cells, shape):
+    """Slices covering the component boxes and the given cells, one cell of margin."""
+    r0 = min([b[0].start for b in boxes] + [int(cells[:, 0].min())])
+    r1 = max([b[0].stop for b in boxes] + [int(cells[:, 0].max()) + 1])
+    c0 = min([b[1].start for b in boxes] + [int(cells[:, 1].min())])
+    c1 = max([b[1].stop for b in boxes] + [int(cells[:, 1].max()) + 1])
+    return (slice(max(r0 - 1, 0), min(r1 + 1, shape[0])), slice(max(c0 - 1, 0), min(c1 + 1, shape[1])))
+
+
+def _cell(cell, shape, what) -> np.ndarray:
+    cell = np.asarray(cell).reshape(-1)
+    if cell.size != 2:
+        raise NavkitError(f"{what} must be one (row, col) pair, got {cell.tolist()}")
+    row, col = int(cell[0]), int(cell[1])
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
+        raise NavkitError(f"{what} ({row}, {col}) lies off the {shape[0]} x {shape[1]} grid; "
+                          "convert world points with the map's GridSpec")
+    return np.array([row, col], dtype=np.int64)
+
+
+def _cells(cells, shape) -> np.ndarray:
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if cells.shape[0] == 0:
+        raise NavkitError("a frontier has no cells; build frontiers with navkit.frontiers.extract_frontiers")
+    if (cells < 0).any() or (cells[:, 0] >= shape[0]).any() or (cells[:, 1] >= shape[1]).any():
+        raise NavkitError(f"a frontier has cells off the {shape[0]} x {shape[1]} grid; "
+                          "were the frontiers extracted from a map of this scene?")
+    return cells
+
+
+def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cache: SceneLabeller | None = None):
+    """``(ps, rs, re)`` of each frontier (see :class:`SceneLabeller`; pass ``cache`` to reuse it).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as F
+    >>> free = np.ones((1, 6), dtype=bool)
+    >>> seen = np.zeros((1, 6), dtype=bool); seen[0, :2] = True
+    >>> f = F(cells=np.array([[0, 1]]), subgoal_cell=(0, 1), reachable=True)
+    >>> ps, rs, re = label_frontiers(gt_free=free, observed=seen, frontiers=[f], goal_cell=(0, 5),
+    ...                              resolution=1.0)
+    >>> float(ps[0]), round(float(rs[0]), 6)
+    (1.0, 4.0)
+    """
+    if cache is None:
+        cache = SceneLabeller(gt_free, resolution=resolution)
+    elif cache.shape != np.shape(gt_free) or cache.resolution != float(resolution):
+        raise NavkitError("cache was built for another grid; build a SceneLabeller from this gt_free")
+    labels = cache.label(observed, frontiers, goal_cell)
+    return labels.ps, labels.rs, labels.re
+
+
+# ---------------------------------------------------------------------- training samples
+
+
+def goal_offset_map(frontiers, goal_xz, grid: GridSpec, *, only_reachable: bool = True) -> np.ndarray:
+    """float32 (2, R, C): goal x - subgoal x and goal z - subgoal z (metres) on each frontier's
+    cells, 0 elsewhere: the U-Net's goal channels (DESIGN.md section 4). The planner must build
+    its input with this same function."""
+    out = np.zeros((2, grid.rows, grid.cols), dtype=np.float32)
+    gx, gz = float(goal_xz[0]), float(goal_xz[1])
+    for frontier in frontiers:
+        if only_reachable and not frontier.reachable:
+            continue
+        cells = _cells(frontier.cells, grid.shape)
+        sx, sz = grid.cell_centre(*frontier.subgoal_cell)
+        out[0, cells[:, 0], cells[:, 1]] = gx - float(sx)
+        out[1, cells[:, 0], cells[:, 1]] = gz - float(sz)
+    return out
+
+
+def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, goal_xz, grid: GridSpec) -> dict:
+    """The arrays of one training tuple (docs/contracts.md, "Dataset artifact"), without the
+    per-sample scalars (``robot``, ``goal``, ``episode``, ``step``) the caller adds.
+
+    Parameters
+    ----------
+    occupancy, semantic : uint8 (R, C)
+        The partial map.
+    frontier_set : FrontierSet
+        Its frontiers; ``labels`` must follow the order of ``frontier_set.frontiers``.
+    labels : FrontierLabels
+        From :meth:`SceneLabeller.label`.
+    goal_xz : (x, z) world metres
+    grid : GridSpec
+
+    Returns
+    -------
+    dict
+        ``occupancy``, ``semantic`` (R, C) uint8; ``goal_map`` (2, R, C) float32;
+        ``label_ps``, ``label_rs``, ``label_re`` (R, C) float32 (0 off the masks);
+        ``mask_ps`` (cells of labelled frontiers), ``mask_rs`` (of those with P_S = 1),
+        ``mask_re`` (P_S = 0) (R, C) bool. Only reachable, labelled frontiers appear.
+    """
+    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
+    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
+        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
+                          f"the grid's shape {grid.shape}")
+    frontiers = list(frontier_set.frontiers)
+    if len(labels) != len(frontiers):
+        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
+    shape = grid.shape
+    label_ps, label_rs, label_re = (np.zeros(shape, np.float32) for _ in range(3))
+    mask_ps, mask_rs, mask_re = (np.zeros(shape, bool) for _ in range(3))
+    labelled = []
+    for frontier, ps, rs, re in zip(frontiers, labels.ps, labels.rs, labels.re):
+        if not frontier.reachable or np.isnan(ps):
+            continue
+        labelled.append(frontier)
+        r, c = _cells(frontier.cells, shape).T
+        label_ps[r, c], mask_ps[r, c] = ps, True
+        if ps == 1.0:
+            label_rs[r, c], mask_rs[r, c] = rs, True
+        else:
+            label_re[r, c], mask_re[r, c] = re, True
+    return {"occupancy": occupancy.astype(np.uint8), "semantic": semantic.astype(np.uint8),
+            "goal_map": goal_offset_map(labelled, goal_xz, grid),
+            "label_ps": label_ps, "label_rs": label_rs, "label_re": label_re,
+            "mask_ps": mask_ps, "mask_rs": mask_rs, "mask_re": mask_re}

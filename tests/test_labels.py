@@ -1,0 +1,407 @@
+"""Frontier labels (navkit.labels) on hand-made grids with answers known from their geometry."""
+
+import itertools
+import random
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from navkit.errors import NavkitError
+from navkit.grid import GridSpec
+from navkit.labels import (FrontierLabels, SceneLabeller, label_frontiers, make_sample,
+                           solve_closed_tour)
+
+RES = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class F:
+    """Stand-in with the fields of navkit.frontiers.Frontier."""
+
+    id: int
+    cells: np.ndarray
+    size: int
+    subgoal_cell: tuple
+    reachable: bool = True
+
+
+def frontier(cells, subgoal=None, *, id=1, reachable=True):
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    subgoal = tuple(int(v) for v in (cells[len(cells) // 2] if subgoal is None else subgoal))
+    return F(id, cells, len(cells), subgoal, reachable)
+
+
+def two_way_map():
+    """A start room with an east corridor to the goal and a north door into a closed room.
+
+    Observed: the start room, the corridor's first two columns and the door's lower two rows.
+    """
+    free = np.zeros((30, 42), dtype=bool)
+    free[12:21, 2:11] = True          # start room
+    free[15:18, 11:39] = True         # corridor east, 3 wide, to the goal at (16, 37)
+    free[9:12, 5:8] = True            # door north
+    free[2:9, 2:13] = True            # closed north room
+    observed = np.zeros_like(free)
+    observed[12:21, 2:11] = True
+    observed[15:18, 11:13] = True
+    observed[10:12, 5:8] = True
+    east = frontier([(15, 12), (16, 12), (17, 12)], id=1)
+    north = frontier([(10, 5), (10, 6), (10, 7)], id=2)
+    return free, observed, [east, north], (16, 37)
+
+
+def test_ps_is_one_through_the_corridor_and_zero_into_the_closed_room():
+    free, observed, frontiers, goal = two_way_map()
+    labels = SceneLabeller(free, resolution=RES).label(observed, frontiers, goal)
+    assert labels.ps.tolist() == [1.0, 0.0]
+    assert np.isnan(labels.re[0]) and np.isnan(labels.rs[1])
+    assert labels.re[1] > 0
+
+
+def test_rs_is_the_corridor_length():
+    free, observed, frontiers, goal = two_way_map()
+    labels = SceneLabeller(free, resolution=RES).label(observed, frontiers[:1], goal)
+    # Straight down the corridor: 37 - 12 = 25 cells (fast marching from the goal's point
+    # source: up to 0.35 cells long, never short).
+    assert 25 * RES - 1e-9 <= labels.rs[0] <= 25.4 * RES
+
+
+def test_rs_round_a_bend_matches_the_centre_line():
+    # One-cell corridor: east 20 cells, then south 15 cells (edge connectivity: no shortcut).
+    free = np.zeros((20, 26), dtype=bool)
+    free[2, 2:23] = True
+    free[2:18, 22] = True
+    observed = np.zeros_like(free)
+    observed[2, 2:4] = True
+    labels = SceneLabeller(free, resolution=RES).label(observed, [frontier([(2, 3)])], (17, 22))
+    assert labels.ps[0] == 1.0
+    assert labels.rs[0] == pytest.approx((19 + 15) * RES, rel=0.02)
+
+
+def test_goal_next_to_the_component_counts_as_reached():
+    free = np.zeros((5, 12), dtype=bool)
+    free[2, 1:11] = True
+    observed = np.zeros_like(free)
+    observed[2, 1:3] = True
+    observed[2, 10] = True            # the goal cell itself is already seen
+    labels = SceneLabeller(free, resolution=RES).label(observed, [frontier([(2, 2)])], (2, 10))
+    assert labels.ps[0] == 1.0
+    assert labels.rs[0] == pytest.approx(8 * RES, abs=1e-6)
+
+
+def skeleton_edges(skeleton):
+    """Independent m-adjacency edge list of a skeleton: (pixel, pixel, length in cells)."""
+    pixels = {tuple(p) for p in np.argwhere(skeleton)}
+    edges = []
+    for (r, c) in pixels:
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            q = (r + dr, c + dc)
+            if q not in pixels:
+                continue
+            if dr and dc and ((r + dr, c) in pixels or (r, c + dc) in pixels):
+                continue                  # linked already through a shared edge neighbour
+            edges.append(((r, c), q, float(np.hypot(dr, dc))))
+    return pixels, edges
+
+
+def t_map():
+    """One-cell T: bar row 5, cols 3..27; stem col 15, rows 5..22; the stem's foot seen."""
+    free = np.zeros((25, 31), dtype=bool)
+    free[5, 3:28] = True
+    free[5:23, 15] = True
+    observed = np.zeros_like(free)
+    observed[18:23, 15] = True
+    return free, observed, frontier([(18, 15)]), (22, 15)
+
+
+def test_re_on_a_t_is_the_doubled_tree_walk():
+    free, observed, f, goal = t_map()
+    labeller = SceneLabeller(free, resolution=RES)
+    assert np.array_equal(labeller.skeleton, free)     # a one-cell line is its own skeleton
+    labels = labeller.label(observed, [f], goal)
+    # Unknown stem rows 6..17 up to the junction at row 5: 12 edges; the bar: 24 edges;
+    # the subgoal sits one cell below the stem's unknown end.
+    expected = 2 * (12 + 24) * RES + 2 * 1 * RES
+    assert labels.ps[0] == 0.0
+    assert labels.re[0] == pytest.approx(expected, abs=1e-6)
+    assert labels.tsp_exact[0]
+
+
+@pytest.mark.parametrize("exact_max", [10, 3])
+def test_re_on_a_plus_is_the_doubled_tree_walk_exact_and_heuristic(exact_max):
+    free = np.zeros((31, 31), dtype=bool)
+    free[12, 3:28] = True
+    free[3:28, 15] = True
+    observed = np.zeros_like(free)
+    observed[20:28, 15] = True
+    labeller = SceneLabeller(free, resolution=RES, exact_tsp_max_nodes=exact_max)
+    labels = labeller.label(observed, [frontier([(20, 15)])], (27, 15))
+    # Arms from the junction (12, 15): north 9, west 12, east 12, south to row 19: 7.
+    expected = 2 * (9 + 12 + 12 + 7) * RES + 2 * RES
+    assert labels.re[0] == pytest.approx(expected, abs=1e-6)
+    assert labels.tsp_nodes[0] == 6                     # 4 ends, the junction, the start
+    assert bool(labels.tsp_exact[0]) == (exact_max >= 6)
+
+
+def test_re_on_a_wide_t_is_the_doubled_skeleton_plus_the_approach():
+    free = np.zeros((30, 31), dtype=bool)
+    free[4:7, 3:28] = True                # bar, 3 wide
+    free[5:27, 14:17] = True              # stem, 3 wide
+    observed = np.zeros_like(free)
+    observed[22:27, 14:17] = True
+    f = frontier([(22, 14), (22, 15), (22, 16)], subgoal=(22, 15))
+    labeller = SceneLabeller(free, resolution=RES)
+    inside = labeller.skeleton & ~observed
+    pixels, edges = skeleton_edges(inside)
+    # Preconditions of the identity: the skeleton in the unknown part is one tree, and it runs
+    # down the stem's centre line to the cell just above the subgoal.
+    assert len(edges) == len(pixels) - 1
+    assert (21, 15) in pixels
+    labels = labeller.label(observed, [f], (26, 15))
+    expected = 2 * sum(w for _, _, w in edges) * RES + 2 * 1 * RES
+    assert labels.re[0] == pytest.approx(expected, abs=1e-6)
+
+
+def test_single_cell_component_costs_two_cell_widths():
+    free = np.zeros((5, 8), dtype=bool)
+    free[2, 1:7] = True
+    observed = np.zeros_like(free)
+    observed[2, 1:6] = True               # only the dead end (2, 6) is unknown
+    labels = SceneLabeller(free, resolution=RES).label(observed, [frontier([(2, 5)])], (2, 1))
+    assert labels.ps[0] == 0.0
+    assert labels.re[0] == pytest.approx(2 * RES)
+
+
+def test_component_without_skeleton_costs_twice_the_farthest_reach():
+    free = np.zeros((12, 14), dtype=bool)
+    free[1:11, 1:13] = True
+    labeller = SceneLabeller(free, resolution=RES)
+    observed = free.copy()
+    observed[1, 4:9] = False              # a sliver along the top wall, far from the skeleton
+    assert not (labeller.skeleton & ~observed).any()
+    f = frontier([(2, c) for c in range(3, 10)], subgoal=(2, 6))
+    labels = labeller.label(observed, [f], (10, 12))
+    # Farthest sliver cells (1, 4) / (1, 8) from the subgoal (2, 6): about sqrt(5) cells
+    # (fast marching: up to ~0.4 cells long).
+    assert labels.re[0] == pytest.approx(2 * np.sqrt(5) * RES, abs=2 * 0.45 * RES)
+    assert labels.re[0] >= 2 * np.sqrt(5) * RES - 1e-9
+
+
+def test_frontier_with_nothing_behind_it_and_unreachable_frontier():
+    free, observed, frontiers, goal = two_way_map()
+    wall_side = frontier([(20, 4)], id=3)                 # no unknown free cell next to it
+    far = frontier([(16, 12)], id=4, reachable=False)
+    labels = SceneLabeller(free, resolution=RES).label(observed, [wall_side, far], goal)
+    assert labels.ps[0] == 0.0 and labels.re[0] == 0.0
+    assert np.isnan(labels.ps[1]) and np.isnan(labels.rs[1]) and np.isnan(labels.re[1])
+
+
+def brute_force_tour(distance):
+    n = len(distance)
+    best = np.inf
+    for perm in itertools.permutations(range(1, n)):
+        order = (0,) + perm
+        best = min(best, sum(distance[order[i], order[(i + 1) % n]] for i in range(n)))
+    return best
+
+
+def random_graph_metric(rng, n):
+    """Shortest-path metric of a random connected weighted graph on n nodes."""
+    from scipy.sparse.csgraph import shortest_path
+    w = np.zeros((n, n))
+    for i in range(1, n):                  # a random spanning tree keeps it connected
+        j = int(rng.integers(i))
+        w[i, j] = w[j, i] = rng.uniform(0.5, 3.0)
+    extra = rng.random((n, n)) < 0.3
+    extra = np.triu(extra, 1) & (w == 0)
+    w[extra] = rng.uniform(0.5, 3.0, int(extra.sum()))
+    w = np.maximum(w, w.T)
+    return shortest_path(w, directed=False)
+
+
+@pytest.mark.parametrize("n", [4, 5, 6, 7])
+def test_tour_matches_brute_force_on_random_graphs(n):
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        d = random_graph_metric(rng, n)
+        optimum = brute_force_tour(d)
+        exact = solve_closed_tour(d)
+        assert exact.exact and exact.length == pytest.approx(optimum)
+        assert sorted(exact.order) == list(range(n)) and exact.order[0] == 0
+        heuristic = solve_closed_tour(d, exact_max_nodes=0, seed=1)
+        assert not heuristic.exact
+        assert optimum - 1e-9 <= heuristic.length <= 2 * heuristic.mst_weight + 1e-9
+        assert heuristic.mst_weight <= optimum + 1e-9
+
+
+def test_heuristic_tour_is_near_exact_at_ten_nodes():
+    rng = np.random.default_rng(11)
+    excess = []
+    for _ in range(15):
+        d = random_graph_metric(rng, 10)
+        exact = solve_closed_tour(d).length            # python-tsp's dynamic programme
+        heuristic = solve_closed_tour(d, exact_max_nodes=0).length
+        assert heuristic >= exact - 1e-9
+        excess.append(heuristic / exact - 1)
+    assert max(excess) < 0.06 and np.mean(excess) < 0.01
+
+
+def test_heuristic_tour_is_optimal_on_a_tree_metric():
+    rng = np.random.default_rng(5)
+    from scipy.sparse.csgraph import shortest_path
+    n = 9
+    w = np.zeros((n, n))
+    for i in range(1, n):
+        j = int(rng.integers(i))
+        w[i, j] = w[j, i] = rng.uniform(0.5, 3.0)
+    d = shortest_path(w, directed=False)
+    tour = solve_closed_tour(d, exact_max_nodes=0)
+    assert tour.length == pytest.approx(2 * w.sum() / 2)
+    assert tour.length == pytest.approx(brute_force_tour(d))
+
+
+def comb_map(teeth=20):
+    """A spine row with one-cell teeth hanging off it: a tree skeleton with many ends."""
+    cols = 8 + 3 * teeth
+    free = np.zeros((14, cols), dtype=bool)
+    free[3, 1:cols - 2] = True            # spine, cols 1 .. cols - 3
+    for k in range(teeth):
+        free[4:10, 5 + 3 * k] = True      # teeth, rows 4..9
+    free[3:13, 3] = True                  # the way in, from the bottom
+    observed = np.zeros_like(free)
+    observed[8:13, 3] = True
+    return free, observed, frontier([(8, 3)]), (12, 3)
+
+
+def test_cap_subsamples_nodes_and_never_lengthens_the_tour():
+    free, observed, f, goal = comb_map()
+    full_labeller = SceneLabeller(free, resolution=RES, max_tsp_nodes=100)
+    assert np.array_equal(full_labeller.skeleton, free)
+    full = full_labeller.label(observed, [f], goal)
+    capped = SceneLabeller(free, resolution=RES, max_tsp_nodes=12).label(observed, [f], goal)
+    assert not full.tsp_capped[0] and capped.tsp_capped[0]
+    assert full.tsp_nodes[0] == capped.tsp_nodes[0] > 12
+    assert capped.re[0] <= full.re[0] + 1e-9
+    # The uncapped tree: spine cols 1..65 (64 edges) + leg rows 4..7 (4 edges up to the
+    # spine, from the cut above the seen part) + 20 teeth of 6 edges, plus one approach
+    # step, all doubled.
+    assert full.re[0] == pytest.approx(2 * (64 + 4 + 20 * 6) * RES + 2 * RES, abs=1e-6)
+    # Farthest-point sampling keeps the far end: the tour still reaches the last tooth
+    # (spine from col 3 to col 62, its 6 cells down, the leg, the approach; there and back).
+    assert capped.re[0] >= 2 * (4 + 59 + 6 + 1) * RES - 1e-9
+
+
+def test_labels_are_deterministic_and_leave_random_alone():
+    free, observed, f, goal = comb_map()
+    random.seed(123)
+    before = random.getstate()
+    a = SceneLabeller(free, resolution=RES, max_tsp_nodes=30, exact_tsp_max_nodes=4, seed=3)
+    first = a.label(observed, [f], goal)
+    again = a.label(observed, [f], goal)
+    other = SceneLabeller(free, resolution=RES, max_tsp_nodes=30, exact_tsp_max_nodes=4, seed=3)
+    third = other.label(observed, [f], goal)
+    assert random.getstate() == before
+    for name in ("ps", "rs", "re", "tsp_nodes", "tour_to_mst"):
+        assert np.array_equal(getattr(first, name), getattr(again, name), equal_nan=True)
+        assert np.array_equal(getattr(first, name), getattr(third, name), equal_nan=True)
+    assert not first.tsp_exact[0] and 1.0 <= first.tour_to_mst[0] <= 2.0
+
+
+def test_label_frontiers_matches_the_labeller():
+    free, observed, frontiers, goal = two_way_map()
+    ps, rs, re = label_frontiers(gt_free=free, observed=observed, frontiers=frontiers,
+                                 goal_cell=goal, resolution=RES)
+    labels = SceneLabeller(free, resolution=RES).label(observed, frontiers, goal)
+    assert np.array_equal(ps, labels.ps) and np.array_equal(rs, labels.rs, equal_nan=True)
+    assert np.array_equal(re, labels.re, equal_nan=True)
+
+
+def test_bad_inputs_say_what_to_fix():
+    free, observed, frontiers, goal = two_way_map()
+    with pytest.raises(NavkitError, match="gt_free"):
+        SceneLabeller(free.astype(np.uint8), resolution=RES)
+    labeller = SceneLabeller(free, resolution=RES)
+    with pytest.raises(NavkitError, match="observed"):
+        labeller.label(observed[:-1], frontiers, goal)
+    with pytest.raises(NavkitError, match="goal_cell"):
+        labeller.label(observed, frontiers, (99, 0))
+
+
+def test_make_sample_masks_labels_and_goal_map():
+    grid = GridSpec(origin_x=-1.0, origin_z=2.0, resolution=0.5, rows=6, cols=6)
+    occupancy = np.zeros((6, 6), np.uint8)
+    semantic = np.full((6, 6), 2, np.uint8)
+    a = frontier([(1, 1), (1, 2), (1, 3)], subgoal=(1, 2), id=1)
+    b = frontier([(4, 4), (5, 4)], subgoal=(4, 4), id=2)
+    c = frontier([(3, 0)], id=3, reachable=False)
+    fs = type("FS", (), {"frontiers": [a, b, c]})()
+    labels = FrontierLabels(ps=np.array([1.0, 0.0, np.nan]), rs=np.array([2.5, np.nan, np.nan]),
+                            re=np.array([np.nan, 4.0, np.nan]), tsp_nodes=np.zeros(3, np.int64),
+                            tsp_capped=np.zeros(3, bool), tsp_exact=np.zeros(3, bool),
+                            tour_to_mst=np.full(3, np.nan))
+    goal_xz = (1.3, 3.1)
+    s = make_sample(occupancy=occupancy, semantic=semantic, frontier_set=fs, labels=labels,
+                    goal_xz=goal_xz, grid=grid)
+    assert s["occupancy"].dtype == np.uint8 and s["semantic"].dtype == np.uint8
+    assert s["goal_map"].shape == (2, 6, 6) and s["goal_map"].dtype == np.float32
+    for name in ("label_ps", "label_rs", "label_re"):
+        assert s[name].dtype == np.float32
+    expected_ps = np.zeros((6, 6), bool)
+    expected_ps[1, 1:4] = True
+    expected_ps[4:6, 4] = True
+    assert np.array_equal(s["mask_ps"], expected_ps)
+    assert np.array_equal(s["mask_rs"], expected_ps & (np.arange(6)[:, None] == 1))
+    assert np.array_equal(s["mask_re"], expected_ps & (np.arange(6)[:, None] >= 4))
+    assert s["label_ps"][1, 2] == 1.0 and s["label_ps"][4, 4] == 0.0
+    assert s["label_rs"][1, 1] == 2.5 and s["label_re"][5, 4] == 4.0
+    assert s["label_rs"].sum() == 3 * 2.5 and s["label_re"].sum() == 2 * 4.0
+    # Subgoal (1, 2) centre: x = -1 + 2.5 * 0.5 = 0.25, z = 2 + 1.5 * 0.5 = 2.75.
+    assert s["goal_map"][:, 1, 3].tolist() == pytest.approx([1.3 - 0.25, 3.1 - 2.75])
+    # Subgoal (4, 4) centre: x = -1 + 4.5 * 0.5 = 1.25, z = 2 + 4.5 * 0.5 = 4.25.
+    assert s["goal_map"][:, 5, 4].tolist() == pytest.approx([1.3 - 1.25, 3.1 - 4.25])
+    off = ~expected_ps
+    assert not s["goal_map"][:, off].any()        # the unreachable frontier gets nothing
+
+
+def rooms_map():
+    """Four rooms (walls 1 cell, doors 3 cells) on a 40 x 40 grid, with a pillar loop."""
+    occ = np.full((40, 40), 2, np.uint8)
+    occ[[0, -1], :] = 1
+    occ[:, [0, -1]] = 1
+    occ[20, :] = 1
+    occ[:, 20] = 1
+    occ[20, 8:11] = occ[20, 28:31] = occ[6:9, 20] = occ[30:33, 20] = 2
+    occ[8:12, 8:12] = 1                    # a pillar: the skeleton loops round it
+    return occ
+
+
+def test_labels_on_random_partial_maps_obey_their_bounds():
+    from navkit.frontiers import extract_frontiers
+    occ = rooms_map()
+    free = occ == 2
+    labeller = SceneLabeller(free, resolution=RES, max_tsp_nodes=8, exact_tsp_max_nodes=5)
+    rng = np.random.default_rng(0)
+    cells = np.argwhere(free)
+    seen_any = {0: 0, 1: 0}
+    for _ in range(12):
+        centre = cells[rng.integers(len(cells))]
+        rr, cc = np.mgrid[:40, :40]
+        observed = (rr - centre[0]) ** 2 + (cc - centre[1]) ** 2 <= int(rng.integers(4, 12)) ** 2
+        partial = np.where(observed, occ, 0).astype(np.uint8)
+        fs = extract_frontiers(partial, robot_cell=tuple(centre), inflation_cells=0)
+        goal = cells[rng.integers(len(cells))]
+        labels = labeller.label(observed, fs.frontiers, goal)
+        for f, ps, rs, re in zip(fs.frontiers, labels.ps, labels.rs, labels.re):
+            if not f.reachable:
+                assert np.isnan(ps)
+                continue
+            seen_any[int(ps)] += 1
+            if ps == 1:
+                # No path beats the straight line from the frontier's nearest cell (fast
+                # marching from the goal's point: never more than 0.05 cells short).
+                straight = np.min(np.hypot(*(f.cells - goal).T)) * RES
+                assert np.isfinite(rs) and rs >= straight - 0.1 * RES and np.isnan(re)
+            else:
+                assert ps == 0 and np.isnan(rs) and np.isfinite(re) and re >= 0
+    assert seen_any[0] > 0 and seen_any[1] > 0
