@@ -178,17 +178,28 @@ class Artifact:
     def kind(self) -> str:
         return self.attrs.get("kind")
 
+    def _damaged(self, what: str, exc: Exception) -> ArtifactError:
+        return ArtifactError(f"{self.path}: {what} cannot be read ({exc.__class__.__name__}: {exc}); "
+                             "the artifact is damaged, regenerate it")
+
     def __getitem__(self, name):
         try:
             return self._root[name]
         except KeyError:
             raise ArtifactError(f"{self.path} has no array {name!r}; it holds {', '.join(self.array_names())}") from None
+        except Exception as exc:  # the backends raise many types for damaged metadata
+            raise self._damaged(f"array {name!r}", exc) from None
 
     def __contains__(self, name) -> bool:
         return name in self.array_names()
 
-    def read(self, name) -> np.ndarray:
-        return np.asarray(self[name][...])
+    def read(self, name, index=Ellipsis) -> np.ndarray:
+        """``artifact[name][index]`` as a numpy array; a damaged chunk raises ArtifactError."""
+        array = self[name]
+        try:
+            return np.asarray(array[index])
+        except Exception as exc:  # e.g. a chunk that no longer decompresses
+            raise self._damaged(f"array {name!r}", exc) from None
 
     def group_attrs(self, name) -> dict:
         return _decode_attrs(dict(self._root[name].attrs), self.hdf5)
@@ -205,7 +216,10 @@ class Artifact:
                 else:
                     walk(node, prefix + key + "/")
 
-        walk(self._root, "")
+        try:
+            walk(self._root, "")
+        except Exception as exc:  # the backends raise many types for damaged metadata
+            raise self._damaged("the list of arrays", exc) from None
         return names
 
     # -- writing
@@ -233,7 +247,9 @@ class Artifact:
                                          maxshape=maxshape, fillvalue=fill_value,
                                          compression="gzip" if shape else None, compression_opts=1 if shape else None)
         else:
-            array = group.create_array(leaf, shape=shape, dtype=dtype, chunks=chunks, fill_value=fill_value)
+            # zarr wants "auto" rather than None for a 0-d array's chunks
+            array = group.create_array(leaf, shape=shape, dtype=dtype, chunks=chunks if chunks else "auto",
+                                       fill_value=fill_value)
         if data is not None and data.size:
             array[...] = data
         return array

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import describe_input, open_artifact, read_json, write_artifact
+from navkit.artifacts import check_output, describe_input, open_artifact, read_json, write_artifact
 from navkit.errors import NavkitError
 from navkit.geometry import CameraIntrinsics, yaw_to_quat
 
@@ -49,10 +49,11 @@ def read_poses(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_poses_in_scene(scene, positions) -> None:
-    """Every pose must stand inside the scene's ground-truth grid (its bounds plus the margin)."""
+    """Every pose must stand inside the scene: on its grid, over a cell with geometry (floor or an obstacle)."""
     gt = scene.gt
     rows, cols = gt.grid.world_to_cell(positions[:, 0], positions[:, 2])
     inside = gt.grid.contains(rows, cols)
+    inside[inside] = gt.occupancy[rows[inside], cols[inside]] != 0  # 0: no geometry, outside the building
     if not inside.all():
         i = int(np.flatnonzero(~inside)[0])
         raise NavkitError(f"pose {i} at x={positions[i, 0]:.2f}, z={positions[i, 2]:.2f} is outside the scene "
@@ -85,6 +86,7 @@ def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsic
 
     from navkit.render import Renderer
 
+    check_output(out, overwrite)  # refuse an existing output before rendering, not after
     check_poses_in_scene(scene, positions)
     renderer = Renderer(scene.mesh, intrinsics, camera_height=scene.meta.get("agent", {}).get("camera_height", 1.25))
     n = len(positions)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import describe_input, open_artifact, write_artifact
+from navkit.artifacts import check_output, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
 from navkit.grid import FREE, OCCUPIED, GridSpec
 
@@ -46,6 +46,7 @@ def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, 
 
     if oracle and scene is None:
         raise NavkitError("the oracle mapper needs the scene: pass --oracle SCENE")
+    check_output(out, overwrite)  # refuse an existing output before mapping, not after
     frames = load_frames(frames_path)
     with frames:
         poses = frames.read("pose").astype(np.float64)
@@ -63,7 +64,7 @@ def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, 
             mapper = Mapper(grid, intrinsics, floor_y=floor_y)
         history = []
         for i in tqdm(range(n), desc="map", unit="frame", disable=not progress):
-            mapper.update(np.asarray(frames["depth"][i]), np.asarray(frames["semantic"][i]), poses[i, :3], poses[i, 3:])
+            mapper.update(frames.read("depth", i), frames.read("semantic", i), poses[i, :3], poses[i, 3:])
             if every_step:
                 history.append((mapper.occupancy.copy(), mapper.semantic.copy(), mapper.observed.copy()))
     inputs = [describe_input(frames_path)]
@@ -95,9 +96,9 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
             if array.ndim == 3:
                 if not -array.shape[0] <= step < array.shape[0]:
                     raise NavkitError(f"{path} has {array.shape[0]} steps; --step {step} is out of range")
-                arrays.append(np.asarray(array[step]))
+                arrays.append(artifact.read(name, step))
             else:
-                arrays.append(np.asarray(array[...]))
+                arrays.append(artifact.read(name))
         pose = artifact.read("pose")
     occupancy, semantic, observed = arrays
     if occupancy.shape != grid.shape:
@@ -139,6 +140,7 @@ def compute_frontiers(maps_path, out, *, robot_xz=None, min_size=1, inflation_ce
     """Extract the frontiers of one step of a maps artifact and write a frontiers artifact."""
     from navkit.frontiers import extract_frontiers
 
+    check_output(out, overwrite)
     state, attrs = load_map(maps_path, step=step)
     if robot_xz is None:
         if attrs.get("last_pose") is None:

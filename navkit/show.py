@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit import semantics
-from navkit.artifacts import atomic_path, open_artifact
+from navkit.artifacts import atomic_path, check_output, open_artifact
 from navkit.errors import NavkitError
 
 OCCUPANCY_COLOURS = np.array([[200, 200, 200], [40, 40, 40], [255, 255, 255]], np.uint8)
@@ -177,6 +177,7 @@ def show_dataset(artifact, out, *, index=0, overwrite=False):
 def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
     """Draw the artifact at ``path`` into the PNG ``out`` according to its kind."""
     path = Path(path)
+    check_output(out, overwrite)  # refuse an existing picture before drawing it
     if path.is_dir() and (path / "scene.json").exists():
         return show_scene(path, out, overwrite=overwrite)
     with open_artifact(path) as artifact:

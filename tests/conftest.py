@@ -1,0 +1,115 @@
+"""Shared fixtures: a small hand-made scene built from boxes.
+
+Layout seen from above (x to the right, z down the page; interiors, metres)::
+
+    z = 0  +-----------+-+-----------+
+           |  room A   | |  room B   |      A: x 0..3,     z 0..3
+           |  [table]  door 1 m      |      B: x 3.1..6.1, z 0..3
+    z = 3  +-----------+-+--+ door+--+      door A-B: wall x 3..3.1, opening z 1..2
+                         |  room C |        C (dead end): x 3.6..5.6, z 3.1..4.6
+    z = 4.6              +---------+        door B-C: wall z 3..3.1, opening x 4.1..5.1
+
+Walls are 0.1 m thick boxes 2.5 m tall (mpcat40 1), floors are slabs with their top at
+y = 0 (2), ceilings slabs at y = 2.5 (17), and a 0.5 x 0.5 x 0.8 m table (5) stands in A at
+x 0.5..1.0, z 0.5..1.0. Every box's faces wind outwards, as the ground-truth ray casts expect.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+WALL, FLOOR, TABLE, CEILING = 1, 2, 5, 17
+WALL_HEIGHT = 2.5
+
+#: (x0, y0, z0, x1, y1, z1, category) of every box of the small scene.
+SMALL_SCENE_BOXES = [
+    # floors and ceilings: A+B slab and C slab
+    (-0.1, -0.05, -0.1, 6.2, 0.0, 3.1, FLOOR),
+    (3.5, -0.05, 3.1, 5.7, 0.0, 4.7, FLOOR),
+    (-0.1, WALL_HEIGHT, -0.1, 6.2, WALL_HEIGHT + 0.05, 3.1, CEILING),
+    (3.5, WALL_HEIGHT, 3.1, 5.7, WALL_HEIGHT + 0.05, 4.7, CEILING),
+    # outer walls of A + B
+    (-0.1, 0.0, -0.1, 6.2, WALL_HEIGHT, 0.0, WALL),  # north
+    (-0.1, 0.0, 0.0, 0.0, WALL_HEIGHT, 3.1, WALL),  # west
+    (6.1, 0.0, 0.0, 6.2, WALL_HEIGHT, 3.1, WALL),  # east
+    (-0.1, 0.0, 3.0, 4.1, WALL_HEIGHT, 3.1, WALL),  # south, left of the door to C
+    (5.1, 0.0, 3.0, 6.2, WALL_HEIGHT, 3.1, WALL),  # south, right of the door to C
+    # wall between A and B with a 1 m door at z 1..2
+    (3.0, 0.0, 0.0, 3.1, WALL_HEIGHT, 1.0, WALL),
+    (3.0, 0.0, 2.0, 3.1, WALL_HEIGHT, 3.0, WALL),
+    # room C
+    (3.5, 0.0, 3.1, 3.6, WALL_HEIGHT, 4.7, WALL),
+    (5.6, 0.0, 3.1, 5.7, WALL_HEIGHT, 4.7, WALL),
+    (3.6, 0.0, 4.6, 5.6, WALL_HEIGHT, 4.7, WALL),
+    # furniture
+    (0.5, 0.0, 0.5, 1.0, 0.8, 1.0, TABLE),
+]
+
+#: Agent positions (on the floor) that stand well inside each room.
+ROOM_CENTRES = {"A": (1.5, 0.0, 1.5), "B": (4.6, 0.0, 1.5), "C": (4.6, 0.0, 4.0)}
+
+# The 12 triangles of a unit box over corners 0..7 (bit 0 = x, bit 1 = y, bit 2 = z), each
+# wound so that its normal points out of the box.
+_BOX_FACES = np.array([
+    [0, 4, 6], [0, 6, 2],  # -x
+    [1, 3, 7], [1, 7, 5],  # +x
+    [0, 1, 5], [0, 5, 4],  # -y
+    [2, 6, 7], [2, 7, 3],  # +y
+    [0, 2, 3], [0, 3, 1],  # -z
+    [4, 5, 7], [4, 7, 6],  # +z
+])
+
+
+def box_mesh(boxes):
+    """A SceneMesh of axis-aligned boxes ``(x0, y0, z0, x1, y1, z1, category)``, one object each."""
+    from navkit.scene.mesh import SceneMesh
+    from navkit.semantics import COLOURS
+
+    vertices, faces, category, objects = [], [], [], []
+    for index, (x0, y0, z0, x1, y1, z1, cat) in enumerate(boxes):
+        corners = np.array([[(x0, x1)[i & 1], (y0, y1)[(i >> 1) & 1], (z0, z1)[(i >> 2) & 1]] for i in range(8)])
+        faces.append(_BOX_FACES + 8 * index)
+        vertices.append(corners)
+        category += [cat] * 12
+        objects += [index] * 12
+    vertices = np.concatenate(vertices)
+    faces = np.concatenate(faces)
+    category = np.array(category)
+    colors = np.asarray(COLOURS)[np.repeat(category[::12], 8)]
+    return SceneMesh(vertices, colors, faces, category, np.array(objects))
+
+
+def _check_outward(mesh):
+    # Guard the helper itself: every face normal points away from its box's centre.
+    v = mesh.vertices.astype(float)[mesh.faces]
+    normals = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    centres = mesh.vertices.astype(float).reshape(-1, 8, 3).mean(axis=1)[mesh.faces[:, 0] // 8]
+    assert (np.einsum("ij,ij->i", normals, v.mean(axis=1) - centres) > 0).all()
+
+
+def build_small_scene(path):
+    """Build, map and save the small scene at ``path``; return ``path``."""
+    from navkit.scene.gtmaps import compute_gt_maps
+    from navkit.scene.io import save_scene
+
+    mesh = box_mesh(SMALL_SCENE_BOXES)
+    _check_outward(mesh)
+    gt = compute_gt_maps(mesh, floor_y=0.0)
+    meta = {
+        "floor_y": 0.0,
+        "name": "small",
+        "rooms": [{"type": "living_room", "bounds": [0.0, 0.0, 3.0, 3.0]},
+                  {"type": "kitchen", "bounds": [3.1, 0.0, 6.1, 3.0]},
+                  {"type": "closet", "bounds": [3.6, 3.1, 5.6, 4.6]}],
+        "doors": [{"between": ["living_room", "kitchen"], "bounds": [3.0, 1.0, 3.1, 2.0]},
+                  {"between": ["kitchen", "closet"], "bounds": [4.1, 3.0, 5.1, 3.1]}],
+    }
+    save_scene(path, mesh, meta, gt)
+    return path
+
+
+@pytest.fixture(scope="session")
+def small_scene(tmp_path_factory):
+    """Path of a saved scene directory: rooms A and B joined by a 1 m door, dead-end room C."""
+    return build_small_scene(tmp_path_factory.mktemp("scenes") / "small")

@@ -1,0 +1,459 @@
+"""The command line (navkit.cli): help, version, the perception stages end to end, and errors.
+
+Commands run in-process: ``CliRunner`` on ``cli`` for output, ``main([...])`` for exit codes
+(``main`` turns a NavkitError into one line on stderr and exit 1; usage errors exit 2).
+Frames are rendered at 64 x 64 on the small hand-made scene of conftest.py, from the middle of
+room A (x 1.5, z 1.5), whose walls stand 1.5 m away on every side.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy import ndimage
+
+from navkit import __version__
+from navkit.artifacts import open_artifact
+from navkit.cli.main import cli, main
+from navkit.errors import NavkitError
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
+from navkit.scene.io import load_scene
+
+SIZE = 64
+#: Four views from the middle of room A: -z, -x (left), +z, +x (through the door into B).
+YAWS = [0.0, np.pi / 2, np.pi, -np.pi / 2]
+ROBOT = (1.5, 0.0, 1.5)
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run(runner, *args):
+    result = runner.invoke(cli, [str(a) for a in args], catch_exceptions=True)
+    assert result.exit_code == 0, (result.output, result.exception)
+    return result
+
+
+def user_error(capsys, *args):
+    """Run ``main(args)``; assert it failed with one ``navkit: error:`` line; return that line."""
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert code == 1, captured
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("navkit: error: ")
+    assert "Traceback" not in captured.err + captured.out
+    return lines[0]
+
+
+def usage_error(capsys, *args):
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    assert code == 2, captured
+    assert "Traceback" not in captured.err
+    assert "navkit: error" not in captured.err
+    return captured.err
+
+
+def write_poses(path, poses):
+    path.write_text(json.dumps(poses))
+    return path
+
+
+def assert_png(path):
+    import matplotlib.image
+
+    assert path.read_bytes()[:8] == PNG_MAGIC
+    image = matplotlib.image.imread(path)
+    assert image.ndim == 3 and image.shape[0] > 50 and image.shape[1] > 50
+    assert image[..., :3].std() > 0.01  # not a blank canvas
+
+
+@pytest.fixture(scope="module")
+def runner():
+    return CliRunner()
+
+
+@pytest.fixture(scope="module")
+def pipeline(small_scene, tmp_path_factory, runner):
+    """render -> map, map --oracle -> frontiers, once for the module; returns the paths."""
+    out = tmp_path_factory.mktemp("pipeline")
+    poses = write_poses(out / "poses.json", [{"position": list(ROBOT), "yaw": yaw} for yaw in YAWS])
+    paths = {"scene": small_scene, "poses": poses, "frames": out / "frames.zarr", "maps": out / "maps.zarr",
+             "oracle": out / "oracle.zarr", "frontiers": out / "frontiers.zarr", "dir": out}
+    run(runner, "render", small_scene, "--poses", poses, "--width", SIZE, "--height", SIZE, "-o", paths["frames"])
+    run(runner, "map", paths["frames"], "-o", paths["maps"])
+    run(runner, "map", paths["frames"], "--oracle", small_scene, "-o", paths["oracle"])
+    run(runner, "frontiers", paths["maps"], "-o", paths["frontiers"])
+    return paths
+
+
+# --------------------------------------------------------------------------- version and help
+
+
+def test_version(runner, capsys):
+    result = runner.invoke(cli, ["--version"])
+    assert result.exit_code == 0
+    assert result.output == f"navkit, version {__version__}\n"
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"navkit, version {__version__}\n"
+
+
+def _command_paths(group=cli, prefix=()):
+    yield prefix
+    for name, command in group.commands.items():
+        if hasattr(command, "commands"):
+            yield from _command_paths(command, prefix + (name,))
+        else:
+            yield prefix + (name,)
+
+
+COMMAND_PATHS = list(_command_paths())
+
+
+def test_every_pipeline_command_is_registered():
+    names = {path[0] for path in COMMAND_PATHS if path}
+    assert {"scene", "episodes", "render", "map", "frontiers", "label", "train", "plan", "eval", "inspect",
+            "show"} <= names
+    assert ("scene", "generate") in COMMAND_PATHS and ("scene", "import-mp3d") in COMMAND_PATHS
+
+
+@pytest.mark.parametrize("path", COMMAND_PATHS, ids=lambda p: " ".join(p) or "navkit")
+def test_help_ends_with_an_example(runner, path):
+    result = runner.invoke(cli, [*path, "--help"], prog_name="navkit")
+    assert result.exit_code == 0, result.output
+    text = result.output
+    assert text.startswith(f"Usage: navkit {' '.join(path)}".rstrip())
+    description = text.split("\nOptions:")[0]
+    paragraphs = [p for p in description.split("\n\n") if p.strip()]
+    example = paragraphs[-1].splitlines()
+    # The description's last paragraph is the example: "Example:" then command lines.
+    assert example[0].strip() == "Example:", description
+    commands = [line.strip() for line in example[1:]]
+    assert commands, description
+    indent = len(example[1]) - len(example[1].lstrip())
+    for line in example[1:]:
+        # each line is a command, or a continuation indented deeper
+        assert line.strip().startswith("navkit ") or len(line) - len(line.lstrip()) > indent, line
+    own = f"navkit {' '.join(path)}".rstrip() + " "
+    assert any(command.startswith(own) for command in commands), (own, commands)
+
+
+# --------------------------------------------------------------------------- scene generate + show
+
+
+def test_scene_generate_then_show_and_inspect(runner, tmp_path):
+    scene_dir = tmp_path / "scenes" / "apt0"
+    assert main(["scene", "generate", "--style", "apartment", "--seed", "0", "-o", str(scene_dir)]) == 0
+    scene = load_scene(scene_dir)
+    assert scene.name == "apt0" and scene.floor_y == 0.0
+    assert scene.meta["generator"]["seed"] == 0
+    gt = scene.gt
+    assert gt.navigable.any() and (gt.occupancy == OCCUPIED).any()
+    png = tmp_path / "apt0.png"
+    run(runner, "show", scene_dir, "-o", png)
+    assert_png(png)
+    described = json.loads(run(runner, "inspect", scene_dir, "--json").output)
+    assert described["kind"] == "scene"
+    assert described["gt_maps"]["kind"] == "scene_maps"
+    assert described["gt_maps"]["arrays"]["occupancy"]["shape"] == [gt.grid.rows, gt.grid.cols]
+    assert described["mesh_bytes"] == (scene_dir / "mesh.ply").stat().st_size
+
+
+# --------------------------------------------------------------------------- render, map, frontiers
+
+
+def test_render_writes_frames_with_known_depths(pipeline):
+    with open_artifact(pipeline["frames"], "frames") as frames:
+        assert frames["rgb"].shape == (4, SIZE, SIZE, 3) and frames["rgb"].dtype == np.uint8
+        assert frames["depth"].shape == (4, SIZE, SIZE) and frames["depth"].dtype == np.float32
+        assert frames["semantic"].shape == (4, SIZE, SIZE) and frames["semantic"].dtype == np.uint8
+        pose = frames.read("pose")
+        depth = frames.read("depth")
+        semantic = frames.read("semantic")
+        attrs = frames.attrs
+    # pose = position + [0, sin(t/2), 0, cos(t/2)]
+    expected = np.array([[*ROBOT, 0.0, np.sin(t / 2), 0.0, np.cos(t / 2)] for t in YAWS], np.float32)
+    np.testing.assert_allclose(pose, expected, atol=1e-6)
+    assert attrs["intrinsics"]["fx"] == pytest.approx(32.0) and attrs["intrinsics"]["cx"] == 32.0
+    assert attrs["params"]["scene"] == str(pipeline["scene"])
+    assert attrs["num_frames"] == 4
+    centre = depth[:, SIZE // 2 - 1: SIZE // 2 + 1, SIZE // 2 - 1: SIZE // 2 + 1].mean(axis=(1, 2))
+    # walls 1.5 m ahead at z = 0, x = 0, z = 3; the fourth view looks through the door at z 1..2
+    # to room B's east wall at x = 6.1.
+    np.testing.assert_allclose(centre, [1.5, 1.5, 1.5, 4.6], atol=0.01)
+    assert (semantic[:, SIZE // 2, SIZE // 2] == 1).all()  # wall
+    # The bottom row meets the floor: the ray through v = 63.5 drops (63.5 - 32) / 32 per metre
+    # of depth, so it reaches y = 0 from the camera's 1.25 m at depth 1.25 * 32 / 31.5.
+    np.testing.assert_allclose(depth[:3, -1, SIZE // 2], 1.25 * 32 / 31.5, atol=0.01)
+    assert (semantic[:, -1, SIZE // 2] == 2).all()  # floor
+    assert (semantic[:, 0, SIZE // 2] == 17).all()  # ceiling, 1.25 m above the camera
+
+
+def test_map_uses_the_scene_grid_and_sees_walls(pipeline):
+    scene = load_scene(pipeline["scene"])
+    with open_artifact(pipeline["maps"], "maps") as maps:
+        grid = GridSpec.from_attrs(maps.attrs["grid"])
+        occupancy, observed = maps.read("occupancy"), maps.read("observed")
+        assert maps.attrs["oracle"] is False and maps.attrs["num_steps"] == 4
+    assert grid == scene.gt.grid  # the frames recorded the scene, so map used its grid
+    assert occupancy.shape == grid.shape and occupancy.dtype == np.uint8
+    np.testing.assert_array_equal(occupancy != UNKNOWN, observed)
+    row, col = grid.world_to_cell(1.5, 0.75)  # between the robot and the north wall
+    assert occupancy[row, col] == FREE
+    # the cells holding the faces of the walls seen straight ahead (z = 0, x = 0, z = 3)
+    for x, z in [(1.5, 0.02), (0.02, 1.5), (1.5, 3.02)]:
+        assert occupancy[grid.world_to_cell(x, z)] == OCCUPIED, (x, z)
+    assert occupancy[grid.world_to_cell(1.5, -0.07)] == UNKNOWN  # a wall's inside is never seen
+    assert occupancy[grid.world_to_cell(4.6, 4.0)] == UNKNOWN  # room C is out of sight
+
+
+def test_oracle_map_equals_ground_truth_where_observed(pipeline):
+    gt = load_scene(pipeline["scene"]).gt
+    with open_artifact(pipeline["oracle"], "maps") as oracle, open_artifact(pipeline["maps"], "maps") as built:
+        assert oracle.attrs["oracle"] is True and oracle.attrs["params"]["oracle"] is True
+        occupancy, semantic, observed = (oracle.read(n) for n in ("occupancy", "semantic", "observed"))
+        built_observed = built.read("observed")
+    assert observed.any() and not observed.all()
+    np.testing.assert_array_equal(occupancy[observed], gt.occupancy[observed])
+    np.testing.assert_array_equal(semantic[observed], gt.semantic[observed])
+    assert (occupancy[~observed] == UNKNOWN).all()
+    np.testing.assert_array_equal(observed, built_observed)  # the same cells as the built map
+    assert (semantic[observed] == 5).any()  # the table was seen
+
+
+def test_frontiers_match_brute_force(pipeline):
+    with open_artifact(pipeline["maps"], "maps") as maps:
+        occupancy = maps.read("occupancy")
+    with open_artifact(pipeline["frontiers"], "frontiers") as fr:
+        id_map, ids = fr.read("id_map"), fr.read("frontier_id")
+        sizes, subgoal, subgoal_xz = fr.read("size"), fr.read("subgoal_cell"), fr.read("subgoal_xz")
+        grid = GridSpec.from_attrs(fr.attrs["grid"])
+        assert fr.attrs["robot_xz"] == [ROBOT[0], ROBOT[2]]  # default: the last pose
+        assert fr.attrs["num_frontiers"] == len(ids)
+    # Brute force: free cells with an unknown 8-neighbour (off the grid counts as known).
+    padded = np.pad(occupancy, 1, constant_values=FREE)
+    near_unknown = np.zeros(occupancy.shape, bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near_unknown |= padded[1 + dr: 1 + dr + occupancy.shape[0], 1 + dc: 1 + dc + occupancy.shape[1]] == UNKNOWN
+    expected_mask = (occupancy == FREE) & near_unknown
+    np.testing.assert_array_equal(id_map > 0, expected_mask)
+    labels, count = ndimage.label(expected_mask, structure=np.ones((3, 3)))
+    assert count == len(ids) > 0
+    np.testing.assert_array_equal(ids, np.arange(1, count + 1))
+    for k, fid in enumerate(ids):
+        cells = np.argwhere(id_map == fid)
+        assert sizes[k] == len(cells)
+        assert len(np.unique(labels[id_map == fid])) == 1  # one connected component per id
+        nearest = cells[np.argmin(((cells - cells.mean(axis=0)) ** 2).sum(axis=1))]
+        np.testing.assert_array_equal(subgoal[k], nearest)
+        np.testing.assert_allclose(subgoal_xz[k], grid.cell_centre(*nearest), atol=1e-6)
+
+
+def test_show_frames_and_maps_with_frontiers(pipeline, runner):
+    sheet = pipeline["dir"] / "frames.png"
+    run(runner, "show", pipeline["frames"], "-o", sheet)
+    assert_png(sheet)
+    picture = pipeline["dir"] / "map.png"
+    run(runner, "show", pipeline["maps"], "--frontiers", pipeline["frontiers"], "-o", picture)
+    assert_png(picture)
+
+
+def test_inspect_text_and_json(pipeline, runner):
+    text = run(runner, "inspect", pipeline["frames"]).output
+    assert "kind: frames" in text and "format: zarr" in text
+    for name in ("depth", "pose", "rgb", "semantic"):
+        assert f"  {name} " in text
+    description = json.loads(run(runner, "inspect", pipeline["maps"], "--json").output)
+    assert description["kind"] == "maps" and description["format"] == "zarr"
+    with open_artifact(pipeline["maps"]) as maps:
+        for name in maps.array_names():
+            entry = description["arrays"][name]
+            assert entry["shape"] == list(maps[name].shape)
+            assert entry["dtype"] == str(maps[name].dtype)
+        assert description["attrs"] == maps.attrs
+    assert set(description["arrays"]) == {"occupancy", "semantic", "observed", "pose"}
+
+
+def test_render_to_hdf5_then_map(pipeline, runner, tmp_path):
+    frames = tmp_path / "frames.h5"
+    run(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
+        "-o", frames)
+    run(runner, "map", frames, "--scene", pipeline["scene"], "-o", tmp_path / "maps.h5")
+    with open_artifact(frames, "frames") as artifact:
+        assert artifact.hdf5 and artifact["depth"].shape == (4, 16, 16)
+    with open_artifact(tmp_path / "maps.h5", "maps") as artifact:
+        assert artifact.hdf5 and artifact.attrs["num_steps"] == 4
+
+
+# --------------------------------------------------------------------------- user errors: one line, exit 1
+
+
+def test_poses_with_nan_are_refused(pipeline, capsys, tmp_path):
+    poses = tmp_path / "nan.json"
+    poses.write_text('[{"position": [1.5, 0.0, NaN], "yaw": 0.0}]')
+    line = user_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
+    assert "pose 0 contains NaN or infinite values" in line
+    assert not (tmp_path / "f.zarr").exists()
+
+
+def test_pose_outside_the_scene_is_refused(pipeline, capsys, tmp_path):
+    poses = write_poses(tmp_path / "out.json", [{"position": list(ROBOT), "yaw": 0.0},
+                                                {"position": [50.0, 0.0, 1.5], "yaw": 0.0}])
+    line = user_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
+    assert "pose 1 at x=50.00, z=1.50 is outside the scene small" in line
+    assert not (tmp_path / "f.zarr").exists()
+
+
+def test_bad_poses_files(pipeline, capsys, tmp_path):
+    cases = {
+        "empty.json": ("[]", "non-empty JSON list"),
+        "norot.json": ('[{"position": [1.5, 0.0, 1.5]}]', "neither 'rotation'"),
+        "short.json": ('[{"position": [1.5, 0.0], "yaw": 0}]', "position must have 3 numbers"),
+        "zero.json": ('[{"position": [1.5, 0.0, 1.5], "rotation": [0, 0, 0, 0]}]', "zero length"),
+        "broken.json": ('[{"position": ', "is not valid JSON"),
+    }
+    for name, (text, message) in cases.items():
+        (tmp_path / name).write_text(text)
+        line = user_error(capsys, "render", pipeline["scene"], "--poses", tmp_path / name, "-o", tmp_path / "f.zarr")
+        assert message in line, line
+
+
+def _copy_scene(pipeline, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(pipeline["scene"], copy)
+    return copy
+
+
+def test_truncated_mesh_is_refused(pipeline, capsys, tmp_path):
+    scene = _copy_scene(pipeline, tmp_path)
+    mesh = scene / "mesh.ply"
+    data = mesh.read_bytes()
+    mesh.write_bytes(data[: len(data) // 2])
+    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    assert "mesh.ply" in line and "truncated" in line
+    mesh.write_bytes(b"")
+    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    assert "mesh.ply" in line
+    mesh.unlink()
+    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    assert "has no mesh.ply" in line
+    assert not (tmp_path / "f.zarr").exists()
+
+
+def test_ply_without_face_properties_is_refused(pipeline, capsys, tmp_path):
+    scene = _copy_scene(pipeline, tmp_path)
+    header = ["ply", "format ascii 1.0", "element vertex 3", "property float x", "property float y",
+              "property float z", "element face 1", "property list uchar int vertex_indices", "end_header"]
+    body = ["0 0 0", "1 0 0", "0 0 1", "3 0 2 1"]
+    (scene / "mesh.ply").write_text("\n".join(header + body) + "\n")
+    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    assert "no face property 'category'" in line
+    # and a PLY with no faces at all
+    (scene / "mesh.ply").write_text("\n".join(header[:6] + ["end_header"] + body[:3]) + "\n")
+    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    assert "no 'face' element" in line
+
+
+def test_existing_output_needs_overwrite(pipeline, capsys, runner):
+    frames = pipeline["dir"] / "frames.zarr"
+    before = (frames / "zarr.json").read_bytes()
+    line = user_error(capsys, "render", pipeline["scene"], "--poses", pipeline["poses"], "-o", frames)
+    assert line == f"navkit: error: {frames} already exists; pass --overwrite to replace it"
+    assert (frames / "zarr.json").read_bytes() == before
+    for args in (["map", pipeline["frames"], "-o", pipeline["maps"]],
+                 ["frontiers", pipeline["maps"], "-o", pipeline["frontiers"]],
+                 ["show", pipeline["maps"], "-o", pipeline["maps"]]):
+        assert "already exists; pass --overwrite" in user_error(capsys, *args)
+    # --overwrite replaces the output (16 px frames now)
+    copy = pipeline["dir"] / "frames_again.zarr"
+    shutil.copytree(frames, copy)
+    run(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
+        "-o", copy, "--overwrite")
+    with open_artifact(copy, "frames") as artifact:
+        assert artifact["depth"].shape == (4, 16, 16)
+
+
+def test_inspect_of_a_non_artifact(capsys, tmp_path):
+    (tmp_path / "notes.txt").write_text("hello")
+    line = user_error(capsys, "inspect", tmp_path / "notes.txt")
+    assert "is not a navkit artifact" in line
+    (tmp_path / "folder").mkdir()
+    line = user_error(capsys, "inspect", tmp_path / "folder")
+    assert "cannot be read as Zarr" in line
+    (tmp_path / "junk.h5").write_bytes(b"\0" * 100)
+    assert "cannot be read as HDF5" in user_error(capsys, "inspect", tmp_path / "junk.h5")
+
+
+def test_damaged_artifact_is_a_user_error(pipeline, capsys, tmp_path):
+    maps = tmp_path / "maps.zarr"
+    shutil.copytree(pipeline["maps"], maps)
+    (maps / "occupancy" / "zarr.json").write_text("garbage")
+    assert "damaged" in user_error(capsys, "inspect", maps)
+    assert "damaged" in user_error(capsys, "frontiers", maps, "-o", tmp_path / "f.zarr")
+
+
+def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):
+    line = user_error(capsys, "map", pipeline["maps"], "-o", tmp_path / "m.zarr")
+    assert "is a 'maps' artifact, expected 'frames'" in line
+    line = user_error(capsys, "frontiers", pipeline["frames"], "-o", tmp_path / "f.zarr")
+    assert "is a 'frames' artifact, expected 'maps'" in line
+    line = user_error(capsys, "show", pipeline["frontiers"], "-o", tmp_path / "f.png")
+    assert "'frontiers' artifact" in line
+    assert not any(tmp_path.iterdir())
+
+
+def test_frontiers_robot_off_the_map_or_in_an_obstacle(pipeline, capsys, tmp_path):
+    out = tmp_path / "f.zarr"
+    line = user_error(capsys, "frontiers", pipeline["maps"], "--robot", "100,100", "-o", out)
+    assert "--robot 100.00,100.00 is off the map" in line
+    # the face of the north wall straight ahead of the first view is occupied on the map
+    with open_artifact(pipeline["maps"], "maps") as maps:
+        grid = GridSpec.from_attrs(maps.attrs["grid"])
+        assert maps.read("occupancy")[grid.world_to_cell(1.5, 0.02)] == OCCUPIED
+    line = user_error(capsys, "frontiers", pipeline["maps"], "--robot", "1.5,0.02", "-o", out)
+    assert "lies inside an obstacle" in line
+    assert not out.exists()
+    # from a free cell the same command works
+    assert main(["frontiers", str(pipeline["maps"]), "--robot", "1.5,1.0", "-o", str(out)]) == 0
+    with open_artifact(out, "frontiers") as fr:
+        assert fr.attrs["robot_xz"] == [1.5, 1.0]
+
+
+def test_user_errors_through_cli_runner_raise_navkit_error(pipeline, runner, tmp_path):
+    result = runner.invoke(cli, ["frontiers", str(pipeline["maps"]), "--robot", "100,100", "-o",
+                                 str(tmp_path / "f.zarr")])
+    assert result.exit_code == 1
+    assert isinstance(result.exception, NavkitError)
+
+
+# --------------------------------------------------------------------------- usage errors: exit 2
+
+
+@pytest.mark.parametrize("split", ["1:2", "a:b:c", "0:0:0", "1:-1:2"])
+def test_bad_split_is_a_usage_error(capsys, tmp_path, split):
+    err = usage_error(capsys, "scene", "generate", "--count", "3", "--split", split, "-o", tmp_path / "s")
+    assert "Invalid value for '--split'" in err and "TRAIN:VAL:TEST" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_split_without_count_is_a_usage_error(capsys, tmp_path):
+    err = usage_error(capsys, "scene", "generate", "--split", "1:1:1", "-o", tmp_path / "s")
+    assert "--split needs --count" in err
+
+
+@pytest.mark.parametrize("robot", ["1,2,3", "abc", "1;2", "nan,1", "1,inf"])
+def test_bad_robot_is_a_usage_error(pipeline, capsys, tmp_path, robot):
+    err = usage_error(capsys, "frontiers", pipeline["maps"], "--robot", robot, "-o", tmp_path / "f.zarr")
+    assert "Invalid value for '--robot'" in err
+    assert not (tmp_path / "f.zarr").exists()
+
+
+def test_missing_inputs_are_usage_errors(capsys, tmp_path):
+    err = usage_error(capsys, "render", tmp_path / "nowhere", "--poses", tmp_path / "p.json", "-o", tmp_path / "f")
+    assert "does not exist" in err
+    err = usage_error(capsys, "frobnicate")
+    assert "No such command 'frobnicate'" in err
