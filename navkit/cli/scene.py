@@ -50,12 +50,10 @@ def generate(style, seed, count, split, output, overwrite):
             raise click.BadParameter("--split needs --count", param_hint="'--split'")
         if style == "mixed":
             raise click.BadParameter("'mixed' is for suites (--count); pick apartment or office", param_hint="'--style'")
-        from navkit.scene.generate import generate_scene
-        from navkit.scene.gtmaps import compute_gt_maps
+        from navkit.scene.generate import generate_scene_with_maps
         from navkit.scene.io import save_scene
 
-        mesh, meta = generate_scene(style=style, seed=seed)
-        gt = compute_gt_maps(mesh, floor_y=meta["floor_y"])
+        mesh, meta, gt = generate_scene_with_maps(style=style, seed=seed)
         save_scene(output, mesh, meta, gt, overwrite=overwrite)
         click.echo(f"wrote {output}")
     else:
