@@ -15,8 +15,7 @@ from navkit.closedloop import LoopOptions, run_episode
 from navkit.episodes import sample_scene_episodes
 from navkit.planners import LSPPlanner, OptimisticPlanner
 from navkit.render import Renderer
-from navkit.scene.generate import generate_scene
-from navkit.scene.gtmaps import compute_gt_maps
+from navkit.scene.generate import generate_scene_with_maps
 from navkit.scene.io import load_scene, save_scene
 
 
@@ -25,8 +24,8 @@ def main():
     parser.add_argument("--episodes", type=int, default=4)
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp())
-    mesh, meta = generate_scene(style="apartment", seed=0)
-    save_scene(folder / "apt", mesh, meta, compute_gt_maps(mesh, floor_y=meta["floor_y"]))
+    mesh, meta, gt = generate_scene_with_maps(style="apartment", seed=0)
+    save_scene(folder / "apt", mesh, meta, gt)
     scene = load_scene(folder / "apt")
     renderer = Renderer(scene.mesh)
     episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y,

@@ -56,7 +56,11 @@ def _safe(text: str) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(config: EvalConfig):
+def _init_worker(config: EvalConfig, threads: int | None = None):
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)  # parallel workers share the cores: one thread each
     _WORKER.clear()
     _WORKER["config"] = config
     _WORKER["scenes"] = {}
@@ -197,6 +201,16 @@ def read_rows(path: Path) -> list[dict]:
     return rows
 
 
+def _drop_torn_tail(path: Path) -> None:
+    """Cut a partial last line (a run killed mid-write) so rows appended next start on a line of their own."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as handle:
+            handle.truncate(data.rfind(b"\n") + 1)
+
+
 def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, progress=True) -> dict:
     """Run (or resume) an evaluation; return the summary."""
     from tqdm import tqdm
@@ -223,6 +237,7 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
     inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)
+    _drop_torn_tail(rows_path)
     done = {episode_key(r) for r in read_rows(rows_path)}
     tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)
              if not (isinstance(e, dict) and episode_key(e) in done)]
@@ -243,7 +258,7 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
                 record(_run_one(task))
         else:
             context = multiprocessing.get_context("spawn")
-            with context.Pool(workers, initializer=_init_worker, initargs=(config,)) as pool:
+            with context.Pool(workers, initializer=_init_worker, initargs=(config, 1)) as pool:
                 for row in pool.imap_unordered(_run_one, tasks, chunksize=1):
                     record(row)
     bar.close()

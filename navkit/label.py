@@ -56,7 +56,11 @@ def trial_episode(scene, trial: int, seed: int) -> dict:
                                  seed=int(np.random.SeedSequence([seed, trial]).generate_state(1)[0]))[0]
 
 
-def _init_worker(scene_path: str, options: LabelOptions):
+def _init_worker(scene_path: str, options: LabelOptions, threads: int | None = None):
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
     from navkit.labels import SceneLabeller
     from navkit.render import Renderer
     from navkit.scene.io import load_scene
@@ -193,7 +197,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
             pool = None
         else:
             pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker,
-                                                             initargs=(str(scene.path), options))
+                                                             initargs=(str(scene.path), options, 1))
             results = pool.imap(_run_trial, trials)
         for trial, samples in zip(trials, results):
             for packed in samples:

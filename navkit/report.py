@@ -101,7 +101,8 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list
         from navkit.model import checkpoint_info
 
         info = checkpoint_info(model)
-        note = f"Model: {model} (trained on {info.get('training', {}).get('num_samples', '?')} samples)."
+        samples = (info.get("metrics") or {}).get("train_samples", "?")
+        note = f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs)."
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))

@@ -40,11 +40,14 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, worke
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True)
 @click.option("--resume", is_flag=True, help="Continue the run saved in the output checkpoint.")
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Torch CPU threads (default: torch's choice; 1 when the cores are shared).")
 @seed_opt
-@workers_opt
+@click.option("--workers", type=click.IntRange(min=0), default=0, show_default=True,
+              help="DataLoader worker processes.")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
-def train_command(datasets, val, epochs, batch_size, lr, resume, seed, workers, output, overwrite):
+def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, workers, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -60,9 +63,14 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, seed, workers, 
 
     if Path(output).exists() and not (overwrite or resume):
         raise NavkitError(f"{output} already exists; pass --resume to continue it or --overwrite to replace it")
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
     metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
-                    workers=workers, resume=resume, seed=seed)
+                    workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume)
     click.echo(f"wrote {output}")
-    if metrics:
-        last = metrics[-1] if isinstance(metrics, list) else metrics
-        click.echo(", ".join(f"{k} {v:.3f}" for k, v in last.items() if isinstance(v, float)))
+    final = (metrics or {}).get("final") or {}
+    shown = {k: v for k, v in final.items() if isinstance(v, float)}
+    if shown:
+        click.echo(", ".join(f"{k} {v:.3f}" for k, v in shown.items()))

@@ -1,0 +1,461 @@
+"""The frontier-property U-Net: P_S, R_S and R_E for every frontier of a partial map.
+
+Inputs (DESIGN.md section 4), at the 5 cm map resolution: occupancy (0 unknown, 1 occupied,
+2 free), semantic (mpcat40 indices) and a 2-channel goal map holding, on each frontier's cells,
+the goal's offset (metres, x then z) from that frontier's subgoal point, 0 elsewhere.
+
+Working resolution. A 480 x 480-cell map is far too large for CPU training at 5 cm, so the
+network works on cells ``downsample`` times coarser (default 4: 20 cm cells). The encoder
+of :func:`encode_inputs` makes, for each coarse cell,
+
+- occupancy channels 0..2: the fraction of its fine cells that are unknown / occupied / free;
+- semantic channels 3..43: the fraction of its fine cells of each mpcat40 class;
+- goal channels 44..45: the mean goal offset over its fine *frontier* cells (0 where it has
+  none), divided by ``goal_scale`` metres so the values are O(1).
+
+Maps whose size is not a multiple of ``downsample`` are padded (bottom and right) with unknown,
+void cells first, so every fine cell ``(r, c)`` lies in coarse cell ``(r // f, c // f)``.
+The U-Net itself is fully convolutional and pads its input (as unknown) to a multiple of
+``2 ** depth`` internally and crops the output back, so it runs on the whole map, whatever its
+size: there is no crop, and every frontier, wherever it lies, gets a prediction.
+
+Defaults (``ModelConfig()``): downsample 4, base width 16, depth 3 (0.49 M parameters; the
+bottleneck sees about 14 m of map). They were chosen for CPU training on two cores: one
+forward and backward pass of a 480 x 480 map costs about 50 ms of one core
+(``bench/bench_train.py``); depth 4 costs 40 % more for a wider view.
+
+Outputs per coarse cell: a P_S logit, and R_S, R_E as distance / ``distance_scale``.
+:func:`predict_frontiers` applies the sigmoid, clamps distances at 0, converts them to metres
+and averages each frontier's per-cell predictions over its fine cells (each fine cell takes
+its coarse cell's prediction, so a frontier's value is the mean weighted by how many of its
+cells fall in each coarse cell).
+
+Checkpoints are plain data (dicts, lists, numbers, strings, tensors) loaded with
+``torch.load(..., weights_only=True)``; the layout is in ``docs/artifacts.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from navkit import __version__
+from navkit.artifacts import atomic_path
+from navkit.errors import NavkitError
+from navkit.semantics import NUM_CLASSES
+
+OCCUPANCY_CLASSES = 3
+GOAL_CHANNELS = 2
+INPUT_CHANNELS = OCCUPANCY_CLASSES + NUM_CLASSES + GOAL_CHANNELS
+OUTPUT_CHANNELS = 3  # P_S logit, R_S / scale, R_E / scale
+
+CHECKPOINT_FORMAT = "navkit.frontier_unet"
+CHECKPOINT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture and input scaling of a :class:`FrontierUNet`, stored in its checkpoint.
+
+    Attributes
+    ----------
+    in_channels : int
+        Input channels: 3 occupancy + ``NUM_CLASSES`` semantic + 2 goal = 46.
+    base_channels : int
+        Width of the first level; level ``i`` has ``base_channels * 2 ** i`` channels.
+    depth : int
+        Number of 2x poolings in the encoder.
+    downsample : int
+        Fine cells per coarse cell side (4: 5 cm -> 20 cm).
+    resolution : float
+        Map resolution (metres per fine cell) the model was trained for.
+    distance_scale : float
+        Metres per unit of the R_S / R_E outputs.
+    goal_scale : float
+        Metres per unit of the goal-map inputs.
+    """
+
+    in_channels: int = INPUT_CHANNELS
+    base_channels: int = 16
+    depth: int = 3
+    downsample: int = 4
+    resolution: float = 0.05
+    distance_scale: float = 10.0
+    goal_scale: float = 10.0
+
+    def __post_init__(self):
+        if self.in_channels != INPUT_CHANNELS:
+            raise NavkitError(f"in_channels must be {INPUT_CHANNELS} (3 occupancy + {NUM_CLASSES} semantic + 2 goal), "
+                              f"got {self.in_channels}")
+        for name in ("base_channels", "downsample"):
+            if int(getattr(self, name)) < 1:
+                raise NavkitError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.depth) < 0:
+            raise NavkitError(f"depth must be >= 0, got {self.depth}")
+        for name in ("resolution", "distance_scale", "goal_scale"):
+            if not float(getattr(self, name)) > 0:
+                raise NavkitError(f"{name} must be > 0, got {getattr(self, name)}")
+
+    @property
+    def input_multiple(self) -> int:
+        """Fine-cell multiple that needs no internal padding: ``downsample * 2 ** depth``."""
+        return self.downsample * 2 ** self.depth
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ModelConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise NavkitError(f"model config has unknown fields {sorted(unknown)}; "
+                              "the checkpoint was written by a newer navkit")
+        return cls(**data)
+
+
+# --------------------------------------------------------------------------- network
+
+
+class _DoubleConv(nn.Sequential):
+    def __init__(self, c_in: int, c_out: int):
+        super().__init__(
+            nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
+            nn.Conv2d(c_out, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
+        )
+
+
+class FrontierUNet(nn.Module):
+    """A plain U-Net on the coarse input of :func:`encode_inputs`.
+
+    ``forward(x)`` takes (B, 46, h, w) for any h, w and returns (B, 3, h, w): P_S logit,
+    R_S / distance_scale, R_E / distance_scale.
+    """
+
+    def __init__(self, config: ModelConfig | None = None):
+        super().__init__()
+        self.config = config or ModelConfig()
+        widths = [self.config.base_channels * 2 ** i for i in range(self.config.depth + 1)]
+        self.inc = _DoubleConv(self.config.in_channels, widths[0])
+        self.down = nn.ModuleList(_DoubleConv(widths[i], widths[i + 1]) for i in range(self.config.depth))
+        self.up = nn.ModuleList(nn.ConvTranspose2d(widths[i + 1], widths[i], 2, stride=2)
+                                for i in reversed(range(self.config.depth)))
+        self.dec = nn.ModuleList(_DoubleConv(2 * widths[i], widths[i]) for i in reversed(range(self.config.depth)))
+        self.head = nn.Conv2d(widths[0], OUTPUT_CHANNELS, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[-2:]
+        multiple = 2 ** self.config.depth
+        ph, pw = (-h) % multiple, (-w) % multiple
+        if ph or pw:
+            # Pad as unknown space (the unknown one-hot channel = 1), not as "nothing".
+            x = F.pad(x, (0, pw, 0, ph))
+            x[:, 0, h:, :] = 1.0
+            x[:, 0, :, w:] = 1.0
+        skips = [self.inc(x)]
+        for block in self.down:
+            skips.append(block(F.max_pool2d(skips[-1], 2)))
+        y = skips.pop()
+        for up, block in zip(self.up, self.dec):
+            y = block(torch.cat([skips.pop(), up(y)], dim=1))
+        return self.head(y)[..., :h, :w]
+
+
+def select_device(preferred: str | None = None) -> torch.device:
+    """``preferred`` if given, else CUDA when available, else the CPU."""
+    if preferred:
+        return torch.device(preferred)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+# --------------------------------------------------------------------------- inputs
+#
+# The encoders run in numpy (in DataLoader workers during training) and touch each fine cell
+# once: class fractions by one bincount over (coarse cell, class) codes, and the goal and
+# label means by weighted bincounts over the sparse frontier cells only. A dense one-hot
+# (B, 41, R, C) tensor would be ~40 times the work.
+
+
+def coarse_shape(shape, downsample: int) -> tuple[int, int]:
+    """Coarse grid shape covering a fine ``(R, C)`` grid: ``(ceil(R / f), ceil(C / f))``."""
+    rows, cols = shape[-2:]
+    return math.ceil(rows / downsample), math.ceil(cols / downsample)
+
+
+@functools.lru_cache(maxsize=8)
+def _coarse_index(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
+    """(B, R, C) int64: flat index of each fine cell's coarse cell in a (B, Rc, Cc) grid."""
+    rc, cc = coarse_shape((rows, cols), factor)
+    index = (np.arange(batch)[:, None, None] * rc + (np.arange(rows) // factor)[None, :, None]) * cc \
+        + (np.arange(cols) // factor)[None, None, :]
+    index.setflags(write=False)
+    return index
+
+
+def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
+    """(B, R, C) class indices -> (B, classes, Rc, Cc) float32 share of each class per coarse cell.
+
+    Cells of the padding (beyond R, C) count as class 0 (unknown / void).
+    """
+    b, rows, cols = values.shape
+    if values.size and (values.min() < 0 or values.max() >= classes):
+        raise NavkitError(f"{name} values must lie in [0, {classes}), found {int(values.min())}..{int(values.max())}")
+    rc, cc = coarse_shape((rows, cols), factor)
+    codes = _coarse_index(b, rows, cols, factor) * classes + values
+    counts = np.bincount(codes.ravel(), minlength=b * rc * cc * classes).reshape(b, rc, cc, classes)
+    # Fine cells per coarse cell that lie on the map; the rest are padding, i.e. class 0.
+    real = np.bincount(_coarse_index(b, rows, cols, factor).ravel(), minlength=b * rc * cc).reshape(b, rc, cc)
+    counts[..., 0] += factor * factor - real
+    return np.ascontiguousarray(counts.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(factor * factor)
+
+
+def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean of (B, V, R, C) ``values`` over each coarse cell's masked fine cells, and the count.
+
+    Returns (B, V, Rc, Cc) float32 means (0 where no cell is masked) and (B, Rc, Cc) counts.
+    """
+    b, v, rows, cols = values.shape
+    rc, cc = coarse_shape((rows, cols), factor)
+    batch, r, c = np.nonzero(mask)
+    cell = (batch * rc + r // factor) * cc + c // factor
+    count = np.bincount(cell, minlength=b * rc * cc)
+    means = np.zeros((b, v, rc * cc), np.float32)
+    for k in range(v):
+        total = np.bincount(cell, weights=values[batch, k, r, c], minlength=b * rc * cc)
+        means[:, k] = (total / np.maximum(count, 1)).reshape(b, rc * cc)
+    return means.reshape(b, v, rc, cc), count.reshape(b, rc, cc)
+
+
+def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None = None,
+                  frontier_mask=None, device=None) -> torch.Tensor:
+    """Encode maps as the network's coarse input (see the module docstring).
+
+    Parameters
+    ----------
+    occupancy, semantic : (B, R, C) or (R, C) uint8 array_like
+    goal_map : (B, 2, R, C) or (2, R, C) float array_like, metres
+    config : ModelConfig, optional
+        Supplies ``downsample`` and ``goal_scale`` (defaults: ``ModelConfig()``).
+    frontier_mask : (B, R, C) or (R, C) bool array_like, optional
+        Frontier cells; the goal channels average over them. Default: cells where the goal map
+        is non-zero.
+    device : torch.device, optional
+
+    Returns
+    -------
+    (B, 46, ceil(R / f), ceil(C / f)) float32 tensor.
+    """
+    config = config or ModelConfig()
+    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
+    goal_map = np.asarray(goal_map, dtype=np.float32)
+    single = occupancy.ndim == 2
+    if single:
+        occupancy, semantic, goal_map = occupancy[None], semantic[None], goal_map[None]
+    if occupancy.ndim != 3 or semantic.shape != occupancy.shape:
+        raise NavkitError(f"occupancy and semantic must both be (B, R, C) or (R, C), got {occupancy.shape[int(single):]} "
+                          f"and {semantic.shape[int(single):]}")
+    b, rows, cols = occupancy.shape
+    if goal_map.shape != (b, GOAL_CHANNELS, rows, cols):
+        raise NavkitError(f"goal_map must have shape {(b, GOAL_CHANNELS, rows, cols)[int(single):]}, "
+                          f"got {goal_map.shape[int(single):]}")
+    if frontier_mask is None:
+        frontier_mask = (goal_map != 0).any(axis=1)
+    else:
+        frontier_mask = np.asarray(frontier_mask, dtype=bool)
+        if single:
+            frontier_mask = frontier_mask[None]
+        if frontier_mask.shape != occupancy.shape:
+            raise NavkitError(f"frontier_mask must match occupancy's shape, got {frontier_mask.shape}")
+    f = config.downsample
+    occ = _class_fractions(occupancy, OCCUPANCY_CLASSES, f, "occupancy")
+    sem = _class_fractions(semantic, NUM_CLASSES, f, "semantic")
+    goal, _ = _masked_means(goal_map, frontier_mask, f)
+    goal /= np.float32(config.goal_scale)
+    return torch.from_numpy(np.concatenate([occ, sem, goal], axis=1)).to(device or "cpu")
+
+
+def downsample_labels(label, mask, factor: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Labels at the coarse resolution: the mean label of a coarse cell's masked fine cells.
+
+    ``label`` (float) and ``mask`` (bool) are (B, R, C) arrays or CPU tensors; the fine grid
+    is taken as padded with unmasked cells to a multiple of ``factor``. The coarse mask is
+    true where any fine cell is masked; the coarse label is 0 where it is not.
+    """
+    label, mask = np.asarray(label, dtype=np.float32), np.asarray(mask, dtype=bool)
+    means, count = _masked_means(label[:, None], mask, factor)
+    return torch.from_numpy(means[:, 0]), torch.from_numpy(count > 0)
+
+
+# --------------------------------------------------------------------------- prediction
+
+
+def frontier_means(per_cell: np.ndarray, frontier_id_map, frontier_ids, downsample: int) -> np.ndarray:
+    """Mean of coarse per-cell values over each frontier's fine cells.
+
+    Parameters
+    ----------
+    per_cell : (V, Rc, Cc) array
+        Values on the coarse grid.
+    frontier_id_map : (R, C) int array
+        Frontier id of each fine cell (0 = none).
+    frontier_ids : (K,) ints
+        The frontiers wanted, in output order.
+
+    Returns
+    -------
+    (V, K) float64 array.
+    """
+    id_map = np.asarray(frontier_id_map)
+    ids = np.asarray(frontier_ids, dtype=np.int64).reshape(-1)
+    rows, cols = np.nonzero(id_map > 0)
+    cell_ids = id_map[rows, cols].astype(np.int64)
+    lookup = np.full(max(int(cell_ids.max(initial=0)), int(ids.max(initial=0))) + 1, -1, dtype=np.int64)
+    lookup[ids] = np.arange(len(ids))
+    slot = lookup[cell_ids]
+    keep = slot >= 0
+    slot, rows, cols = slot[keep], rows[keep], cols[keep]
+    counts = np.bincount(slot, minlength=len(ids))
+    if np.any(counts == 0):
+        missing = ids[counts == 0][:5].tolist()
+        raise NavkitError(f"frontier ids {missing} have no cells in frontier_id_map; pass the id map and ids of "
+                          "one FrontierSet")
+    values = np.asarray(per_cell, dtype=np.float64)[:, rows // downsample, cols // downsample]
+    sums = np.stack([np.bincount(slot, weights=v, minlength=len(ids)) for v in values])
+    return sums / counts[None, :]
+
+
+def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, frontier_id_map, frontier_ids,
+                      *, resolution: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """P_S, R_S and R_E (metres) of every frontier in ``frontier_ids``, in that order.
+
+    Parameters
+    ----------
+    model : FrontierUNet
+    occupancy, semantic : (R, C) uint8
+    goal_map : (2, R, C) float, metres
+    frontier_id_map : (R, C) int
+        Frontier id per cell (0 = none), e.g. ``FrontierSet.id_map``.
+    frontier_ids : (K,) ints
+    resolution : float, optional
+        The map's resolution; checked against the one the model was trained for.
+
+    Returns
+    -------
+    ps, rs, re : (K,) float64 arrays; ps in [0, 1], rs and re >= 0 metres.
+    """
+    config = model.config
+    if resolution is not None and not math.isclose(resolution, config.resolution, rel_tol=1e-6):
+        raise NavkitError(f"the map has {resolution} m cells but the model was trained on {config.resolution} m "
+                          "cells; build maps at the model's resolution")
+    id_map = np.asarray(frontier_id_map)
+    if id_map.shape != np.shape(occupancy):
+        raise NavkitError(f"frontier_id_map shape {id_map.shape} must match occupancy {np.shape(occupancy)}")
+    ids = np.asarray(frontier_ids, dtype=np.int64).reshape(-1)
+    if ids.size == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    device = next(model.parameters()).device
+    x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
+    was_training = model.training
+    model.eval()
+    with torch.no_grad():
+        out = model(x)[0]
+    model.train(was_training)
+    per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
+                            out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
+    ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)
+    return ps, rs, re
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def save_checkpoint(path, model: FrontierUNet, *, config: ModelConfig | None = None, training: dict | None = None,
+                    datasets=(), metrics: dict | None = None, optimizer_state: dict | None = None,
+                    scheduler_state: dict | None = None, epoch: int = 0, overwrite: bool = True) -> Path:
+    """Write a checkpoint of plain data atomically (see ``docs/artifacts.md``).
+
+    ``config`` defaults to ``model.config``; ``training`` holds the training parameters,
+    ``datasets`` the dataset paths seen, ``metrics`` the per-epoch history.
+    """
+    config = config or model.config
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_VERSION,
+        "navkit_version": __version__,
+        "config": config.to_dict(),
+        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "training": dict(training or {}),
+        "datasets": [str(p) for p in datasets],
+        "metrics": dict(metrics or {}),
+        "optimizer_state": optimizer_state,
+        "scheduler_state": scheduler_state,
+        "epoch": int(epoch),
+    }
+    path = Path(path)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        torch.save(payload, tmp)
+    return path
+
+
+def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
+    """Load a checkpoint written by :func:`save_checkpoint` (``weights_only=True``: no code runs).
+
+    Returns the model (on ``device``, default :func:`select_device`, in eval mode) and a dict
+    with ``config`` (a :class:`ModelConfig`), ``training``, ``datasets``, ``metrics``,
+    ``optimizer_state``, ``scheduler_state``, ``epoch`` and ``navkit_version``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise NavkitError(f"{path} does not exist; train a model first (navkit train)")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types (UnpicklingError, RuntimeError, EOFError) for bad files
+        raise NavkitError(f"{path} is not a readable navkit checkpoint ({exc.__class__.__name__}); "
+                          "it is damaged or not a model, retrain it") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise NavkitError(f"{path} is not a navkit frontier U-Net checkpoint; pass a model written by navkit train")
+    if payload.get("format_version", 0) > CHECKPOINT_VERSION:
+        raise NavkitError(f"{path} has checkpoint version {payload.get('format_version')}, newer than this navkit "
+                          f"reads ({CHECKPOINT_VERSION}); upgrade navkit")
+    try:
+        config = ModelConfig.from_dict(payload["config"])
+        model = FrontierUNet(config)
+        model.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as exc:
+        raise NavkitError(f"{path} holds an incomplete or mismatched model ({exc.__class__.__name__}); "
+                          "retrain it") from None
+    model.to(select_device() if device is None else torch.device(device))
+    model.eval()
+    info = {key: payload.get(key) for key in ("training", "datasets", "metrics", "optimizer_state",
+                                              "scheduler_state", "epoch", "navkit_version")}
+    info["config"] = config
+    return model, info
+
+
+def checkpoint_info(path) -> dict:
+    """A checkpoint's configuration, training parameters, datasets and metrics as plain data
+    (for ``navkit inspect model.pt``); weights and optimizer state are left out."""
+    model, info = load_checkpoint(path, device="cpu")
+    parameters = sum(p.numel() for p in model.parameters())
+    return {"navkit_version": info["navkit_version"], "epoch": info["epoch"], "config": info["config"].to_dict(),
+            "parameters": int(parameters), "training": info["training"], "datasets": info["datasets"],
+            "metrics": info["metrics"]}
+
+
+#: The model shipped with navkit (trained by the benchmark pipeline; see README "Results").
+SHIPPED_MODEL = Path(__file__).resolve().parent / "data" / "model.pt"
+
+
+def shipped_model_path() -> Path:
+    """Path of the shipped model, or a NavkitError saying how to get a model when it is absent."""
+    if not SHIPPED_MODEL.is_file():
+        raise NavkitError("this navkit has no shipped model; train one (navkit train) and pass --model model.pt")
+    return SHIPPED_MODEL

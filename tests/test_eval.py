@@ -1,0 +1,161 @@
+"""The eval stage on the small hand-made scene: outputs, resume, workers, invalid episodes."""
+
+import json
+import time
+from dataclasses import replace
+
+import pytest
+
+from navkit.artifacts import read_json, write_json
+from navkit.errors import NavkitError
+from navkit.evaluate import EvalConfig, evaluate, format_summary, read_rows
+
+A = [1.5, 0.0, 1.5]
+B = [4.6, 0.0, 1.5]
+FACING_MINUS_X = [0.0, 0.7071068, 0.0, 0.7071068]
+FACING_PLUS_X = [0.0, -0.7071068, 0.0, 0.7071068]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def episode(episode_id, start, goal, rotation, scene_id="small"):
+    return {"episode_id": episode_id, "scene_id": scene_id, "start_position": start, "start_rotation": rotation,
+            "goals": [{"position": goal, "radius": 0.2}], "info": {}, "shortest_paths": None, "start_room": None}
+
+
+def episodes():
+    malformed = episode("4", A, B, FACING_PLUS_X)
+    del malformed["goals"]
+    return [
+        episode("0", B, A, FACING_MINUS_X),  # straight through the door, 12 steps
+        episode("1", A, B, FACING_PLUS_X),
+        episode("2", A, B, FACING_PLUS_X, scene_id="no_such_scene"),
+        episode("3", [3.05, 0.0, 0.5], B, FACING_PLUS_X),  # starts inside the A-B wall
+        malformed,
+    ]
+
+
+VALID = {"0", "1"}
+
+
+@pytest.fixture(scope="module")
+def config(small_scene, tmp_path_factory):
+    path = tmp_path_factory.mktemp("episodes") / "episodes.json"
+    write_json(path, {"episodes": episodes()})  # raw: write_episodes would refuse the malformed one
+    return EvalConfig(planner="optimistic", scenes_dir=str(small_scene.parent), episodes=str(path), max_steps=60)
+
+
+@pytest.fixture(scope="module")
+def first_run(config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("results") / "run"
+    summary = evaluate(config, out, workers=1, progress=False)
+    return out, summary
+
+
+def strip(rows):
+    """Rows without their timing, sorted, for comparing two runs."""
+    return sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in rows), key=lambda r: r["episode_id"])
+
+
+def test_outputs(first_run, config):
+    out, summary = first_run
+    rows = read_rows(out / "episodes.jsonl")
+    assert sorted(r["episode_id"] for r in rows) == ["0", "1", "2", "3", "4"]
+    by_id = {r["episode_id"]: r for r in rows}
+    for key in VALID:
+        row = by_id[key]
+        assert row["valid"] is True and row["success"] == 1.0 and row["end_reason"] == "stopped"
+        for name in ("spl", "softspl", "steps", "path_length", "d0", "d_final", "collisions", "wall_time_s"):
+            assert name in row
+        assert row["d0"] == pytest.approx(3.1, abs=1e-3)  # straight through the door
+    assert by_id["0"]["steps"] == 13
+    # The run's configuration is stored beside the results.
+    run = read_json(out / "run.json")
+    assert run["config"] == config.comparable()
+    # One PNG per valid episode, named scene__id.
+    pngs = sorted(p.name for p in (out / "episodes").iterdir())
+    assert pngs == ["small__0.png", "small__1.png"]
+    for name in pngs:
+        assert (out / "episodes" / name).read_bytes()[:8] == PNG_MAGIC
+    on_disk = read_json(out / "summary.json")
+    assert on_disk == json.loads(json.dumps(summary))
+    assert summary["num_episodes"] == 5 and summary["num_valid"] == 2 and summary["num_invalid"] == 3
+    assert summary["success"]["mean"] == pytest.approx(100.0)
+    expected_spl = 100 * sum(by_id[k]["spl"] for k in VALID) / 2
+    assert summary["spl"]["mean"] == pytest.approx(expected_spl)
+    assert summary["planner"] == "optimistic" and summary["map"] == "built"
+    assert "optimistic (built map): 2 valid episodes, 3 invalid" in format_summary(summary)
+
+
+def test_invalid_episodes_are_recorded_with_a_reason(first_run):
+    out, summary = first_run
+    by_id = {r["episode_id"]: r for r in read_rows(out / "episodes.jsonl")}
+    for key in ("2", "3", "4"):
+        assert by_id[key]["valid"] is False
+        assert "success" not in by_id[key]
+    assert "no_such_scene" in by_id["2"]["invalid_reason"]
+    assert "not navigable" in by_id["3"]["invalid_reason"]
+    assert by_id["4"]["invalid_reason"] == "malformed episode: missing key 'goals'"
+    assert {(i["episode_id"], i["reason"]) for i in summary["invalid"]} == \
+        {(k, by_id[k]["invalid_reason"]) for k in ("2", "3", "4")}
+
+
+def test_second_call_resumes_without_rerunning(first_run, config):
+    out, summary = first_run
+    before = (out / "episodes.jsonl").read_bytes()
+    started = time.perf_counter()
+    again = evaluate(config, out, workers=1, progress=False)
+    assert time.perf_counter() - started < 3.0  # a run of the two episodes takes longer than this
+    assert (out / "episodes.jsonl").read_bytes() == before  # nothing appended, nothing rerun
+    assert again == summary
+
+
+def test_resume_after_a_torn_line(first_run, config, tmp_path):
+    """A run killed while writing leaves a partial last line: the rerun drops it, reruns only that
+    episode, and every line of the file is whole JSON again."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    kept = [line for line in lines if json.loads(line)["episode_id"] != "1"]
+    torn = next(line for line in lines if json.loads(line)["episode_id"] == "1")[:40]
+    (out / "episodes.jsonl").write_text("\n".join(kept) + "\n" + torn)
+    summary = evaluate(config, out, workers=1, progress=False)
+    text = (out / "episodes.jsonl").read_text()
+    rows = [json.loads(line) for line in text.splitlines()]  # raises on any torn line left
+    assert sorted(r["episode_id"] for r in rows) == ["0", "1", "2", "3", "4"]
+    assert strip(rows) == strip(read_rows(first_run[0] / "episodes.jsonl"))
+    assert summary["num_valid"] == 2 and summary["success"] == first_run[1]["success"]
+
+
+def test_two_workers_give_the_same_rows(first_run, config, tmp_path):
+    summary = evaluate(config, tmp_path / "run2", workers=2, progress=False)
+    rows2 = read_rows(tmp_path / "run2" / "episodes.jsonl")
+    rows1 = read_rows(first_run[0] / "episodes.jsonl")
+    assert len(rows2) == 5
+    assert strip(rows2) == strip(rows1)
+    for name in ("num_valid", "num_invalid", "success", "spl", "softspl", "invalid"):
+        assert summary[name] == first_run[1][name]
+
+
+def test_other_configuration_in_the_same_folder_raises(first_run, config):
+    out, _ = first_run
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate(replace(config, max_steps=59), out, progress=False)
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate(replace(config, oracle_map=True), out, progress=False)
+    # The refusal left the folder as it was.
+    assert read_json(out / "run.json")["config"] == config.comparable()
+
+
+def test_overwrite_replaces_the_run(first_run, config, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    other = replace(config, max_steps=59)
+    summary = evaluate(other, out, overwrite=True, limit=0, progress=False)
+    assert summary["num_episodes"] == 0
+    assert read_json(out / "run.json")["config"] == other.comparable()
+    assert read_rows(out / "episodes.jsonl") == []
+    assert not (out / "episodes").exists()

@@ -1,0 +1,142 @@
+"""The label stage on the small hand-made scene: artifact layout, mask consistency,
+determinism, resume by extending the number of trials, and refusal of mismatched settings."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from navkit.artifacts import open_artifact
+from navkit.errors import NavkitError
+from navkit.grid import GridSpec
+from navkit.label import MAP_ARRAYS, VECTOR_ARRAYS, LabelOptions, label_scene
+from navkit.scene.io import load_scene
+
+#: Short trials, most steps saved: enough samples to check, little rendering.
+OPTIONS = LabelOptions(trials=2, save_prob=0.6, max_steps=10, seed=0)
+ARRAYS = list(MAP_ARRAYS) + ["goal_map"] + list(VECTOR_ARRAYS)
+
+
+def read_dataset(path):
+    with open_artifact(path, "dataset") as artifact:
+        return artifact.attrs, {name: artifact.read(name) for name in ARRAYS}
+
+
+@pytest.fixture(scope="module")
+def runs(small_scene, tmp_path_factory):
+    """Dataset ``two`` (trials=2), a fresh ``four`` (trials=4), then ``two`` extended to 4."""
+    root = tmp_path_factory.mktemp("label")
+    two, four = root / "two.zarr", root / "four.zarr"
+    result_two = label_scene(small_scene, two, OPTIONS, progress=False)
+    snapshot_two = read_dataset(two)
+    result_four = label_scene(small_scene, four, replace(OPTIONS, trials=4), progress=False)
+    result_extended = label_scene(small_scene, two, replace(OPTIONS, trials=4), progress=False)
+    return {"two": snapshot_two, "four": read_dataset(four), "extended": read_dataset(two), "path_two": two,
+            "result_two": result_two, "result_four": result_four, "result_extended": result_extended}
+
+
+def test_artifact_layout(runs, small_scene):
+    attrs, data = runs["four"]
+    scene = load_scene(small_scene)
+    n = attrs["num_samples"]
+    assert n == runs["result_four"]["samples"] > 0
+    assert attrs["trials_done"] == 4 and attrs["scene"] == "small"
+    assert GridSpec.from_attrs(attrs["grid"]) == scene.gt.grid
+    r, c = scene.gt.grid.shape
+    for name, dtype in MAP_ARRAYS.items():
+        assert data[name].shape == (n, r, c) and data[name].dtype == np.dtype(dtype), name
+    assert data["goal_map"].shape == (n, 2, r, c) and data["goal_map"].dtype == np.float32
+    for name, (shape, dtype) in VECTOR_ARRAYS.items():
+        assert data[name].shape == (n,) + shape and data[name].dtype == np.dtype(dtype), name
+    assert set(np.unique(data["episode"])) <= {0, 1, 2, 3}
+    assert len(np.unique(data["episode"])) >= 3  # most trials saved something
+    # Samples are in trial order, and in step order within a trial.
+    order = np.lexsort((data["step"], data["episode"]))
+    assert (order == np.arange(n)).all()
+    assert (data["step"] >= 0).all() and (data["step"] < OPTIONS.max_steps).all()
+    # The robot stood on navigable ground; every map holds only the three occupancy values.
+    rows, cols = scene.gt.grid.world_to_cell(data["robot"][:, 0], data["robot"][:, 2])
+    assert scene.gt.navigable[rows, cols].all()
+    assert set(np.unique(data["occupancy"])) <= {0, 1, 2}
+
+
+def test_masks_and_labels_are_consistent(runs):
+    _, data = runs["four"]
+    ps, rs, re = data["mask_ps"], data["mask_rs"], data["mask_re"]
+    assert ((rs | re) == ps).all()
+    assert not (rs & re).any()
+    assert ps.reshape(len(ps), -1).any(axis=1).all()  # a sample is only saved with a labelled frontier
+    label_ps = data["label_ps"]
+    assert set(np.unique(label_ps[ps])) <= {0.0, 1.0}
+    assert (label_ps[rs] == 1).all() and (label_ps[re] == 0).all()
+    assert (label_ps[~ps] == 0).all() and (data["label_rs"][~rs] == 0).all() and (data["label_re"][~re] == 0).all()
+    assert (data["label_rs"][rs] > 0).all() and np.isfinite(data["label_rs"][rs]).all()
+    # R_E may be 0: a frontier with no unknown ground-truth free space behind it (navkit.labels).
+    assert (data["label_re"][re] >= 0).all() and np.isfinite(data["label_re"][re]).all()
+    assert (data["label_re"][re] > 0).any()
+    # Frontier cells are free cells of the partial map.
+    assert (data["occupancy"][ps] == 2).all()
+    # Frontiers are 8-connected groups of cells, so the per-sample counts are component counts.
+    eight = np.ones((3, 3), bool)
+    for k in range(len(ps)):
+        assert data["frontier_count"][k] == ndimage.label(ps[k], structure=eight)[1]
+        assert data["frontier_positive"][k] == ndimage.label(rs[k], structure=eight)[1]
+
+
+def test_goal_channels_point_from_each_subgoal_to_the_goal(runs):
+    """goal - goal_map on a frontier cell is that frontier's subgoal point: a cell of the mask."""
+    attrs, data = runs["four"]
+    grid = GridSpec.from_attrs(attrs["grid"])
+    goal_map, mask = data["goal_map"], data["mask_ps"]
+    assert (goal_map[:, 0][~mask] == 0).all() and (goal_map[:, 1][~mask] == 0).all()
+    for k in range(0, len(mask), max(1, len(mask) // 8)):
+        cells = np.argwhere(mask[k])
+        sub_x = data["goal"][k, 0] - goal_map[k, 0][mask[k]]
+        sub_z = data["goal"][k, 2] - goal_map[k, 1][mask[k]]
+        rows, cols = grid.world_to_cell(sub_x + 1e-4, sub_z + 1e-4)  # cell centres, nudged off float ties
+        assert mask[k][rows, cols].all()
+        assert len(cells) == len(rows)
+
+
+def test_deterministic_for_a_seed(runs):
+    """Trials 0 and 1 of the fresh 4-trial run are exactly the 2-trial run's samples."""
+    attrs2, two = runs["two"]
+    _, four = runs["four"]
+    n2 = attrs2["num_samples"]
+    assert n2 == runs["result_two"]["samples"] > 0
+    assert n2 == int((four["episode"] < 2).sum())
+    for name in ARRAYS:
+        np.testing.assert_array_equal(four[name][:n2], two[name], err_msg=name)
+
+
+def test_resume_to_more_trials_equals_a_fresh_run(runs):
+    attrs_e, extended = runs["extended"]
+    attrs_f, four = runs["four"]
+    assert attrs_e["num_samples"] == attrs_f["num_samples"]
+    assert attrs_e["trials_done"] == 4
+    assert runs["result_extended"]["new_samples"] == attrs_f["num_samples"] - runs["two"][0]["num_samples"]
+    for name in ARRAYS:
+        np.testing.assert_array_equal(extended[name], four[name], err_msg=name)
+
+
+def test_finished_dataset_is_not_relabelled(runs, small_scene):
+    result = label_scene(small_scene, runs["path_two"], replace(OPTIONS, trials=4), progress=False)
+    assert result["new_samples"] == 0 and result["trials_done"] == 4
+    assert read_dataset(runs["path_two"])[0]["num_samples"] == runs["extended"][0]["num_samples"]
+
+
+@pytest.mark.parametrize("change", [dict(save_prob=0.3), dict(seed=1), dict(map="oracle"), dict(max_steps=11)])
+def test_mismatched_settings_raise(runs, small_scene, change):
+    with pytest.raises(NavkitError, match="other settings"):
+        label_scene(small_scene, runs["path_two"], replace(OPTIONS, trials=5, **change), progress=False)
+    assert read_dataset(runs["path_two"])[0]["trials_done"] == 4  # untouched
+
+
+def test_another_seed_gives_other_trials(runs, small_scene, tmp_path):
+    label_scene(small_scene, tmp_path / "seed1.zarr", replace(OPTIONS, trials=1, seed=1), progress=False)
+    attrs, other = read_dataset(tmp_path / "seed1.zarr")
+    _, four = runs["four"]
+    first = four["episode"] == 0
+    assert not np.array_equal(other["goal"][:1], four["goal"][first][:1]) or \
+        not np.array_equal(other["robot"][:1], four["robot"][first][:1])

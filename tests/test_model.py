@@ -1,0 +1,195 @@
+import numpy as np
+import pytest
+import torch
+
+from navkit.errors import NavkitError
+from navkit.model import (
+    INPUT_CHANNELS,
+    FrontierUNet,
+    ModelConfig,
+    downsample_labels,
+    encode_inputs,
+    frontier_means,
+    load_checkpoint,
+    predict_frontiers,
+    save_checkpoint,
+)
+from navkit.semantics import NUM_CLASSES
+
+TINY = ModelConfig(base_channels=4, depth=2, downsample=2)
+
+
+def tiny_model(seed=0, config=TINY):
+    torch.manual_seed(seed)
+    model = FrontierUNet(config)
+    # Non-trivial BatchNorm statistics, so a checkpoint that lost them would predict differently.
+    for module in model.modules():
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-0.2, 0.2)
+            module.running_var.uniform_(0.5, 1.5)
+    return model.eval()
+
+
+def random_map(rng, rows, cols):
+    occupancy = rng.integers(0, 3, size=(rows, cols), dtype=np.uint8)
+    semantic = rng.integers(0, NUM_CLASSES, size=(rows, cols), dtype=np.uint8)
+    return occupancy, semantic
+
+
+def test_encode_inputs_fractions_and_goal_means():
+    occupancy = np.array([[0, 1, 2, 2],
+                          [2, 2, 2, 2],
+                          [1, 1, 0, 0],
+                          [1, 2, 0, 0]], dtype=np.uint8)
+    semantic = np.zeros((4, 4), dtype=np.uint8)
+    semantic[0, 0] = 5
+    goal = np.zeros((2, 4, 4), dtype=np.float32)
+    frontier = np.zeros((4, 4), dtype=bool)
+    frontier[0, 0], frontier[1, 1] = True, True
+    goal[:, 0, 0] = [2.0, -4.0]
+    goal[:, 1, 1] = [4.0, 0.0]
+    x = encode_inputs(occupancy, semantic, goal, config=ModelConfig(downsample=2, goal_scale=2.0),
+                      frontier_mask=frontier)
+    assert x.shape == (1, INPUT_CHANNELS, 2, 2)
+    # Top-left coarse cell holds {0, 1, 2, 2}: unknown 1/4, occupied 1/4, free 2/4.
+    np.testing.assert_allclose(x[0, :3, 0, 0], [0.25, 0.25, 0.5])
+    np.testing.assert_allclose(x[0, :3, 1, 1], [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(x[0, :3, 1, 0], [0.0, 0.75, 0.25])
+    assert x[0, 3 + 5, 0, 0] == pytest.approx(0.25)
+    assert x[0, 3 + 0, 0, 0] == pytest.approx(0.75)
+    # Goal channels: mean over the two frontier cells, / goal_scale 2.
+    np.testing.assert_allclose(x[0, -2:, 0, 0], [1.5, -1.0])
+    np.testing.assert_allclose(x[0, -2:, 0, 1], [0.0, 0.0])
+    # Per coarse cell the one-hot fractions sum to 1.
+    np.testing.assert_allclose(x[0, :3].sum(0), 1.0)
+    np.testing.assert_allclose(x[0, 3:3 + NUM_CLASSES].sum(0), 1.0)
+
+
+def test_encode_inputs_pads_odd_maps_as_unknown():
+    occupancy = np.full((3, 5), 2, dtype=np.uint8)
+    x = encode_inputs(occupancy, np.zeros((3, 5), np.uint8), np.zeros((2, 3, 5)), config=ModelConfig(downsample=2))
+    assert x.shape[-2:] == (2, 3)
+    # The last coarse row has 2 real cells of 4 in its first columns, the corner 1 of 4.
+    np.testing.assert_allclose(x[0, 2].numpy(), [[1, 1, 0.5], [0.5, 0.5, 0.25]])
+    np.testing.assert_allclose(x[0, 0].numpy(), 1 - x[0, 2].numpy())
+
+
+def test_encode_inputs_validates():
+    with pytest.raises(NavkitError, match="goal_map"):
+        encode_inputs(np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8), np.zeros((4, 4)))
+    with pytest.raises(NavkitError, match="semantic"):
+        encode_inputs(np.zeros((4, 4), np.uint8), np.full((4, 4), 99, np.uint8), np.zeros((2, 4, 4)))
+
+
+def test_downsample_labels_mean_of_masked_cells():
+    label = torch.tensor([[[1.0, 0.0, 7.0], [3.0, 9.0, 0.0]]])
+    mask = torch.tensor([[[True, False, True], [True, False, False]]])
+    coarse, coarse_mask = downsample_labels(label, mask, 2)
+    assert coarse.shape == (1, 1, 2)
+    np.testing.assert_allclose(coarse[0, 0].numpy(), [2.0, 7.0])
+    assert coarse_mask[0, 0].tolist() == [True, True]
+    coarse, coarse_mask = downsample_labels(label, torch.zeros_like(mask), 2)
+    assert not coarse_mask.any() and float(coarse.abs().sum()) == 0
+
+
+def test_network_runs_on_any_map_size():
+    model = tiny_model()
+    for shape in [(5, 7), (8, 8), (13, 1)]:
+        out = model(torch.rand(2, INPUT_CHANNELS, *shape))
+        assert out.shape == (2, 3, *shape)
+
+
+def test_every_frontier_gets_a_prediction_including_corners_and_odd_sizes():
+    rng = np.random.default_rng(0)
+    rows, cols = 37, 53  # neither a multiple of downsample (2) nor of 2**depth
+    occupancy, semantic = random_map(rng, rows, cols)
+    id_map = np.zeros((rows, cols), dtype=np.int32)
+    id_map[0, 0] = 1  # corner, one cell
+    id_map[rows - 1, cols - 1] = 2  # opposite corner, in a padded coarse cell
+    id_map[10:13, 20] = 3
+    id_map[rows - 1, 0:4] = 7  # ids need not be contiguous
+    goal = np.zeros((2, rows, cols), dtype=np.float32)
+    goal[:, id_map > 0] = rng.normal(size=(2, int((id_map > 0).sum())))
+    model = tiny_model()
+    ids = np.array([7, 1, 3, 2])
+    ps, rs, re = predict_frontiers(model, occupancy, semantic, goal, id_map, ids)
+    assert ps.shape == rs.shape == re.shape == (4,)
+    assert np.all((ps > 0) & (ps < 1))
+    assert np.all(rs >= 0) and np.all(re >= 0)
+    # Independently: nearest-upsample the coarse prediction to fine cells and average.
+    with torch.no_grad():
+        out = model(encode_inputs(occupancy, semantic, goal, config=TINY, frontier_mask=id_map > 0))[0]
+    fine = out.numpy().repeat(2, axis=1).repeat(2, axis=2)[:, :rows, :cols]
+    for k, frontier in enumerate(ids):
+        cells = id_map == frontier
+        assert ps[k] == pytest.approx(float(np.mean(1 / (1 + np.exp(-fine[0][cells])))), rel=1e-5)
+        assert rs[k] == pytest.approx(float(np.mean(np.maximum(fine[1][cells], 0))) * TINY.distance_scale,
+                                      rel=1e-5, abs=1e-6)
+
+
+def test_frontier_means_weighted_by_fine_cells_and_missing_ids():
+    per_cell = np.array([[[1.0, 2.0], [3.0, 4.0]]])  # coarse 2 x 2 of a 4 x 4 fine grid
+    id_map = np.zeros((4, 4), dtype=int)
+    id_map[0, 0:3] = 5  # two cells in coarse (0, 0), one in (0, 1)
+    id_map[3, 3] = 6
+    means = frontier_means(per_cell, id_map, [6, 5], 2)
+    np.testing.assert_allclose(means, [[4.0, (1 + 1 + 2) / 3]])
+    with pytest.raises(NavkitError, match="no cells"):
+        frontier_means(per_cell, id_map, [5, 9], 2)
+
+
+def test_predict_frontiers_checks_resolution():
+    model = tiny_model()
+    with pytest.raises(NavkitError, match="resolution|cells"):
+        predict_frontiers(model, np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8), np.zeros((2, 4, 4)),
+                          np.ones((4, 4), int), [1], resolution=0.1)
+
+
+def test_checkpoint_round_trip(tmp_path):
+    rng = np.random.default_rng(1)
+    occupancy, semantic = random_map(rng, 20, 18)
+    id_map = np.zeros((20, 18), dtype=np.int32)
+    id_map[3, 3:7] = 1
+    id_map[19, 17] = 2
+    goal = np.zeros((2, 20, 18), dtype=np.float32)
+    goal[:, id_map > 0] = 3.0
+    model = tiny_model(seed=3)
+    before = predict_frontiers(model, occupancy, semantic, goal, id_map, [1, 2])
+    path = tmp_path / "model.pt"
+    save_checkpoint(path, model, training={"lr": 1e-3}, datasets=["a.zarr"], metrics={"history": [{"x": 1.0}]},
+                    epoch=4)
+    raw = torch.load(path, weights_only=True)  # plain data only
+    assert raw["config"] == TINY.to_dict() and raw["epoch"] == 4
+    loaded, info = load_checkpoint(path, device="cpu")
+    assert info["config"] == TINY and info["epoch"] == 4 and info["datasets"] == ["a.zarr"]
+    assert info["training"] == {"lr": 1e-3} and info["metrics"]["history"] == [{"x": 1.0}]
+    after = predict_frontiers(loaded, occupancy, semantic, goal, id_map, [1, 2])
+    for a, b in zip(before, after):
+        np.testing.assert_allclose(a, b, rtol=1e-6)
+    # A different seed predicts differently, so the comparison above can fail.
+    other = predict_frontiers(tiny_model(seed=4), occupancy, semantic, goal, id_map, [1, 2])
+    assert not np.allclose(other[0], before[0])
+
+
+def test_damaged_or_foreign_checkpoints_are_user_errors(tmp_path):
+    path = tmp_path / "model.pt"
+    save_checkpoint(path, tiny_model())
+    data = path.read_bytes()
+    damaged = tmp_path / "damaged.pt"
+    damaged.write_bytes(data[: len(data) // 2])
+    with pytest.raises(NavkitError, match="damaged"):
+        load_checkpoint(damaged)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(2)}, foreign)
+    with pytest.raises(NavkitError, match="not a navkit"):
+        load_checkpoint(foreign)
+    with pytest.raises(NavkitError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_config_validation():
+    with pytest.raises(NavkitError, match="in_channels"):
+        ModelConfig(in_channels=10)
+    with pytest.raises(NavkitError, match="unknown fields"):
+        ModelConfig.from_dict({**TINY.to_dict(), "bogus": 1})
+    assert ModelConfig.from_dict(TINY.to_dict()) == TINY

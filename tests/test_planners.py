@@ -1,0 +1,302 @@
+"""High-level planners on hand-made partial maps, with a stub in place of the U-Net.
+
+The world (5 cm cells, origin (0, 0), so cell (row, col) is centred at x = (col + .5) * .05,
+z = (row + .5) * .05)::
+
+    rows 0..18     unknown
+    row 19         wall, open at cols 18..27  -> the corridor frontier (north)
+    rows 20..40    the known room, cols 10..40, robot at (30, 25)
+    col 41         wall, open at rows 26..35  -> the room frontier (east)
+    row 41         wall
+    goal           (30, 90), in unknown space due east
+
+Treating unknown as free, the shortest path runs east through the east opening (65 cells);
+through the north opening it is at least 11 + 65 cells. The stub says the east frontier
+leads into a dead end (P_S 0.05, R_E 2 m) and the north one into a corridor to the goal
+(P_S 0.9): LSP must pick the north frontier, the optimistic planner heads east.
+"""
+
+import numpy as np
+import pytest
+
+from navkit import model as model_module
+from navkit.closedloop import first_frontier_on_path
+from navkit.errors import NavkitError
+from navkit.geodesic import distance_field
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
+from navkit.localnav import LocalPlanner
+from navkit.planners import (PLANNERS, KnownMapPlanner, LSPPlanner, OptimisticPlanner, PlanningContext,
+                             make_planner)
+
+GRID = GridSpec(0.0, 0.0, 0.05, 60, 100)
+ROBOT_CELL = (30, 25)
+GOAL_CELL = (30, 90)
+EAST_ROWS = slice(26, 36)  # the east opening, in wall column 41
+NORTH_COLS = slice(18, 28)  # the north opening, in wall row 19
+ROOM = dict(ps=0.05, rs=3.0, re=2.0)
+CORRIDOR = dict(ps=0.9, rs=8.0, re=8.0)
+
+
+def centre(cell):
+    x, z = GRID.cell_centre(*cell)
+    return float(x), float(z)
+
+
+def world(*, east_open=True, north_open=True):
+    occupancy = np.full(GRID.shape, UNKNOWN, np.uint8)
+    occupancy[19:42, 9:42] = OCCUPIED
+    occupancy[20:41, 10:41] = FREE
+    if east_open:
+        occupancy[EAST_ROWS, 41] = FREE
+    if north_open:
+        occupancy[19, NORTH_COLS] = FREE
+    return occupancy
+
+
+def context(occupancy, goal_cell=GOAL_CELL):
+    x, z = centre(ROBOT_CELL)
+    return PlanningContext(occupancy=occupancy, semantic=np.zeros(GRID.shape, np.uint8), grid=GRID,
+                           position=np.array([x, 0.0, z]), yaw=0.0, goal_xz=centre(goal_cell))
+
+
+def in_east_opening(cell):
+    return EAST_ROWS.start <= cell[0] < EAST_ROWS.stop and 40 <= cell[1] <= 42
+
+
+def in_north_opening(cell):
+    return 18 <= cell[0] <= 20 and NORTH_COLS.start <= cell[1] < NORTH_COLS.stop
+
+
+class StubPredictor:
+    """Stands in for navkit.model.predict_frontiers: fixed properties by where a frontier lies."""
+
+    def __init__(self, *, nan=False):
+        self.calls = []
+        self.nan = nan
+
+    def __call__(self, model, occupancy, semantic, goal_map, frontier_id_map, frontier_ids, **kwargs):
+        self.calls.append({"ids": list(frontier_ids), "goal_map": goal_map.copy()})
+        ps, rs, re = [], [], []
+        for fid in frontier_ids:
+            mean_row, mean_col = np.argwhere(frontier_id_map == fid).mean(axis=0)
+            values = ROOM if mean_col > 38 else CORRIDOR
+            ps.append(values["ps"])
+            rs.append(values["rs"])
+            re.append(values["re"])
+        ps, rs, re = (np.array(v, float) for v in (ps, rs, re))
+        if self.nan:
+            ps[:] = np.nan
+        return ps, rs, re
+
+
+@pytest.fixture
+def stub(monkeypatch):
+    predictor = StubPredictor()
+    monkeypatch.setattr(model_module, "predict_frontiers", predictor)
+    return predictor
+
+
+def expected_cost(order, robot_to, between, props):
+    """Eq. 1 written out for an ordering (the brute force the planner's DP must match)."""
+    cost, weight, here = 0.0, 1.0, None
+    for index in order:
+        travel = robot_to[index] if here is None else between[here][index]
+        p = props[index]
+        cost += weight * (travel + p["ps"] * p["rs"] + (1 - p["ps"]) * p["re"])
+        weight *= 1 - p["ps"]
+        here = index
+    return cost
+
+
+# --------------------------------------------------------------------------- the two-frontier world
+
+
+def test_optimistic_shortest_path_goes_through_the_dead_end_room():
+    occupancy = world()
+    decision = OptimisticPlanner().plan(context(occupancy))
+    assert decision.unknown_is_free is True
+    assert decision.target_xz == pytest.approx(centre(GOAL_CELL))
+    # Independent check of where that optimistic path crosses into unknown space: the frontier
+    # cell minimising (robot -> cell) + (cell -> goal) through non-occupied cells.
+    passable = occupancy != OCCUPIED
+    from_robot = distance_field(passable, np.array([ROBOT_CELL]), resolution=GRID.resolution)
+    from_goal = distance_field(passable, np.array([GOAL_CELL]), resolution=GRID.resolution)
+    east = np.array([(r, 41) for r in range(EAST_ROWS.start, EAST_ROWS.stop)])
+    north = np.array([(19, c) for c in range(NORTH_COLS.start, NORTH_COLS.stop)])
+    via = lambda cells: (from_robot[tuple(cells.T)] + from_goal[tuple(cells.T)]).min()
+    assert via(east) < via(north) - 0.5
+    # The local planner, given the decision, heads east (its first frontier cell is the east opening).
+    local = LocalPlanner(resolution=GRID.resolution, lookahead=2.0)
+    local.act(occupancy, GRID, context(occupancy).position, 0.0, decision.target_xz,
+              unknown_is_free=decision.unknown_is_free)
+    path = np.rint(local.last_plan.path).astype(int)
+    cell = first_frontier_on_path(occupancy, path)
+    assert cell is not None and in_east_opening(cell), cell
+
+
+def test_lsp_chooses_the_corridor_frontier(stub):
+    occupancy = world()
+    planner = LSPPlanner(model=object())
+    ctx = context(occupancy)
+    result = planner.evaluate(ctx, with_q=True)
+    assert result["mode"] == "frontier"
+    frontiers = result["frontiers"]
+    assert len(frontiers) == 2
+    kinds = ["room" if in_east_opening(f.subgoal_cell) else "corridor" if in_north_opening(f.subgoal_cell) else "?"
+             for f in frontiers]
+    assert sorted(kinds) == ["corridor", "room"]
+    # The stub got the two reachable frontiers and goal channels pointing at the goal.
+    assert sorted(stub.calls[0]["ids"]) == sorted(f.id for f in frontiers)
+    gx, gz = centre(GOAL_CELL)
+    for f in frontiers:
+        sx, sz = centre(f.subgoal_cell)
+        r, c = f.cells[0]
+        assert stub.calls[0]["goal_map"][:, r, c] == pytest.approx([gx - sx, gz - sz])
+    # Robot-to-frontier distances are known-space ones: at least the straight line, at most a detour.
+    for f, d in zip(frontiers, result["robot_to"]):
+        straight = GRID.resolution * np.hypot(*(f.cells - np.array(ROBOT_CELL)).T).min()
+        assert straight - 1e-9 <= d <= 1.3 * straight + 0.2
+    # The ordering is the brute-force best of the two (Eq. 1). The frontier-to-frontier
+    # distance is bracketed by the straight line and a 30 % + 20 cm detour round the inflated
+    # corner; the choice is the same anywhere in that bracket, and so must be the cost.
+    props = [ROOM if k == "room" else CORRIDOR for k in kinds]
+    gap = np.hypot(*(frontiers[0].cells[:, None] - frontiers[1].cells[None]).T).min() * GRID.resolution
+    bounds = {}
+    for order in ((0, 1), (1, 0)):
+        bounds[order] = [expected_cost(order, result["robot_to"], [[0, d], [d, 0]], props)
+                         for d in (gap, 1.3 * gap + 0.2)]
+    best = min(bounds, key=lambda o: bounds[o][1])
+    other = (best[1], best[0])
+    assert bounds[best][1] < bounds[other][0]  # the choice does not depend on the detour
+    assert kinds[best[0]] == "corridor"
+    assert tuple(result["ordering"]) == best
+    assert bounds[best][0] - 1e-9 <= result["cost"] <= bounds[best][1] + 1e-9
+    assert result["q"][best[0]] == pytest.approx(result["cost"])
+    assert result["q"][best[1]] > result["q"][best[0]]
+
+    decision = planner.plan(ctx)
+    assert decision.unknown_is_free is False
+    assert "fallback" not in decision.info
+    chosen = GRID.world_to_cell(*decision.subgoal_xz)
+    assert in_north_opening(chosen), chosen
+    assert decision.target_xz == pytest.approx(decision.subgoal_xz)
+
+
+def test_lsp_with_swapped_predictions_chooses_the_room(monkeypatch):
+    """The choice follows the predictions, not the geometry: swap them and LSP goes east."""
+    monkeypatch.setattr(model_module, "predict_frontiers", StubPredictor())
+    monkeypatch.setitem(globals(), "ROOM", dict(CORRIDOR))
+    monkeypatch.setitem(globals(), "CORRIDOR", dict(ps=0.05, rs=3.0, re=2.0))
+    decision = LSPPlanner(model=object()).plan(context(world()))
+    assert in_east_opening(GRID.world_to_cell(*decision.subgoal_xz))
+
+
+def test_lsp_goes_to_a_goal_reachable_in_known_space(monkeypatch):
+    def must_not_predict(*args, **kwargs):
+        raise AssertionError("the model is not needed when the goal is reachable in known space")
+
+    monkeypatch.setattr(model_module, "predict_frontiers", must_not_predict)
+    goal = (36, 36)
+    decision = LSPPlanner(model=object()).plan(context(world(), goal_cell=goal))
+    assert decision.target_xz == pytest.approx(centre(goal))
+    assert decision.unknown_is_free is False
+    assert "fallback" not in decision.info
+    assert "known space" in decision.reason
+
+
+def test_lsp_falls_back_without_a_reachable_frontier(stub):
+    planner = LSPPlanner(model=object())
+    decision = planner.plan(context(world(east_open=False, north_open=False)))
+    assert decision.info["fallback"] == "none"
+    assert decision.unknown_is_free is True
+    assert decision.target_xz == pytest.approx(centre(GOAL_CELL))
+    assert stub.calls == []
+    assert planner.fallbacks == 1
+
+
+def test_lsp_falls_back_when_frontiers_are_out_of_reach(stub):
+    """An opening too narrow for the inflated robot: the frontier exists but is unreachable."""
+    occupancy = world(east_open=False, north_open=False)
+    occupancy[19, 22] = FREE  # a one-cell gap in the north wall
+    planner = LSPPlanner(model=object())
+    assert planner.evaluate(context(occupancy))["mode"] == "none"
+    assert planner.plan(context(occupancy)).info["fallback"] == "none"
+
+
+def test_lsp_falls_back_on_nan_predictions(monkeypatch):
+    monkeypatch.setattr(model_module, "predict_frontiers", StubPredictor(nan=True))
+    decision = LSPPlanner(model=object()).plan(context(world()))
+    assert decision.info["fallback"] == "nan"
+    assert decision.unknown_is_free is True
+    assert decision.target_xz == pytest.approx(centre(GOAL_CELL))
+
+
+def test_known_map_planner_plans_on_the_ground_truth():
+    from navkit.scene.mesh import GroundTruthMaps
+
+    navigable = world() == FREE
+    gt = GroundTruthMaps(GRID, world(), np.zeros(GRID.shape, np.uint8), navigable)
+    planner = KnownMapPlanner()
+    planner.reset(gt=gt)
+    decision = planner.plan(context(np.zeros(GRID.shape, np.uint8)))
+    assert decision.unknown_is_free is False
+    assert decision.target_xz == pytest.approx(centre(GOAL_CELL))
+    assert (decision.occupancy == np.where(navigable, FREE, OCCUPIED)).all()
+
+
+def test_make_planner():
+    assert isinstance(make_planner("optimistic"), OptimisticPlanner)
+    assert isinstance(make_planner("known"), KnownMapPlanner)
+    lsp = make_planner("lsp", model=object(), inflation_cells=3)
+    assert isinstance(lsp, LSPPlanner) and lsp.inflation_cells == 3
+    assert set(PLANNERS) == {"optimistic", "lsp", "known"}
+    with pytest.raises(NavkitError, match="needs a model"):
+        make_planner("lsp")
+    with pytest.raises(NavkitError, match="unknown planner"):
+        make_planner("greedy")
+
+
+# --------------------------------------------------------------------------- closed loop, small scene
+
+
+@pytest.fixture(scope="module")
+def scene_and_renderer(small_scene):
+    from navkit.render import Renderer
+    from navkit.scene.io import load_scene
+
+    scene = load_scene(small_scene)
+    return scene, Renderer(scene.mesh)
+
+
+def test_known_map_planner_spl_near_one(scene_and_renderer):
+    from navkit.closedloop import LoopOptions, run_episode
+    from navkit.episodes import sample_scene_episodes
+
+    scene, renderer = scene_and_renderer
+    episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=3, seed=3,
+                                     min_geodesic=2.0, max_geodesic=6.0)
+    rows = [run_episode(scene, renderer, e, KnownMapPlanner(), LoopOptions(max_steps=150))[0] for e in episodes]
+    assert all(r["success"] == 1.0 for r in rows), rows
+    assert np.mean([r["spl"] for r in rows]) >= 0.9, rows
+    assert all(r["collisions"] == 0 for r in rows), rows
+
+
+def test_lsp_planner_reaches_goal_in_small_scene(scene_and_renderer, monkeypatch):
+    """LSP in the loop, from dead-end room C back to A, with a stub that reads the goal channels
+    the planner built (R_S = straight distance from the frontier to the goal, P_S 0.5)."""
+    from navkit.closedloop import LoopOptions, run_episode
+
+    def goal_aware(model, occupancy, semantic, goal_map, frontier_id_map, frontier_ids, **kwargs):
+        rs = np.array([np.hypot(*goal_map[:, frontier_id_map == f].mean(axis=1)) for f in frontier_ids])
+        return np.full(len(rs), 0.5), rs, np.full(len(rs), 2.0)
+
+    monkeypatch.setattr(model_module, "predict_frontiers", goal_aware)
+    scene, renderer = scene_and_renderer
+    episode = {"episode_id": "lsp", "scene_id": "small", "start_position": [4.6, 0.0, 4.0],
+               "start_rotation": [0.0, 0.0, 0.0, 1.0], "goals": [{"position": [1.5, 0.0, 1.5], "radius": 0.2}]}
+    planner = LSPPlanner(model=object())
+    row, record = run_episode(scene, renderer, episode, planner, LoopOptions(max_steps=150))
+    assert row["success"] == 1.0, row
+    assert row["spl"] > 0.8, row
+    assert row["fallbacks"] == 0 == planner.fallbacks
+    assert any(s is not None for s in record.subgoals)  # it did head for frontiers on the way

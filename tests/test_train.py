@@ -1,0 +1,245 @@
+import itertools
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from navkit.artifacts import write_artifact
+from navkit.errors import NavkitError
+from navkit.grid import GridSpec
+from navkit.model import ModelConfig, load_checkpoint
+from navkit.train import (
+    FrontierDataset,
+    batch_frontier_predictions,
+    binary_accuracy,
+    collate_samples,
+    curves_path,
+    masked_loss,
+    mean_absolute_error,
+    metrics_path,
+    roc_auc,
+    train,
+)
+
+# Base width 8: at 4 the tiny net loses too many units to dead ReLUs to overfit quickly.
+TINY = ModelConfig(base_channels=8, depth=1, downsample=2)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    # Tiny convolutions run faster on one thread than on two contended ones.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def make_sample(rng, rows, cols, success):
+    """Known free space on the left, unknown on the right, one frontier column between them.
+
+    The goal offset points right (+x) for successful frontiers and left otherwise, so the
+    label is learnable from the goal channels.
+    """
+    occupancy = np.zeros((rows, cols), np.uint8)
+    boundary = int(rng.integers(cols // 3, 2 * cols // 3))
+    occupancy[:, :boundary] = 2
+    occupancy[rng.random((rows, cols)) < 0.1] = 1
+    semantic = np.where(occupancy == 1, 1, 0).astype(np.uint8)
+    frontier = np.zeros((rows, cols), bool)
+    top = int(rng.integers(0, rows // 2))
+    frontier[top:top + rows // 3, boundary - 1] = True
+    occupancy[frontier] = 2
+    goal_map = np.zeros((2, rows, cols), np.float32)
+    goal_map[0, frontier] = 4.0 if success else -4.0
+    goal_map[1, frontier] = float(rng.uniform(-1, 1))
+    sample = {
+        "occupancy": occupancy, "semantic": semantic, "goal_map": goal_map,
+        "label_ps": frontier * float(success), "label_rs": frontier * (6.0 if success else 0.0),
+        "label_re": frontier * (0.0 if success else 3.0), "mask_ps": frontier,
+        "mask_rs": frontier & success, "mask_re": frontier & (not success),
+    }
+    return {k: (v.astype(np.float32) if k.startswith("label") else v) for k, v in sample.items()}
+
+
+def write_dataset(path, samples, *, num_samples=None, resolution=0.05, kind="dataset"):
+    """A dataset artifact per docs/contracts.md, one sample per chunk."""
+    n = len(samples)
+    rows, cols = samples[0]["occupancy"].shape if samples else (8, 8)
+    with write_artifact(path, kind) as artifact:
+        for name, dtype in [("occupancy", np.uint8), ("semantic", np.uint8), ("goal_map", np.float32),
+                            ("label_ps", np.float32), ("label_rs", np.float32), ("label_re", np.float32),
+                            ("mask_ps", bool), ("mask_rs", bool), ("mask_re", bool)]:
+            shape = (n, 2, rows, cols) if name == "goal_map" else (n, rows, cols)
+            data = np.stack([s[name] for s in samples]).astype(dtype) if samples else np.zeros(shape, dtype)
+            artifact.create_array(name, data, chunks=(1,) + shape[1:])
+        artifact.create_array("robot", np.zeros((n, 3), np.float32))
+        artifact.create_array("goal", np.zeros((n, 3), np.float32))
+        artifact.create_array("episode", np.arange(n, dtype=np.int32))
+        artifact.create_array("step", np.zeros(n, np.int32))
+        artifact.set_attrs(grid=GridSpec(0.0, 0.0, resolution, rows, cols).to_attrs(),
+                           num_samples=n if num_samples is None else num_samples, scene="synthetic")
+    return path
+
+
+def tiny_dataset(path, n, *, rows=12, cols=14, seed=0):
+    rng = np.random.default_rng(seed)
+    return write_dataset(path, [make_sample(rng, rows, cols, success=i % 2 == 0) for i in range(n)])
+
+
+# --------------------------------------------------------------------------- loss
+
+
+def test_masked_loss_ignores_unmasked_cells_and_matches_hand_value():
+    torch.manual_seed(0)
+    output = torch.randn(2, 3, 4, 5, requires_grad=True)
+    targets = torch.rand(2, 3, 4, 5) * torch.tensor([1.0, 10.0, 10.0])[None, :, None, None]
+    masks = torch.rand(2, 3, 4, 5) < 0.4
+    loss, parts = masked_loss(output, targets, masks, distance_scale=10.0)
+    loss.backward()
+    assert torch.all(output.grad[~masks] == 0)
+    assert torch.all(output.grad[masks] != 0)
+    # Hand computation on the masked entries only.
+    z, y = output[:, 0][masks[:, 0]].detach(), targets[:, 0][masks[:, 0]]
+    bce = torch.mean(torch.clamp(z, min=0) - z * y + torch.log1p(torch.exp(-z.abs())))
+    l1 = [torch.mean((output[:, c] * 10 - targets[:, c])[masks[:, c]].abs()).item() for c in (1, 2)]
+    assert parts["bce"] == pytest.approx(float(bce), rel=1e-5)
+    assert parts["l1_rs_m"] == pytest.approx(l1[0], rel=1e-5)
+    assert float(loss.detach()) == pytest.approx(float(bce) + 0.01 * sum(l1), rel=1e-5)
+
+
+def test_masked_loss_with_empty_masks_is_zero():
+    output = torch.randn(1, 3, 2, 2, requires_grad=True)
+    loss, _ = masked_loss(output, torch.zeros(1, 3, 2, 2), torch.zeros(1, 3, 2, 2, dtype=bool), distance_scale=10)
+    loss.backward()
+    assert float(loss.detach()) == 0 and torch.all(output.grad == 0)
+
+
+# --------------------------------------------------------------------------- metrics
+
+
+def brute_force_auc(scores, labels):
+    pos = [s for s, l in zip(scores, labels) if l]
+    neg = [s for s, l in zip(scores, labels) if not l]
+    wins = sum(1.0 if p > n else 0.5 if p == n else 0.0 for p, n in itertools.product(pos, neg))
+    return wins / (len(pos) * len(neg))
+
+
+def test_metric_arithmetic():
+    scores = np.array([0.9, 0.2, 0.6, 0.6, 0.4, 0.55, 0.1])
+    labels = np.array([1, 0, 1, 0, 1, 0, 0])
+    # thresholded at 0.5: 1 0 1 1 0 1 0 -> right on items 0, 1, 2, 6
+    assert binary_accuracy(scores, labels) == pytest.approx(4 / 7)
+    assert roc_auc(scores, labels) == pytest.approx(brute_force_auc(scores, labels))
+    assert roc_auc(scores, labels) == pytest.approx((4 + 3.5 + 2) / 12)  # the 0.6 tie counts half
+    rng = np.random.default_rng(0)
+    s, l = rng.integers(0, 5, 40) / 4, rng.random(40) < 0.4
+    assert roc_auc(s, l) == pytest.approx(brute_force_auc(s, l))
+    assert np.isnan(roc_auc([0.1, 0.2], [1, 1]))
+    assert mean_absolute_error([1.0, 4.0], [2.0, 1.0]) == pytest.approx(2.0)
+    assert np.isnan(mean_absolute_error([], []))
+
+
+def test_per_frontier_predictions_of_a_hand_made_batch():
+    config = ModelConfig(downsample=2, distance_scale=10.0)
+    mask_ps = np.zeros((1, 4, 6), bool)
+    mask_ps[0, 0, 0:2] = True  # frontier A: coarse cell (0, 0)
+    mask_ps[0, 3, 3:6] = True  # frontier B: coarse (1, 1) once, (1, 2) twice
+    label_ps = np.where(mask_ps, 0.0, 0.0)
+    label_ps[0, 0, 0:2] = 1.0
+    mask_rs = label_ps > 0
+    mask_re = mask_ps & ~mask_rs
+    label_rs = np.where(mask_rs, 5.0, 0.0)
+    label_re = np.where(mask_re, 2.0, 0.0)
+    logits = np.zeros((1, 3, 2, 3), np.float32)
+    logits[0, 0, 0, 0] = 2.0  # A: sigmoid(2)
+    logits[0, 0, 1, 1], logits[0, 0, 1, 2] = 0.0, -1.0  # B: (0.5 + 2 sigmoid(-1)) / 3
+    logits[0, 1, 0, 0] = 0.6  # A's R_S: 6 m
+    logits[0, 2, 1, 1], logits[0, 2, 1, 2] = 0.3, 0.0  # B's R_E: (3 + 0 + 0) / 3 = 1 m
+    batch = {"mask_ps": mask_ps, "label_ps": label_ps, "mask_rs": mask_rs, "label_rs": label_rs,
+             "mask_re": mask_re, "label_re": label_re}
+    got = batch_frontier_predictions(torch.from_numpy(logits), batch, config)
+    sig = lambda v: 1 / (1 + np.exp(-v))  # noqa: E731
+    np.testing.assert_allclose(got["ps"], [sig(2.0), (0.5 + 2 * sig(-1.0)) / 3], rtol=1e-6)
+    np.testing.assert_allclose(got["ps_label"], [1, 0])
+    np.testing.assert_allclose(got["rs"], [6.0], rtol=1e-6)
+    np.testing.assert_allclose(got["rs_label"], [5.0])
+    np.testing.assert_allclose(got["re"], [1.0], rtol=1e-6)
+    np.testing.assert_allclose(got["re_label"], [2.0])
+
+
+# --------------------------------------------------------------------------- data
+
+
+def test_dataset_reads_lazily_across_shards_and_collates_different_sizes(tmp_path):
+    rng = np.random.default_rng(0)
+    a = write_dataset(tmp_path / "a.zarr", [make_sample(rng, 10, 12, True) for _ in range(3)], num_samples=2)
+    b = write_dataset(tmp_path / "b.h5", [make_sample(rng, 7, 15, False)])
+    dataset = FrontierDataset([a, b])
+    assert len(dataset) == 3  # only committed samples of a count
+    assert dataset.index == [(0, 0), (0, 1), (1, 0)]
+    samples = [dataset[1], dataset[2]]
+    batch = collate_samples(samples, config=TINY)
+    assert batch["inputs"].shape == (2, 46, 5, 8)
+    assert batch["mask_ps"].shape == (2, 10, 15)
+    assert not batch["mask_ps"][1, 7:].any() and not batch["mask_ps"][0, :, 12:].any()
+    # The padding is unknown space: coarse cells wholly beyond sample 1's 7 x 15 map.
+    np.testing.assert_allclose(batch["inputs"][1, 0, 4].numpy(), 1.0)
+    np.testing.assert_allclose(batch["targets"][0, 1][batch["masks"][0, 1]].numpy(), 6.0)
+
+
+def test_bad_datasets_are_user_errors(tmp_path):
+    rng = np.random.default_rng(0)
+    good = [make_sample(rng, 8, 8, True)]
+    with pytest.raises(NavkitError, match="expected 'dataset'"):
+        train([write_dataset(tmp_path / "maps.zarr", good, kind="maps")], out=tmp_path / "m.pt", config=TINY,
+              progress=False)
+    with pytest.raises(NavkitError, match="no samples"):
+        train([write_dataset(tmp_path / "empty.zarr", good, num_samples=0)], out=tmp_path / "m.pt", config=TINY,
+              progress=False)
+    failures = [make_sample(rng, 8, 8, False) for _ in range(2)]
+    with pytest.raises(NavkitError, match="P_S = 1"):
+        train([write_dataset(tmp_path / "fail.zarr", failures)], out=tmp_path / "m.pt", config=TINY, progress=False)
+    with pytest.raises(NavkitError, match="resolution|cells"):
+        train([write_dataset(tmp_path / "coarse.zarr", good, resolution=0.1)], out=tmp_path / "m.pt",
+              config=TINY, progress=False)
+    assert not (tmp_path / "m.pt").exists()
+
+
+# --------------------------------------------------------------------------- training
+
+
+def test_tiny_model_overfits_tiny_dataset(tmp_path):
+    data = tiny_dataset(tmp_path / "d.zarr", 4)
+    out = tmp_path / "model.pt"
+    metrics = train([data], out=out, val=[data], epochs=25, batch_size=4, lr=1e-2, lr_step=1000, config=TINY,
+                    progress=False)
+    losses = [h["train_loss"] for h in metrics["history"]]
+    assert losses[-1] <= 0.1 * losses[0]
+    assert metrics["final"]["val_ps_accuracy"] == 1.0
+    assert metrics["final"]["val_ps_auc"] == 1.0
+    saved = json.loads(metrics_path(out).read_text())
+    assert len(saved["history"]) == 25
+    assert curves_path(out).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_resume_continues_from_the_saved_epoch_and_matches_an_uninterrupted_run(tmp_path):
+    data = tiny_dataset(tmp_path / "d.h5", 6, seed=2)
+    options = dict(batch_size=2, lr=1e-2, lr_step=1, lr_gamma=0.5, config=TINY, progress=False, seed=5)
+    straight = tmp_path / "straight.pt"
+    train([data], out=straight, epochs=3, **options)
+    part = tmp_path / "part.pt"
+    first = train([data], out=part, epochs=2, **options)
+    assert [h["epoch"] for h in first["history"]] == [1, 2]
+    with pytest.raises(NavkitError, match="already exists"):
+        train([data], out=part, epochs=3, **options)
+    resumed = train([data], out=part, epochs=3, resume=True, **options)
+    assert [h["epoch"] for h in resumed["history"]] == [1, 2, 3]
+    assert resumed["history"][2]["lr"] == pytest.approx(1e-2 * 0.25)
+    assert resumed["validation"].startswith("held-out 1 of 6")
+    model_a, info_a = load_checkpoint(straight, device="cpu")
+    model_b, info_b = load_checkpoint(part, device="cpu")
+    assert info_b["epoch"] == 3 and info_b["datasets"] == [str(data)]
+    for (name, a), b in zip(model_a.state_dict().items(), model_b.state_dict().values()):
+        torch.testing.assert_close(a, b, msg=name)
+    assert resumed["history"][2]["train_loss"] == pytest.approx(info_a["metrics"]["history"][2]["train_loss"])
