@@ -123,19 +123,24 @@ class LSPPlanner:
     extract the reachable frontiers, predict P_S, R_S, R_E for each with the model, compute
     known-space distances robot->frontier and frontier->frontier, and head for the first
     frontier of the ordering with the least expected cost (:func:`navkit.expected_cost.best_ordering`).
-    With more than ``max_frontiers`` frontiers, the most promising are kept by
-    :func:`navkit.expected_cost.select_frontiers` and the decision says so.
+    With more than ``max_frontiers`` (default 14) frontiers, the most promising are kept by
+    :func:`navkit.expected_cost.select_frontiers` (least single-frontier expected cost
+    D + P_S R_S + (1 - P_S) R_E) and the decision says so (``truncated``). 14 keeps the exact
+    programme at about 20 ms a step; up to 16 is allowed.
     """
 
     name = "lsp"
 
-    def __init__(self, model, *, inflation_cells: int = 2, min_frontier_size: int = 3, max_frontiers: int | None = None):
+    def __init__(self, model, *, inflation_cells: int = 2, min_frontier_size: int = 3, max_frontiers: int = 14):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
+        if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
+            raise NavkitError(f"max_frontiers must lie in 1..{MAX_EXACT_FRONTIERS} (the exact search's limit), "
+                              f"got {max_frontiers}")
         self.model = model
         self.inflation_cells = inflation_cells
         self.min_frontier_size = min_frontier_size
-        self.max_frontiers = max_frontiers or MAX_EXACT_FRONTIERS
+        self.max_frontiers = max_frontiers
         self.fallbacks = 0
 
     def reset(self, *, gt=None) -> None:
@@ -165,28 +170,29 @@ class LSPPlanner:
         frontiers = [f for f in frontier_set.frontiers if f.reachable]
         if not frontiers:
             return {"mode": "none", "frontier_set": frontier_set}
-        # Known-space distances: the field from the robot, one field per frontier (its cells as sources).
+        # Known-space distances: one field from the robot (fine grid) ...
         passable = traversable | (frontier_set.id_map > 0)
         robot_field = distance_field(passable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
-        fields = [distance_field(passable, f.cells, resolution=res) for f in frontiers]
         robot_to = np.array([robot_field[tuple(f.cells.T)].min() for f in frontiers])
-        between = np.array([[0.0 if i == j else fields[i][tuple(frontiers[j].cells.T)].min()
-                             for j in range(len(frontiers))] for i in range(len(frontiers))])
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
-        ps, rs, re = predict_frontiers(self.model, occupancy, context.semantic, goal_map, frontier_set.id_map, ids)
+        ps, rs, re = predict_frontiers(self.model, occupancy, context.semantic, goal_map, frontier_set.id_map, ids,
+                                       resolution=res)
         if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
             return {"mode": "nan", "frontier_set": frontier_set}
         # Unreachable-in-known-space pairs (should not happen for reachable frontiers) get a large finite cost.
         big = 1e6
         robot_to = np.where(np.isfinite(robot_to), robot_to, big)
-        between = np.where(np.isfinite(between), between, big)
         keep = np.arange(len(frontiers))
         truncated = False
         if len(frontiers) > self.max_frontiers:
             keep = np.asarray(select_frontiers(robot_to, ps, rs, re, limit=self.max_frontiers))
             truncated = True
+        # ... and one field per kept frontier, for the frontier-to-frontier distances.
+        between = np.full((len(frontiers), len(frontiers)), big)
+        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res)
+        between[np.ix_(keep, keep)] = np.where(np.isfinite(kept_between), kept_between, big)
         cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
         ordering = [int(keep[i]) for i in order]
         # Q of each frontier: the best expected cost among orderings that start with it.
@@ -224,6 +230,37 @@ class LSPPlanner:
                         reason="least expected cost",
                         info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
                               "truncated": result["truncated"]})
+
+
+def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2) -> np.ndarray:
+    """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
+    to the nearest cell of every other, one multi-source field per frontier.
+
+    The fields march on a grid ``factor`` times coarser, where a coarse cell is passable only
+    when all its fine cells are (or when it holds frontier cells), so no wall opens up; this
+    costs about a coarse cell of accuracy and is ``factor ** 2`` times cheaper, which keeps an
+    LSP step within twice an optimistic one. The planner's inflation keeps doors passable at
+    this scale (a 0.8 m door leaves about 6 coarse cells).
+    """
+    from navkit.geodesic import distance_field
+
+    k = len(frontiers)
+    out = np.zeros((k, k))
+    if k < 2:
+        return out
+    rows, cols = passable.shape
+    pad_r, pad_c = (-rows) % factor, (-cols) % factor
+    padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
+    coarse = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).all(axis=(1, 3))
+    coarse_cells = [np.unique(np.asarray(f.cells) // factor, axis=0) for f in frontiers]
+    for cells in coarse_cells:
+        coarse[cells[:, 0], cells[:, 1]] = True
+    for i, cells in enumerate(coarse_cells):
+        field = distance_field(coarse, cells, resolution=resolution * factor)
+        for j, other in enumerate(coarse_cells):
+            if i != j:
+                out[i, j] = field[other[:, 0], other[:, 1]].min()
+    return out
 
 
 def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
