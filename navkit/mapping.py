@@ -395,10 +395,27 @@ class OracleMapper(Mapper):
         if self._gt_occupancy.size != gt.grid.rows * gt.grid.cols or self._gt_semantic.size != self._gt_occupancy.size:
             raise NavkitError(f"ground-truth maps do not match their grid shape {gt.grid.shape}; recompute them")
 
+    def _occupied_neighbours(self, hit_cells: np.ndarray) -> np.ndarray:
+        """Ground-truth occupied cells among the 8 neighbours of obstacle-hit cells.
+
+        A surface lying on a cell border puts its hits in the free cell in front of it when it is
+        seen from its +x or +z side; without this the obstacle itself would never be observed.
+        """
+        if hit_cells.size == 0:
+            return hit_cells
+        rows, cols = self.grid.rows, self.grid.cols
+        r, c = np.divmod(np.unique(hit_cells), cols)
+        dr, dc = np.mgrid[-1:2, -1:2]
+        nr = (r[:, None] + dr.ravel()[None, :]).ravel()
+        nc = (c[:, None] + dc.ravel()[None, :]).ravel()
+        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        flat = nr[inside] * cols + nc[inside]
+        return flat[self._gt_occupancy[flat] == OCCUPIED]
+
     def update(self, depth, semantic, position, rotation) -> None:
         """Fuse one frame; see :meth:`Mapper.update` (``semantic`` is ignored)."""
         depth, _, position, rotation = self._check_frame(depth, None, position, rotation)
         evidence = self.evidence(depth, position, rotation)
-        touched = np.concatenate([evidence.occupied, evidence.free])
+        touched = np.concatenate([evidence.occupied, evidence.free, self._occupied_neighbours(evidence.occupied)])
         self.occupancy.reshape(-1)[touched] = self._gt_occupancy[touched]
         self.semantic.reshape(-1)[touched] = self._gt_semantic[touched]

@@ -171,10 +171,6 @@ def test_turn_left_adds_thirty_degrees():
     assert agent.position[[0, 2]] == pytest.approx([1.0 - 0.125, 1.0 - 0.25 * np.cos(np.deg2rad(30))])
 
 
-@pytest.mark.xfail(strict=True, reason="OracleMapper copies the ground truth only into the cells the depth hits "
-                   "fall in; a wall face on a cell border seen from its +x/+z side puts the hit in the free floor "
-                   "cell in front, so the wall never reaches the oracle map (the C -> A oracle episode then "
-                   "runs into room C's west wall until max_steps)")
 def test_oracle_map_keeps_a_wall_seen_from_its_far_side(scene, renderer):
     from navkit.mapping import OracleMapper
 
