@@ -32,7 +32,8 @@ the frame whose topmost point was highest wins, so a cell first seen as floor be
 once a table top over it is seen. Memory is a float32 top-height map beside the grid, no
 per-category counts.
 
-:class:`OracleMapper` observes exactly the same cells but copies their values from the
+:class:`OracleMapper` observes the same cells (plus the ground-truth obstacles next to obstacle
+hits, see :meth:`OracleMapper._occupied_neighbours`) but copies their values from the
 ground-truth maps, for the "oracle map" ablation.
 
 Every update costs in proportion to the frame's pixels, not the map: all work is on arrays of
@@ -381,8 +382,9 @@ class Mapper:
 class OracleMapper(Mapper):
     """Mapper whose observed cells take the ground truth's values.
 
-    Observes exactly the cells :class:`Mapper` would (obstacle points, floor points, carved
-    floor), so the two maps of one walk cover the same region; there, ``occupancy`` and
+    Observes the cells :class:`Mapper` would (obstacle points, floor points, carved floor) and
+    the ground-truth obstacles next to obstacle hits, so the two maps of one walk cover the
+    same region; there, ``occupancy`` and
     ``semantic`` are copied from ``gt``. Ground-truth cells without geometry (occupancy 0)
     stay unknown. The semantic frame is not needed and may be ``None``.
     """

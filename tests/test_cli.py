@@ -220,7 +220,16 @@ def test_oracle_map_equals_ground_truth_where_observed(pipeline):
     np.testing.assert_array_equal(occupancy[observed], gt.occupancy[observed])
     np.testing.assert_array_equal(semantic[observed], gt.semantic[observed])
     assert (occupancy[~observed] == UNKNOWN).all()
-    np.testing.assert_array_equal(observed, built_observed)  # the same cells as the built map
+    # The cells the built map observes, plus ground-truth obstacles next to obstacle hits (a wall
+    # face on a cell border puts its hits in the cell in front of it).
+    assert (observed >= built_observed).all()
+    extra = observed & ~built_observed
+    assert (gt.occupancy[extra] == 1).all()
+    from scipy import ndimage
+
+    with open_artifact(pipeline["maps"], "maps") as built:
+        built_occupied = built.read("occupancy") == 1
+    assert (extra <= ndimage.binary_dilation(built_occupied, structure=np.ones((3, 3), bool))).all()
     assert (semantic[observed] == 5).any()  # the table was seen
 
 
