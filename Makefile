@@ -29,11 +29,11 @@ test: setup
 
 # The demo configuration of the benchmark pipeline: scenes -> episodes -> label -> train -> eval -> table.
 demo: setup
-	$(VENV)/bin/snakemake -s pipelines/Snakefile --configfile pipelines/config/demo.yaml -c $(CORES) --quiet rules
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(VENV)/bin/snakemake -s pipelines/Snakefile --configfile pipelines/config/demo.yaml -c $(CORES) --quiet rules
 	@echo "demo results: out/demo/results/table1.md"; cat out/demo/results/table1.md
 
 smoke: setup
-	$(VENV)/bin/snakemake -s pipelines/Snakefile --configfile pipelines/config/smoke.yaml -c $(CORES) --quiet rules
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(VENV)/bin/snakemake -s pipelines/Snakefile --configfile pipelines/config/smoke.yaml -c $(CORES) --quiet rules
 
 bench: setup
 	@for script in bench/bench_*.py; do echo "== $$script"; $(PY) $$script || exit 1; done

@@ -108,8 +108,9 @@ class KnownMapPlanner:
     def reset(self, *, gt=None) -> None:
         if gt is None:
             raise NavkitError("the known-map planner needs the scene's ground-truth maps")
-        occupancy = np.where(gt.navigable, FREE, OCCUPIED).astype(np.uint8)
-        self._occupancy = occupancy
+        # The true occupancy (no geometry counts as an obstacle): the local planner inflates it by
+        # the agent radius itself, as it does the built map.
+        self._occupancy = np.where(gt.occupancy == FREE, FREE, OCCUPIED).astype(np.uint8)
 
     def plan(self, context: PlanningContext) -> Decision:
         return Decision(target_xz=tuple(context.goal_xz), unknown_is_free=False, reason="known map",

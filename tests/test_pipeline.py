@@ -1,0 +1,82 @@
+"""The benchmark pipeline's smoke configuration, end to end (about a minute on 2 cores).
+
+It checks the results table (rows and metrics in range), that a rerun of the finished workflow
+does nothing, and that removing one eval output reruns only that job (and the table).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SNAKEMAKE = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or shutil.which("snakemake")
+
+pytestmark = pytest.mark.skipif(SNAKEMAKE is None, reason="snakemake is not installed (pip install -e .[pipeline])")
+
+
+def snakemake(out: Path, *args):
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    command = [SNAKEMAKE, "-s", str(ROOT / "pipelines" / "Snakefile"), "--configfile",
+               str(ROOT / "pipelines" / "config" / "smoke.yaml"), "--config", f"out={out}", "-c", "2",
+               "--directory", str(out.parent), *args]
+    return subprocess.run(command, capture_output=True, text=True, env=env, cwd=out.parent)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pipeline") / "smoke"
+    result = snakemake(out)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return out
+
+
+def planned_rules(result) -> list[str]:
+    """Rule names a dry run would execute (from its job-stats table)."""
+    rules, table = [], False
+    for line in result.stdout.splitlines():
+        parts = line.split()
+        if parts[:2] == ["job", "count"]:
+            table = True
+            continue
+        if table and parts and parts[0] == "total":
+            break
+        if table and len(parts) == 2 and parts[1].isdigit():
+            rules += [parts[0]] * int(parts[1])
+    return rules
+
+
+def test_table_has_every_row_with_metrics_in_range(smoke):
+    rows = json.loads((smoke / "results" / "table1.json").read_text())
+    kinds = {(row["planner"], row["map"]) for row in rows}
+    assert kinds == {("optimistic", "built"), ("optimistic", "oracle"), ("lsp", "built"), ("lsp", "oracle"),
+                     ("known", "known")}
+    for row in rows:
+        assert row["episodes"] == 2
+        for metric in ("success", "spl", "softspl"):
+            assert 0.0 <= row[metric] <= 100.0
+            low, high = row[f"{metric}_ci"]
+            assert low <= row[metric] <= high
+        assert row["spl"] <= row["success"] + 1e-9  # SPL is success weighted by efficiency
+    assert "| Optimistic |" in (smoke / "results" / "table1.md").read_text()
+    assert (smoke / "results" / "table1.png").stat().st_size > 1000
+    assert (smoke / "model.pt").exists()
+
+
+def test_rerun_of_a_finished_workflow_does_nothing(smoke):
+    result = snakemake(smoke, "--dry-run")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert planned_rules(result) == []
+    assert "Nothing to be done" in result.stdout + result.stderr
+
+
+def test_removing_one_eval_output_reruns_only_that_job(smoke):
+    (smoke / "results" / "lsp-oracle" / "summary.json").unlink()
+    result = snakemake(smoke, "--dry-run")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert sorted(planned_rules(result)) == ["all", "eval", "table"]
+    assert "lsp-oracle" in result.stdout
