@@ -41,7 +41,9 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
                                       "considered": i in result["kept"]})
         ordering = [int(result["frontiers"][i].id) for i in result["ordering"]]
         plan.update(chosen=ordering[0], ordering=ordering, expected_cost=result["cost"],
-                    truncated=result["truncated"])
+                    truncated=result["truncated"],
+                    # Known-space distances between frontiers (rows/columns in "frontiers" order, metres).
+                    frontier_distances=np.round(result["between"], 4).tolist())
         note = f" (kept {len(result['kept'])} of {len(result['frontiers'])} frontiers)" if result["truncated"] else ""
         plan["summary"] = (f"{len(result['frontiers'])} frontiers; chosen frontier {ordering[0]}, expected cost "
                            f"{result['cost']:.2f} m{note}")

@@ -41,7 +41,7 @@ def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, 
     """
     from tqdm import tqdm
 
-    from navkit.frames import frames_intrinsics, load_frames
+    from navkit.frames import frames_intrinsics, intrinsics_attrs, load_frames
     from navkit.mapping import Mapper, OracleMapper
 
     if oracle and scene is None:
@@ -81,7 +81,8 @@ def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, 
             artifact.create_array("semantic", mapper.semantic)
             artifact.create_array("observed", mapper.observed)
         artifact.create_array("pose", poses.astype(np.float32))
-        artifact.set_attrs(grid=grid.to_attrs(), floor_y=floor_y, num_steps=n, oracle=bool(oracle))
+        artifact.set_attrs(grid=grid.to_attrs(), floor_y=floor_y, num_steps=n, oracle=bool(oracle),
+                           mapping=mapper.options.to_attrs(), intrinsics=intrinsics_attrs(intrinsics))
     return MapState(grid, mapper.occupancy, mapper.semantic, mapper.observed)
 
 

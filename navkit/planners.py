@@ -208,7 +208,7 @@ class LSPPlanner:
                 sub_cost = 0.0
             q[index] = robot_to[index] + ps[index] * rs[index] + (1 - ps[index]) * (re[index] + sub_cost)
         return {"mode": "frontier", "frontier_set": frontier_set, "frontiers": frontiers, "ps": ps, "rs": rs,
-                "re": re, "q": q, "robot_to": robot_to, "cost": float(cost), "ordering": ordering,
+                "re": re, "q": q, "robot_to": robot_to, "between": between, "cost": float(cost), "ordering": ordering,
                 "truncated": truncated, "kept": keep.tolist()}
 
     def plan(self, context: PlanningContext) -> Decision:

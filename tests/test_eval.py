@@ -159,3 +159,23 @@ def test_overwrite_replaces_the_run(first_run, config, tmp_path):
     assert read_json(out / "run.json")["config"] == other.comparable()
     assert read_rows(out / "episodes.jsonl") == []
     assert not (out / "episodes").exists()
+
+
+def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):
+    import cv2
+
+    out = tmp_path / "video"
+    evaluate(replace(config, video=True), out, workers=1, limit=1, progress=False)
+    videos = sorted((out / "videos").iterdir())
+    assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif")
+    row = read_rows(out / "episodes.jsonl")[0]
+    capture = cv2.VideoCapture(str(videos[0]))
+    frames = 0
+    ok, frame = capture.read()
+    while ok:
+        if frames == 0:
+            height, width = frame.shape[:2]
+        frames += 1
+        ok, frame = capture.read()
+    assert frames == row["steps"]  # one frame per action, the last one the STOP
+    assert height == 256 and width > 256  # the 256 px camera view with the map beside it

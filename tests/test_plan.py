@@ -1,0 +1,105 @@
+"""``navkit plan``: one LSP decision on a saved map, checked against the expected-cost recursion."""
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from navkit.artifacts import write_artifact
+from navkit.cli.main import main
+from navkit.expected_cost import ordering_cost
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
+from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+GRID = GridSpec(0.0, 0.0, 0.05, 60, 100)
+
+
+def write_maps(path, occupancy, robot_xz):
+    with write_artifact(path, "maps", params={"oracle": False}) as artifact:
+        artifact.create_array("occupancy", occupancy)
+        artifact.create_array("semantic", np.zeros_like(occupancy))
+        artifact.create_array("observed", occupancy != UNKNOWN)
+        artifact.create_array("pose", np.array([[robot_xz[0], 0.0, robot_xz[1], 0, 0, 0, 1]], np.float32))
+        artifact.set_attrs(grid=GRID.to_attrs(), floor_y=0.0, num_steps=1, oracle=False)
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
+    return path
+
+
+@pytest.fixture
+def room(tmp_path):
+    """A known room with two openings (east and north) into unknown space; the robot inside."""
+    occupancy = np.full(GRID.shape, UNKNOWN, np.uint8)
+    occupancy[19:42, 9:42] = OCCUPIED
+    occupancy[20:41, 10:41] = FREE
+    occupancy[26:36, 41] = FREE
+    occupancy[19, 18:28] = FREE
+    robot = GRID.cell_centre(30, 25)
+    write_maps(tmp_path / "maps.zarr", occupancy, robot)
+    return tmp_path, occupancy, (float(robot[0]), float(robot[1]))
+
+
+def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, model_path):
+    folder, _, robot = room
+    goal = GRID.cell_centre(30, 90)
+    code = main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}", "--model", str(model_path),
+                 "-o", str(folder / "plan.json"), "--png", str(folder / "plan.png")])
+    assert code == 0
+    plan = json.loads((folder / "plan.json").read_text())
+    assert plan["mode"] == "frontier" and plan["robot_xz"] == pytest.approx(list(robot))
+    frontiers = plan["frontiers"]
+    assert len(frontiers) == 2  # the two openings
+    for f in frontiers:
+        assert set(f) >= {"id", "size", "subgoal_xz", "ps", "rs", "re", "distance", "q", "considered"}
+        assert 0.0 <= f["ps"] <= 1.0 and f["rs"] >= 0 and f["re"] >= 0 and f["distance"] > 0
+    ids = [f["id"] for f in frontiers]
+    assert sorted(plan["ordering"]) == sorted(ids) and plan["chosen"] == plan["ordering"][0]
+    # Q of the chosen frontier is the minimum, and equals the plan's expected cost.
+    by_id = {f["id"]: f for f in frontiers}
+    assert by_id[plan["chosen"]]["q"] == pytest.approx(min(f["q"] for f in frontiers))
+    assert plan["expected_cost"] == pytest.approx(by_id[plan["chosen"]]["q"])
+    # ... and is the brute-force minimum of Eq. 1 over orderings, given the distances it used.
+    between = np.array(plan["frontier_distances"])
+    assert between.shape == (2, 2) and (np.diag(between) == 0).all() and (between[~np.eye(2, dtype=bool)] > 0).all()
+    props = {k: np.array([f[k] for f in frontiers]) for k in ("distance", "ps", "rs", "re")}
+    costs = {order: ordering_cost(props["distance"], between, props["ps"], props["rs"], props["re"], order)
+             for order in itertools.permutations(range(2))}
+    best = min(costs, key=costs.get)
+    assert plan["expected_cost"] == pytest.approx(costs[best], abs=1e-3)
+    assert plan["ordering"] == [ids[i] for i in best]
+    assert (folder / "plan.png").stat().st_size > 1000
+
+
+def test_plan_goes_to_a_goal_in_known_space(room, model_path):
+    folder, _, _ = room
+    goal = GRID.cell_centre(35, 35)
+    assert main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}", "--model", str(model_path),
+                 "-o", str(folder / "plan.json")]) == 0
+    plan = json.loads((folder / "plan.json").read_text())
+    assert plan["mode"] == "goal" and plan["frontiers"] == []
+
+
+def test_plan_refuses_a_robot_inside_an_obstacle(room, model_path, capsys):
+    folder, _, _ = room
+    x, z = GRID.cell_centre(19, 30)  # on the room's wall
+    code = main(["plan", str(folder / "maps.zarr"), "--goal", "4.0,1.5", "--robot", f"{x},{z}", "--model",
+                 str(model_path), "-o", str(folder / "plan.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and err[0].startswith("navkit: error:") and "obstacle" in err[0]
+
+
+def test_plan_refuses_a_damaged_model(room, tmp_path, capsys):
+    folder, _, _ = room
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    code = main(["plan", str(folder / "maps.zarr"), "--goal", "4.0,1.5", "--model", str(bad), "-o",
+                 str(folder / "plan.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and "checkpoint" in err[0]
