@@ -673,7 +673,7 @@ def goal_offset_map(frontiers, goal_xz, grid: GridSpec, *, only_reachable: bool 
 
 
 def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, goal_xz, grid: GridSpec) -> dict:
-    """The arrays of one training tuple (docs/contracts.md, "Dataset artifact"), without the
+    """The arrays of one training tuple (docs/artifacts.md, section 8), without the
     per-sample scalars (``robot``, ``goal``, ``episode``, ``step``) the caller adds.
 
     Parameters

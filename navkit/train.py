@@ -1,6 +1,6 @@
 """Train the frontier-property U-Net on dataset artifacts (DESIGN.md section 4).
 
-Data. Each dataset artifact (kind ``dataset``, ``docs/contracts.md``) holds one scene's
+Data. Each dataset artifact (kind ``dataset``, ``docs/artifacts.md``) holds one scene's
 samples; :class:`FrontierDataset` indexes several at once (index -> (shard, sample)) and reads
 one sample at a time, opening each artifact lazily in whichever process reads it (so it works
 with DataLoader workers and never loads a whole set). Only the first ``num_samples`` samples
@@ -60,7 +60,7 @@ from navkit.model import (
     select_device,
 )
 
-#: Arrays every dataset artifact must hold (docs/contracts.md, "Dataset artifact").
+#: Arrays every dataset artifact must hold (docs/artifacts.md, section 8).
 SAMPLE_ARRAYS = ("occupancy", "semantic", "goal_map", "label_ps", "label_rs", "label_re",
                  "mask_ps", "mask_rs", "mask_re")
 #: Weight of the L1 distance terms (metres) against the P_S cross-entropy.

@@ -63,7 +63,7 @@ def make_sample(rng, rows, cols, success):
 
 
 def write_dataset(path, samples, *, num_samples=None, resolution=0.05, kind="dataset"):
-    """A dataset artifact per docs/contracts.md, one sample per chunk."""
+    """A dataset artifact per docs/artifacts.md (section 8), one sample per chunk."""
     n = len(samples)
     rows, cols = samples[0]["occupancy"].shape if samples else (8, 8)
     with write_artifact(path, kind) as artifact:
