@@ -128,18 +128,22 @@ def read_json(path):
 
 
 def _encode_attr(value, hdf5: bool):
-    value = json.loads(json.dumps(value, default=_json_default))
+    value = json.loads(json.dumps(value, default=json_default))
     return json.dumps(value) if hdf5 else value
 
 
-def _json_default(value):
+def json_default(value):
+    """``json.dumps(default=...)`` for the values navkit metadata holds: numpy scalars and
+    arrays, paths, sets and tuples; anything else is a TypeError naming its type."""
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, Path):
         return str(value)
-    raise TypeError(f"cannot store {type(value).__name__} in artifact attributes")
+    if isinstance(value, (set, frozenset, tuple)):
+        return list(value)
+    raise TypeError(f"cannot store a {type(value).__name__} as JSON")
 
 
 def _decode_attrs(raw, hdf5: bool) -> dict:

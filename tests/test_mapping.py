@@ -16,22 +16,13 @@ from navkit.mapping import Mapper, OracleMapper, topmost_categories
 from navkit.render import Renderer
 from navkit.scene.mesh import GroundTruthMaps, SceneMesh
 from navkit.semantics import CEILING, FLOOR, WALL
+from meshes import quads_mesh
 
 RES = 0.05
 TABLE = 5
 GRID = GridSpec(origin_x=-2.525, origin_z=-3.525, resolution=RES, rows=141, cols=101)
 
 
-def quads_mesh(quads):
-    vertices, faces, category = [], [], []
-    for corners, cat in quads:
-        i = len(vertices)
-        vertices.extend(corners)
-        faces.extend([[i, i + 1, i + 2], [i, i + 2, i + 3]])
-        category.extend([cat, cat])
-    n = len(vertices)
-    return SceneMesh(np.array(vertices), np.full((n, 3), 200), np.array(faces), np.array(category),
-                     np.zeros(len(faces)))
 
 
 def room_quads(x=2.0, z=3.0, c=2.5):

@@ -8,22 +8,12 @@ from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.render import AMBIENT, LIGHT_DIRECTION, Renderer
 from navkit.scene.mesh import SceneMesh
 from navkit.semantics import CEILING, FLOOR, VOID, WALL
+from meshes import quads_mesh
 
 HALF_X, HALF_Z, CEIL = 2.0, 3.0, 2.5
 GREY = 200
 
 
-def quads_mesh(quads):
-    """SceneMesh of (corners (4, 3), category) quads, two triangles each, all grey."""
-    vertices, faces, category = [], [], []
-    for corners, cat in quads:
-        i = len(vertices)
-        vertices.extend(corners)
-        faces.extend([[i, i + 1, i + 2], [i, i + 2, i + 3]])
-        category.extend([cat, cat])
-    n = len(vertices)
-    return SceneMesh(np.array(vertices), np.full((n, 3), GREY), np.array(faces), np.array(category),
-                     np.zeros(len(faces)))
 
 
 def box_room():

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import atomic_path, open_artifact, read_json, write_artifact, write_json
+from navkit.artifacts import atomic_path, json_default, open_artifact, read_json, write_artifact, write_json
 from navkit.errors import ArtifactError, NavkitError
 from navkit.geometry import AGENT_HEIGHT, AGENT_MAX_CLIMB, AGENT_RADIUS, CAMERA_HEIGHT
 from navkit.grid import GridSpec
@@ -48,20 +48,8 @@ DEFAULT_AGENT = {"radius": AGENT_RADIUS, "height": AGENT_HEIGHT, "max_climb": AG
 
 def _jsonable(value):
     """Plain JSON values from numpy scalars/arrays and paths inside metadata."""
-
-    def default(v):
-        if isinstance(v, np.generic):
-            return v.item()
-        if isinstance(v, np.ndarray):
-            return v.tolist()
-        if isinstance(v, Path):
-            return str(v)
-        if isinstance(v, (set, frozenset, tuple)):
-            return list(v)
-        raise TypeError(f"scene metadata holds a {type(v).__name__}, which JSON cannot store")
-
     try:
-        return json.loads(json.dumps(value, default=default, allow_nan=False))
+        return json.loads(json.dumps(value, default=json_default, allow_nan=False))
     except (TypeError, ValueError) as exc:
         raise NavkitError(f"scene metadata cannot be written as JSON ({exc}); keep it to numbers, strings, "
                           "lists and dicts") from None
