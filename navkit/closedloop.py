@@ -109,10 +109,18 @@ class StepRecord:
     final_occupancy: np.ndarray | None = None
 
 
-def endgame_action(occupancy, grid, position, yaw, goal_xz, *, stop_distance, depth=4):
+def endgame_action(occupancy, grid, position, yaw, goal_xz, *, stop_distance, depth=4, blocked=None,
+                   inflation_cells=2):
     """First action of the shortest sequence of at most ``depth`` moves that ends within
-    ``stop_distance`` of the goal, moving only through known traversable cells; None if none."""
-    traversable = (occupancy == FREE)
+    ``stop_distance`` of the goal; None if none.
+
+    The moves stay on known free cells clear of obstacles by the agent radius
+    (``inflation_cells``) and off ``blocked`` cells (the local planner's collision memory), so a
+    sequence the agent cannot drive is not chosen again and again.
+    """
+    traversable = known_traversable(occupancy, inflation_cells)
+    if blocked is not None:
+        traversable &= ~blocked
     best = None
     for length in range(1, depth + 1):
         for sequence in itertools.product((actions.MOVE_FORWARD, actions.TURN_LEFT, actions.TURN_RIGHT), repeat=length):
@@ -215,7 +223,15 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
         occupancy = decision.occupancy if decision.occupancy is not None else mapper.occupancy
         action = None
         if distance < options.endgame_distance:
-            action = endgame_action(occupancy, grid, position, agent.yaw, goal_xz, stop_distance=options.stop_distance)
+            action = endgame_action(occupancy, grid, position, agent.yaw, goal_xz, stop_distance=options.stop_distance,
+                                    blocked=local.collision_mask(grid))
+            if action is None and distance < options.success_distance - 0.02:
+                # Within the success radius by the agent's own estimate and no short sequence
+                # gets closer: stop here rather than wear against an obstacle.
+                called_stop = True
+                end_reason = "stopped"
+                record.actions.append(actions.STOP)
+                break
         if action is None:
             try:
                 action = local.act(occupancy, grid, position, agent.yaw, decision.target_xz,

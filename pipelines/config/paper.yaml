@@ -2,7 +2,7 @@
 out: out/paper
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
 episodes: {per_scene: 20, seed: 0}
-label: {trials: {train: 60, val: 10}, save_prob: 0.2, seed: 0, max_steps: 500}
+label: {trials: {train: 30, val: 10}, save_prob: 0.2, seed: 0, max_steps: 500}  # about 50,000 samples
 train: {epochs: 6, batch_size: 8}
 eval: {workers: 2}
 runs:

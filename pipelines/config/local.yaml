@@ -1,0 +1,15 @@
+# The paper's 61 / 11 / 18 split at the scale one 2-core machine runs in about an hour and a half:
+# fewer trials per training scene and fewer test episodes than `paper`. The shipped model and
+# results/table1.* were produced with this configuration (see README, "Results").
+out: out/local
+scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
+episodes: {per_scene: 4, seed: 0}
+label: {trials: {train: 5, val: 3}, save_prob: 0.2, seed: 0, max_steps: 500}
+train: {epochs: 3, batch_size: 8}  # lr 1e-3 for two epochs, 1e-4 for the third (x0.1 every 2 epochs)
+eval: {workers: 2}
+runs:
+  optimistic-built: {planner: optimistic, oracle_map: false}
+  optimistic-oracle: {planner: optimistic, oracle_map: true}
+  lsp-built: {planner: lsp, oracle_map: false}
+  lsp-oracle: {planner: lsp, oracle_map: true}
+  known: {planner: known, oracle_map: true}
