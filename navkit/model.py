@@ -435,7 +435,7 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     model.to(select_device() if device is None else torch.device(device))
     model.eval()
     info = {key: payload.get(key) for key in ("training", "datasets", "metrics", "optimizer_state",
-                                              "scheduler_state", "epoch", "navkit_version")}
+                                              "scheduler_state", "epoch", "navkit_version", "provenance")}
     info["config"] = config
     return model, info
 
@@ -447,7 +447,7 @@ def checkpoint_info(path) -> dict:
     parameters = sum(p.numel() for p in model.parameters())
     return {"navkit_version": info["navkit_version"], "epoch": info["epoch"], "config": info["config"].to_dict(),
             "parameters": int(parameters), "training": info["training"], "datasets": info["datasets"],
-            "metrics": info["metrics"]}
+            "metrics": info["metrics"], "provenance": info.get("provenance")}
 
 
 #: The model shipped with navkit (trained by the benchmark pipeline; see README "Results").

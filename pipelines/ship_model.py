@@ -1,0 +1,44 @@
+"""Copy a pipeline's trained model into the package (navkit/data/model.pt) with its provenance.
+
+Usage: .venv/bin/python pipelines/ship_model.py out/local pipelines/config/local.yaml
+
+The checkpoint stays plain data (it loads with torch.load(weights_only=True)); a
+``provenance`` dict records the configuration, the commit and the data it was trained on.
+"""
+
+import subprocess
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import torch
+
+from navkit.artifacts import atomic_path, open_artifact
+
+
+def main(out_dir: str, config_path: str) -> None:
+    out = Path(out_dir)
+    payload = torch.load(out / "model.pt", map_location="cpu", weights_only=True)
+    samples = scenes = trials = 0
+    for dataset in sorted((out / "data" / "train").glob("*.zarr")):
+        with open_artifact(dataset, "dataset") as artifact:
+            samples += int(artifact.attrs["num_samples"])
+            trials += int(artifact.attrs["trials_done"])
+            scenes += 1
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    payload["provenance"] = {
+        "pipeline_config": Path(config_path).read_text(),
+        "git_commit": commit,
+        "training_scenes": scenes,
+        "training_trials": trials,
+        "training_samples": samples,
+        "shipped_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    target = Path(__file__).resolve().parents[1] / "navkit" / "data" / "model.pt"
+    with atomic_path(target, overwrite=True) as tmp:
+        torch.save(payload, tmp)
+    print(f"shipped {target} ({samples} samples from {trials} trials on {scenes} scenes)")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])
