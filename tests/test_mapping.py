@@ -16,7 +16,7 @@ from navkit.mapping import Mapper, OracleMapper, topmost_categories
 from navkit.render import Renderer
 from navkit.scene.mesh import GroundTruthMaps, SceneMesh
 from navkit.semantics import CEILING, FLOOR, WALL
-from meshes import quads_mesh
+from meshes import box_room_quads, quads_mesh
 
 RES = 0.05
 TABLE = 5
@@ -26,14 +26,7 @@ GRID = GridSpec(origin_x=-2.525, origin_z=-3.525, resolution=RES, rows=141, cols
 
 
 def room_quads(x=2.0, z=3.0, c=2.5):
-    return [
-        ([[-x, 0, -z], [x, 0, -z], [x, 0, z], [-x, 0, z]], FLOOR),
-        ([[-x, c, -z], [x, c, -z], [x, c, z], [-x, c, z]], CEILING),
-        ([[-x, 0, -z], [x, 0, -z], [x, c, -z], [-x, c, -z]], WALL),
-        ([[-x, 0, z], [x, 0, z], [x, c, z], [-x, c, z]], WALL),
-        ([[-x, 0, -z], [-x, 0, z], [-x, c, z], [-x, c, -z]], WALL),
-        ([[x, 0, -z], [x, 0, z], [x, c, z], [x, c, -z]], WALL),
-    ]
+    return box_room_quads(x, z, c)
 
 
 def box_quads(x0, x1, z0, z1, top, cat):

@@ -8,7 +8,7 @@ from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.render import AMBIENT, LIGHT_DIRECTION, Renderer
 from navkit.scene.mesh import SceneMesh
 from navkit.semantics import CEILING, FLOOR, VOID, WALL
-from meshes import quads_mesh
+from meshes import box_room_quads, quads_mesh
 
 HALF_X, HALF_Z, CEIL = 2.0, 3.0, 2.5
 GREY = 200
@@ -17,15 +17,7 @@ GREY = 200
 
 
 def box_room():
-    x, z, c = HALF_X, HALF_Z, CEIL
-    return quads_mesh([
-        ([[-x, 0, -z], [x, 0, -z], [x, 0, z], [-x, 0, z]], FLOOR),
-        ([[-x, c, -z], [x, c, -z], [x, c, z], [-x, c, z]], CEILING),
-        ([[-x, 0, -z], [x, 0, -z], [x, c, -z], [-x, c, -z]], WALL),
-        ([[-x, 0, z], [x, 0, z], [x, c, z], [-x, c, z]], WALL),
-        ([[-x, 0, -z], [-x, 0, z], [-x, c, z], [-x, c, -z]], WALL),
-        ([[x, 0, -z], [x, 0, z], [x, c, z], [x, c, -z]], WALL),
-    ])
+    return quads_mesh(box_room_quads(HALF_X, HALF_Z, CEIL))
 
 
 @pytest.fixture(scope="module")
