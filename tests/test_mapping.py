@@ -15,7 +15,7 @@ from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 from navkit.mapping import Mapper, OracleMapper, topmost_categories
 from navkit.render import Renderer
 from navkit.scene.mesh import GroundTruthMaps, SceneMesh
-from navkit.semantics import CEILING, FLOOR, WALL
+from navkit.semantics import FLOOR, WALL
 from meshes import box_room_quads, quads_mesh
 
 RES = 0.05
