@@ -145,7 +145,7 @@ def _validate(occupancy, robot_cell, inflation_cells, min_size):
     return occupancy, (row, col)
 
 
-def _nearest(mask, cell) -> tuple[int, int] | None:
+def nearest_cell(mask, cell) -> tuple[int, int] | None:
     """The cell of ``mask`` nearest ``cell`` (Euclidean), or None if the mask is empty."""
     where = np.flatnonzero(mask)
     if where.size == 0:
@@ -174,14 +174,14 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
     empty = np.zeros(occupancy.shape, dtype=bool)
     if not free[robot]:
         # Unknown cell under the robot: stand in the nearest free cell.
-        stand_in = _nearest(free, robot)
+        stand_in = nearest_cell(free, robot)
         if stand_in is None:
             return empty, empty.copy(), robot
         robot = stand_in
     free_labels, _ = ndimage.label(free, structure=_FOUR)
     own = free_labels == free_labels[robot]
     traversable = own & ~inflate(occupancy == OCCUPIED, int(inflation_cells))
-    seed = robot if traversable[robot] else _nearest(traversable, robot)
+    seed = robot if traversable[robot] else nearest_cell(traversable, robot)
     if seed is None:
         # Everything around is inside the inflation: the robot still stands somewhere free.
         region, seed = own, robot

@@ -48,7 +48,7 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
         plan["summary"] = (f"{len(result['frontiers'])} frontiers; chosen frontier {ordering[0]}, expected cost "
                            f"{result['cost']:.2f} m{note}")
     if out is not None:
-        write_json(out, {k: v for k, v in plan.items()}, overwrite=overwrite)
+        write_json(out, plan, overwrite=overwrite)
     if png is not None:
         draw_plan(state, plan, png, overwrite=overwrite)
     return plan

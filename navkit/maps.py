@@ -9,7 +9,7 @@ import numpy as np
 
 from navkit.artifacts import check_output, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
-from navkit.grid import FREE, OCCUPIED, GridSpec
+from navkit.grid import OCCUPIED, GridSpec
 
 
 @dataclass
@@ -154,7 +154,3 @@ def compute_frontiers(maps_path, out, *, robot_xz=None, min_size=1, inflation_ce
                     params={"min_size": min_size, "inflation_cells": inflation_cells, "step": step},
                     inputs=[describe_input(maps_path)], overwrite=overwrite)
     return frontier_set
-
-
-def free_fraction(occupancy) -> float:
-    return float((occupancy == FREE).mean())

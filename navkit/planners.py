@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from scipy import ndimage
 
 from navkit.errors import NavkitError
-from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
+from navkit.frontiers import inflate, nearest_cell
+from navkit.grid import FREE, OCCUPIED, GridSpec
 
 
 @dataclass
@@ -61,28 +61,17 @@ class Planner(Protocol):
     def plan(self, context: PlanningContext) -> Decision: ...
 
 
-def inflate(occupied: np.ndarray, cells: int) -> np.ndarray:
-    """Occupied cells grown by a disk of ``cells`` radius."""
-    if cells <= 0:
-        return occupied.copy()
-    yy, xx = np.mgrid[-cells:cells + 1, -cells:cells + 1]
-    return ndimage.binary_dilation(occupied, structure=(yy ** 2 + xx ** 2) <= cells ** 2)
-
-
 def known_traversable(occupancy: np.ndarray, inflation_cells: int) -> np.ndarray:
+    """Known free cells clear of occupied cells by a disk of ``inflation_cells``."""
     return (occupancy == FREE) & ~inflate(occupancy == OCCUPIED, inflation_cells)
 
 
 def nearest_true(mask: np.ndarray, cell) -> tuple[int, int] | None:
     """The cell of ``mask`` nearest ``cell`` (itself when set); None when mask is empty."""
-    row, col = cell
+    row, col = int(cell[0]), int(cell[1])
     if 0 <= row < mask.shape[0] and 0 <= col < mask.shape[1] and mask[row, col]:
-        return int(row), int(col)
-    rows, cols = np.nonzero(mask)
-    if rows.size == 0:
-        return None
-    k = int(np.argmin((rows - row) ** 2 + (cols - col) ** 2))
-    return int(rows[k]), int(cols[k])
+        return row, col
+    return nearest_cell(mask, (row, col))
 
 
 class OptimisticPlanner:
@@ -294,4 +283,4 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
 
 
 __all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "KnownMapPlanner",
-           "make_planner", "PLANNERS", "UNKNOWN"]
+           "make_planner", "PLANNERS"]
