@@ -16,6 +16,7 @@ import hashlib
 import json
 import os
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -23,6 +24,10 @@ import numpy as np
 
 from navkit import __version__
 from navkit.errors import ArtifactError
+
+# Snakemake marks finished directory outputs with a ``.snakemake_timestamp`` file inside them,
+# which zarr warns about on every open of a pipeline's dataset artifacts; it is harmless.
+warnings.filterwarnings("ignore", message=r"Object at \.snakemake_timestamp")
 
 #: Newest schema version of every artifact kind this navkit writes and reads.
 SCHEMA_VERSIONS = {

@@ -39,6 +39,17 @@ class LoopOptions:
     depth_noise: float = 0.0
     record_video: bool = False
     seed: int = 0
+    #: Turn in place before planning until the camera has swept the full circle
+    #: (:func:`scan_turns`). Turns add no path length, so this costs steps but no SPL.
+    initial_scan: bool = False
+
+
+def scan_turns(hfov_deg: float) -> int:
+    """TURN_LEFT actions after which a camera of ``hfov_deg`` has seen every heading once:
+    ceil((360 - hfov) / 30), e.g. 9 for Habitat's 90 degree camera."""
+    import math
+
+    return max(0, math.ceil((360.0 - float(hfov_deg)) / np.rad2deg(TURN_ANGLE) - 1e-9))
 
 
 @dataclass
@@ -197,6 +208,7 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
     called_stop = False
     end_reason = "max_steps"
     fallbacks = 0
+    scan = scan_turns(intrinsics.hfov_deg) if options.initial_scan else 0
     for step in range(options.max_steps):
         frame = renderer.render(agent.position[None], agent.rotation[None])
         depth = frame["depth"][0]
@@ -215,6 +227,12 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
             end_reason = "stopped"
             record.actions.append(actions.STOP)
             break
+        if step < scan:
+            record.subgoals.append(None)
+            record.positions.append([round(float(position[0]), 4), round(float(position[2]), 4)])
+            record.actions.append(actions.TURN_LEFT)
+            agent.step(actions.TURN_LEFT)
+            continue
         context = PlanningContext(mapper.occupancy, mapper.semantic, grid, position, agent.yaw, goal_xz, step)
         t0 = time.perf_counter()
         decision = planner.plan(context)

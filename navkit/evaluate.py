@@ -36,6 +36,7 @@ class EvalConfig:
     max_steps: int = 500
     video: bool = False
     depth_noise: float = 0.0
+    initial_scan: bool = True
 
     def comparable(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
@@ -101,7 +102,8 @@ def _run_one(task):
     try:
         scene, renderer = _scene(episode["scene_id"])
         options = LoopOptions(max_steps=config.max_steps, oracle_map=config.oracle_map, record_video=config.video,
-                              depth_noise=config.depth_noise, seed=index)
+                              depth_noise=config.depth_noise, seed=index,
+                              initial_scan=config.initial_scan)
         row, record = run_episode(scene, renderer, episode, _WORKER["planner"], options)
     except InvalidEpisode as exc:
         return {**base, "valid": False, "invalid_reason": str(exc)}

@@ -133,6 +133,83 @@ class _DoubleConv(nn.Sequential):
         )
 
 
+@dataclass(frozen=True)
+class Calibration:
+    """Platt scaling of a frontier's P_S: ``sigmoid(scale * logit(p) + bias)``.
+
+    The network's P_S comes from a per-cell BCE on heavily imbalanced labels (about 5 % of
+    frontiers lead to the goal) and reads low: a frontier it gives 0.3 leads to the goal about
+    twice as often. The expected-cost search takes P_S as a probability, so the trainer fits
+    these two numbers on the validation frontiers (:func:`fit_calibration`) and the planner
+    applies them. The identity (scale 1, bias 0) leaves predictions unchanged.
+    """
+
+    scale: float = 1.0
+    bias: float = 0.0
+    frontiers: int = 0
+    nll_before: float | None = None
+    nll_after: float | None = None
+
+    def apply(self, ps) -> np.ndarray:
+        ps = np.asarray(ps, dtype=np.float64)
+        if self.scale == 1.0 and self.bias == 0.0:
+            return ps
+        return _sigmoid(self.scale * _logit(ps) + self.bias)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data) -> "Calibration":
+        if not data:
+            return cls()
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in dict(data).items() if k in known})
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    p = np.clip(p, 1e-6, 1 - 1e-6)
+    return np.log(p) - np.log1p(-p)
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * z))  # overflow-free
+
+
+def _bernoulli_nll(q: np.ndarray, labels: np.ndarray) -> float:
+    q = np.clip(q, 1e-9, 1 - 1e-9)
+    return float(-np.mean(labels * np.log(q) + (1 - labels) * np.log1p(-q)))
+
+
+def fit_calibration(ps, labels) -> Calibration:
+    """Platt scaling fitted by maximum likelihood: the ``scale`` and ``bias`` minimising the
+    mean Bernoulli negative log-likelihood of ``labels`` (0/1) under
+    ``sigmoid(scale * logit(ps) + bias)``. With fewer than 2 positives or negatives there is
+    nothing to fit and the identity is returned."""
+    from scipy.optimize import minimize
+
+    ps = np.asarray(ps, dtype=np.float64).reshape(-1)
+    labels = (np.asarray(labels, dtype=np.float64).reshape(-1) > 0.5).astype(np.float64)
+    if ps.shape != labels.shape:
+        raise NavkitError(f"ps and labels must have the same length, got {ps.size} and {labels.size}")
+    positives = int(labels.sum())
+    if positives < 2 or labels.size - positives < 2:
+        return Calibration(frontiers=int(labels.size))
+    z = _logit(ps)
+
+    def objective(params):
+        a, b = params
+        q = _sigmoid(a * z + b)
+        residual = q - labels  # d NLL / d (a z + b)
+        return _bernoulli_nll(q, labels), np.array([np.mean(residual * z), np.mean(residual)])
+
+    result = minimize(objective, np.array([1.0, 0.0]), jac=True, method="L-BFGS-B",
+                      bounds=[(1e-3, 100.0), (-50.0, 50.0)])
+    a, b = (float(v) for v in result.x)
+    return Calibration(scale=a, bias=b, frontiers=int(labels.size), nll_before=_bernoulli_nll(ps, labels),
+                       nll_after=_bernoulli_nll(_sigmoid(a * z + b), labels))
+
+
 class FrontierUNet(nn.Module):
     """A plain U-Net on the coarse input of :func:`encode_inputs`.
 
@@ -150,6 +227,8 @@ class FrontierUNet(nn.Module):
                                 for i in reversed(range(self.config.depth)))
         self.dec = nn.ModuleList(_DoubleConv(2 * widths[i], widths[i]) for i in reversed(range(self.config.depth)))
         self.head = nn.Conv2d(widths[0], OUTPUT_CHANNELS, 1)
+        #: P_S calibration applied by :func:`predict_frontiers` (not a trained parameter).
+        self.calibration = Calibration()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h, w = x.shape[-2:]
@@ -349,7 +428,8 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
 
     Returns
     -------
-    ps, rs, re : (K,) float64 arrays; ps in [0, 1], rs and re >= 0 metres.
+    ps, rs, re : (K,) float64 arrays; ps in [0, 1] (after the model's :class:`Calibration`), rs and re >= 0
+        metres.
     """
     config = model.config
     if resolution is not None and not math.isclose(resolution, config.resolution, rel_tol=1e-6):
@@ -371,7 +451,7 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
                             out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
     ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)
-    return ps, rs, re
+    return model.calibration.apply(ps), rs, re
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -398,6 +478,7 @@ def save_checkpoint(path, model: FrontierUNet, *, config: ModelConfig | None = N
         "optimizer_state": optimizer_state,
         "scheduler_state": scheduler_state,
         "epoch": int(epoch),
+        "calibration": model.calibration.to_dict(),
     }
     path = Path(path)
     with atomic_path(path, overwrite=overwrite) as tmp:
@@ -429,13 +510,15 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
         config = ModelConfig.from_dict(payload["config"])
         model = FrontierUNet(config)
         model.load_state_dict(payload["state_dict"])
+        model.calibration = Calibration.from_dict(payload.get("calibration"))
     except (KeyError, TypeError, RuntimeError) as exc:
         raise NavkitError(f"{path} holds an incomplete or mismatched model ({exc.__class__.__name__}); "
                           "retrain it") from None
     model.to(select_device() if device is None else torch.device(device))
     model.eval()
     info = {key: payload.get(key) for key in ("training", "datasets", "metrics", "optimizer_state",
-                                              "scheduler_state", "epoch", "navkit_version", "provenance")}
+                                              "scheduler_state", "epoch", "navkit_version", "provenance",
+                                              "calibration")}
     info["config"] = config
     return model, info
 
@@ -447,7 +530,8 @@ def checkpoint_info(path) -> dict:
     parameters = sum(p.numel() for p in model.parameters())
     return {"navkit_version": info["navkit_version"], "epoch": info["epoch"], "config": info["config"].to_dict(),
             "parameters": int(parameters), "training": info["training"], "datasets": info["datasets"],
-            "metrics": info["metrics"], "provenance": info.get("provenance")}
+            "metrics": info["metrics"], "provenance": info.get("provenance"),
+            "calibration": model.calibration.to_dict()}
 
 
 #: The model shipped with navkit (trained by the benchmark pipeline; see README "Results").

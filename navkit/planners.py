@@ -245,11 +245,13 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     coarse_cells = [np.unique(np.asarray(f.cells) // factor, axis=0) for f in frontiers]
     for cells in coarse_cells:
         coarse[cells[:, 0], cells[:, 1]] = True
-    for i, cells in enumerate(coarse_cells):
+    # Travel distance between two cell sets is symmetric, so the field from frontier i fills
+    # row and column i for the frontiers after it: K - 1 fields, the last frontier needs none.
+    for i, cells in enumerate(coarse_cells[:-1]):
         field = distance_field(coarse, cells, resolution=resolution * factor)
-        for j, other in enumerate(coarse_cells):
-            if i != j:
-                out[i, j] = field[other[:, 0], other[:, 1]].min()
+        for j in range(i + 1, k):
+            other = coarse_cells[j]
+            out[i, j] = out[j, i] = field[other[:, 0], other[:, 1]].min()
     return out
 
 

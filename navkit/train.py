@@ -29,6 +29,12 @@ rounded mean of its cells' labels. Reported: P_S accuracy (threshold 0.5) and RO
 absolute error in metres of R_S (over frontiers with R_S labels) and R_E (with R_E labels),
 and the validation loss.
 
+Calibration. After the last epoch the P_S of the validation frontiers is calibrated by Platt
+scaling (:func:`navkit.model.fit_calibration`); the two numbers go into the checkpoint, which
+:func:`navkit.model.predict_frontiers` applies, and the metrics record the reliability table
+before and after (:func:`calibration_report`). :func:`calibrate_checkpoint` does the same for
+an existing checkpoint (``navkit train --calibrate-only``).
+
 Outputs beside the checkpoint ``out``: ``<stem>.metrics.json`` (the per-epoch history) and
 ``<stem>.curves.png`` (loss, accuracy, AUC and MAE against epoch).
 """
@@ -50,10 +56,12 @@ from torch.utils.data import DataLoader, Dataset
 from navkit.artifacts import atomic_path, open_artifact, write_json
 from navkit.errors import NavkitError
 from navkit.model import (
+    Calibration,
     FrontierUNet,
     ModelConfig,
     downsample_labels,
     encode_inputs,
+    fit_calibration,
     frontier_means,
     load_checkpoint,
     save_checkpoint,
@@ -245,8 +253,13 @@ def frontier_metrics(frontiers: dict) -> dict:
     }
 
 
-def evaluate(model: FrontierUNet, loader, *, device=None) -> dict:
-    """Validation loss and per-frontier metrics of ``model`` over ``loader``'s batches."""
+def evaluate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None = None) -> dict:
+    """Validation loss and per-frontier metrics of ``model`` over ``loader``'s batches.
+
+    The metrics are of the raw network (no :class:`~navkit.model.Calibration`). When
+    ``frontiers`` is a dict it receives the per-frontier arrays of
+    :func:`batch_frontier_predictions`, concatenated.
+    """
     device = device or next(model.parameters()).device
     config = model.config
     was_training = model.training
@@ -263,9 +276,63 @@ def evaluate(model: FrontierUNet, loader, *, device=None) -> dict:
     model.train(was_training)
     merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else \
         {key: np.zeros(0) for key in ("ps", "ps_label", "rs", "rs_label", "re", "re_label")}
+    if frontiers is not None:
+        frontiers.update(merged)
     metrics = {"loss": float(np.average(losses, weights=weights)) if losses else math.nan}
     metrics.update(frontier_metrics(merged))
     return metrics
+
+
+def calibration_report(frontiers: dict, calibration: Calibration) -> dict:
+    """The fitted calibration with the validation reliability before and after it: per P_S
+    bin (0-0.1, ..., 0.9-1), the frontiers, mean predicted P_S and observed success rate."""
+    raw = np.asarray(frontiers["ps"], dtype=float)
+    labels = np.asarray(frontiers["ps_label"], dtype=float) > 0.5
+    report = calibration.to_dict()
+    for name, scores in (("raw", raw), ("calibrated", calibration.apply(raw))):
+        bins = np.minimum((scores * 10).astype(int), 9)
+        report[f"reliability_{name}"] = [
+            {"bin": [b / 10, (b + 1) / 10], "frontiers": int((bins == b).sum()),
+             "mean_ps": float(scores[bins == b].mean()), "success_rate": float(labels[bins == b].mean())}
+            for b in range(10) if (bins == b).any()]
+    return report
+
+
+def calibrate(model: FrontierUNet, loader, *, device=None) -> dict:
+    """Fit ``model.calibration`` on ``loader``'s frontiers (Platt scaling, see
+    :func:`navkit.model.fit_calibration`) and return :func:`calibration_report`."""
+    frontiers: dict = {}
+    model.calibration = Calibration()
+    evaluate(model, loader, device=device, frontiers=frontiers)
+    model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
+    return calibration_report(frontiers, model.calibration)
+
+
+def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite: bool = False,
+                         device=None) -> dict:
+    """Fit the P_S calibration of the checkpoint at ``path`` on the dataset artifacts ``val``
+    and write the checkpoint (everything else unchanged) to ``out`` (default: in place).
+    Returns :func:`calibration_report`."""
+    path = Path(path)
+    out = Path(out) if out is not None else path
+    if out != path and out.exists() and not overwrite:
+        raise NavkitError(f"{out} already exists; pass overwrite to replace it")
+    val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
+    if not val_paths:
+        raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
+    model, _ = load_checkpoint(path, device=device)
+    val_set = FrontierDataset(val_paths, resolution=model.config.resolution)
+    if len(val_set) == 0:
+        raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
+    report = calibrate(model, _loader(val_set, batch_size=batch_size, workers=0, config=model.config,
+                                      shuffle=False), device=device)
+    report["val"] = [str(p) for p in val_paths]
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    payload["calibration"] = model.calibration.to_dict()
+    payload.setdefault("metrics", {})["calibration"] = _json_safe(report)
+    with atomic_path(out, overwrite=True) as tmp:
+        torch.save(payload, tmp)
+    return _json_safe(report)
 
 
 # --------------------------------------------------------------------------- outputs
@@ -488,4 +555,12 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             tqdm.write(json.dumps(_json_safe({k: round(v, 4) if isinstance(v, float) else v for k, v in record.items()})))
     if history:
         plot_curves(history, curves_path(out))
+        # Post-hoc P_S calibration on the validation frontiers (cheap: one validation pass).
+        calibration = _json_safe(calibrate(model, val_loader, device=device))
+        result = {**summary(), "calibration": calibration}
+        save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=result,
+                        optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),
+                        epoch=len(history), overwrite=True)
+        write_json(metrics_path(out), _json_safe(result), overwrite=True)
+        return _json_safe(result)
     return _json_safe(summary())

@@ -74,3 +74,30 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, 
     shown = {k: v for k, v in final.items() if isinstance(v, float)}
     if shown:
         click.echo(", ".join(f"{k} {v:.3f}" for k, v in shown.items()))
+
+
+@click.command("calibrate")
+@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
+@output_opt("Calibrated checkpoint (default: rewrite MODEL in place).", required=False)
+@overwrite_opt
+def calibrate_command(model, val, output, overwrite):
+    """Fit a model's P_S calibration (Platt scaling) on validation datasets VAL.
+
+    Fit on held-out data, not the training data. navkit train does this after its last epoch; use this for a checkpoint trained without it
+    or to refit on other data. The reliability table before and after is printed.
+
+    \b
+    Example:
+      navkit calibrate model.pt data/val/*.zarr
+    """
+    from navkit.train import calibrate_checkpoint
+
+    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite)
+    click.echo(f"wrote {output or model}: P_S' = sigmoid({report['scale']:.3f} logit(P_S) + {report['bias']:.3f}) "
+               f"fitted on {report['frontiers']} frontiers; NLL {report['nll_before']:.4f} -> {report['nll_after']:.4f}")
+    for name in ("raw", "calibrated"):
+        click.echo(f"  {name}: P_S bin, frontiers, mean P_S, observed success rate")
+        for row in report[f"reliability_{name}"]:
+            click.echo(f"    {row['bin'][0]:.1f}-{row['bin'][1]:.1f} {row['frontiers']:7d}  {row['mean_ps']:.3f}  "
+                       f"{row['success_rate']:.3f}")

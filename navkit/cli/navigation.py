@@ -78,12 +78,14 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, outpu
 @click.option("--max-steps", type=click.IntRange(min=1), default=500, show_default=True, help="Step limit.")
 @click.option("--depth-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
               help="Gaussian depth noise sigma (m), for robustness studies.")
+@click.option("--initial-scan/--no-initial-scan", default=True, show_default=True,
+              help="Turn in place through a full circle before planning (turns add steps, not path length).")
 @click.option("--video", is_flag=True, help="Also write an MP4 (or GIF) of the egocentric view beside the map.")
 @workers_opt
 @output_opt("Results folder (resumes when it holds a run of the same configuration).")
 @overwrite_opt
-def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, max_steps, depth_noise, video, workers,
-                 output, overwrite):
+def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, max_steps, depth_noise, initial_scan,
+                 video, workers, output, overwrite):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b
@@ -103,7 +105,7 @@ def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, m
         raise click.BadParameter("only the lsp planner uses a model", param_hint="'--model'")
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes_path)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
-                        depth_noise=depth_noise)
+                        depth_noise=depth_noise, initial_scan=initial_scan)
     summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite)
     click.echo(format_summary(summary))
 
