@@ -13,7 +13,7 @@ import pytest
 
 from navkit import agent as actions
 from navkit.agent import Agent
-from navkit.closedloop import InvalidEpisode, LoopOptions, prepare_episode, run_episode
+from navkit.closedloop import InvalidEpisode, LoopOptions, prepare_episode, run_episode, scan_turns
 from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 from navkit.planners import KnownMapPlanner, OptimisticPlanner
@@ -144,6 +144,37 @@ def test_heading_convention_in_the_loop(scene, renderer):
     assert row["success"] == 1.0 and row["spl"] == pytest.approx(1.0)
     assert row["d_final"] == pytest.approx(0.1, abs=1e-3)
     assert row["softspl"] == pytest.approx(1 - 0.1 / 3.1, abs=1e-3)
+    assert_row_consistent(row, record)
+
+
+def test_scan_turns_cover_the_circle():
+    assert scan_turns(90.0) == 9  # 9 x 30 = 270 degrees plus the 90 degree view
+    assert scan_turns(120.0) == 8
+    assert scan_turns(79.0) == 10  # 10 x 30 + 79 >= 360, 9 x 30 + 79 < 360
+    assert scan_turns(360.0) == 0
+
+
+def test_initial_scan_turns_in_place_then_walks_the_same_straight_path(scene, renderer):
+    """The B -> A episode above, with the scan: 9 left turns (no path length, seeing behind the
+    agent too), then the same 3 m walk; SPL is unchanged because turns cost no distance."""
+    ep = episode(B, A, FACING_MINUS_X)
+    first_map = {}
+
+    def on_step(step, mapper, agent, setup):
+        if step == 9:
+            first_map["occupancy"] = mapper.occupancy.copy()
+
+    row, record = run_episode(scene, renderer, ep, OptimisticPlanner(), LoopOptions(max_steps=80, initial_scan=True),
+                              on_step=on_step)
+    assert record.actions[:9] == [actions.TURN_LEFT] * 9
+    positions = np.asarray(record.positions)
+    np.testing.assert_allclose(positions[:10], np.tile([B[0], B[2]], (10, 1)), atol=1e-4)
+    grid = scene.gt.grid
+    behind = grid.world_to_cell(B[0] + 1.0, B[2])
+    assert first_map["occupancy"][behind] == FREE  # the scan saw behind the start pose
+    assert row["success"] == 1.0 and row["collisions"] == 0
+    assert row["path_length"] == pytest.approx(3.0, abs=0.3)
+    assert row["spl"] == pytest.approx(row["d0"] / max(row["d0"], row["path_length"]))
     assert_row_consistent(row, record)
 
 

@@ -5,10 +5,12 @@ import torch
 from navkit.errors import NavkitError
 from navkit.model import (
     INPUT_CHANNELS,
+    Calibration,
     FrontierUNet,
     ModelConfig,
     downsample_labels,
     encode_inputs,
+    fit_calibration,
     frontier_means,
     load_checkpoint,
     predict_frontiers,
@@ -193,3 +195,60 @@ def test_config_validation():
     with pytest.raises(NavkitError, match="unknown fields"):
         ModelConfig.from_dict({**TINY.to_dict(), "bogus": 1})
     assert ModelConfig.from_dict(TINY.to_dict()) == TINY
+
+
+# --------------------------------------------------------------------------- calibration
+
+
+def test_fit_calibration_recovers_a_known_platt_model():
+    rng = np.random.default_rng(0)
+    raw = rng.beta(0.4, 4.0, size=40000)  # mostly small scores, like frontier P_S
+    logit = np.log(raw) - np.log1p(-raw)
+    true_p = 1 / (1 + np.exp(-(0.8 * logit + 1.2)))
+    labels = rng.random(raw.size) < true_p
+    fitted = fit_calibration(raw, labels)
+    assert fitted.scale == pytest.approx(0.8, abs=0.05)
+    assert fitted.bias == pytest.approx(1.2, abs=0.1)
+    assert fitted.frontiers == raw.size
+    assert fitted.nll_after < fitted.nll_before
+    # The fitted map reproduces the generating probabilities.
+    np.testing.assert_allclose(fitted.apply(raw), true_p, atol=0.03)
+
+
+def test_already_calibrated_scores_fit_near_identity_and_degenerate_labels_give_identity():
+    rng = np.random.default_rng(1)
+    raw = rng.uniform(0.01, 0.99, size=20000)
+    labels = rng.random(raw.size) < raw
+    fitted = fit_calibration(raw, labels)
+    assert fitted.scale == pytest.approx(1.0, abs=0.08) and fitted.bias == pytest.approx(0.0, abs=0.08)
+    assert fit_calibration(raw[:10], np.zeros(10)) == Calibration(frontiers=10)
+    assert fit_calibration([0.2, 0.3, 0.4], [1, 0, 0]).scale == 1.0  # a single positive: nothing to fit
+    np.testing.assert_array_equal(Calibration().apply(raw), raw)
+    with pytest.raises(NavkitError, match="same length"):
+        fit_calibration([0.1, 0.2], [1])
+
+
+def test_predict_frontiers_applies_the_checkpointed_calibration(tmp_path):
+    rng = np.random.default_rng(2)
+    occupancy, semantic = random_map(rng, 20, 18)
+    id_map = np.zeros((20, 18), dtype=np.int32)
+    id_map[3, 3:7] = 1
+    id_map[15, 10:12] = 2
+    goal = np.zeros((2, 20, 18), dtype=np.float32)
+    goal[:, id_map > 0] = 2.0
+    model = tiny_model(seed=5)
+    raw_ps, raw_rs, raw_re = predict_frontiers(model, occupancy, semantic, goal, id_map, [1, 2])
+    model.calibration = Calibration(scale=0.5, bias=1.5)
+    path = save_checkpoint(tmp_path / "m.pt", model)
+    loaded, info = load_checkpoint(path, device="cpu")
+    assert loaded.calibration == Calibration(scale=0.5, bias=1.5)
+    ps, rs, re = predict_frontiers(loaded, occupancy, semantic, goal, id_map, [1, 2])
+    logit = np.log(raw_ps / (1 - raw_ps))
+    np.testing.assert_allclose(ps, 1 / (1 + np.exp(-(0.5 * logit + 1.5))), rtol=1e-6)
+    np.testing.assert_allclose(rs, raw_rs, rtol=1e-6)  # distances are untouched
+    np.testing.assert_allclose(re, raw_re, rtol=1e-6)
+    # A checkpoint written before calibration existed loads as the identity.
+    raw = torch.load(path, weights_only=True)
+    del raw["calibration"]
+    torch.save(raw, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt", device="cpu")[0].calibration == Calibration()

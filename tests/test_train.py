@@ -8,13 +8,17 @@ import torch
 from navkit.artifacts import write_artifact
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.model import ModelConfig, load_checkpoint
+from torch.utils.data import DataLoader
+
+from navkit.model import Calibration, FrontierUNet, ModelConfig, fit_calibration, load_checkpoint, save_checkpoint
 from navkit.train import (
     FrontierDataset,
     batch_frontier_predictions,
     binary_accuracy,
+    calibrate_checkpoint,
     collate_samples,
     curves_path,
+    evaluate,
     masked_loss,
     mean_absolute_error,
     metrics_path,
@@ -243,3 +247,62 @@ def test_resume_continues_from_the_saved_epoch_and_matches_an_uninterrupted_run(
     for (name, a), b in zip(model_a.state_dict().items(), model_b.state_dict().values()):
         torch.testing.assert_close(a, b, msg=name)
     assert resumed["history"][2]["train_loss"] == pytest.approx(info_a["metrics"]["history"][2]["train_loss"])
+
+
+def test_training_ends_with_a_calibration_fitted_on_the_validation_frontiers(tmp_path):
+    train_data = tiny_dataset(tmp_path / "t.zarr", 6, seed=3)
+    val_data = tiny_dataset(tmp_path / "v.zarr", 6, seed=4)
+    out = tmp_path / "model.pt"
+    metrics = train([train_data], out=out, val=[val_data], epochs=2, batch_size=3, config=TINY, progress=False)
+    report = metrics["calibration"]
+    model, info = load_checkpoint(out, device="cpu")
+    assert model.calibration.scale == pytest.approx(report["scale"])
+    assert model.calibration.bias == pytest.approx(report["bias"])
+    assert info["metrics"]["calibration"]["frontiers"] == report["frontiers"] > 0
+    # Independently: the validation frontiers' raw P_S and labels refit to the same numbers.
+    frontiers = {}
+    model.calibration = Calibration()
+    evaluate(model, DataLoader(FrontierDataset([val_data]), batch_size=3,
+                               collate_fn=lambda s: collate_samples(s, config=TINY)), frontiers=frontiers)
+    refit = fit_calibration(frontiers["ps"], frontiers["ps_label"])
+    assert refit.scale == pytest.approx(report["scale"], rel=1e-4)
+    assert refit.bias == pytest.approx(report["bias"], rel=1e-4, abs=1e-6)
+    table = report["reliability_raw"]
+    assert sum(row["frontiers"] for row in table) == report["frontiers"]
+    assert all(0 <= row["success_rate"] <= 1 for row in table)
+
+
+def test_calibrate_checkpoint_changes_only_the_calibration(tmp_path):
+    data = tiny_dataset(tmp_path / "d.zarr", 6, seed=6)
+    model = FrontierUNet(TINY)
+    path = save_checkpoint(tmp_path / "m.pt", model, epoch=3)
+    out = tmp_path / "calibrated.pt"
+    report = calibrate_checkpoint(path, [data], out=out)
+    assert load_checkpoint(path, device="cpu")[0].calibration == Calibration()  # the input is untouched
+    calibrated, info = load_checkpoint(out, device="cpu")
+    assert calibrated.calibration.scale == pytest.approx(report["scale"]) and info["epoch"] == 3
+    for a, b in zip(model.state_dict().values(), calibrated.state_dict().values()):
+        torch.testing.assert_close(a, b)
+    with pytest.raises(NavkitError, match="already exists"):
+        calibrate_checkpoint(path, [data], out=out)
+
+
+def test_calibrate_command_rewrites_the_model_and_prints_the_reliability_table(tmp_path, capsys):
+    from click.testing import CliRunner
+
+    from navkit.cli.main import cli, main
+
+    data = tiny_dataset(tmp_path / "d.zarr", 6, seed=7)
+    path = save_checkpoint(tmp_path / "m.pt", FrontierUNet(TINY))
+    result = CliRunner().invoke(cli, ["calibrate", str(path), str(data)])
+    assert result.exit_code == 0, result.output
+    assert "fitted on" in result.output and "raw: P_S bin" in result.output
+    info = load_checkpoint(path, device="cpu")[1]
+    assert info["metrics"]["calibration"]["val"] == [str(data)]
+    # A file that is not a checkpoint: one error line, exit 1, nothing written.
+    bogus = tmp_path / "bogus.pt"
+    bogus.write_bytes(b"not a model")
+    capsys.readouterr()
+    assert main(["calibrate", str(bogus), str(data), "-o", str(tmp_path / "out.pt")]) == 1
+    assert capsys.readouterr().err.startswith("navkit: error: ")
+    assert not (tmp_path / "out.pt").exists()
