@@ -189,9 +189,13 @@ def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[
 def select_frontiers(robot_to_frontier, ps, rs, re, *, limit: int = MAX_EXACT_FRONTIERS) -> np.ndarray:
     """Indices of the ``limit`` most promising subgoals, for when K exceeds the exact search.
 
-    The rule: rank each subgoal by its expected cost if it were the only one, ``D(q, a) +
-    P_a R_Sa + (1 - P_a) R_Ea``, and keep the ``limit`` cheapest (ties by index). A subgoal that
-    is likely, near and cheap ranks first; one the robot cannot reach (``D = inf``) ranks last.
+    The rule: rank each subgoal by its expected cost per unit of success probability,
+    ``(D(q, a) + P_a R_Sa + (1 - P_a) R_Ea) / P_a``, and keep the ``limit`` lowest (ties by
+    index). This is the order that is optimal when travel between subgoals is ignored (each
+    attempt costs its single-frontier expected cost and succeeds with P_a: Smith's rule for
+    sequential search), so a likely subgoal far away outranks many cheap dead ends. Ranking by
+    cost alone would keep a dozen tiny pockets (R_E near 0) and drop the one frontier that leads
+    to the goal. A subgoal with P_S = 0 or the robot cannot reach (``D = inf``) ranks last.
 
     Returns
     -------
@@ -203,7 +207,11 @@ def select_frontiers(robot_to_frontier, ps, rs, re, *, limit: int = MAX_EXACT_FR
     k = d_robot.shape[0] if d_robot.ndim == 1 else -1
     d_robot, _, ps, rs, re = _validate(d_robot, np.zeros((max(k, 0), max(k, 0))), ps, rs, re, max_k=None)
     single = d_robot + ps * rs + (1.0 - ps) * re
-    order = np.argsort(single, kind="stable")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(ps > 0, single / np.maximum(ps, 1e-300), np.inf)
+    ratio = np.where(np.isfinite(d_robot), ratio, np.inf)
+    # Among subgoals of infinite ratio (P_S = 0, unreachable), the cheaper first.
+    order = np.lexsort((single, ratio))
     return np.sort(order[:limit]).astype(np.int64)
 
 

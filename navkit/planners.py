@@ -113,10 +113,12 @@ class LSPPlanner:
     extract the reachable frontiers, predict P_S, R_S, R_E for each with the model, compute
     known-space distances robot->frontier and frontier->frontier, and head for the first
     frontier of the ordering with the least expected cost (:func:`navkit.expected_cost.best_ordering`).
-    With more than ``max_frontiers`` (default 14) frontiers, the most promising are kept by
-    :func:`navkit.expected_cost.select_frontiers` (least single-frontier expected cost
-    D + P_S R_S + (1 - P_S) R_E) and the decision says so (``truncated``). 14 keeps the exact
-    programme at about 20 ms a step; up to 16 is allowed.
+    R_S is never taken below the straight-line distance from the frontier to the goal
+    (:func:`straight_line_to_goal`). With more than ``max_frontiers`` (default 14) frontiers,
+    the most promising are kept by :func:`navkit.expected_cost.select_frontiers` (least
+    single-frontier expected cost D + P_S R_S + (1 - P_S) R_E per unit of P_S) and the decision
+    says so (``truncated``). 14 keeps the exact programme at about 20 ms a step; up to 16 is
+    allowed.
     """
 
     name = "lsp"
@@ -171,6 +173,9 @@ class LSPPlanner:
                                        resolution=res)
         if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
             return {"mode": "nan", "frontier_set": frontier_set}
+        # No path from a frontier to the goal is shorter than the straight line: the network's
+        # R_S is raised to that bound where it reads less (it often does close to the goal).
+        rs = np.maximum(rs, straight_line_to_goal(frontiers, context.goal_xz, grid))
         # Unreachable-in-known-space pairs (should not happen for reachable frontiers) get a large finite cost.
         big = 1e6
         robot_to = np.where(np.isfinite(robot_to), robot_to, big)
@@ -220,6 +225,17 @@ class LSPPlanner:
                         reason="least expected cost",
                         info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
                               "truncated": result["truncated"]})
+
+
+def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
+    """(K,) metres from each frontier's nearest cell centre to the goal in a straight line, less
+    half a cell (the labels' fast-marching error): a lower bound on R_S."""
+    out = np.empty(len(frontiers))
+    for k, frontier in enumerate(frontiers):
+        cells = np.asarray(frontier.cells)
+        x, z = grid.cell_centre(cells[:, 0], cells[:, 1])
+        out[k] = np.hypot(x - goal_xz[0], z - goal_xz[1]).min()
+    return np.maximum(out - 0.5 * grid.resolution, 0.0)
 
 
 def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2) -> np.ndarray:

@@ -132,13 +132,37 @@ def test_validation():
         best_ordering(np.ones(k), np.ones((k, k)), np.full(k, 0.5), np.ones(k), np.ones(k))
 
 
-def test_select_frontiers_keeps_the_cheapest_single_frontier_costs():
-    d_robot = np.array([1.0, 10.0, 2.0, np.inf, 3.0])
-    ps = np.array([0.5, 0.5, 0.5, 1.0, 0.0])
-    rs = np.array([2.0, 2.0, 2.0, 0.0, 0.0])
-    re = np.array([2.0, 2.0, 20.0, 0.0, 1.0])
-    # single costs: 3, 12, 13, inf, 4
-    assert select_frontiers(d_robot, ps, rs, re, limit=3).tolist() == [0, 1, 4]
-    assert select_frontiers(d_robot, ps, rs, re, limit=10).tolist() == [0, 1, 2, 3, 4]
+def test_select_frontiers_ranks_by_cost_per_success_probability():
+    d_robot = np.array([1.0, 10.0, 2.0, np.inf, 3.0, 1.0])
+    ps = np.array([0.5, 0.5, 0.25, 1.0, 0.0, 0.0])
+    rs = np.array([2.0, 2.0, 2.0, 0.0, 0.0, 0.0])
+    re = np.array([2.0, 2.0, 20.0, 0.0, 1.0, 5.0])
+    # single costs 3, 12, 17.5, inf, 4, 6; over P_S: 6, 24, 70, inf (unreachable), inf, inf
+    assert select_frontiers(d_robot, ps, rs, re, limit=3).tolist() == [0, 1, 2]
+    # Among the infinite ratios the cheaper single cost goes first: 4 (4), 5 (6), then 3 (inf).
+    assert select_frontiers(d_robot, ps, rs, re, limit=5).tolist() == [0, 1, 2, 4, 5]
+    assert select_frontiers(d_robot, ps, rs, re, limit=10).tolist() == [0, 1, 2, 3, 4, 5]
+
+
+def test_select_frontiers_keeps_the_frontier_the_exact_search_starts_with_among_dead_ends():
+    """Ten pockets behind the robot that almost surely fail (P_S 0.01, R_E ~0) and one frontier 12 m away
+    that leads to the goal: the exact search over all eleven starts with the far frontier, so the
+    selection must keep it, which a ranking by single-frontier cost alone would not."""
+    rng = np.random.default_rng(3)
+    k = 11
+    # The robot at the origin; the pockets behind it (x < -1), the good frontier ahead.
+    points = np.concatenate([np.column_stack([rng.uniform(-3, -1, k - 1), rng.uniform(-2, 2, k - 1)]),
+                             [[12.0, 0.0]]])
+    d_robot = np.linalg.norm(points, axis=1)
+    between = np.linalg.norm(points[:, None] - points[None], axis=2)
+    ps = np.concatenate([np.full(k - 1, 0.01), [0.95]])
+    rs = np.concatenate([np.full(k - 1, 15.0), [3.0]])
+    re = np.concatenate([rng.uniform(0.0, 0.3, k - 1), [20.0]])
+    _, order = best_ordering(d_robot, between, ps, rs, re)
+    assert order[0] == k - 1
+    kept = select_frontiers(d_robot, ps, rs, re, limit=4)
+    assert k - 1 in kept.tolist()
+    single = d_robot + ps * rs + (1 - ps) * re
+    assert k - 1 not in np.argsort(single)[:4]  # the old rule would have dropped it
     with pytest.raises(NavkitError):
         select_frontiers(d_robot, ps, rs, re, limit=0)
