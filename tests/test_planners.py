@@ -182,6 +182,22 @@ def test_lsp_chooses_the_corridor_frontier(stub):
     assert decision.target_xz == pytest.approx(decision.subgoal_xz)
 
 
+def test_lsp_raises_r_s_to_the_straight_line_to_the_goal(monkeypatch):
+    """A network that says R_S = 0.5 m: no path from either opening to the goal is that short,
+    so the planner uses each frontier's straight-line distance to the goal instead (computed
+    here from the frontier cells), and keeps 0.5 m nowhere."""
+    monkeypatch.setitem(globals(), "ROOM", dict(ROOM, rs=0.5))
+    monkeypatch.setitem(globals(), "CORRIDOR", dict(CORRIDOR, rs=0.5))
+    monkeypatch.setattr(model_module, "predict_frontiers", StubPredictor())
+    result = LSPPlanner(model=object()).evaluate(context(world()))
+    gx, gz = centre(GOAL_CELL)
+    for f, rs in zip(result["frontiers"], result["rs"]):
+        x, z = GRID.cell_centre(f.cells[:, 0], f.cells[:, 1])
+        straight = np.hypot(x - gx, z - gz).min()
+        assert straight > 2.0  # the goal lies 2.4 m or more beyond either opening
+        assert rs == pytest.approx(straight - 0.5 * GRID.resolution)
+
+
 def test_lsp_with_swapped_predictions_chooses_the_room(monkeypatch):
     """The choice follows the predictions, not the geometry: swap them and LSP goes east."""
     monkeypatch.setattr(model_module, "predict_frontiers", StubPredictor())
