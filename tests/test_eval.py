@@ -67,7 +67,10 @@ def test_outputs(first_run, config):
         for name in ("spl", "softspl", "steps", "path_length", "d0", "d_final", "collisions", "wall_time_s"):
             assert name in row
         assert row["d0"] == pytest.approx(3.1, abs=1e-3)  # straight through the door
-    assert by_id["0"]["steps"] == 13
+    # 12 forward steps and STOP, after the initial scan: 9 left turns sweep the circle and leave
+    # the agent facing 270 degrees round, 3 right turns face the door again.
+    assert by_id["0"]["steps"] == 9 + 3 + 13
+    assert by_id["0"]["spl"] == pytest.approx(1.0)  # turns cost no path length
     # The run's configuration is stored beside the results.
     run = read_json(out / "run.json")
     assert run["config"] == config.comparable()
