@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+from scipy import ndimage
 
 from navkit.errors import NavkitError
 from navkit.frontiers import inflate, nearest_cell
@@ -134,9 +135,11 @@ class LSPPlanner:
         self.min_frontier_size = min_frontier_size
         self.max_frontiers = max_frontiers
         self.fallbacks = 0
+        self.fields = FrontierFieldCache()
 
     def reset(self, *, gt=None) -> None:
         self.fallbacks = 0
+        self.fields.clear()
 
     def evaluate(self, context: PlanningContext, *, with_q: bool = False) -> dict:
         """Everything one high-level decision uses: frontiers, predictions, distances, Q, ordering."""
@@ -186,7 +189,7 @@ class LSPPlanner:
             truncated = True
         # ... and one field per kept frontier, for the frontier-to-frontier distances.
         between = np.full((len(frontiers), len(frontiers)), big)
-        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res)
+        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, cache=self.fields)
         between[np.ix_(keep, keep)] = np.where(np.isfinite(kept_between), kept_between, big)
         cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
         ordering = [int(keep[i]) for i in order]
@@ -238,22 +241,10 @@ def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
     return np.maximum(out - 0.5 * grid.resolution, 0.0)
 
 
-def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2) -> np.ndarray:
-    """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
-    to the nearest cell of every other, one multi-source field per frontier.
-
-    The fields march on a grid ``factor`` times coarser, where a coarse cell is passable only
-    when all its fine cells are (or when it holds frontier cells), so no wall opens up; this
-    costs about a coarse cell of accuracy and is ``factor ** 2`` times cheaper, which keeps an
-    LSP step within twice an optimistic one. The planner's inflation keeps doors passable at
-    this scale (a 0.8 m door leaves about 6 coarse cells).
-    """
-    from navkit.geodesic import distance_field
-
-    k = len(frontiers)
-    out = np.zeros((k, k))
-    if k < 2:
-        return out
+def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The grid the frontier-to-frontier fields march on, ``factor`` times coarser: a coarse
+    cell is passable only when all its fine cells are, or when it holds frontier cells (so no
+    wall opens up); and each frontier's coarse cells."""
     rows, cols = passable.shape
     pad_r, pad_c = (-rows) % factor, (-cols) % factor
     padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
@@ -261,13 +252,101 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     coarse_cells = [np.unique(np.asarray(f.cells) // factor, axis=0) for f in frontiers]
     for cells in coarse_cells:
         coarse[cells[:, 0], cells[:, 1]] = True
-    # Travel distance between two cell sets is symmetric, so the field from frontier i fills
-    # row and column i for the frontiers after it: K - 1 fields, the last frontier needs none.
-    for i, cells in enumerate(coarse_cells[:-1]):
-        field = distance_field(coarse, cells, resolution=resolution * factor)
-        for j in range(i + 1, k):
+    return coarse, coarse_cells
+
+
+class FrontierFieldCache:
+    """Distance fields of frontiers, kept from step to step and reused where still exact.
+
+    Fast marching is causal: a cell's value depends only on cells of smaller value. So when the
+    grid changes between two steps, a field marched from frontier i keeps every value below
+    ``m_i``, the least old value on or next to a changed cell; and a new path that uses a
+    changed cell is at least ``m_i`` long. A distance from i to frontier j read off the old
+    field is therefore exact whenever it is below ``m_i`` (and i's cells are the same). The
+    planner looks up each pair in either direction and marches a fresh field only for the
+    frontiers it still needs; fields of frontiers away from what the robot just saw survive.
+    """
+
+    def __init__(self):
+        self.entries: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # key -> (field, grid it was marched on)
+        self.marched = 0
+        self.reused = 0
+
+    def clear(self) -> None:
+        self.entries.clear()
+
+    @staticmethod
+    def key(cells: np.ndarray) -> bytes:
+        return np.ascontiguousarray(cells, dtype=np.int32).tobytes()
+
+
+def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2,
+                       cache: FrontierFieldCache | None = None) -> np.ndarray:
+    """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
+    to the nearest cell of every other, one multi-source field per frontier.
+
+    The fields march on a grid ``factor`` times coarser (:func:`coarse_passable`), so no wall
+    opens up; this costs about a coarse cell of accuracy and is ``factor ** 2`` times cheaper,
+    which keeps an LSP step near twice an optimistic one. The planner's inflation keeps doors
+    passable at this scale (a 0.8 m door leaves about 6 coarse cells). Travel distance between
+    two cell sets is symmetric, so K - 1 fields suffice. With a ``cache``
+    (:class:`FrontierFieldCache`) fields of earlier steps are reused where exact: every entry
+    then equals what a fresh field from one of the two frontiers gives (the fields agree with
+    each other to about a coarse cell, so the direction used may differ from the uncached call).
+    """
+    from navkit.geodesic import distance_field
+
+    k = len(frontiers)
+    out = np.zeros((k, k))
+    if k < 2:
+        return out
+    coarse, coarse_cells = coarse_passable(passable, frontiers, factor)
+    done = np.eye(k, dtype=bool)
+    fields: dict[int, np.ndarray] = {}
+    if cache is not None:
+        keys = [cache.key(cells) for cells in coarse_cells]
+        limits: dict[int, tuple[np.ndarray, float]] = {}
+        near_changes: dict[int, np.ndarray | None] = {}  # per grid (fields of one step share it)
+        for i, key in enumerate(keys):
+            entry = cache.entries.get(key)
+            if entry is None or entry[1].shape != coarse.shape:
+                continue
+            field, grid = entry
+            if id(grid) not in near_changes:
+                changed = grid != coarse
+                # Two cells round every change: the second-order stencil reaches two cells.
+                near_changes[id(grid)] = ndimage.binary_dilation(changed, structure=np.ones((5, 5), bool)) \
+                    if changed.any() else None
+            near = near_changes[id(grid)]
+            limits[i] = (field, np.inf if near is None else float(field[near].min()))
+        for i, (field, limit) in limits.items():
+            for j in range(k):
+                if done[i, j]:
+                    continue
+                other = coarse_cells[j]
+                value = field[other[:, 0], other[:, 1]].min()
+                if value < limit:
+                    out[i, j] = out[j, i] = value
+                    done[i, j] = done[j, i] = True
+    for i in range(k):
+        if done[i].all():
+            continue
+        field = distance_field(coarse, coarse_cells[i], resolution=resolution * factor)
+        fields[i] = field
+        for j in np.flatnonzero(~done[i]):
             other = coarse_cells[j]
             out[i, j] = out[j, i] = field[other[:, 0], other[:, 1]].min()
+        done[i, :] = done[:, i] = True
+    if cache is not None:
+        cache.marched += len(fields)
+        cache.reused += (k - 1) - min(len(fields), k - 1)
+        # Keep this step's fields (fresh ones, and reused ones for what they still hold exactly:
+        # a reused field stays valid against its own grid, so it is kept with that grid).
+        kept = {keys[i]: (field, coarse) for i, field in fields.items()}
+        for i, key in enumerate(keys):
+            if key not in kept and key in cache.entries:
+                kept[key] = cache.entries[key]
+        cache.entries = kept
     return out
 
 

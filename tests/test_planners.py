@@ -316,3 +316,60 @@ def test_lsp_planner_reaches_goal_in_small_scene(scene_and_renderer, monkeypatch
     assert row["spl"] > 0.8, row
     assert row["fallbacks"] == 0 == planner.fallbacks
     assert any(s is not None for s in record.subgoals)  # it did head for frontiers on the way
+
+
+# --------------------------------------------------------------------------- frontier field cache
+
+
+def _fresh_both_ways(frontiers, passable, resolution):
+    """Every frontier's own field, read at every other frontier: M[i, j] from i's field."""
+    from navkit.planners import coarse_passable
+
+    coarse, cells = coarse_passable(passable, frontiers, 2)
+    out = np.zeros((len(frontiers), len(frontiers)))
+    for i in range(len(frontiers)):
+        field = distance_field(coarse, cells[i], resolution=2 * resolution)
+        out[i] = [field[c[:, 0], c[:, 1]].min() for c in cells]
+    return out
+
+
+def test_frontier_field_cache_reuses_fields_only_where_exact():
+    """A square room split by a wall with a gap at the bottom; frontiers A (top left),
+    B (top right), C (bottom left). Opening a shortcut through the wall near the top must
+    shorten A-B; a change far from every path (an isolated patch) must march nothing."""
+    from types import SimpleNamespace
+
+    from navkit.planners import FrontierFieldCache, frontier_distances
+
+    res = 0.05
+    passable = np.zeros((64, 64), bool)
+    passable[10:52, 10:52] = True
+    passable[10:46, 30:32] = False  # the wall, open at rows 46..51
+    frontiers = [SimpleNamespace(cells=np.array([[12, c] for c in range(12, 16)])),
+                 SimpleNamespace(cells=np.array([[12, c] for c in range(46, 50)])),
+                 SimpleNamespace(cells=np.array([[48, c] for c in range(12, 16)]))]
+
+    def check(result, grid):
+        both = _fresh_both_ways(frontiers, grid, res)
+        for i in range(3):
+            for j in range(3):
+                if i != j:
+                    assert result[i, j] == result[j, i]
+                    assert np.isclose(result[i, j], both[i, j]) or np.isclose(result[i, j], both[j, i])
+
+    cache = FrontierFieldCache()
+    first = frontier_distances(frontiers, passable, resolution=res, cache=cache)
+    check(first, passable)
+    assert cache.marched == 2  # K - 1 fields
+    assert first[0, 1] > 2.0  # round the wall's far end: about 2 x 1.8 m, not the 1.7 m straight line
+    shortcut = passable.copy()
+    shortcut[12:18, 30:32] = True
+    second = frontier_distances(frontiers, shortcut, resolution=res, cache=cache)
+    check(second, shortcut)
+    assert second[0, 1] < 2.0 and second[0, 1] < first[0, 1] - 0.5
+    far = shortcut.copy()
+    far[56:60, 56:60] = True  # unreachable from every frontier
+    marched = cache.marched
+    third = frontier_distances(frontiers, far, resolution=res, cache=cache)
+    assert cache.marched == marched  # every distance came from a kept field
+    np.testing.assert_array_equal(third, second)
