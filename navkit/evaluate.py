@@ -111,7 +111,7 @@ def _run_one(task):
         return {**base, "valid": False, "invalid_reason": str(exc)}
     row["index"] = index
     row["subgoals"] = record.subgoals
-    if config.planner == "lsp":
+    if config.planner in ("lsp", "lsp-truth"):
         row["planning_ms"] = record.planning_ms
     name = f"{_safe(episode['scene_id'])}__{_safe(episode['episode_id'])}"
     draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row)

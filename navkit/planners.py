@@ -10,6 +10,8 @@ head for, whether unknown space may be crossed on the way, and what was chosen a
   reachable frontier and the exact expected-cost programme picks the frontier to visit.
 - :class:`KnownMapPlanner`: plans on the full ground-truth map, the upper bound a reader
   compares with.
+- :class:`TruthLSPPlanner` (``lsp-truth``): LSP with ground-truth frontier properties, a
+  diagnostic of how much of LSP's cost is the network's.
 
 Planners are constructed with explicit parameters (never a CLI object) and chosen by name in
 :func:`make_planner`.
@@ -141,13 +143,19 @@ class LSPPlanner:
         self.fallbacks = 0
         self.fields.clear()
 
+    def predict(self, context: PlanningContext, frontiers, goal_map, id_map, ids):
+        """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``id_map``): the network's estimates."""
+        from navkit.model import predict_frontiers
+
+        return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, id_map, ids,
+                                 resolution=context.grid.resolution)
+
     def evaluate(self, context: PlanningContext, *, with_q: bool = False) -> dict:
         """Everything one high-level decision uses: frontiers, predictions, distances, Q, ordering."""
         from navkit.expected_cost import best_ordering, select_frontiers
         from navkit.frontiers import extract_frontiers
         from navkit.geodesic import distance_field
         from navkit.labels import goal_offset_map
-        from navkit.model import predict_frontiers
 
         grid = context.grid
         occupancy = context.occupancy
@@ -172,8 +180,7 @@ class LSPPlanner:
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
-        ps, rs, re = predict_frontiers(self.model, occupancy, context.semantic, goal_map, frontier_set.id_map, ids,
-                                       resolution=res)
+        ps, rs, re = self.predict(context, frontiers, goal_map, frontier_set.id_map, ids)
         if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
             return {"mode": "nan", "frontier_set": frontier_set}
         # No path from a frontier to the goal is shorter than the straight line: the network's
@@ -228,6 +235,31 @@ class LSPPlanner:
                         reason="least expected cost",
                         info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
                               "truncated": result["truncated"]})
+
+
+class TruthLSPPlanner(LSPPlanner):
+    """LSP with the labeller's ground-truth P_S, R_S and R_E (:mod:`navkit.labels`) in place of
+    the network: how well the planner does with perfect estimates. A diagnostic that separates
+    the planner's share of LSP's cost from the model's, not a navigation method (it reads the
+    ground-truth map, as the labels do)."""
+
+    name = "lsp-truth"
+
+    def reset(self, *, gt=None) -> None:
+        from navkit.labels import SceneLabeller
+
+        if gt is None:
+            raise NavkitError("the lsp-truth planner needs the scene's ground-truth maps")
+        super().reset(gt=gt)
+        if getattr(self, "_gt", None) is not gt:
+            self._gt = gt
+            self._labeller = SceneLabeller(gt.navigable, resolution=gt.grid.resolution)
+
+    def predict(self, context, frontiers, goal_map, id_map, ids):
+        goal_cell = tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz))
+        labels = self._labeller.label(context.occupancy != 0, frontiers, goal_cell, only_reachable=False)
+        # R_S exists only where P_S = 1 and R_E only where P_S = 0; the other is never weighed.
+        return labels.ps.copy(), np.nan_to_num(labels.rs), np.nan_to_num(labels.re)
 
 
 def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
@@ -363,7 +395,7 @@ def _cell_mask(shape, cell) -> np.ndarray:
     return mask
 
 
-PLANNERS = ("optimistic", "lsp", "known")
+PLANNERS = ("optimistic", "lsp", "known", "lsp-truth")
 
 
 def make_planner(name: str, *, model=None, **options) -> Planner:
@@ -376,8 +408,11 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
         if model is None:
             raise NavkitError("the lsp planner needs a model: pass --model model.pt")
         return LSPPlanner(model, **options)
+    if name == "lsp-truth":
+        return TruthLSPPlanner(model=None, **options)
     raise NavkitError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
 
 
-__all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "KnownMapPlanner",
+__all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "TruthLSPPlanner",
+           "KnownMapPlanner",
            "make_planner", "PLANNERS"]

@@ -20,7 +20,8 @@ PAPER_ROWS = [
 
 ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet",
              ("optimistic", "oracle"): "Optimistic*", ("lsp", "oracle"): "LSP-UNet*",
-             ("known", "known"): "Known map (upper bound)"}
+             ("known", "known"): "Known map (upper bound)",
+             ("lsp-truth", "built"): "LSP, true P_S/R_S/R_E", ("lsp-truth", "oracle"): "LSP*, true P_S/R_S/R_E"}
 
 
 def table_rows(summaries: list[dict]) -> list[dict]:

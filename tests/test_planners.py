@@ -265,7 +265,10 @@ def test_make_planner():
     assert isinstance(make_planner("known"), KnownMapPlanner)
     lsp = make_planner("lsp", model=object(), inflation_cells=3)
     assert isinstance(lsp, LSPPlanner) and lsp.inflation_cells == 3
-    assert set(PLANNERS) == {"optimistic", "lsp", "known"}
+    assert set(PLANNERS) == {"optimistic", "lsp", "known", "lsp-truth"}
+    assert isinstance(make_planner("lsp-truth"), LSPPlanner)  # no model: it reads the ground truth
+    with pytest.raises(NavkitError, match="ground-truth"):
+        make_planner("lsp-truth").reset(gt=None)
     with pytest.raises(NavkitError, match="needs a model"):
         make_planner("lsp")
     with pytest.raises(NavkitError, match="unknown planner"):
@@ -373,3 +376,27 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
     third = frontier_distances(frontiers, far, resolution=res, cache=cache)
     assert cache.marched == marched  # every distance came from a kept field
     np.testing.assert_array_equal(third, second)
+
+
+def test_lsp_truth_predicts_the_labels_and_reaches_the_goal(scene_and_renderer):
+    """From dead-end room C back to A: at every decision the ground-truth planner's P_S is 0 or
+    1 and the episode succeeds."""
+    from navkit.closedloop import LoopOptions, run_episode
+
+    scene, renderer = scene_and_renderer
+    planner = make_planner("lsp-truth")
+    seen = []
+    original = planner.predict
+
+    def recording(context, frontiers, goal_map, id_map, ids):
+        ps, rs, re = original(context, frontiers, goal_map, id_map, ids)
+        seen.append(ps)
+        return ps, rs, re
+
+    planner.predict = recording
+    episode = {"episode_id": "truth", "scene_id": "small", "start_position": [4.6, 0.0, 4.0],
+               "start_rotation": [0.0, 0.0, 0.0, 1.0], "goals": [{"position": [1.5, 0.0, 1.5], "radius": 0.2}]}
+    row, record = run_episode(scene, renderer, episode, planner, LoopOptions(max_steps=150, initial_scan=True))
+    assert row["success"] == 1.0 and row["spl"] > 0.8, row
+    assert seen and all(set(np.unique(ps)) <= {0.0, 1.0} for ps in seen)
+    assert any((ps == 1.0).any() for ps in seen)  # a frontier towards A was known to lead there

@@ -65,8 +65,9 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, outpu
 
 
 @click.command("eval")
-@click.option("--planner", type=click.Choice(["optimistic", "lsp", "known"]), required=True,
-              help="optimistic: unknown is free; lsp: Learning over Subgoals; known: the ground-truth map.")
+@click.option("--planner", type=click.Choice(["optimistic", "lsp", "known", "lsp-truth"]), required=True,
+              help="optimistic: unknown is free; lsp: Learning over Subgoals; known: the ground-truth map; "
+                   "lsp-truth: LSP with ground-truth frontier properties (a diagnostic).")
 @click.option("--oracle-map", is_flag=True, help="Map with ground-truth occupancy on observed cells (the paper's *).")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
               help="LSP model checkpoint (default: the model shipped with navkit).")
