@@ -52,16 +52,34 @@ def main():
         steps = 0
         seconds = 0.0
         successes = 0
+        planning = []
         for episode in episodes:
             t0 = time.perf_counter()
-            row, _ = run_episode(scene, renderer, episode, planner, LoopOptions())
+            row, record = run_episode(scene, renderer, episode, planner, LoopOptions())
             seconds += time.perf_counter() - t0
             steps += row["steps"]
             successes += row["success"]
+            planning += record.planning_ms
         step_ms = 1000 * seconds / max(steps, 1)
         results[name] = step_ms
         print(f"{name:>10}: {steps} steps over {len(episodes)} episodes, {1000 / step_ms:.1f} steps/s, "
               f"{step_ms:.1f} ms/step = {step_ms / render_ms:.2f}x a render (goal <= 4x); success {successes}/{len(episodes)}")
+        print(f"{'':>10}  planning and local planner: {np.mean(planning):.1f} ms/step")
+        if name == "lsp":
+            fields = planner.fields
+            print(f"{'':>10}  frontier fields marched {fields.marched}, reused from earlier steps {fields.reused}")
+    grid = scene.gt.grid
+    occupancy = np.zeros(grid.shape, np.uint8)
+    from navkit.model import predict_frontiers
+
+    ids = np.zeros(grid.shape, np.int32)
+    ids[grid.rows // 2, grid.cols // 2] = 1
+    goal = np.zeros((2, *grid.shape), np.float32)
+    predict_frontiers(model, occupancy, occupancy, goal, ids, [1])
+    t0 = time.perf_counter()
+    for _ in range(10):
+        predict_frontiers(model, occupancy, occupancy, goal, ids, [1])
+    print(f"network inference on this {grid.rows} x {grid.cols} map: {100 * (time.perf_counter() - t0):.1f} ms")
     print(f"LSP step / optimistic step: {results['lsp'] / results['optimistic']:.2f}x (goal <= 2x; {model_note})")
 
 

@@ -13,3 +13,6 @@ runs:
   lsp-built: {planner: lsp, oracle_map: false}
   lsp-oracle: {planner: lsp, oracle_map: true}
   known: {planner: known, oracle_map: true}
+  # Diagnostic: LSP with ground-truth frontier properties (what a perfect model would give).
+  lsp-truth-built: {planner: lsp-truth, oracle_map: false}
+  lsp-truth-oracle: {planner: lsp-truth, oracle_map: true}
