@@ -1,4 +1,4 @@
-# What `make demo` runs: a small but complete benchmark (about half an hour on 2 cores).
+# What `make demo` runs: a small but complete benchmark (about 40 minutes on 2 cores).
 out: out/demo
 scenes: {count: 8, split: [5, 1, 2], seed: 1, style: mixed}
 episodes: {per_scene: 6, seed: 0}
