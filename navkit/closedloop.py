@@ -7,6 +7,7 @@ callback at the steps whose partial map becomes a training sample).
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -47,8 +48,6 @@ class LoopOptions:
 def scan_turns(hfov_deg: float) -> int:
     """TURN_LEFT actions after which a camera of ``hfov_deg`` has seen every heading once:
     ceil((360 - hfov) / 30), e.g. 9 for Habitat's 90 degree camera."""
-    import math
-
     return max(0, math.ceil((360.0 - float(hfov_deg)) / np.rad2deg(TURN_ANGLE) - 1e-9))
 
 

@@ -245,13 +245,18 @@ class TruthLSPPlanner(LSPPlanner):
 
     name = "lsp-truth"
 
+    def __init__(self, **options):
+        super().__init__(model=None, **options)
+        self._gt = None  # the scene the labeller was built for (built once per scene)
+        self._labeller = None
+
     def reset(self, *, gt=None) -> None:
         from navkit.labels import SceneLabeller
 
         if gt is None:
             raise NavkitError("the lsp-truth planner needs the scene's ground-truth maps")
         super().reset(gt=gt)
-        if getattr(self, "_gt", None) is not gt:
+        if self._gt is not gt:
             self._gt = gt
             self._labeller = SceneLabeller(gt.navigable, resolution=gt.grid.resolution)
 
@@ -292,8 +297,8 @@ class FrontierFieldCache:
 
     Fast marching is causal: a cell's value depends only on cells of smaller value. So when the
     grid changes between two steps, a field marched from frontier i keeps every value below
-    ``m_i``, the least old value on or next to a changed cell; and a new path that uses a
-    changed cell is at least ``m_i`` long. A distance from i to frontier j read off the old
+    ``m_i``, the least old value within two cells of a changed cell (the reach of the
+    second-order stencil); and a new path that uses a changed cell is at least ``m_i`` long. A distance from i to frontier j read off the old
     field is therefore exact whenever it is below ``m_i`` (and i's cells are the same). The
     planner looks up each pair in either direction and marches a fresh field only for the
     frontiers it still needs; fields of frontiers away from what the robot just saw survive.
@@ -409,7 +414,7 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
             raise NavkitError("the lsp planner needs a model: pass --model model.pt")
         return LSPPlanner(model, **options)
     if name == "lsp-truth":
-        return TruthLSPPlanner(model=None, **options)
+        return TruthLSPPlanner(**options)
     raise NavkitError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
 
 

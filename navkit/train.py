@@ -29,11 +29,11 @@ rounded mean of its cells' labels. Reported: P_S accuracy (threshold 0.5) and RO
 absolute error in metres of R_S (over frontiers with R_S labels) and R_E (with R_E labels),
 and the validation loss.
 
-Calibration. After the last epoch the P_S of the validation frontiers is calibrated by Platt
+Calibration. The last epoch's validation pass also calibrates the P_S of its frontiers by Platt
 scaling (:func:`navkit.model.fit_calibration`); the two numbers go into the checkpoint, which
 :func:`navkit.model.predict_frontiers` applies, and the metrics record the reliability table
 before and after (:func:`calibration_report`). :func:`calibrate_checkpoint` does the same for
-an existing checkpoint (``navkit train --calibrate-only``).
+an existing checkpoint (``navkit calibrate``).
 
 Outputs beside the checkpoint ``out``: ``<stem>.metrics.json`` (the per-epoch history) and
 ``<stem>.curves.png`` (loss, accuracy, AUC and MAE against epoch).
@@ -302,8 +302,7 @@ def calibrate(model: FrontierUNet, loader, *, device=None) -> dict:
     """Fit ``model.calibration`` on ``loader``'s frontiers (Platt scaling, see
     :func:`navkit.model.fit_calibration`) and return :func:`calibration_report`."""
     frontiers: dict = {}
-    model.calibration = Calibration()
-    evaluate(model, loader, device=device, frontiers=frontiers)
+    evaluate(model, loader, device=device, frontiers=frontiers)  # raw P_S: evaluate ignores the calibration
     model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
     return calibration_report(frontiers, model.calibration)
 
@@ -515,9 +514,14 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                 "validation": validation, "val_fraction": VAL_FRACTION}
     val_loader = _loader(val_set, batch_size=batch_size, workers=workers, config=config, shuffle=False)
 
+    calibration = None  # the P_S calibration report, once the last epoch has fitted it
+
     def summary():
-        return {"history": history, "final": history[-1] if history else {}, "validation": validation,
-                "train_samples": len(train_set), "val_samples": len(val_set), "checkpoint": str(out)}
+        result = {"history": history, "final": history[-1] if history else {}, "validation": validation,
+                  "train_samples": len(train_set), "val_samples": len(val_set), "checkpoint": str(out)}
+        if calibration is not None:
+            result["calibration"] = calibration
+        return result
 
     for epoch in range(start_epoch, epochs):
         generator = torch.Generator().manual_seed(seed * 1_000_003 + epoch)
@@ -545,8 +549,14 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         scheduler.step()
         record = {"epoch": epoch + 1, "lr": current_lr, "train_loss": total / max(count, 1)}
         record.update({f"train_{key}": value / max(count, 1) for key, value in part_sums.items()})
-        record.update({f"val_{key}": value for key, value in evaluate(model, val_loader, device=device).items()})
+        frontiers: dict = {}
+        record.update({f"val_{key}": value
+                       for key, value in evaluate(model, val_loader, device=device, frontiers=frontiers).items()})
         history.append(record)
+        if epoch + 1 == epochs:
+            # Post-hoc P_S calibration, fitted on this last validation pass's frontiers.
+            model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
+            calibration = _json_safe(calibration_report(frontiers, model.calibration))
         save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=summary(),
                         optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),
                         epoch=epoch + 1, overwrite=True)
@@ -555,12 +565,11 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             tqdm.write(json.dumps(_json_safe({k: round(v, 4) if isinstance(v, float) else v for k, v in record.items()})))
     if history:
         plot_curves(history, curves_path(out))
-        # Post-hoc P_S calibration on the validation frontiers (cheap: one validation pass).
-        calibration = _json_safe(calibrate(model, val_loader, device=device))
-        result = {**summary(), "calibration": calibration}
-        save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=result,
-                        optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),
-                        epoch=len(history), overwrite=True)
-        write_json(metrics_path(out), _json_safe(result), overwrite=True)
-        return _json_safe(result)
+        if calibration is None:
+            # A resumed run with no epoch left to train: calibrate on one validation pass.
+            calibration = _json_safe(calibrate(model, val_loader, device=device))
+            save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=summary(),
+                            optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),
+                            epoch=len(history), overwrite=True)
+            write_json(metrics_path(out), _json_safe(summary()), overwrite=True)
     return _json_safe(summary())

@@ -266,6 +266,10 @@ def test_make_planner():
     lsp = make_planner("lsp", model=object(), inflation_cells=3)
     assert isinstance(lsp, LSPPlanner) and lsp.inflation_cells == 3
     assert set(PLANNERS) == {"optimistic", "lsp", "known", "lsp-truth"}
+    from navkit.cli.navigation import eval_command  # the CLI lists them without importing planners
+
+    choice = next(p for p in eval_command.params if p.name == "planner").type.choices
+    assert set(choice) == set(PLANNERS)
     assert isinstance(make_planner("lsp-truth"), LSPPlanner)  # no model: it reads the ground truth
     with pytest.raises(NavkitError, match="ground-truth"):
         make_planner("lsp-truth").reset(gt=None)
