@@ -143,6 +143,59 @@ class FrontierDataset(Dataset):
         return False
 
 
+def dihedral(sample: dict, k: int) -> dict:
+    """``sample`` under symmetry ``k`` (0..7) of the square grid, applied in this order: bit 4
+    transposes (swaps x and z), bit 2 flips the rows (z -> -z), bit 1 flips the columns
+    (x -> -x); 0 is the identity. Maps, labels and masks move with their cells; the goal
+    channels hold a world offset (x, z) and are swapped and negated to match. Distances (R_S,
+    R_E) are unchanged, since every symmetry is an isometry of the grid.
+    """
+    if not 0 <= int(k) < 8:
+        raise NavkitError(f"dihedral symmetry index must lie in 0..7, got {k}")
+    out = {}
+    for name, array in sample.items():
+        array = np.asarray(array)
+        if k & 4:
+            array = np.swapaxes(array, -1, -2)
+        if k & 2:
+            array = array[..., ::-1, :]
+        if k & 1:
+            array = array[..., :, ::-1]
+        out[name] = np.ascontiguousarray(array)
+    if "goal_map" in out:
+        goal = out["goal_map"].copy()
+        if k & 4:
+            goal = goal[::-1].copy()  # (dx, dz) -> (dz, dx)
+        if k & 2:
+            goal[1] = -goal[1]
+        if k & 1:
+            goal[0] = -goal[0]
+        out["goal_map"] = goal + np.float32(0.0)  # no negative zeros off the frontiers
+    return out
+
+
+class AugmentedDataset(Dataset):
+    """A training set seen under a random grid symmetry (:func:`dihedral`) per sample and epoch.
+
+    The symmetry of sample ``i`` in epoch ``e`` is drawn from ``(seed, e, i)``, so a resumed run
+    sees what an uninterrupted one would; set :attr:`epoch` before each epoch.
+    """
+
+    def __init__(self, base, *, seed: int = 0):
+        self.base = base
+        self.seed = int(seed)
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def symmetry(self, item: int) -> int:
+        return int(np.random.default_rng([self.seed, self.epoch, int(item)]).integers(8))
+
+    def __getitem__(self, item: int) -> dict:
+        return dihedral(self.base[item], self.symmetry(item))
+
+
 def _pad(array: np.ndarray, rows: int, cols: int) -> np.ndarray:
     pad = [(0, 0)] * (array.ndim - 2) + [(0, rows - array.shape[-2]), (0, cols - array.shape[-1])]
     return np.pad(array, pad)  # zeros: unknown occupancy, void, no goal offset, false masks
@@ -412,7 +465,7 @@ def _loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
 def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: float = 1e-3, lr_step: int = 2,
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
-          device=None) -> dict:
+          device=None, augment: bool = True) -> dict:
     """Train a :class:`FrontierUNet` and write its checkpoint to ``out``.
 
     Parameters
@@ -441,6 +494,9 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         Replace an existing ``out`` when not resuming.
     device : str or torch.device, optional
         Default: :func:`navkit.model.select_device`.
+    augment : bool
+        Show each training sample under a random symmetry of the grid (:class:`AugmentedDataset`:
+        the 8 rotations and reflections, drawn per sample and epoch); validation never is.
 
     Returns
     -------
@@ -511,7 +567,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     training = {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr), "lr_step": int(lr_step),
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
-                "validation": validation, "val_fraction": VAL_FRACTION}
+                "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment)}
+    fit_set = AugmentedDataset(train_set, seed=seed) if augment else train_set
     val_loader = _loader(val_set, batch_size=batch_size, workers=workers, config=config, shuffle=False)
 
     calibration = None  # the P_S calibration report, once the last epoch has fitted it
@@ -525,7 +582,9 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
 
     for epoch in range(start_epoch, epochs):
         generator = torch.Generator().manual_seed(seed * 1_000_003 + epoch)
-        loader = _loader(train_set, batch_size=batch_size, workers=workers, config=config, shuffle=True,
+        if augment:
+            fit_set.epoch = epoch
+        loader = _loader(fit_set, batch_size=batch_size, workers=workers, config=config, shuffle=True,
                          generator=generator)
         model.train()
         total, count = 0.0, 0

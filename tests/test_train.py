@@ -216,7 +216,7 @@ def test_bad_datasets_are_user_errors(tmp_path):
 def test_tiny_model_overfits_tiny_dataset(tmp_path):
     data = tiny_dataset(tmp_path / "d.zarr", 4)
     out = tmp_path / "model.pt"
-    metrics = train([data], out=out, val=[data], epochs=25, batch_size=4, lr=1e-2, lr_step=1000, config=TINY,
+    metrics = train([data], out=out, val=[data], epochs=25, batch_size=4, lr=1e-2, lr_step=1000, config=TINY, augment=False,
                     progress=False)
     losses = [h["train_loss"] for h in metrics["history"]]
     assert losses[-1] <= 0.1 * losses[0]
@@ -306,3 +306,82 @@ def test_calibrate_command_rewrites_the_model_and_prints_the_reliability_table(t
     assert main(["calibrate", str(bogus), str(data), "-o", str(tmp_path / "out.pt")]) == 1
     assert capsys.readouterr().err.startswith("navkit: error: ")
     assert not (tmp_path / "out.pt").exists()
+
+
+# --------------------------------------------------------------------------- augmentation
+
+
+def _world_transform(k, rows, cols):
+    """The symmetry ``k`` of dihedral() as a map of cells and of world offsets, written out
+    separately: transpose, then flip rows, then flip columns."""
+    def cell(r, c):
+        if k & 4:
+            r, c = c, r
+            n_rows, n_cols = cols, rows
+        else:
+            n_rows, n_cols = rows, cols
+        if k & 2:
+            r = n_rows - 1 - r
+        if k & 1:
+            c = n_cols - 1 - c
+        return r, c
+    return cell
+
+
+def test_dihedral_matches_the_goal_map_rebuilt_in_the_transformed_world():
+    from navkit.frontiers import Frontier
+    from navkit.grid import GridSpec
+    from navkit.labels import goal_offset_map
+    from navkit.train import dihedral
+
+    rows, cols = 7, 10
+    grid = GridSpec(0.0, 0.0, 0.5, rows, cols)
+    cells = np.array([[1, 2], [1, 3], [2, 3]])
+    other = np.array([[5, 8], [6, 8]])
+    frontiers = [Frontier(1, cells, 3, (1, 3), True), Frontier(2, other, 2, (5, 8), True)]
+    goal = (4.2, 0.9)  # world x, z
+    sample = {"goal_map": goal_offset_map(frontiers, goal, grid),
+              "label_rs": np.arange(rows * cols, dtype=np.float32).reshape(rows, cols),
+              "mask_ps": np.isin(np.arange(rows * cols).reshape(rows, cols), [1 * cols + 2, 5 * cols + 8])}
+    for k in range(8):
+        out = dihedral(sample, k)
+        cell = _world_transform(k, rows, cols)
+        shape = (cols, rows) if k & 4 else (rows, cols)
+        new_grid = GridSpec(0.0, 0.0, 0.5, *shape)
+        # The goal in the new world: its position in continuous grid coordinates, transformed the same way.
+        gr, gc = goal[1] / 0.5 - 0.5, goal[0] / 0.5 - 0.5  # continuous (row, col) of the goal, cell-centre units
+        if k & 4:
+            gr, gc = gc, gr
+        if k & 2:
+            gr = shape[0] - 1 - gr
+        if k & 1:
+            gc = shape[1] - 1 - gc
+        new_goal = ((gc + 0.5) * 0.5, (gr + 0.5) * 0.5)
+        moved = [Frontier(f.id, np.array([cell(r, c) for r, c in f.cells]), f.size, cell(*f.subgoal_cell), True)
+                 for f in frontiers]
+        expected = goal_offset_map(moved, new_goal, new_grid)
+        np.testing.assert_allclose(out["goal_map"], expected, atol=1e-5, err_msg=f"k={k}")
+        assert out["label_rs"].shape == shape
+        for r in range(rows):
+            for c in range(cols):
+                assert out["label_rs"][cell(r, c)] == sample["label_rs"][r, c]
+                assert out["mask_ps"][cell(r, c)] == sample["mask_ps"][r, c]
+    # The eight are distinct and 0 is the identity.
+    images = {dihedral(sample, k)["label_rs"].tobytes() + bytes([k & 4]) for k in range(8)}
+    assert len(images) == 8
+    np.testing.assert_array_equal(dihedral(sample, 0)["goal_map"], sample["goal_map"])
+    with pytest.raises(NavkitError):
+        dihedral(sample, 8)
+
+
+def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
+    from navkit.train import AugmentedDataset, dihedral
+
+    base = [{"label_rs": np.arange(12, dtype=np.float32).reshape(3, 4)} for _ in range(64)]
+    a, b = AugmentedDataset(base, seed=3), AugmentedDataset(base, seed=3)
+    first = [a.symmetry(i) for i in range(64)]
+    assert first == [b.symmetry(i) for i in range(64)]
+    assert len(set(first)) == 8  # every symmetry is drawn (fixed by the seed)
+    a.epoch = 1
+    assert [a.symmetry(i) for i in range(64)] != first
+    np.testing.assert_array_equal(a[5]["label_rs"], dihedral(base[5], a.symmetry(5))["label_rs"])

@@ -45,9 +45,11 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, worke
 @seed_opt
 @click.option("--workers", type=click.IntRange(min=0), default=0, show_default=True,
               help="DataLoader worker processes.")
+@click.option("--augment/--no-augment", default=True, show_default=True,
+              help="Show each training sample under a random rotation / reflection of the grid.")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
-def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, workers, output, overwrite):
+def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, workers, augment, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -68,7 +70,8 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, 
 
         torch.set_num_threads(threads)
     metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
-                    workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume)
+                    workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume,
+                    augment=augment)
     click.echo(f"wrote {output}")
     final = (metrics or {}).get("final") or {}
     shown = {k: v for k, v in final.items() if isinstance(v, float)}
