@@ -18,7 +18,8 @@ ordering is an exact dynamic programme over subsets,
     V({}, .) = 0,
 
 evaluated here layer by layer (subsets of equal size at once, vectorised over subsets, the
-previous subgoal and the next one) in O(2^K K^2) time and O(2^K K) memory.
+previous subgoal and the next one) in O(2^K K^2) time and O(2^K K) memory; only states whose
+previous subgoal lies outside the subset are ever read, which is about a fifth of them.
 :func:`brute_force_ordering` (K! orderings) and :func:`branch_and_bound_ordering` (the depth-
 first search with cost-so-far pruning of the public LSP code) exist to check and benchmark it.
 
@@ -34,6 +35,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -120,6 +122,37 @@ def _ordering_cost(d_robot, d_frontier, ps, rs, re, ordering) -> float:
     return float(cost)
 
 
+@functools.lru_cache(maxsize=MAX_EXACT_FRONTIERS)
+def _layers(k: int) -> tuple:
+    """The index structure of :func:`best_ordering`'s programme for K = ``k`` (it depends on K
+    only, so it is built once per K).
+
+    Subsets of one size only refer to subsets one smaller, so each size is one vectorised
+    layer. Only the states that are ever read are computed: V(S, last) with ``last`` outside
+    S (the subgoal just left), and the robot (``last`` = K) only for the full set; about
+    (K - 1) / (4 (K + 1)) of all (S, last) pairs. Per layer of n subsets of ``size``:
+    ``chosen`` (n, size) the members of each S, ascending (so ties go to the lowest index);
+    ``after_at`` (n, size) the flat state index of (S \\ {a}, a); ``travel_at`` (n, lasts, size)
+    the flat index of D(last, a) in the (K + 1, K) travel matrix; ``state_at`` (n, lasts) the
+    flat index of (S, last).
+    """
+    masks = np.arange(1 << k)
+    members = ((masks[:, None] >> np.arange(k)[None, :]) & 1).astype(bool)
+    popcount = members.sum(axis=1)
+    layers = []
+    for size in range(1, k + 1):
+        layer = masks[popcount == size]
+        inside = members[layer]
+        chosen = np.nonzero(inside)[1].reshape(len(layer), size)
+        lasts = np.nonzero(~inside)[1].reshape(len(layer), k - size) if size < k else np.full((1, 1), k)
+        after_at = (layer[:, None] & ~(1 << chosen)) * (k + 1) + chosen
+        travel_at = lasts[:, :, None] * k + chosen[:, None, :]
+        state_at = layer[:, None] * (k + 1) + lasts
+        layers.append(tuple(np.ascontiguousarray(a, dtype=np.int32)
+                            for a in (chosen, after_at, travel_at, state_at)))
+    return tuple(layers)
+
+
 def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[float, tuple[int, ...]]:
     """The minimum expected cost over all orderings of the K subgoals, and one ordering reaching it.
 
@@ -155,27 +188,18 @@ def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[
     # Row k of the travel matrix is the robot: "last" = k means nothing visited yet.
     travel = np.vstack([d_frontier, d_robot[None, :]])  # (K + 1 last, K next)
     n_masks = 1 << k
-    value = np.zeros((n_masks, k + 1))  # V(S, last); V(0, .) = 0
-    choice = np.full((n_masks, k + 1), -1, dtype=np.int8)
-    bits = 1 << np.arange(k)
-    masks = np.arange(n_masks)
-    popcount = np.zeros(n_masks, dtype=np.int64)
-    for b in range(k):
-        popcount += (masks >> b) & 1
-    # Masks of one popcount only refer to masks of the previous one, so each layer is one
-    # vectorised step; only the full set is ever needed with the robot as "last", but the
-    # robot row costs nothing extra to carry.
-    for size in range(1, k + 1):
-        layer = masks[popcount == size]  # (n,)
-        contains = (layer[:, None] & bits[None, :]) != 0  # (n, K next)
-        rest = layer[:, None] & ~bits[None, :]  # S \ {a}
-        after = value[rest, np.arange(k)[None, :]]  # V(S \ {a}, a), (n, K)
-        step = immediate[None, :] + _failure_weighted(fail[None, :], after)
-        step = np.where(contains, step, np.inf)
-        total = travel[None, :, :] + step[:, None, :]  # (n, K + 1 last, K next)
+    value = np.zeros(n_masks * (k + 1))  # V(S, last) at S * (K + 1) + last; V(0, .) = 0
+    choice = np.full(n_masks * (k + 1), -1, dtype=np.int8)
+    flat_travel = travel.ravel()
+    for chosen, after_at, travel_at, state_at in _layers(k):
+        v_after = value[after_at]  # V(S \ {a}, a), (n, size)
+        step = immediate[chosen] + _failure_weighted(fail[chosen], v_after)
+        total = flat_travel[travel_at] + step[:, None, :]  # (n, lasts, size)
         best = np.argmin(total, axis=2)
-        value[layer] = np.take_along_axis(total, best[:, :, None], axis=2)[:, :, 0]
-        choice[layer] = best
+        value[state_at] = np.take_along_axis(total, best[:, :, None], axis=2)[:, :, 0]
+        choice[state_at] = np.take_along_axis(chosen, best, axis=1)
+    value = value.reshape(n_masks, k + 1)
+    choice = choice.reshape(n_masks, k + 1)
     remaining, last = n_masks - 1, k
     ordering = []
     for _ in range(k):

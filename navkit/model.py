@@ -248,6 +248,43 @@ class FrontierUNet(nn.Module):
         return self.head(y)[..., :h, :w]
 
 
+def _tensor_state(tensors) -> list:
+    """Changes whenever one of ``tensors`` is modified in place (an optimiser step,
+    ``load_state_dict``) or given new storage (``.to(device)``)."""
+    return [(t._version, t.data_ptr()) for t in tensors]
+
+
+def inference_model(model: FrontierUNet) -> FrontierUNet:
+    """An eval-mode copy of ``model`` with every BatchNorm folded into the convolution before it.
+
+    Its outputs equal ``model.eval()``'s up to float rounding (about 1e-6), for fewer
+    operations a step; :func:`predict_frontiers` uses it. The copy is cached on ``model`` and
+    rebuilt when its weights change in place or move (so training and prediction can
+    interleave); a parameter replaced by a new object is not noticed.
+    """
+    cached = model.__dict__.get("_inference")
+    if cached is not None and _tensor_state(cached[0]) == cached[1]:
+        return cached[2]
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    with torch.no_grad():
+        fused = FrontierUNet(model.config).to(next(model.parameters()).device)
+        fused.load_state_dict(model.state_dict())
+        fused.eval()
+        for block in fused.modules():
+            if isinstance(block, _DoubleConv):
+                for conv, bn in ((0, 1), (3, 4)):
+                    block[conv] = fuse_conv_bn_eval(block[conv], block[bn])
+                    block[bn] = nn.Identity()
+    fused.calibration = model.calibration
+    for p in fused.parameters():
+        p.requires_grad_(False)
+    tensors = [*model.parameters(), *model.buffers()]
+    # Kept outside the module registry: not a submodule, not in state_dict or .modules().
+    model.__dict__["_inference"] = (tensors, _tensor_state(tensors), fused)
+    return fused
+
+
 def select_device(preferred: str | None = None) -> torch.device:
     """``preferred`` if given, else CUDA when available, else the CPU."""
     if preferred:
@@ -443,11 +480,8 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
         return np.zeros(0), np.zeros(0), np.zeros(0)
     device = next(model.parameters()).device
     x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
-    was_training = model.training
-    model.eval()
-    with torch.no_grad():
-        out = model(x)[0]
-    model.train(was_training)
+    with torch.inference_mode():
+        out = inference_model(model)(x)[0]
     per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
                             out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
     ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)

@@ -164,10 +164,14 @@ class LSPPlanner:
         goal_cell = grid.world_to_cell(*context.goal_xz)
         traversable = known_traversable(occupancy, self.inflation_cells)
         start = nearest_true(traversable, robot) or (int(robot[0]), int(robot[1]))
-        robot_field = distance_field(traversable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
-        goal_distance = _near_value(robot_field, goal_cell, radius=2)
-        if np.isfinite(goal_distance):
-            return {"mode": "goal", "goal_distance": goal_distance}
+        reach = traversable | _cell_mask(occupancy.shape, start)
+        # Only march the robot's field on this grid when the goal is in its reach (the rare
+        # last steps): usually no cell near the goal is known free, or none is connected.
+        if _window_connected(reach, start, goal_cell, radius=2):
+            robot_field = distance_field(reach, np.array([start]), resolution=res)
+            goal_distance = _near_value(robot_field, goal_cell, radius=2)
+            if np.isfinite(goal_distance):
+                return {"mode": "goal", "goal_distance": goal_distance}
         frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=self.inflation_cells,
                                          min_size=self.min_frontier_size)
         frontiers = [f for f in frontier_set.frontiers if f.reachable]
@@ -286,7 +290,12 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     pad_r, pad_c = (-rows) % factor, (-cols) % factor
     padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
     coarse = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).all(axis=(1, 3))
-    coarse_cells = [np.unique(np.asarray(f.cells) // factor, axis=0) for f in frontiers]
+    width = coarse.shape[1]
+    coarse_cells = []
+    for f in frontiers:
+        cells = np.asarray(f.cells) // factor
+        # Distinct cells in row-major order (np.unique over flat indices: much faster than axis=0).
+        coarse_cells.append(np.stack(np.divmod(np.unique(cells[:, 0] * width + cells[:, 1]), width), axis=1))
     for cells in coarse_cells:
         coarse[cells[:, 0], cells[:, 1]] = True
     return coarse, coarse_cells
@@ -392,6 +401,20 @@ def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
     row, col = int(cell[0]), int(cell[1])
     window = field[max(0, row - radius):row + radius + 1, max(0, col - radius):col + radius + 1]
     return float(window.min()) if window.size else float("inf")
+
+
+def _window_connected(mask: np.ndarray, cell, target, *, radius: int) -> bool:
+    """Whether a cell of ``mask`` within ``radius`` cells of ``target`` is 4-connected to ``cell``
+    through ``mask``: exactly where :func:`navkit.geodesic.distance_field` from ``cell`` is finite
+    in that window, since fast marching passes the front through cell edges only."""
+    row, col = int(target[0]), int(target[1])
+    window = (slice(max(0, row - radius), max(0, row + radius + 1)),
+              slice(max(0, col - radius), max(0, col + radius + 1)))
+    if not mask[window].any():
+        return False
+    labels, _ = ndimage.label(mask)  # 4-connectivity
+    own = labels[int(cell[0]), int(cell[1])]
+    return bool(own) and bool(np.any(labels[window] == own))
 
 
 def _cell_mask(shape, cell) -> np.ndarray:

@@ -252,3 +252,39 @@ def test_predict_frontiers_applies_the_checkpointed_calibration(tmp_path):
     del raw["calibration"]
     torch.save(raw, tmp_path / "old.pt")
     assert load_checkpoint(tmp_path / "old.pt", device="cpu")[0].calibration == Calibration()
+
+
+def test_inference_model_folds_batchnorm_and_follows_weight_changes():
+    from navkit.model import inference_model
+
+    model = tiny_model(seed=3)
+    x = torch.rand(1, INPUT_CHANNELS, 19, 23)
+    fused = inference_model(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    with torch.no_grad():
+        torch.testing.assert_close(fused(x), model(x), rtol=1e-4, atol=1e-5)
+    assert inference_model(model) is fused  # cached while the weights stay put
+    # A training step changes the weights (and the BN statistics): the copy must follow.
+    model.train()
+    optimiser = torch.optim.SGD(model.parameters(), lr=0.1)
+    model(x).sum().backward()
+    optimiser.step()
+    refreshed = inference_model(model)
+    assert refreshed is not fused
+    assert model.training  # building the copy leaves the model's own mode alone
+    model.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(refreshed(x), model(x), rtol=1e-4, atol=1e-5)
+        assert not torch.allclose(fused(x), model(x), atol=1e-3)
+    assert "_inference" not in dict(model.named_modules()) and all("_inference" not in k for k in model.state_dict())
+
+
+def test_predict_frontiers_leaves_a_training_model_in_training_mode():
+    rng = np.random.default_rng(1)
+    occupancy, semantic = random_map(rng, 12, 12)
+    id_map = np.zeros((12, 12), dtype=np.int32)
+    id_map[3, 3:6] = 1
+    goal = np.zeros((2, 12, 12), dtype=np.float32)
+    model = tiny_model().train()
+    predict_frontiers(model, occupancy, semantic, goal, id_map, [1])
+    assert model.training

@@ -404,3 +404,23 @@ def test_lsp_truth_predicts_the_labels_and_reaches_the_goal(scene_and_renderer):
     assert row["success"] == 1.0 and row["spl"] > 0.8, row
     assert seen and all(set(np.unique(ps)) <= {0.0, 1.0} for ps in seen)
     assert any((ps == 1.0).any() for ps in seen)  # a frontier towards A was known to lead there
+
+
+def test_goal_window_connectivity_agrees_with_the_robot_field():
+    # The planner skips the robot's field unless a cell near the goal is connected to the robot;
+    # on random grids this must say exactly where the field would be finite near the goal.
+    from navkit.geodesic import distance_field
+    from navkit.planners import _near_value, _window_connected
+
+    rng = np.random.default_rng(4)
+    agree = {True: 0, False: 0}
+    for trial in range(300):
+        mask = rng.random((24, 30)) < rng.uniform(0.45, 0.75)
+        start = (int(rng.integers(24)), int(rng.integers(30)))
+        mask[start] = True
+        target = (int(rng.integers(-3, 27)), int(rng.integers(-3, 33)))  # sometimes off the grid
+        field = distance_field(mask, np.array([start]), resolution=0.05)
+        expected = bool(np.isfinite(_near_value(field, target, radius=2)))
+        assert _window_connected(mask, start, target, radius=2) == expected, (trial, start, target)
+        agree[expected] += 1
+    assert min(agree.values()) > 30  # both outcomes occur often
