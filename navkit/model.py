@@ -267,7 +267,7 @@ def inference_model(model: FrontierUNet) -> FrontierUNet:
         return cached[2]
     from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-    with torch.no_grad():
+    with torch.no_grad(), torch.random.fork_rng(devices=[]):  # building it draws no random numbers
         fused = FrontierUNet(model.config).to(next(model.parameters()).device)
         fused.load_state_dict(model.state_dict())
         fused.eval()
@@ -480,8 +480,9 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
         return np.zeros(0), np.zeros(0), np.zeros(0)
     device = next(model.parameters()).device
     x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
+    network = inference_model(model)
     with torch.inference_mode():
-        out = inference_model(model)(x)[0]
+        out = network(x)[0]
     per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
                             out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
     ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)

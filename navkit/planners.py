@@ -398,18 +398,23 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
 
 def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
     """Smallest finite value of ``field`` within ``radius`` cells of ``cell`` (inf if none or off the grid)."""
-    row, col = int(cell[0]), int(cell[1])
-    window = field[max(0, row - radius):row + radius + 1, max(0, col - radius):col + radius + 1]
+    window = field[_window(cell, radius)]
     return float(window.min()) if window.size else float("inf")
+
+
+def _window(cell, radius: int) -> tuple[slice, slice]:
+    """The cells within ``radius`` of ``cell``, clipped to the grid (empty when all lie off it;
+    both ends are clipped at 0 so that a far off-grid cell never wraps round)."""
+    row, col = int(cell[0]), int(cell[1])
+    return (slice(max(0, row - radius), max(0, row + radius + 1)),
+            slice(max(0, col - radius), max(0, col + radius + 1)))
 
 
 def _window_connected(mask: np.ndarray, cell, target, *, radius: int) -> bool:
     """Whether a cell of ``mask`` within ``radius`` cells of ``target`` is 4-connected to ``cell``
     through ``mask``: exactly where :func:`navkit.geodesic.distance_field` from ``cell`` is finite
     in that window, since fast marching passes the front through cell edges only."""
-    row, col = int(target[0]), int(target[1])
-    window = (slice(max(0, row - radius), max(0, row + radius + 1)),
-              slice(max(0, col - radius), max(0, col + radius + 1)))
+    window = _window(target, radius)
     if not mask[window].any():
         return False
     labels, _ = ndimage.label(mask)  # 4-connectivity

@@ -190,7 +190,8 @@ class AugmentedDataset(Dataset):
         return len(self.base)
 
     def symmetry(self, item: int) -> int:
-        return int(np.random.default_rng([self.seed, self.epoch, int(item)]).integers(8))
+        # Seed words must be non-negative: a negative seed maps to its 64-bit two's complement.
+        return int(np.random.default_rng([self.seed % (1 << 64), self.epoch, int(item)]).integers(8))
 
     def __getitem__(self, item: int) -> dict:
         return dihedral(self.base[item], self.symmetry(item))
@@ -497,6 +498,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     augment : bool
         Show each training sample under a random symmetry of the grid (:class:`AugmentedDataset`:
         the 8 rotations and reflections, drawn per sample and epoch); validation never is.
+        Ignored when resuming: the run continues with the setting it started with.
 
     Returns
     -------
@@ -524,6 +526,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     if resume and out.exists():
         model, previous = load_checkpoint(out, device=device)
         config = previous["config"]
+        # Continue as the run began (checkpoints from before augmentation trained without it).
+        augment = bool((previous.get("training") or {}).get("augment", False))
     else:
         if out.exists() and not overwrite:
             raise NavkitError(f"{out} already exists; pass resume to continue it or overwrite to replace it")

@@ -288,3 +288,14 @@ def test_predict_frontiers_leaves_a_training_model_in_training_mode():
     model = tiny_model().train()
     predict_frontiers(model, occupancy, semantic, goal, id_map, [1])
     assert model.training
+
+
+def test_inference_model_draws_no_random_numbers():
+    from navkit.model import inference_model
+
+    model = tiny_model(seed=1)
+    torch.manual_seed(7)
+    inference_model(model)
+    after = torch.rand(3)
+    torch.manual_seed(7)
+    torch.testing.assert_close(after, torch.rand(3))

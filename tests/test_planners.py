@@ -418,9 +418,15 @@ def test_goal_window_connectivity_agrees_with_the_robot_field():
         mask = rng.random((24, 30)) < rng.uniform(0.45, 0.75)
         start = (int(rng.integers(24)), int(rng.integers(30)))
         mask[start] = True
-        target = (int(rng.integers(-3, 27)), int(rng.integers(-3, 33)))  # sometimes off the grid
+        target = (int(rng.integers(-8, 30)), int(rng.integers(-8, 36)))  # sometimes far off the grid
         field = distance_field(mask, np.array([start]), resolution=0.05)
         expected = bool(np.isfinite(_near_value(field, target, radius=2)))
         assert _window_connected(mask, start, target, radius=2) == expected, (trial, start, target)
         agree[expected] += 1
     assert min(agree.values()) > 30  # both outcomes occur often
+    # A goal far off the grid is never near any cell (a window must not wrap round).
+    open_grid = np.ones((10, 10), bool)
+    field = distance_field(open_grid, np.array([(5, 5)]), resolution=0.05)
+    for far in [(-4, 5), (-10, 5), (5, -6), (14, 5)]:
+        assert not _window_connected(open_grid, (5, 5), far, radius=2)
+        assert _near_value(field, far, radius=2) == float("inf")

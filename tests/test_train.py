@@ -385,3 +385,16 @@ def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
     a.epoch = 1
     assert [a.symmetry(i) for i in range(64)] != first
     np.testing.assert_array_equal(a[5]["label_rs"], dihedral(base[5], a.symmetry(5))["label_rs"])
+
+
+def test_augmentation_accepts_any_seed_and_resume_keeps_the_setting(tmp_path):
+    from navkit.train import AugmentedDataset
+
+    assert 0 <= AugmentedDataset([None], seed=-1).symmetry(0) < 8
+    data = tiny_dataset(tmp_path / "d.zarr", 4)
+    out = tmp_path / "plain.pt"
+    options = dict(batch_size=4, config=TINY, progress=False)
+    train([data], out=out, epochs=1, augment=False, **options)
+    train([data], out=out, epochs=2, resume=True, **options)  # augment defaults to True
+    _, info = load_checkpoint(out, device="cpu")
+    assert info["training"]["augment"] is False
