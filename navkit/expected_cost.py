@@ -196,7 +196,7 @@ def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[
         step = immediate[chosen] + _failure_weighted(fail[chosen], v_after)
         total = flat_travel[travel_at] + step[:, None, :]  # (n, lasts, size)
         best = np.argmin(total, axis=2)
-        value[state_at] = np.take_along_axis(total, best[:, :, None], axis=2)[:, :, 0]
+        value[state_at] = total.min(axis=2)  # the argmin's entry, without a gather
         choice[state_at] = np.take_along_axis(chosen, best, axis=1)
     value = value.reshape(n_masks, k + 1)
     choice = choice.reshape(n_masks, k + 1)

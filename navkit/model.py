@@ -255,7 +255,8 @@ def _tensor_state(tensors) -> list:
 
 
 def inference_model(model: FrontierUNet) -> FrontierUNet:
-    """An eval-mode copy of ``model`` with every BatchNorm folded into the convolution before it.
+    """An eval-mode copy of ``model`` with every BatchNorm folded into the convolution before it,
+    its weights stored channels-last (feed it channels-last inputs for speed; any layout works).
 
     Its outputs equal ``model.eval()``'s up to float rounding (about 1e-6), for fewer
     operations a step; :func:`predict_frontiers` uses it. The copy is cached on ``model`` and
@@ -276,6 +277,8 @@ def inference_model(model: FrontierUNet) -> FrontierUNet:
                 for conv, bn in ((0, 1), (3, 4)):
                     block[conv] = fuse_conv_bn_eval(block[conv], block[bn])
                     block[bn] = nn.Identity()
+    # Channels-last (NHWC) runs the CPU convolutions about a fifth faster here; same arithmetic.
+    fused = fused.to(memory_format=torch.channels_last)
     fused.calibration = model.calibration
     for p in fused.parameters():
         p.requires_grad_(False)
@@ -316,6 +319,16 @@ def _coarse_index(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
     return index
 
 
+@functools.lru_cache(maxsize=8)
+def _padding_cells(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
+    """(B, Rc, Cc) int64: fine cells of each coarse cell that lie beyond the map (padding)."""
+    rc, cc = coarse_shape((rows, cols), factor)
+    real = np.bincount(_coarse_index(batch, rows, cols, factor).ravel(), minlength=batch * rc * cc)
+    padding = factor * factor - real.reshape(batch, rc, cc)
+    padding.setflags(write=False)
+    return padding
+
+
 def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
     """(B, R, C) class indices -> (B, classes, Rc, Cc) float32 share of each class per coarse cell.
 
@@ -327,9 +340,7 @@ def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -
     rc, cc = coarse_shape((rows, cols), factor)
     codes = _coarse_index(b, rows, cols, factor) * classes + values
     counts = np.bincount(codes.ravel(), minlength=b * rc * cc * classes).reshape(b, rc, cc, classes)
-    # Fine cells per coarse cell that lie on the map; the rest are padding, i.e. class 0.
-    real = np.bincount(_coarse_index(b, rows, cols, factor).ravel(), minlength=b * rc * cc).reshape(b, rc, cc)
-    counts[..., 0] += factor * factor - real
+    counts[..., 0] += _padding_cells(b, rows, cols, factor)
     return np.ascontiguousarray(counts.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(factor * factor)
 
 
@@ -482,7 +493,7 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
     network = inference_model(model)
     with torch.inference_mode():
-        out = network(x)[0]
+        out = network(x.contiguous(memory_format=torch.channels_last))[0]
     per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
                             out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
     ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)
