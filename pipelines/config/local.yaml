@@ -5,7 +5,7 @@ out: out/local
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
 episodes: {per_scene: 4, seed: 0}
 label: {trials: {train: 5, val: 3}, save_prob: 0.2, seed: 0, max_steps: 500}
-train: {epochs: 3, batch_size: 8}  # lr 1e-3 for two epochs, 1e-4 for the third (x0.1 every 2 epochs)
+train: {epochs: 4, batch_size: 8}  # lr 1e-3 for two epochs, 1e-4 for two (x0.1 every 2); samples augmented
 eval: {workers: 2}
 runs:
   optimistic-built: {planner: optimistic, oracle_map: false}
