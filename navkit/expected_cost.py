@@ -131,8 +131,8 @@ def _layers(k: int) -> tuple:
     layer. Only the states that are ever read are computed: V(S, last) with ``last`` outside
     S (the subgoal just left), and the robot (``last`` = K) only for the full set; about
     (K - 1) / (4 (K + 1)) of all (S, last) pairs. Per layer of n subsets of ``size``:
-    ``chosen`` (n, size) the members of each S, ascending (so ties go to the lowest index);
-    ``after_at`` (n, size) the flat state index of (S \\ {a}, a); ``travel_at`` (n, lasts, size)
+    ``chosen`` (size, n) the members of each S, ascending (so ties go to the lowest index);
+    ``after_at`` (size, n) the flat state index of (S \\ {a}, a); ``travel_at`` (size, n, lasts)
     the flat index of D(last, a) in the (K + 1, K) travel matrix; ``state_at`` (n, lasts) the
     flat index of (S, last).
     """
@@ -148,8 +148,9 @@ def _layers(k: int) -> tuple:
         after_at = (layer[:, None] & ~(1 << chosen)) * (k + 1) + chosen
         travel_at = lasts[:, :, None] * k + chosen[:, None, :]
         state_at = layer[:, None] * (k + 1) + lasts
+        # Candidate-major layout: one contiguous (n, ...) slab per candidate position.
         layers.append(tuple(np.ascontiguousarray(a, dtype=np.int32)
-                            for a in (chosen, after_at, travel_at, state_at)))
+                            for a in (chosen.T, after_at.T, np.moveaxis(travel_at, 2, 0), state_at)))
     return tuple(layers)
 
 
@@ -192,12 +193,20 @@ def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[
     choice = np.full(n_masks * (k + 1), -1, dtype=np.int8)
     flat_travel = travel.ravel()
     for chosen, after_at, travel_at, state_at in _layers(k):
-        v_after = value[after_at]  # V(S \ {a}, a), (n, size)
+        v_after = value[after_at]  # V(S \ {a}, a), (size, n)
         step = immediate[chosen] + _failure_weighted(fail[chosen], v_after)
-        total = flat_travel[travel_at] + step[:, None, :]  # (n, lasts, size)
-        best = np.argmin(total, axis=2)
-        value[state_at] = total.min(axis=2)  # the argmin's entry, without a gather
-        choice[state_at] = np.take_along_axis(chosen, best, axis=1)
+        # min and argmin over the candidates a, as a running minimum over the (short) candidate
+        # axis: numpy's reductions along a short axis are several times slower. Strict "<"
+        # keeps the first minimum, as argmin does.
+        best = flat_travel[travel_at[0]] + step[0][:, None]  # (n, lasts)
+        pick = np.broadcast_to(chosen[0][:, None], best.shape).copy()
+        for j in range(1, len(chosen)):
+            total = flat_travel[travel_at[j]] + step[j][:, None]
+            better = total < best
+            np.copyto(best, total, where=better)
+            np.copyto(pick, chosen[j][:, None], where=better)
+        value[state_at] = best
+        choice[state_at] = pick
     value = value.reshape(n_masks, k + 1)
     choice = choice.reshape(n_masks, k + 1)
     remaining, last = n_masks - 1, k

@@ -180,7 +180,7 @@ class LSPPlanner:
         # Known-space distances: one field from the robot (fine grid) ...
         passable = traversable | (frontier_set.id_map > 0)
         robot_field = distance_field(passable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
-        robot_to = np.array([robot_field[tuple(f.cells.T)].min() for f in frontiers])
+        robot_to = _per_frontier_min([np.asarray(f.cells) for f in frontiers])(robot_field)
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
@@ -347,6 +347,7 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     if k < 2:
         return out
     coarse, coarse_cells = coarse_passable(passable, frontiers, factor)
+    nearest = _per_frontier_min(coarse_cells)
     done = np.eye(k, dtype=bool)
     fields: dict[int, np.ndarray] = {}
     if cache is not None:
@@ -366,22 +367,18 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
             near = near_changes[id(grid)]
             limits[i] = (field, np.inf if near is None else float(field[near].min()))
         for i, (field, limit) in limits.items():
-            for j in range(k):
-                if done[i, j]:
-                    continue
-                other = coarse_cells[j]
-                value = field[other[:, 0], other[:, 1]].min()
-                if value < limit:
-                    out[i, j] = out[j, i] = value
-                    done[i, j] = done[j, i] = True
+            values = nearest(field)
+            for j in np.flatnonzero(~done[i] & (values < limit)):
+                out[i, j] = out[j, i] = values[j]
+                done[i, j] = done[j, i] = True
     for i in range(k):
         if done[i].all():
             continue
         field = distance_field(coarse, coarse_cells[i], resolution=resolution * factor)
         fields[i] = field
+        values = nearest(field)
         for j in np.flatnonzero(~done[i]):
-            other = coarse_cells[j]
-            out[i, j] = out[j, i] = field[other[:, 0], other[:, 1]].min()
+            out[i, j] = out[j, i] = values[j]
         done[i, :] = done[:, i] = True
     if cache is not None:
         cache.marched += len(fields)
@@ -394,6 +391,15 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
                 kept[key] = cache.entries[key]
         cache.entries = kept
     return out
+
+
+def _per_frontier_min(cell_sets):
+    """A function of a field giving, in one pass, its least value over each of ``cell_sets``
+    ((n_i, 2) arrays of (row, col), none empty)."""
+    cells = np.concatenate(cell_sets)
+    starts = np.cumsum([0] + [len(c) for c in cell_sets[:-1]])
+    rows, cols = cells[:, 0], cells[:, 1]
+    return lambda field: np.minimum.reduceat(field[rows, cols], starts)
 
 
 def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
