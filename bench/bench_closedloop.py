@@ -1,7 +1,11 @@
 """Closed-loop speed: agent steps per second, one step as a ratio to rendering one frame, and an
 LSP step as a ratio to an optimistic step (issue goals: a step within 4x of a render, LSP within 2x).
 
-Run: .venv/bin/python bench/bench_closedloop.py [--episodes N]
+One generated apartment and one office by default: offices are larger (2 to 3 times the
+cells), with more frontiers at once, and an LSP step grows faster with the map than an
+optimistic step does, so the apartment alone understates the ratio.
+
+Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--styles apartment,office]
 """
 
 import argparse
@@ -19,17 +23,16 @@ from navkit.scene.generate import generate_scene_with_maps
 from navkit.scene.io import load_scene, save_scene
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--episodes", type=int, default=4)
-    args = parser.parse_args()
-    folder = Path(tempfile.mkdtemp())
-    mesh, meta, gt = generate_scene_with_maps(style="apartment", seed=0)
-    save_scene(folder / "apt", mesh, meta, gt)
-    scene = load_scene(folder / "apt")
+def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Path) -> float:
+    """Time optimistic and LSP on ``n_episodes`` of one generated scene; return LSP / optimistic."""
+    mesh, meta, gt = generate_scene_with_maps(style=style, seed=0)
+    save_scene(folder / style, mesh, meta, gt)
+    scene = load_scene(folder / style)
     renderer = Renderer(scene.mesh)
     episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y,
-                                     n=args.episodes, seed=0)
+                                     n=n_episodes, seed=0)
+    grid = scene.gt.grid
+    print(f"== {style} ({grid.rows} x {grid.cols} cells)")
     position = np.asarray(episodes[0]["start_position"])[None]
     rotation = np.asarray(episodes[0]["start_rotation"])[None]
     renderer.render(position, rotation)
@@ -38,15 +41,6 @@ def main():
         renderer.render(position, rotation)
     render_ms = 1000 * (time.perf_counter() - t0) / 30
     print(f"render one 256x256 frame: {render_ms:.1f} ms")
-
-    from navkit.model import FrontierUNet, ModelConfig, shipped_model_path, load_checkpoint
-
-    try:
-        model, _ = load_checkpoint(shipped_model_path())
-        model_note = "shipped model"
-    except Exception:
-        model = FrontierUNet(ModelConfig()).eval()
-        model_note = "untrained model of the default configuration"
     results = {}
     for name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model))):
         steps = 0
@@ -68,7 +62,6 @@ def main():
         if name == "lsp":
             fields = planner.fields
             print(f"{'':>10}  frontier fields marched {fields.marched}, reused from earlier steps {fields.reused}")
-    grid = scene.gt.grid
     occupancy = np.zeros(grid.shape, np.uint8)
     from navkit.model import predict_frontiers
 
@@ -79,8 +72,30 @@ def main():
     t0 = time.perf_counter()
     for _ in range(10):
         predict_frontiers(model, occupancy, occupancy, goal, ids, [1])
-    print(f"network inference on this {grid.rows} x {grid.cols} map: {100 * (time.perf_counter() - t0):.1f} ms")
-    print(f"LSP step / optimistic step: {results['lsp'] / results['optimistic']:.2f}x (goal <= 2x; {model_note})")
+    print(f"network inference on this map: {100 * (time.perf_counter() - t0):.1f} ms")
+    ratio = results["lsp"] / results["optimistic"]
+    print(f"LSP step / optimistic step: {ratio:.2f}x (goal <= 2x; {model_note})")
+    return ratio
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--episodes", type=int, default=4, help="episodes per scene")
+    parser.add_argument("--styles", default="apartment,office",
+                        help="comma-separated scene styles, one generated scene each")
+    args = parser.parse_args()
+    folder = Path(tempfile.mkdtemp())
+    from navkit.model import FrontierUNet, ModelConfig, load_checkpoint, shipped_model_path
+
+    try:
+        model, _ = load_checkpoint(shipped_model_path())
+        model_note = "shipped model"
+    except Exception:
+        model = FrontierUNet(ModelConfig()).eval()
+        model_note = "untrained model of the default configuration"
+    ratios = {style: bench_scene(style, args.episodes, model, model_note, folder)
+              for style in args.styles.split(",")}
+    print("LSP step / optimistic step by scene: " + ", ".join(f"{s} {r:.2f}x" for s, r in ratios.items()))
 
 
 if __name__ == "__main__":
