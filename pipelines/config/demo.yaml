@@ -1,4 +1,4 @@
-# What `make demo` runs: a small but complete benchmark (about 40 minutes on 2 cores).
+# What `make demo` runs: a small but complete benchmark (about 20 minutes on 2 cores, set-up included).
 out: out/demo
 scenes: {count: 8, split: [5, 1, 2], seed: 1, style: mixed}
 episodes: {per_scene: 6, seed: 0}
