@@ -338,10 +338,14 @@ def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -
     if values.size and (values.min() < 0 or values.max() >= classes):
         raise NavkitError(f"{name} values must lie in [0, {classes}), found {int(values.min())}..{int(values.max())}")
     rc, cc = coarse_shape((rows, cols), factor)
-    codes = _coarse_index(b, rows, cols, factor) * classes + values
-    counts = np.bincount(codes.ravel(), minlength=b * rc * cc * classes).reshape(b, rc, cc, classes)
-    counts[..., 0] += _padding_cells(b, rows, cols, factor)
-    return np.ascontiguousarray(counts.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(factor * factor)
+    # Class-major codes (class, batch, coarse cell): the counts come out as (classes, B, Rc, Cc),
+    # so only the two leading axes swap (no copy at all for B = 1), not a strided transpose.
+    n = b * rc * cc
+    codes = values.astype(np.int64) * n + _coarse_index(b, rows, cols, factor)
+    counts = np.bincount(codes.ravel(), minlength=classes * n).reshape(classes, b, rc, cc)
+    counts[0] += _padding_cells(b, rows, cols, factor)
+    fractions = counts.astype(np.float32) / np.float32(factor * factor)
+    return np.ascontiguousarray(fractions.transpose(1, 0, 2, 3))
 
 
 def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
