@@ -149,8 +149,11 @@ def _layers(k: int) -> tuple:
         travel_at = lasts[:, :, None] * k + chosen[:, None, :]
         state_at = layer[:, None] * (k + 1) + lasts
         # Candidate-major layout: one contiguous (n, ...) slab per candidate position.
-        layers.append(tuple(np.ascontiguousarray(a, dtype=np.int32)
-                            for a in (chosen.T, after_at.T, np.moveaxis(travel_at, 2, 0), state_at)))
+        arrays = tuple(np.ascontiguousarray(a, dtype=np.int32)
+                       for a in (chosen.T, after_at.T, np.moveaxis(travel_at, 2, 0), state_at))
+        for array in arrays:
+            array.setflags(write=False)  # shared by every call through the cache
+        layers.append(arrays)
     return tuple(layers)
 
 

@@ -261,7 +261,8 @@ def inference_model(model: FrontierUNet) -> FrontierUNet:
     Its outputs equal ``model.eval()``'s up to float rounding (about 1e-6), for fewer
     operations a step; :func:`predict_frontiers` uses it. The copy is cached on ``model`` and
     rebuilt when its weights change in place or move (so training and prediction can
-    interleave); a parameter replaced by a new object is not noticed.
+    interleave); a parameter replaced by a new object is not noticed. The P_S calibration stays
+    on ``model`` (it may change without the weights), so the copy keeps the identity.
     """
     cached = model.__dict__.get("_inference")
     if cached is not None and _tensor_state(cached[0]) == cached[1]:
@@ -279,7 +280,6 @@ def inference_model(model: FrontierUNet) -> FrontierUNet:
                     block[bn] = nn.Identity()
     # Channels-last (NHWC) runs the CPU convolutions about a fifth faster here; same arithmetic.
     fused = fused.to(memory_format=torch.channels_last)
-    fused.calibration = model.calibration
     for p in fused.parameters():
         p.requires_grad_(False)
     tensors = [*model.parameters(), *model.buffers()]
