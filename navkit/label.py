@@ -1,6 +1,12 @@
 """The label stage (the paper's Section 5.1): optimistic trials on a scene, with frontier labels
 from the ground truth at randomly saved steps, appended to a ``dataset`` artifact.
 
+Trials can also be driven by the LSP planner with a trained model (``planner="lsp"``): a
+DAgger-style round. Optimistic trials rarely reach the states LSP's own choices lead to (say,
+a frontier beside an unseen goal after a detour), and a model trained only on them is wrong
+there; labelling along LSP's trajectories shows it those states. The dataset records the
+planner and the model's sha256, so a resume or extension uses the same ones.
+
 Deterministic for a seed: trial ``t`` always gets the same start/goal pair and the same
 save draws, whatever the number of workers. The dataset records ``trials_done`` and
 ``num_samples`` after each finished trial, so a killed run loses at most the trials in flight
@@ -35,11 +41,29 @@ class LabelOptions:
     max_steps: int = 500
     min_frontier_size: int = 3
     inflation_cells: int = 2
+    planner: str = "optimistic"  # optimistic | lsp (then ``model`` is required)
+    model: str | None = None  # checkpoint driving an lsp planner
+
+    def __post_init__(self):
+        if self.planner not in ("optimistic", "lsp"):
+            raise NavkitError(f"label trials run the optimistic or the lsp planner, not {self.planner!r}")
+        if self.planner == "lsp" and self.model is None:
+            raise NavkitError("lsp trials need a model: pass --model model.pt")
+        if self.planner == "optimistic" and self.model is not None:
+            raise NavkitError("--model drives lsp trials only; pass --planner lsp or drop --model")
+        if self.model is not None and not Path(self.model).is_file():
+            raise NavkitError(f"model {self.model} does not exist; pass a checkpoint written by navkit train")
 
     def identity(self) -> dict:
-        """Parameters that must match for a dataset to be resumed or extended."""
+        """Parameters that must match for a dataset to be resumed or extended: the model by its
+        content (sha256), not its path. Optimistic datasets keep the identity they always had."""
         data = asdict(self)
         data.pop("trials")
+        model = data.pop("model")
+        if data["planner"] == "optimistic":
+            data.pop("planner")
+        else:
+            data["model_sha256"] = describe_input(model)["sha256"]
         return data
 
 
@@ -66,8 +90,22 @@ def _init_worker(scene_path: str, options: LabelOptions, threads: int | None = N
     from navkit.scene.io import load_scene
 
     scene = load_scene(scene_path)
-    _WORKER.update(scene=scene, renderer=Renderer(scene.mesh), options=options,
+    model = None
+    if options.planner == "lsp":
+        from navkit.model import load_checkpoint
+
+        model, _ = load_checkpoint(options.model, device="cpu")
+    _WORKER.update(scene=scene, renderer=Renderer(scene.mesh), options=options, model=model,
                    labeller=SceneLabeller(scene.gt.navigable, resolution=scene.gt.grid.resolution, seed=options.seed))
+
+
+def _trial_planner(options: LabelOptions):
+    from navkit.planners import make_planner
+
+    if options.planner == "lsp":
+        return make_planner("lsp", model=_WORKER["model"], inflation_cells=options.inflation_cells,
+                            min_frontier_size=options.min_frontier_size)
+    return make_planner("optimistic")
 
 
 def _pack(sample: dict) -> dict:
@@ -101,7 +139,7 @@ def _run_trial(trial: int) -> list[dict]:
     from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
     from navkit.frontiers import extract_frontiers
     from navkit.labels import make_sample
-    from navkit.planners import OptimisticPlanner, known_traversable, nearest_true
+    from navkit.planners import known_traversable, nearest_true
 
     scene, options = _WORKER["scene"], _WORKER["options"]
     episode = trial_episode(scene, trial, options.seed)
@@ -132,7 +170,7 @@ def _run_trial(trial: int) -> list[dict]:
 
     loop = LoopOptions(max_steps=options.max_steps, oracle_map=options.map == "oracle", seed=trial)
     try:
-        run_episode(scene, _WORKER["renderer"], episode, OptimisticPlanner(), loop, on_step=on_step)
+        run_episode(scene, _WORKER["renderer"], episode, _trial_planner(options), loop, on_step=on_step)
     except InvalidEpisode:
         return []
     return samples
@@ -144,7 +182,9 @@ def _create_dataset(out, scene, options: LabelOptions, *, overwrite: bool):
     r, c = scene.gt.grid.shape
     labeller = SceneLabeller(scene.gt.navigable, resolution=scene.gt.grid.resolution, seed=options.seed)
     with write_artifact(out, "dataset", params={**options.identity(), "labeller": labeller.attrs()},
-                        inputs=[describe_input(Path(scene.path) / "scene.json")], overwrite=overwrite) as artifact:
+                        inputs=[describe_input(Path(scene.path) / "scene.json")]
+                        + ([describe_input(options.model)] if options.model else []),
+                        overwrite=overwrite) as artifact:
         for name, dtype in MAP_ARRAYS.items():
             artifact.create_array(name, shape=(0, r, c), dtype=dtype, chunks=(1, r, c))
         artifact.create_array("goal_map", shape=(0, 2, r, c), dtype=np.float32, chunks=(1, 2, r, c))
@@ -163,7 +203,7 @@ def _truncate(artifact, n: int):
 
 def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, overwrite: bool = False,
                 progress: bool = True) -> dict:
-    """Label ``options.trials`` optimistic trials of one scene into the dataset at ``out``."""
+    """Label ``options.trials`` trials of one scene (driven by ``options.planner``) into the dataset at ``out``."""
     from tqdm import tqdm
 
     from navkit.scene.io import load_scene
@@ -180,7 +220,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
     params = {k: v for k, v in attrs.get("params", {}).items() if k != "labeller"}
     if params != options.identity() or attrs.get("scene") != scene.name:
         raise NavkitError(f"{out} was labelled with other settings ({attrs.get('scene')}, {params}); "
-                          "use the same --seed/--save-prob/--map, another output, or --overwrite")
+                          "use the same --seed/--save-prob/--map/--planner/--model, another output, or --overwrite")
     done = int(attrs["trials_done"])
     if done >= options.trials:
         return {"samples": int(attrs["num_samples"]), "trials_done": done, "new_samples": 0}

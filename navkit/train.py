@@ -53,7 +53,7 @@ from scipy import ndimage, stats
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, Dataset
 
-from navkit.artifacts import atomic_path, open_artifact, write_json
+from navkit.artifacts import atomic_path, describe_input, open_artifact, write_json
 from navkit.errors import NavkitError
 from navkit.model import (
     Calibration,
@@ -466,7 +466,7 @@ def _loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
 def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: float = 1e-3, lr_step: int = 2,
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
-          device=None, augment: bool = True) -> dict:
+          device=None, augment: bool = True, init=None) -> dict:
     """Train a :class:`FrontierUNet` and write its checkpoint to ``out``.
 
     Parameters
@@ -499,6 +499,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         Show each training sample under a random symmetry of the grid (:class:`AugmentedDataset`:
         the 8 rotations and reflections, drawn per sample and epoch); validation never is.
         Ignored when resuming: the run continues with the setting it started with.
+    init : path, optional
+        Start from this checkpoint's architecture and weights (fine-tuning, say on data
+        gathered along the model's own trajectories) with a fresh optimizer, schedule and
+        history; ``config`` is then ignored. The checkpoint records it in ``training.init``.
 
     Returns
     -------
@@ -523,6 +527,14 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     device = select_device(device)
 
     previous = None
+    if init is not None:
+        init = Path(init)
+        if resume:
+            raise NavkitError("pass either --init (start a new run from a checkpoint) or --resume, not both")
+        if not init.is_file():
+            raise NavkitError(f"init checkpoint {init} does not exist; pass a model written by navkit train")
+        if init.resolve() == out.resolve():
+            raise NavkitError(f"--init {init} is also the output; write the fine-tuned model elsewhere")
     if resume and out.exists():
         model, previous = load_checkpoint(out, device=device)
         config = previous["config"]
@@ -531,9 +543,13 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     else:
         if out.exists() and not overwrite:
             raise NavkitError(f"{out} already exists; pass resume to continue it or overwrite to replace it")
-        config = config or ModelConfig()
-        torch.manual_seed(seed)
-        model = FrontierUNet(config).to(device)
+        if init is not None:
+            model, started_from = load_checkpoint(init, device=device)
+            config = started_from["config"]
+        else:
+            config = config or ModelConfig()
+            torch.manual_seed(seed)
+            model = FrontierUNet(config).to(device)
 
     full = FrontierDataset(datasets, resolution=config.resolution)
     if len(full) == 0:
@@ -572,6 +588,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment)}
+    if init is not None:
+        training["init"] = describe_input(init)
+    elif previous is not None and (previous.get("training") or {}).get("init"):
+        training["init"] = previous["training"]["init"]
     fit_set = AugmentedDataset(train_set, seed=seed) if augment else train_set
     val_loader = _loader(val_set, batch_size=batch_size, workers=workers, config=config, shuffle=False)
 

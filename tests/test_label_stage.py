@@ -140,3 +140,73 @@ def test_another_seed_gives_other_trials(runs, small_scene, tmp_path):
     first = four["episode"] == 0
     assert not np.array_equal(other["goal"][:1], four["goal"][first][:1]) or \
         not np.array_equal(other["robot"][:1], four["robot"][first][:1])
+
+
+# --------------------------------------------------------------------------- LSP-driven trials (DAgger)
+
+
+@pytest.fixture(scope="module")
+def lsp_model(tmp_path_factory):
+    import torch
+
+    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("lsp-model") / "model.pt"
+    save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
+    return path
+
+
+def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, lsp_model, tmp_path, monkeypatch):
+    import hashlib
+
+    from navkit.closedloop import LoopOptions, run_episode
+    from navkit.label import trial_episode
+    from navkit.model import load_checkpoint
+    from navkit.planners import LSPPlanner
+    from navkit.render import Renderer
+
+    calls = []
+    plan = LSPPlanner.plan
+    monkeypatch.setattr(LSPPlanner, "plan", lambda self, context: calls.append(context.step) or plan(self, context))
+    options = replace(OPTIONS, trials=1, save_prob=1.0, planner="lsp", model=str(lsp_model))
+    out = tmp_path / "lsp.zarr"
+    label_scene(small_scene, out, options, progress=False)
+    assert calls  # the trials were planned by LSP
+    attrs, data = read_dataset(out)
+    params = attrs["params"]
+    assert params["planner"] == "lsp" and "model" not in params
+    assert params["model_sha256"] == hashlib.sha256(lsp_model.read_bytes()).hexdigest()
+    assert any(entry.get("sha256") == params["model_sha256"] for entry in attrs["inputs"])
+    # Every saved step lies on the trajectory the LSP planner drives, reproduced here on its own.
+    calls.clear()
+    scene = load_scene(small_scene)
+    model, _ = load_checkpoint(lsp_model, device="cpu")
+    _, record = run_episode(scene, Renderer(scene.mesh), trial_episode(scene, 0, OPTIONS.seed), LSPPlanner(model),
+                            LoopOptions(max_steps=OPTIONS.max_steps, seed=0))
+    positions = np.asarray(record.positions, np.float32)
+    assert attrs["num_samples"] > 0
+    for robot in data["robot"]:
+        assert np.abs(positions - robot[[0, 2]]).max(axis=1).min() < 1e-3  # the record rounds to 0.1 mm
+
+
+def test_lsp_trial_settings_are_checked(small_scene, lsp_model, tmp_path):
+    with pytest.raises(NavkitError, match="need a model"):
+        LabelOptions(planner="lsp")
+    with pytest.raises(NavkitError, match="lsp trials only"):
+        LabelOptions(model=str(lsp_model))
+    with pytest.raises(NavkitError, match="optimistic or the lsp"):
+        LabelOptions(planner="known")
+    with pytest.raises(NavkitError, match="does not exist"):
+        LabelOptions(planner="lsp", model=str(tmp_path / "missing.pt"))
+    # Optimistic datasets keep the identity they were written with before LSP trials existed.
+    assert "planner" not in OPTIONS.identity() and "model_sha256" not in OPTIONS.identity()
+    # Extending an LSP dataset with another model is refused: its samples came from the first.
+    out = tmp_path / "lsp.zarr"
+    options = replace(OPTIONS, trials=1, max_steps=3, planner="lsp", model=str(lsp_model))
+    label_scene(small_scene, out, options, progress=False)
+    other = tmp_path / "other.pt"
+    other.write_bytes(lsp_model.read_bytes() + b"\0")
+    with pytest.raises(NavkitError, match="other settings"):
+        label_scene(small_scene, out, replace(options, trials=2, model=str(other)), progress=False)
+    assert read_dataset(out)[0]["trials_done"] == 1

@@ -1,7 +1,9 @@
 """The benchmark pipeline's smoke configuration, end to end (about a minute on 2 cores).
 
-It checks the results table (rows and metrics in range), that a rerun of the finished workflow
-does nothing, and that removing one eval output reruns only that job (and the table).
+It checks the results table (rows and metrics in range), the DAgger round (LSP trials driven
+by the first model, and the evaluated model fine-tuned from it on both datasets), that a rerun
+of the finished workflow does nothing, and that removing one eval output reruns only that job
+(and the table).
 """
 
 import json
@@ -65,6 +67,30 @@ def test_table_has_every_row_with_metrics_in_range(smoke):
     assert "| Optimistic |" in (smoke / "results" / "table1.md").read_text()
     assert (smoke / "results" / "table1.png").stat().st_size > 1000
     assert (smoke / "model.pt").exists()
+
+
+def test_the_dagger_round_fine_tunes_the_first_model_on_its_own_trials(smoke):
+    import hashlib
+
+    import torch
+
+    from navkit.artifacts import open_artifact
+
+    first = smoke / "round0" / "model.pt"
+    first_sha = hashlib.sha256(first.read_bytes()).hexdigest()
+    lsp_sets = sorted((smoke / "data-lsp").glob("*/*.zarr"))
+    assert {p.parent.name for p in lsp_sets} == {"train", "val"}
+    for path in lsp_sets:
+        with open_artifact(path, "dataset") as artifact:
+            params = artifact.attrs["params"]
+        assert params["planner"] == "lsp" and params["model_sha256"] == first_sha and params["seed"] == 1
+    final = torch.load(smoke / "model.pt", map_location="cpu", weights_only=True)
+    assert final["training"]["init"]["sha256"] == first_sha
+    trained_on = {Path(p).parent.parent.name for p in final["datasets"]}
+    assert trained_on == {"data", "data-lsp"}
+    # The LSP evals read the fine-tuned model, not the first one.
+    run = json.loads((smoke / "results" / "lsp-built" / "run.json").read_text())
+    assert Path(run["config"]["model"]).resolve() == (smoke / "model.pt").resolve()
 
 
 def test_rerun_of_a_finished_workflow_does_nothing(smoke):

@@ -398,3 +398,30 @@ def test_augmentation_accepts_any_seed_and_resume_keeps_the_setting(tmp_path):
     train([data], out=out, epochs=2, resume=True, **options)  # augment defaults to True
     _, info = load_checkpoint(out, device="cpu")
     assert info["training"]["augment"] is False
+
+
+def test_init_starts_from_a_checkpoint_with_a_fresh_run(tmp_path):
+    import hashlib
+
+    data = tiny_dataset(tmp_path / "d.zarr", 4, seed=6)
+    base = tmp_path / "base.pt"
+    train([data], out=base, epochs=3, batch_size=4, lr=1e-2, config=TINY, progress=False, augment=False)
+    tuned = tmp_path / "tuned.pt"
+    # With a vanishing learning rate the fine-tuned weights stay those of the start checkpoint,
+    # while a fresh model of the same seed is far from them.
+    metrics = train([data], out=tuned, epochs=1, batch_size=4, lr=1e-12, progress=False, augment=False, init=base,
+                    config=ModelConfig(base_channels=4))  # ignored: the architecture comes from init
+    start, _ = load_checkpoint(base, device="cpu")
+    model, info = load_checkpoint(tuned, device="cpu")
+    assert info["config"] == start.config
+    torch.manual_seed(0)
+    fresh = FrontierUNet(TINY)
+    for (name, a), b, c in zip(start.named_parameters(), model.parameters(), fresh.parameters()):
+        torch.testing.assert_close(b, a, atol=1e-6, rtol=0, msg=name)
+        assert (c - a).abs().max() > 1e-3, name
+    assert [h["epoch"] for h in metrics["history"]] == [1]
+    assert info["training"]["init"]["sha256"] == hashlib.sha256(base.read_bytes()).hexdigest()
+    with pytest.raises(NavkitError, match="not both"):
+        train([data], out=tuned, epochs=2, init=base, resume=True, progress=False)
+    with pytest.raises(NavkitError, match="also the output"):
+        train([data], out=base, epochs=1, init=base, overwrite=True, progress=False)

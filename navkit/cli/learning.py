@@ -8,26 +8,32 @@ from navkit.cli.options import output_opt, overwrite_opt, seed_opt, workers_opt
 @click.command("label")
 @click.argument("scene_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--trials", type=click.IntRange(min=1), default=10, show_default=True,
-              help="Optimistic trials (random start/goal pairs); raise it to extend a dataset.")
+              help="Trials (random start/goal pairs); raise it to extend a dataset.")
 @click.option("--save-prob", type=click.FloatRange(0.0, 1.0, min_open=True), default=0.2, show_default=True,
               help="Probability that a step becomes a training sample.")
 @click.option("--map", "map_kind", type=click.Choice(["built", "oracle"]), default="built", show_default=True,
               help="Map the trials with the built or the oracle mapper.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=500, show_default=True, help="Steps per trial.")
+@click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
+              help="Planner that drives the trials; lsp (with --model) labels the states LSP itself reaches.")
+@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Checkpoint of the lsp planner that drives the trials.")
 @seed_opt
 @workers_opt
 @output_opt("Dataset (.zarr, or .h5 for HDF5); resumed or extended when it exists.")
 @overwrite_opt
-def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, workers, output, overwrite):
-    """Generate training data: frontier labels P_S, R_S, R_E from optimistic trials.
+def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, model, seed, workers, output, overwrite):
+    """Generate training data: frontier labels P_S, R_S, R_E along optimistic (or LSP) trials.
 
     \b
     Example:
       navkit label scenes/gen-apartment-0000 --trials 50 -o data/apt0.zarr --workers 2
+      navkit label scenes/gen-apartment-0000 --trials 10 --planner lsp --model model.pt --seed 1 -o data/apt0-lsp.zarr
     """
     from navkit.label import LabelOptions, label_scene
 
-    options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps)
+    options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps,
+                           planner=planner, model=model)
     result = label_scene(scene_dir, output, options, workers=workers, overwrite=overwrite)
     click.echo(f"{output}: {result['samples']} samples after {result['trials_done']} trials "
                f"({result['new_samples']} new)")
@@ -40,6 +46,8 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, worke
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True)
 @click.option("--resume", is_flag=True, help="Continue the run saved in the output checkpoint.")
+@click.option("--init", "init", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Start from this checkpoint's weights (fine-tune) with a fresh optimizer and schedule.")
 @click.option("--threads", type=click.IntRange(min=1), default=None,
               help="Torch CPU threads (default: torch's choice; 1 when the cores are shared).")
 @seed_opt
@@ -49,7 +57,8 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, seed, worke
               help="Show each training sample under a random rotation / reflection of the grid.")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
-def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, workers, augment, output, overwrite):
+def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment, output,
+                  overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -57,6 +66,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, 
     \b
     Example:
       navkit train data/*.zarr --val data/val.zarr -o model.pt
+      navkit train data/*.zarr data-lsp/*.zarr --val data/val.zarr --init model.pt --epochs 2 --lr 3e-4 -o model-r1.pt
     """
     from pathlib import Path
 
@@ -71,7 +81,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, threads, seed, 
         torch.set_num_threads(threads)
     metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
                     workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume,
-                    augment=augment)
+                    augment=augment, init=init)
     click.echo(f"wrote {output}")
     final = (metrics or {}).get("final") or {}
     shown = {k: v for k, v in final.items() if isinstance(v, float)}
