@@ -213,8 +213,28 @@ def _drop_torn_tail(path: Path) -> None:
             handle.truncate(data.rfind(b"\n") + 1)
 
 
-def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, progress=True) -> dict:
-    """Run (or resume) an evaluation; return the summary."""
+def _stale_reason(previous: dict, config: EvalConfig, inputs: list[dict]) -> str | None:
+    """Why the run recorded in ``previous`` (a run.json) cannot be resumed by ``config`` with
+    ``inputs``: another configuration, or an input file (episodes, model) whose content changed
+    at the same path since that run began. None when it can."""
+    if previous.get("config") != config.comparable():
+        return f"another configuration ({previous.get('config')})"
+    before = {entry.get("path"): entry.get("sha256") for entry in previous.get("inputs", [])}
+    changed = [entry["path"] for entry in inputs
+               if entry.get("sha256") and before.get(entry["path"]) not in (None, entry["sha256"])]
+    if changed:
+        return f"inputs whose content has changed since it began ({', '.join(changed)})"
+    return None
+
+
+def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, replace_stale=False,
+             progress=True) -> dict:
+    """Run (or resume) an evaluation; return the summary.
+
+    A folder holding a run of the same configuration and the same input contents resumes it.
+    One holding any other run is refused, or replaced when ``replace_stale`` (what a workflow
+    manager wants: resume a killed job, start over when the model or episodes changed);
+    ``overwrite`` always starts over."""
     from tqdm import tqdm
 
     from navkit.episodes import read_episodes
@@ -230,13 +250,17 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
         import shutil
 
         shutil.rmtree(out_dir)
-    if run_path.exists():
-        previous = read_json(run_path)
-        if previous.get("config") != config.comparable():
-            raise NavkitError(f"{out_dir} holds a run with another configuration ({previous.get('config')}); "
-                              "use another output folder or pass --overwrite")
-    out_dir.mkdir(parents=True, exist_ok=True)
     inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
+    if run_path.exists():
+        reason = _stale_reason(read_json(run_path), config, inputs)
+        if reason is not None and replace_stale:
+            import shutil
+
+            shutil.rmtree(out_dir)
+        elif reason is not None:
+            raise NavkitError(f"{out_dir} holds a run with {reason}; use another output folder, "
+                              "or pass --overwrite (or --replace-stale) to start over")
+    out_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)
     _drop_torn_tail(rows_path)

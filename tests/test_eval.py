@@ -182,3 +182,31 @@ def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):
         ok, frame = capture.read()
     assert frames == row["steps"]  # one frame per action, the last one the STOP
     assert height == 256 and width > 256  # the 256 px camera view with the map beside it
+
+
+def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tmp_path):
+    episodes_path = tmp_path / "episodes.json"
+    write_json(episodes_path, {"episodes": episodes()[:2]})
+    ours = replace(config, episodes=str(episodes_path))
+    out = tmp_path / "run"
+    evaluate(ours, out, limit=1, progress=False)
+    first_rows = read_rows(out / "episodes.jsonl")
+    assert [r["episode_id"] for r in first_rows] == ["0"]
+    # Same settings, same contents: replace_stale resumes (nothing rerun, the row kept as it was).
+    evaluate(ours, out, limit=1, replace_stale=True, progress=False)
+    assert read_rows(out / "episodes.jsonl") == first_rows
+    # Same path, other contents: the old rows would be stale, so the run is refused ...
+    changed = episodes()[:2]
+    changed[0]["goals"][0]["position"] = [1.6, 0.0, 1.5]
+    write_json(episodes_path, {"episodes": changed}, overwrite=True)
+    with pytest.raises(NavkitError, match="content has changed"):
+        evaluate(ours, out, limit=1, progress=False)
+    assert read_rows(out / "episodes.jsonl") == first_rows  # untouched
+    # ... or, with replace_stale, started over on the new contents.
+    summary = evaluate(ours, out, limit=1, replace_stale=True, progress=False)
+    rows = read_rows(out / "episodes.jsonl")
+    assert len(rows) == 1 and rows[0]["d0"] != first_rows[0]["d0"]
+    assert summary["num_episodes"] == 1
+    # Another configuration is replaced too.
+    evaluate(replace(ours, max_steps=59), out, limit=1, replace_stale=True, progress=False)
+    assert read_json(out / "run.json")["config"]["max_steps"] == 59

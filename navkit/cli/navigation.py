@@ -83,10 +83,13 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, outpu
               help="Turn in place through a full circle before planning (turns add steps, not path length).")
 @click.option("--video", is_flag=True, help="Also write an MP4 (or GIF) of the egocentric view beside the map.")
 @workers_opt
-@output_opt("Results folder (resumes when it holds a run of the same configuration).")
+@output_opt("Results folder (resumes when it holds a run of the same configuration, model and episodes).")
 @overwrite_opt
+@click.option("--replace-stale", is_flag=True,
+              help="Start over when the folder holds another run (other settings, or a model / episodes file "
+                   "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, max_steps, depth_noise, initial_scan,
-                 video, workers, output, overwrite):
+                 video, workers, output, overwrite, replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b
@@ -107,7 +110,7 @@ def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, m
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes_path)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan)
-    summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite)
+    summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite, replace_stale=replace_stale)
     click.echo(format_summary(summary))
 
 
