@@ -413,6 +413,60 @@ def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None =
     return torch.from_numpy(np.concatenate([occ, sem, goal], axis=1)).to(device or "cpu")
 
 
+class IncrementalEncoder:
+    """:func:`encode_inputs` for a sequence of maps of one episode, recounting class fractions
+    only where the map changed.
+
+    A coarse cell's occupancy and class fractions depend only on its own fine cells, so after a
+    step only the coarse cells over the bounding box of the changed fine cells are recounted
+    (with the same arithmetic: the result is identical to a fresh :func:`encode_inputs`). The
+    goal channels are sparse and always recomputed. One map (no batch) at a time; a map of
+    another shape or ``downsample`` starts afresh.
+    """
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self) -> None:
+        self._state: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}  # name -> (last values, fractions, factor)
+
+    def _fractions(self, values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
+        last = self._state.get(name)
+        if last is None or last[0].shape != values.shape or last[2] != factor:
+            fractions = _class_fractions(values[None], classes, factor, name)[0]
+            self._state[name] = (values.copy(), fractions, factor)
+            return fractions
+        previous, fractions, _ = last
+        changed = values != previous
+        rows = np.flatnonzero(changed.any(axis=1))
+        if rows.size:
+            cols = np.flatnonzero(changed.any(axis=0))
+            # Whole coarse cells: from the coarse row/col of the first change to that of the last.
+            r0, c0 = rows[0] // factor, cols[0] // factor
+            r1, c1 = rows[-1] // factor + 1, cols[-1] // factor + 1
+            block = values[r0 * factor:r1 * factor, c0 * factor:c1 * factor]
+            fractions[:, r0:r1, c0:c1] = _class_fractions(block[None], classes, factor, name)[0]
+            previous[r0 * factor:r1 * factor, c0 * factor:c1 * factor] = block
+        return fractions
+
+    def encode(self, occupancy, semantic, goal_map, *, config: ModelConfig, frontier_mask,
+               device=None) -> torch.Tensor:
+        """The (1, 46, Rc, Cc) tensor :func:`encode_inputs` gives for these (R, C) maps."""
+        occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
+        if occupancy.ndim != 2 or semantic.shape != occupancy.shape:
+            raise NavkitError(f"occupancy and semantic must both be one (R, C) map, got {occupancy.shape} "
+                              f"and {semantic.shape}")
+        goal_map = np.asarray(goal_map, dtype=np.float32)
+        if goal_map.shape != (GOAL_CHANNELS,) + occupancy.shape:
+            raise NavkitError(f"goal_map must have shape {(GOAL_CHANNELS,) + occupancy.shape}, got {goal_map.shape}")
+        f = config.downsample
+        occ = self._fractions(occupancy, OCCUPANCY_CLASSES, f, "occupancy")
+        sem = self._fractions(semantic, NUM_CLASSES, f, "semantic")
+        goal, _ = _masked_means(goal_map[None], np.asarray(frontier_mask, dtype=bool)[None], f)
+        goal /= np.float32(config.goal_scale)
+        return torch.from_numpy(np.concatenate([occ[None], sem[None], goal], axis=1)).to(device or "cpu")
+
+
 def downsample_labels(label, mask, factor: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Labels at the coarse resolution: the mean label of a coarse cell's masked fine cells.
 
@@ -464,7 +518,8 @@ def frontier_means(per_cell: np.ndarray, frontier_id_map, frontier_ids, downsamp
 
 
 def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, frontier_id_map, frontier_ids,
-                      *, resolution: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      *, resolution: float | None = None, encoder: IncrementalEncoder | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """P_S, R_S and R_E (metres) of every frontier in ``frontier_ids``, in that order.
 
     Parameters
@@ -477,6 +532,9 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     frontier_ids : (K,) ints
     resolution : float, optional
         The map's resolution; checked against the one the model was trained for.
+    encoder : IncrementalEncoder, optional
+        Kept across the steps of one episode, it recounts the input only where the map
+        changed (same input, less work).
 
     Returns
     -------
@@ -494,7 +552,10 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     if ids.size == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     device = next(model.parameters()).device
-    x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
+    if encoder is None:
+        x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
+    else:
+        x = encoder.encode(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
     network = inference_model(model)
     with torch.inference_mode():
         out = network(x.contiguous(memory_format=torch.channels_last))[0]

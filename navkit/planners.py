@@ -138,17 +138,21 @@ class LSPPlanner:
         self.max_frontiers = max_frontiers
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
+        from navkit.model import IncrementalEncoder
+
+        self.encoder = IncrementalEncoder()
 
     def reset(self, *, gt=None) -> None:
         self.fallbacks = 0
         self.fields.clear()
+        self.encoder.clear()
 
     def predict(self, context: PlanningContext, frontiers, goal_map, id_map, ids):
         """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``id_map``): the network's estimates."""
         from navkit.model import predict_frontiers
 
         return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, id_map, ids,
-                                 resolution=context.grid.resolution)
+                                 resolution=context.grid.resolution, encoder=self.encoder)
 
     def evaluate(self, context: PlanningContext, *, with_q: bool = False) -> dict:
         """Everything one high-level decision uses: frontiers, predictions, distances, Q, ordering."""

@@ -299,3 +299,43 @@ def test_inference_model_draws_no_random_numbers():
     after = torch.rand(3)
     torch.manual_seed(7)
     torch.testing.assert_close(after, torch.rand(3))
+
+
+def test_incremental_encoder_matches_a_fresh_encoding_step_after_step():
+    from navkit.model import IncrementalEncoder
+
+    rng = np.random.default_rng(3)
+    config = ModelConfig(downsample=4)
+    encoder = IncrementalEncoder()
+
+    def check(occupancy, semantic, goal_map, mask):
+        fresh = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=mask)
+        incremental = encoder.encode(occupancy, semantic, goal_map, config=config, frontier_mask=mask)
+        assert torch.equal(incremental, fresh)
+
+    # 37 x 29 is not a multiple of 4: changes on the last, partly padded coarse row / column too.
+    occupancy = np.zeros((37, 29), np.uint8)
+    semantic = np.zeros((37, 29), np.uint8)
+    for step in range(40):
+        r, c = rng.integers(0, 37), rng.integers(0, 29)
+        h, w = rng.integers(1, 9, size=2)
+        occupancy[r:r + h, c:c + w] = rng.integers(0, 3, size=occupancy[r:r + h, c:c + w].shape)
+        semantic[r:r + h, c:c + w] = rng.integers(0, NUM_CLASSES, size=semantic[r:r + h, c:c + w].shape)
+        if step % 7 == 0:
+            occupancy[-1, -1], semantic[0, 0] = rng.integers(0, 3), rng.integers(0, NUM_CLASSES)
+        mask = rng.random((37, 29)) < 0.05
+        goal_map = np.where(mask, rng.normal(size=(2, 37, 29)), 0).astype(np.float32)
+        check(occupancy, semantic, goal_map, mask)
+        if step % 10 == 0:
+            check(occupancy, semantic, goal_map, mask)  # nothing changed
+    # Another shape starts afresh; the encoder keeps its own copy of the map.
+    other = np.ones((16, 20), np.uint8)
+    check(other, other, np.zeros((2, 16, 20), np.float32), np.zeros((16, 20), bool))
+    other[3, 4] = 2
+    check(other, other, np.zeros((2, 16, 20), np.float32), np.zeros((16, 20), bool))
+    # Values out of range in a changed block are still refused.
+    bad = other.copy()
+    bad[5, 5] = 3
+    with pytest.raises(NavkitError, match="occupancy values"):
+        encoder.encode(bad, other, np.zeros((2, 16, 20), np.float32), config=config,
+                       frontier_mask=np.zeros((16, 20), bool))
