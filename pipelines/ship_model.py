@@ -19,12 +19,19 @@ from navkit.artifacts import atomic_path, open_artifact
 def main(out_dir: str, config_path: str) -> None:
     out = Path(out_dir)
     payload = torch.load(out / "model.pt", map_location="cpu", weights_only=True)
-    samples = scenes = trials = 0
-    for dataset in sorted((out / "data" / "train").glob("*.zarr")):
+    # Every dataset the model was trained on (a DAgger round adds LSP-trial datasets to the
+    # optimistic ones), as the checkpoint lists them.
+    samples = trials = 0
+    scenes, by_planner = set(), {}
+    for dataset in payload.get("datasets") or sorted(str(p) for p in (out / "data" / "train").glob("*.zarr")):
         with open_artifact(dataset, "dataset") as artifact:
-            samples += int(artifact.attrs["num_samples"])
+            n = int(artifact.attrs["num_samples"])
+            samples += n
             trials += int(artifact.attrs["trials_done"])
-            scenes += 1
+            scenes.add(artifact.attrs["scene"])
+            planner = artifact.attrs.get("params", {}).get("planner", "optimistic")
+            by_planner[planner] = by_planner.get(planner, 0) + n
+    scenes = len(scenes)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     payload["provenance"] = {
         "pipeline_config": Path(config_path).read_text(),
@@ -32,6 +39,7 @@ def main(out_dir: str, config_path: str) -> None:
         "training_scenes": scenes,
         "training_trials": trials,
         "training_samples": samples,
+        "training_samples_by_planner": by_planner,
         "shipped_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     target = Path(__file__).resolve().parents[1] / "navkit" / "data" / "model.pt"
