@@ -66,7 +66,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     \b
     Example:
       navkit train data/*.zarr --val data/val.zarr -o model.pt
-      navkit train data/*.zarr data-lsp/*.zarr --val data/val.zarr --init model.pt --epochs 2 --lr 3e-4 -o model-r1.pt
+      navkit train data/*.zarr data-lsp/*.zarr --val data/val.zarr --init model.pt --epochs 1 --lr 1e-4 -o model-r1.pt
     """
     from pathlib import Path
 
