@@ -6,8 +6,6 @@ scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
 episodes: {per_scene: 4, seed: 0}
 label: {trials: {train: 5, val: 3}, save_prob: 0.2, seed: 0, max_steps: 500}
 train: {epochs: 4, batch_size: 8}  # lr 1e-3 for two epochs, 1e-4 for two (x0.1 every 2); samples augmented
-# One DAgger round: LSP trials with the first model (round0/model.pt), then 1 epoch of fine-tuning on both datasets at lr 1e-4.
-dagger: {trials: {train: 5, val: 3}, seed: 1, epochs: 1, lr: 1.0e-4}
 eval: {workers: 2}
 runs:
   optimistic-built: {planner: optimistic, oracle_map: false}
