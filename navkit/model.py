@@ -366,7 +366,7 @@ def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np
 
 
 def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None = None,
-                  frontier_mask=None, device=None) -> torch.Tensor:
+                  frontier_mask=None, device=None, encoder: "IncrementalEncoder | None" = None) -> torch.Tensor:
     """Encode maps as the network's coarse input (see the module docstring).
 
     Parameters
@@ -379,6 +379,9 @@ def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None =
         Frontier cells; the goal channels average over them. Default: cells where the goal map
         is non-zero.
     device : torch.device, optional
+    encoder : IncrementalEncoder, optional
+        Counts the class fractions of one map (B = 1) from the last map it saw, recounting
+        only where this one differs (same result).
 
     Returns
     -------
@@ -406,22 +409,22 @@ def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None =
         if frontier_mask.shape != occupancy.shape:
             raise NavkitError(f"frontier_mask must match occupancy's shape, got {frontier_mask.shape}")
     f = config.downsample
-    occ = _class_fractions(occupancy, OCCUPANCY_CLASSES, f, "occupancy")
-    sem = _class_fractions(semantic, NUM_CLASSES, f, "semantic")
+    fractions = _class_fractions if encoder is None else encoder.fractions
+    occ = fractions(occupancy, OCCUPANCY_CLASSES, f, "occupancy")
+    sem = fractions(semantic, NUM_CLASSES, f, "semantic")
     goal, _ = _masked_means(goal_map, frontier_mask, f)
     goal /= np.float32(config.goal_scale)
     return torch.from_numpy(np.concatenate([occ, sem, goal], axis=1)).to(device or "cpu")
 
 
 class IncrementalEncoder:
-    """:func:`encode_inputs` for a sequence of maps of one episode, recounting class fractions
-    only where the map changed.
+    """Class fractions for :func:`encode_inputs` over a sequence of maps of one episode,
+    recounted only where the map changed.
 
     A coarse cell's occupancy and class fractions depend only on its own fine cells, so after a
     step only the coarse cells over the bounding box of the changed fine cells are recounted
-    (with the same arithmetic: the result is identical to a fresh :func:`encode_inputs`). The
-    goal channels are sparse and always recomputed. One map (no batch) at a time; a map of
-    another shape or ``downsample`` starts afresh.
+    (with the same arithmetic: the input is identical to a fresh :func:`encode_inputs`). One
+    map (B = 1) at a time; a map of another shape or ``downsample`` starts afresh.
     """
 
     def __init__(self):
@@ -430,12 +433,16 @@ class IncrementalEncoder:
     def clear(self) -> None:
         self._state: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}  # name -> (last values, fractions, factor)
 
-    def _fractions(self, values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
+    def fractions(self, values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
+        """:func:`_class_fractions` of (1, R, C) ``values``, from the last call with this ``name``."""
+        if values.shape[0] != 1:
+            raise NavkitError(f"an IncrementalEncoder encodes one map at a time, got a batch of {values.shape[0]}")
+        values = values[0]
         last = self._state.get(name)
         if last is None or last[0].shape != values.shape or last[2] != factor:
             fractions = _class_fractions(values[None], classes, factor, name)[0]
             self._state[name] = (values.copy(), fractions, factor)
-            return fractions
+            return fractions[None]
         previous, fractions, _ = last
         changed = values != previous
         rows = np.flatnonzero(changed.any(axis=1))
@@ -447,24 +454,7 @@ class IncrementalEncoder:
             block = values[r0 * factor:r1 * factor, c0 * factor:c1 * factor]
             fractions[:, r0:r1, c0:c1] = _class_fractions(block[None], classes, factor, name)[0]
             previous[r0 * factor:r1 * factor, c0 * factor:c1 * factor] = block
-        return fractions
-
-    def encode(self, occupancy, semantic, goal_map, *, config: ModelConfig, frontier_mask,
-               device=None) -> torch.Tensor:
-        """The (1, 46, Rc, Cc) tensor :func:`encode_inputs` gives for these (R, C) maps."""
-        occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
-        if occupancy.ndim != 2 or semantic.shape != occupancy.shape:
-            raise NavkitError(f"occupancy and semantic must both be one (R, C) map, got {occupancy.shape} "
-                              f"and {semantic.shape}")
-        goal_map = np.asarray(goal_map, dtype=np.float32)
-        if goal_map.shape != (GOAL_CHANNELS,) + occupancy.shape:
-            raise NavkitError(f"goal_map must have shape {(GOAL_CHANNELS,) + occupancy.shape}, got {goal_map.shape}")
-        f = config.downsample
-        occ = self._fractions(occupancy, OCCUPANCY_CLASSES, f, "occupancy")
-        sem = self._fractions(semantic, NUM_CLASSES, f, "semantic")
-        goal, _ = _masked_means(goal_map[None], np.asarray(frontier_mask, dtype=bool)[None], f)
-        goal /= np.float32(config.goal_scale)
-        return torch.from_numpy(np.concatenate([occ[None], sem[None], goal], axis=1)).to(device or "cpu")
+        return fractions[None]
 
 
 def downsample_labels(label, mask, factor: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -552,10 +542,8 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     if ids.size == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     device = next(model.parameters()).device
-    if encoder is None:
-        x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
-    else:
-        x = encoder.encode(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device)
+    x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device,
+                      encoder=encoder)
     network = inference_model(model)
     with torch.inference_mode():
         out = network(x.contiguous(memory_format=torch.channels_last))[0]

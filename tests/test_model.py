@@ -310,7 +310,7 @@ def test_incremental_encoder_matches_a_fresh_encoding_step_after_step():
 
     def check(occupancy, semantic, goal_map, mask):
         fresh = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=mask)
-        incremental = encoder.encode(occupancy, semantic, goal_map, config=config, frontier_mask=mask)
+        incremental = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=mask, encoder=encoder)
         assert torch.equal(incremental, fresh)
 
     # 37 x 29 is not a multiple of 4: changes on the last, partly padded coarse row / column too.
@@ -337,5 +337,9 @@ def test_incremental_encoder_matches_a_fresh_encoding_step_after_step():
     bad = other.copy()
     bad[5, 5] = 3
     with pytest.raises(NavkitError, match="occupancy values"):
-        encoder.encode(bad, other, np.zeros((2, 16, 20), np.float32), config=config,
-                       frontier_mask=np.zeros((16, 20), bool))
+        encode_inputs(bad, other, np.zeros((2, 16, 20), np.float32), config=config,
+                      frontier_mask=np.zeros((16, 20), bool), encoder=encoder)
+    # One map at a time.
+    with pytest.raises(NavkitError, match="one map at a time"):
+        encode_inputs(np.stack([other, other]), np.stack([other, other]), np.zeros((2, 2, 16, 20), np.float32),
+                      config=config, encoder=encoder)
