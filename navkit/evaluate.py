@@ -246,20 +246,15 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
         episodes = episodes[:limit]
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
-    if out_dir.exists() and overwrite:
+    inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
+    stale = _stale_reason(read_json(run_path), config, inputs) if run_path.exists() and not overwrite else None
+    if stale is not None and not replace_stale:
+        raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
+                          "or pass --overwrite (or --replace-stale) to start over")
+    if out_dir.exists() and (overwrite or stale is not None):
         import shutil
 
         shutil.rmtree(out_dir)
-    inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
-    if run_path.exists():
-        reason = _stale_reason(read_json(run_path), config, inputs)
-        if reason is not None and replace_stale:
-            import shutil
-
-            shutil.rmtree(out_dir)
-        elif reason is not None:
-            raise NavkitError(f"{out_dir} holds a run with {reason}; use another output folder, "
-                              "or pass --overwrite (or --replace-stale) to start over")
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)
