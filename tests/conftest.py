@@ -113,3 +113,16 @@ def build_small_scene(path):
 def small_scene(tmp_path_factory):
     """Path of a saved scene directory: rooms A and B joined by a 1 m door, dead-end room C."""
     return build_small_scene(tmp_path_factory.mktemp("scenes") / "small")
+
+
+@pytest.fixture(scope="session")
+def untrained_model_path(tmp_path_factory):
+    """A checkpoint of an untrained U-Net of the default configuration (seeded weights)."""
+    import torch
+
+    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
+    return path

@@ -145,19 +145,8 @@ def test_another_seed_gives_other_trials(runs, small_scene, tmp_path):
 # --------------------------------------------------------------------------- LSP-driven trials (DAgger)
 
 
-@pytest.fixture(scope="module")
-def lsp_model(tmp_path_factory):
-    import torch
-
-    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
-
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("lsp-model") / "model.pt"
-    save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
-    return path
-
-
-def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, lsp_model, tmp_path, monkeypatch):
+def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, untrained_model_path, tmp_path,
+                                                                 monkeypatch):
     import hashlib
 
     from navkit.closedloop import LoopOptions, run_episode
@@ -169,19 +158,19 @@ def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, lsp
     calls = []
     plan = LSPPlanner.plan
     monkeypatch.setattr(LSPPlanner, "plan", lambda self, context: calls.append(context.step) or plan(self, context))
-    options = replace(OPTIONS, trials=1, save_prob=1.0, planner="lsp", model=str(lsp_model))
+    options = replace(OPTIONS, trials=1, save_prob=1.0, planner="lsp", model=str(untrained_model_path))
     out = tmp_path / "lsp.zarr"
     label_scene(small_scene, out, options, progress=False)
     assert calls  # the trials were planned by LSP
     attrs, data = read_dataset(out)
     params = attrs["params"]
     assert params["planner"] == "lsp" and "model" not in params
-    assert params["model_sha256"] == hashlib.sha256(lsp_model.read_bytes()).hexdigest()
+    assert params["model_sha256"] == hashlib.sha256(untrained_model_path.read_bytes()).hexdigest()
     assert any(entry.get("sha256") == params["model_sha256"] for entry in attrs["inputs"])
     # Every saved step lies on the trajectory the LSP planner drives, reproduced here on its own.
     calls.clear()
     scene = load_scene(small_scene)
-    model, _ = load_checkpoint(lsp_model, device="cpu")
+    model, _ = load_checkpoint(untrained_model_path, device="cpu")
     _, record = run_episode(scene, Renderer(scene.mesh), trial_episode(scene, 0, OPTIONS.seed), LSPPlanner(model),
                             LoopOptions(max_steps=OPTIONS.max_steps, seed=0))
     positions = np.asarray(record.positions, np.float32)
@@ -190,11 +179,11 @@ def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, lsp
         assert np.abs(positions - robot[[0, 2]]).max(axis=1).min() < 1e-3  # the record rounds to 0.1 mm
 
 
-def test_lsp_trial_settings_are_checked(small_scene, lsp_model, tmp_path):
+def test_lsp_trial_settings_are_checked(small_scene, untrained_model_path, tmp_path):
     with pytest.raises(NavkitError, match="need a model"):
         LabelOptions(planner="lsp")
     with pytest.raises(NavkitError, match="lsp trials only"):
-        LabelOptions(model=str(lsp_model))
+        LabelOptions(model=str(untrained_model_path))
     with pytest.raises(NavkitError, match="optimistic or the lsp"):
         LabelOptions(planner="known")
     with pytest.raises(NavkitError, match="does not exist"):
@@ -203,10 +192,10 @@ def test_lsp_trial_settings_are_checked(small_scene, lsp_model, tmp_path):
     assert "planner" not in OPTIONS.identity() and "model_sha256" not in OPTIONS.identity()
     # Extending an LSP dataset with another model is refused: its samples came from the first.
     out = tmp_path / "lsp.zarr"
-    options = replace(OPTIONS, trials=1, max_steps=3, planner="lsp", model=str(lsp_model))
+    options = replace(OPTIONS, trials=1, max_steps=3, planner="lsp", model=str(untrained_model_path))
     label_scene(small_scene, out, options, progress=False)
     other = tmp_path / "other.pt"
-    other.write_bytes(lsp_model.read_bytes() + b"\0")
+    other.write_bytes(untrained_model_path.read_bytes() + b"\0")
     with pytest.raises(NavkitError, match="other settings"):
         label_scene(small_scene, out, replace(options, trials=2, model=str(other)), progress=False)
     assert read_dataset(out)[0]["trials_done"] == 1

@@ -5,13 +5,11 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from navkit.artifacts import write_artifact
 from navkit.cli.main import main
 from navkit.expected_cost import ordering_cost
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
-from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
 
 GRID = GridSpec(0.0, 0.0, 0.05, 60, 100)
 
@@ -23,14 +21,6 @@ def write_maps(path, occupancy, robot_xz):
         artifact.create_array("observed", occupancy != UNKNOWN)
         artifact.create_array("pose", np.array([[robot_xz[0], 0.0, robot_xz[1], 0, 0, 0, 1]], np.float32))
         artifact.set_attrs(grid=GRID.to_attrs(), floor_y=0.0, num_steps=1, oracle=False)
-
-
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("model") / "model.pt"
-    save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
-    return path
 
 
 @pytest.fixture
@@ -46,11 +36,11 @@ def room(tmp_path):
     return tmp_path, occupancy, (float(robot[0]), float(robot[1]))
 
 
-def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, model_path):
+def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, untrained_model_path):
     folder, _, robot = room
     goal = GRID.cell_centre(30, 90)
-    code = main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}", "--model", str(model_path),
-                 "-o", str(folder / "plan.json"), "--png", str(folder / "plan.png")])
+    code = main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}",
+                 "--model", str(untrained_model_path), "-o", str(folder / "plan.json"), "--png", str(folder / "plan.png")])
     assert code == 0
     plan = json.loads((folder / "plan.json").read_text())
     assert plan["mode"] == "frontier" and plan["robot_xz"] == pytest.approx(list(robot))
@@ -77,20 +67,20 @@ def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, model
     assert (folder / "plan.png").stat().st_size > 1000
 
 
-def test_plan_goes_to_a_goal_in_known_space(room, model_path):
+def test_plan_goes_to_a_goal_in_known_space(room, untrained_model_path):
     folder, _, _ = room
     goal = GRID.cell_centre(35, 35)
-    assert main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}", "--model", str(model_path),
-                 "-o", str(folder / "plan.json")]) == 0
+    assert main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}",
+                 "--model", str(untrained_model_path), "-o", str(folder / "plan.json")]) == 0
     plan = json.loads((folder / "plan.json").read_text())
     assert plan["mode"] == "goal" and plan["frontiers"] == []
 
 
-def test_plan_refuses_a_robot_inside_an_obstacle(room, model_path, capsys):
+def test_plan_refuses_a_robot_inside_an_obstacle(room, untrained_model_path, capsys):
     folder, _, _ = room
     x, z = GRID.cell_centre(19, 30)  # on the room's wall
     code = main(["plan", str(folder / "maps.zarr"), "--goal", "4.0,1.5", "--robot", f"{x},{z}", "--model",
-                 str(model_path), "-o", str(folder / "plan.json")])
+                 str(untrained_model_path), "-o", str(folder / "plan.json")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 1 and len(err) == 1 and err[0].startswith("navkit: error:") and "obstacle" in err[0]
 
