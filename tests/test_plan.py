@@ -40,7 +40,8 @@ def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, untra
     folder, _, robot = room
     goal = GRID.cell_centre(30, 90)
     code = main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}",
-                 "--model", str(untrained_model_path), "-o", str(folder / "plan.json"), "--png", str(folder / "plan.png")])
+                 "--model", str(untrained_model_path), "-o", str(folder / "plan.json"),
+                 "--png", str(folder / "plan.png")])
     assert code == 0
     plan = json.loads((folder / "plan.json").read_text())
     assert plan["mode"] == "frontier" and plan["robot_xz"] == pytest.approx(list(robot))
