@@ -22,21 +22,20 @@ def main(out_dir: str, config_path: str) -> None:
     # Every dataset the model was trained on (a DAgger round adds LSP-trial datasets to the
     # optimistic ones), as the checkpoint lists them.
     samples = trials = 0
-    scenes, by_planner = set(), {}
+    scene_names, by_planner = set(), {}
     for dataset in payload.get("datasets") or sorted(str(p) for p in (out / "data" / "train").glob("*.zarr")):
         with open_artifact(dataset, "dataset") as artifact:
             n = int(artifact.attrs["num_samples"])
             samples += n
             trials += int(artifact.attrs["trials_done"])
-            scenes.add(artifact.attrs["scene"])
+            scene_names.add(artifact.attrs["scene"])
             planner = artifact.attrs.get("params", {}).get("planner", "optimistic")
             by_planner[planner] = by_planner.get(planner, 0) + n
-    scenes = len(scenes)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     payload["provenance"] = {
         "pipeline_config": Path(config_path).read_text(),
         "git_commit": commit,
-        "training_scenes": scenes,
+        "training_scenes": len(scene_names),
         "training_trials": trials,
         "training_samples": samples,
         "training_samples_by_planner": by_planner,
@@ -45,7 +44,7 @@ def main(out_dir: str, config_path: str) -> None:
     target = Path(__file__).resolve().parents[1] / "navkit" / "data" / "model.pt"
     with atomic_path(target, overwrite=True) as tmp:
         torch.save(payload, tmp)
-    print(f"shipped {target} ({samples} samples from {trials} trials on {scenes} scenes)")
+    print(f"shipped {target} ({samples} samples from {trials} trials on {len(scene_names)} scenes)")
 
 
 if __name__ == "__main__":
