@@ -132,6 +132,10 @@ class LSPPlanner:
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
             raise NavkitError(f"max_frontiers must lie in 1..{MAX_EXACT_FRONTIERS} (the exact search's limit), "
                               f"got {max_frontiers}")
+        if inflation_cells < 1:
+            # The frontier-to-frontier fields march at half resolution; an obstacle band of
+            # fewer than 3 cells could open there (coarse_passable).
+            raise NavkitError(f"the lsp planner needs inflation_cells >= 1, got {inflation_cells}")
         self.model = model
         self.inflation_cells = inflation_cells
         self.min_frontier_size = min_frontier_size
@@ -287,13 +291,23 @@ def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
 
 
 def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The grid the frontier-to-frontier fields march on, ``factor`` times coarser: a coarse
-    cell is passable only when all its fine cells are, or when it holds frontier cells (so no
-    wall opens up); and each frontier's coarse cells."""
+    """The grid the frontier-to-frontier fields march on, ``factor`` times coarser, and each
+    frontier's coarse cells.
+
+    A coarse cell is passable when any of its fine cells is (and every frontier's coarse cells
+    are). So two fine cells that share an edge fall in coarse cells that are equal or share an
+    edge, and whatever is connected on the fine grid stays connected on the coarse one: a
+    one-cell-wide passage (a door seen through a gap, a frontier reached past a corner) keeps
+    its finite distance. Requiring all fine cells, the earlier rule, cut about one frontier pair
+    in seven of an office episode off (distance 1e6 in the planner's programme).
+    Walls do not open: a band of at least ``2 factor - 1`` non-passable cells holds a whole
+    line of coarse cells (axis-aligned or diagonal), and the planner's inflation gives every
+    occupied cell a band of ``2 inflation + 1`` (5 cells by default, 3 needed at factor 2).
+    """
     rows, cols = passable.shape
     pad_r, pad_c = (-rows) % factor, (-cols) % factor
     padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
-    coarse = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).all(axis=(1, 3))
+    coarse = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).any(axis=(1, 3))
     width = coarse.shape[1]
     coarse_cells = []
     for f in frontiers:
@@ -335,10 +349,11 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
     to the nearest cell of every other, one multi-source field per frontier.
 
-    The fields march on a grid ``factor`` times coarser (:func:`coarse_passable`), so no wall
-    opens up; this costs about a coarse cell of accuracy and is ``factor ** 2`` times cheaper,
-    which keeps an LSP step near twice an optimistic one. The planner's inflation keeps doors
-    passable at this scale (a 0.8 m door leaves about 6 coarse cells). Travel distance between
+    The fields march on a grid ``factor`` times coarser (:func:`coarse_passable`: what is
+    connected stays connected, and no wall opens while obstacles are inflated by at least
+    ``factor - 1`` cells); this costs about a coarse cell of accuracy (on an office episode's
+    pairs, 0.4 m shorter to 0.1 m longer than fine fields, 1st to 99th percentile) and is
+    ``factor ** 2`` times cheaper, which keeps an LSP step near twice an optimistic one. Travel distance between
     two cell sets is symmetric, so K - 1 fields suffice. With a ``cache``
     (:class:`FrontierFieldCache`) fields of earlier steps are reused where exact: every entry
     then equals what a fresh field from one of the two frontiers gives (the fields agree with

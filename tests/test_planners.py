@@ -382,6 +382,81 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
     np.testing.assert_array_equal(third, second)
 
 
+
+def _fine_distances(frontiers, passable, resolution):
+    """Frontier-to-frontier distances with fields marched on the fine grid itself."""
+    from navkit.planners import frontier_distances
+
+    return frontier_distances(frontiers, passable, resolution=resolution, factor=1)
+
+
+def test_coarse_fields_keep_a_one_cell_passage_open():
+    """A frontier seen through a one-cell gap at an odd column (the pattern of an office episode):
+    a coarse cell that needs all four fine cells passable cut it off (1e6 in the programme);
+    the coarse distance must be finite and within a few coarse cells of the fine one."""
+    from types import SimpleNamespace
+
+    from navkit.planners import frontier_distances
+
+    res = 0.05
+    passable = np.zeros((40, 40), bool)
+    passable[4:20, 4:36] = True  # the known room
+    passable[20:23, 21] = True  # a one-cell passage through the wall below it, at an odd column
+    passable[23, 20:23] = True  # the frontier cells beyond it
+    frontiers = [SimpleNamespace(cells=np.array([[23, 20], [23, 21], [23, 22]])),
+                 SimpleNamespace(cells=np.array([[5, c] for c in range(4, 8)]))]
+    fine = _fine_distances(frontiers, passable, res)
+    coarse = frontier_distances(frontiers, passable, resolution=res)
+    assert np.isfinite(fine[0, 1]) and np.isfinite(coarse[0, 1])
+    assert abs(coarse[0, 1] - fine[0, 1]) < 3 * 2 * res
+
+
+@pytest.mark.parametrize("wall_col", [20, 21])
+def test_coarse_fields_do_not_open_an_inflated_wall(wall_col):
+    """A one-cell wall between two rooms, open only at the bottom, inflated by the planner's
+    smallest allowed inflation (1 cell: a 3-cell band) at either column parity: the coarse
+    distance from one top corner to the other must go round the wall's end, like the fine one."""
+    from types import SimpleNamespace
+
+    from navkit.planners import frontier_distances, known_traversable
+
+    res = 0.05
+    occupancy = np.full((44, 44), OCCUPIED, np.uint8)
+    occupancy[2:42, 2:42] = FREE
+    occupancy[2:34, wall_col] = OCCUPIED  # open at rows 34..41
+    passable = known_traversable(occupancy, 1)
+    frontiers = [SimpleNamespace(cells=np.array([[4, c] for c in range(4, 8)])),
+                 SimpleNamespace(cells=np.array([[4, c] for c in range(36, 40)]))]
+    fine = _fine_distances(frontiers, passable, res)
+    coarse = frontier_distances(frontiers, passable, resolution=res)
+    round_the_end = 2 * (34 - 4) * res  # down to the opening and back up, at least
+    assert fine[0, 1] > round_the_end and coarse[0, 1] > round_the_end
+    assert abs(coarse[0, 1] - fine[0, 1]) < 0.1 * fine[0, 1]
+
+
+def test_coarse_grid_keeps_every_fine_connection():
+    """On random grids, any two cells connected through edges on the fine grid lie in one
+    component of the coarse grid (brute force by component labelling)."""
+    from scipy import ndimage
+
+    from navkit.planners import coarse_passable
+
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        fine = rng.random((31, 27)) < 0.55
+        coarse, _ = coarse_passable(fine, [], 2)
+        fine_labels, n = ndimage.label(fine)
+        coarse_labels, _ = ndimage.label(coarse)
+        rows, cols = np.nonzero(fine)
+        for label in range(1, n + 1):
+            members = fine_labels[rows, cols] == label
+            assert len(set(coarse_labels[rows[members] // 2, cols[members] // 2].tolist())) == 1
+
+
+def test_lsp_planner_refuses_no_inflation():
+    with pytest.raises(NavkitError, match="inflation_cells >= 1"):
+        LSPPlanner(model=object(), inflation_cells=0)
+
 def test_lsp_truth_predicts_the_labels_and_reaches_the_goal(scene_and_renderer):
     """From dead-end room C back to A: at every decision the ground-truth planner's P_S is 0 or
     1 and the episode succeeds."""
