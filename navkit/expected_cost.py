@@ -193,29 +193,32 @@ def best_ordering(robot_to_frontier, frontier_to_frontier, ps, rs, re) -> tuple[
     travel = np.vstack([d_frontier, d_robot[None, :]])  # (K + 1 last, K next)
     n_masks = 1 << k
     value = np.zeros(n_masks * (k + 1))  # V(S, last) at S * (K + 1) + last; V(0, .) = 0
-    choice = np.full(n_masks * (k + 1), -1, dtype=np.int8)
     flat_travel = travel.ravel()
     for chosen, after_at, travel_at, state_at in _layers(k):
-        v_after = value[after_at]  # V(S \ {a}, a), (size, n)
+        v_after = np.take(value, after_at)  # V(S \ {a}, a), (size, n)
         step = immediate[chosen] + _failure_weighted(fail[chosen], v_after)
-        # min and argmin over the candidates a, as a running minimum over the (short) candidate
-        # axis: numpy's reductions along a short axis are several times slower. Strict "<"
-        # keeps the first minimum, as argmin does.
-        best = flat_travel[travel_at[0]] + step[0][:, None]  # (n, lasts)
-        pick = np.broadcast_to(chosen[0][:, None], best.shape).copy()
+        # The minimum over the candidates a, as a running minimum over the (short) candidate
+        # axis into preallocated buffers: numpy's reductions along a short axis are several
+        # times slower. Which a attains it is not kept (no masks, no second array to update):
+        # the ordering is read back below from the values.
+        best = np.take(flat_travel, travel_at[0])  # (n, lasts)
+        best += step[0][:, None]
+        total = np.empty_like(best)
         for j in range(1, len(chosen)):
-            total = flat_travel[travel_at[j]] + step[j][:, None]
-            better = total < best
-            np.copyto(best, total, where=better)
-            np.copyto(pick, chosen[j][:, None], where=better)
+            np.take(flat_travel, travel_at[j], out=total)
+            total += step[j][:, None]
+            np.minimum(best, total, out=best)
         value[state_at] = best
-        choice[state_at] = pick
     value = value.reshape(n_masks, k + 1)
-    choice = choice.reshape(n_masks, k + 1)
+    # Walk the optimal choices forwards: at (S, last) the next subgoal is the first a in S whose
+    # term reproduces V(S, last); the same float operations as above, so the minimum is exact.
     remaining, last = n_masks - 1, k
     ordering = []
     for _ in range(k):
-        a = int(choice[remaining, last])
+        members = [a for a in range(k) if remaining >> a & 1]
+        after = np.array([value[remaining & ~(1 << a), a] for a in members])
+        totals = travel[last, members] + (immediate[members] + _failure_weighted(fail[members], after))
+        a = members[int(np.argmin(totals))]
         ordering.append(a)
         remaining &= ~(1 << a)
         last = a
