@@ -185,10 +185,9 @@ class LSPPlanner:
         frontiers = [f for f in frontier_set.frontiers if f.reachable]
         if not frontiers:
             return {"mode": "none", "frontier_set": frontier_set}
-        # Known-space distances: one field from the robot (fine grid) ...
+        # Known-space distances: one field from the robot ...
         passable = traversable | (frontier_set.id_map > 0)
-        robot_field = distance_field(passable | _cell_mask(occupancy.shape, start), np.array([start]), resolution=res)
-        robot_to = _per_frontier_min([np.asarray(f.cells) for f in frontiers])(robot_field)
+        robot_to = robot_distances(frontiers, passable, start, resolution=res)
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
@@ -317,6 +316,20 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     for cells in coarse_cells:
         coarse[cells[:, 0], cells[:, 1]] = True
     return coarse, coarse_cells
+
+
+def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = 2) -> np.ndarray:
+    """(K,) known-space travel distances (metres) from the robot's cell to each frontier's
+    nearest cell: one field, marched on the same coarse grid as :func:`frontier_distances`
+    (the robot's coarse cell counts as passable), so both terms of the expected cost carry the
+    same error of about a coarse cell, for a quarter of the fine field's cost."""
+    from navkit.geodesic import distance_field
+
+    coarse, coarse_cells = coarse_passable(passable, frontiers, factor)
+    robot = (int(robot_cell[0]) // factor, int(robot_cell[1]) // factor)
+    coarse[robot] = True
+    field = distance_field(coarse, np.array([robot]), resolution=resolution * factor)
+    return _per_frontier_min(coarse_cells)(field)
 
 
 class FrontierFieldCache:

@@ -453,6 +453,28 @@ def test_coarse_grid_keeps_every_fine_connection():
             assert len(set(coarse_labels[rows[members] // 2, cols[members] // 2].tolist())) == 1
 
 
+
+def test_robot_distances_agree_with_a_fine_field():
+    """Robot on one side of a wall open at its end, frontiers near and beyond it: the coarse
+    robot-to-frontier distances match a fine field's to within a coarse cell or two."""
+    from types import SimpleNamespace
+
+    from navkit.planners import robot_distances
+
+    res = 0.05
+    passable = np.zeros((50, 50), bool)
+    passable[5:45, 5:45] = True
+    passable[5:38, 24:27] = False  # a wall as the planner inflates it (3 cells), open at rows 38..44
+    robot = (10, 10)
+    frontiers = [SimpleNamespace(cells=np.array([[5, c] for c in range(12, 16)])),
+                 SimpleNamespace(cells=np.array([[8, c] for c in range(40, 44)])),
+                 SimpleNamespace(cells=np.array([[r, 44] for r in range(30, 34)]))]
+    fine_field = distance_field(passable, np.array([robot]), resolution=res)
+    fine = np.array([fine_field[f.cells[:, 0], f.cells[:, 1]].min() for f in frontiers])
+    coarse = robot_distances(frontiers, passable, robot, resolution=res)
+    assert fine[1] > 2 * (38 - 10) * res  # round the wall's end
+    np.testing.assert_allclose(coarse, fine, atol=2 * 2 * res)
+
 def test_lsp_planner_refuses_no_inflation():
     with pytest.raises(NavkitError, match="inflation_cells >= 1"):
         LSPPlanner(model=object(), inflation_cells=0)
