@@ -5,7 +5,7 @@ One generated apartment and one office by default: offices are larger (2 to 3 ti
 cells), with more frontiers at once, and an LSP step grows faster with the map than an
 optimistic step does, so the apartment alone understates the ratio.
 
-Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--styles apartment,office]
+Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--repeats R] [--styles apartment,office]
 """
 
 import argparse
@@ -23,7 +23,7 @@ from navkit.scene.generate import generate_scene_with_maps
 from navkit.scene.io import load_scene, save_scene
 
 
-def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Path) -> float:
+def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Path, repeats: int = 3) -> float:
     """Time optimistic and LSP on ``n_episodes`` of one generated scene; return LSP / optimistic."""
     mesh, meta, gt = generate_scene_with_maps(style=style, seed=0)
     save_scene(folder / style, mesh, meta, gt)
@@ -41,27 +41,40 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
         renderer.render(position, rotation)
     render_ms = 1000 * (time.perf_counter() - t0) / 30
     print(f"render one 256x256 frame: {render_ms:.1f} ms")
+    planners = {"optimistic": OptimisticPlanner(), "lsp": LSPPlanner(model)}
     results = {}
-    for name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model))):
-        steps = 0
-        seconds = 0.0
-        successes = 0
-        planning = []
-        for episode in episodes:
-            t0 = time.perf_counter()
-            row, record = run_episode(scene, renderer, episode, planner, LoopOptions())
-            seconds += time.perf_counter() - t0
-            steps += row["steps"]
-            successes += row["success"]
-            planning += record.planning_ms
-        step_ms = 1000 * seconds / max(steps, 1)
+    # Each planner runs ``repeats`` times, alternating, and the fastest run counts (as timeit
+    # does): the loop is deterministic, so the runs differ only by the machine's noise, which
+    # on a shared 2-core VM moves a single run by 10 % or more.
+    best = {name: np.inf for name in planners}
+    for _ in range(repeats):
+        for name, planner in planners.items():
+            steps = 0
+            seconds = 0.0
+            successes = 0
+            planning = []
+            for episode in episodes:
+                t0 = time.perf_counter()
+                row, record = run_episode(scene, renderer, episode, planner, LoopOptions())
+                seconds += time.perf_counter() - t0
+                steps += row["steps"]
+                successes += row["success"]
+                planning += record.planning_ms
+            if seconds < best[name]:
+                best[name] = seconds
+                results[name] = (steps, successes, np.mean(planning))
+    for name, planner in planners.items():
+        steps, successes, planning_ms = results[name]
+        step_ms = 1000 * best[name] / max(steps, 1)
         results[name] = step_ms
         print(f"{name:>10}: {steps} steps over {len(episodes)} episodes, {1000 / step_ms:.1f} steps/s, "
-              f"{step_ms:.1f} ms/step = {step_ms / render_ms:.2f}x a render (goal <= 4x); success {successes}/{len(episodes)}")
-        print(f"{'':>10}  planning and local planner: {np.mean(planning):.1f} ms/step")
+              f"{step_ms:.1f} ms/step = {step_ms / render_ms:.2f}x a render (goal <= 4x); success {successes}/{len(episodes)}"
+              f" (fastest of {repeats} runs)")
+        print(f"{'':>10}  planning and local planner: {planning_ms:.1f} ms/step")
         if name == "lsp":
             fields = planner.fields
-            print(f"{'':>10}  frontier fields marched {fields.marched}, reused from earlier steps {fields.reused}")
+            print(f"{'':>10}  frontier fields marched {fields.marched // repeats}, "
+                  f"reused from earlier steps {fields.reused // repeats} (per run)")
     occupancy = np.zeros(grid.shape, np.uint8)
     from navkit.model import predict_frontiers
 
@@ -81,6 +94,7 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes", type=int, default=4, help="episodes per scene")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per planner; the fastest counts")
     parser.add_argument("--styles", default="apartment,office",
                         help="comma-separated scene styles, one generated scene each")
     args = parser.parse_args()
@@ -93,7 +107,7 @@ def main():
     except Exception:
         model = FrontierUNet(ModelConfig()).eval()
         model_note = "untrained model of the default configuration"
-    ratios = {style: bench_scene(style, args.episodes, model, model_note, folder)
+    ratios = {style: bench_scene(style, args.episodes, model, model_note, folder, args.repeats)
               for style in args.styles.split(",")}
     print("LSP step / optimistic step by scene: " + ", ".join(f"{s} {r:.2f}x" for s, r in ratios.items()))
 

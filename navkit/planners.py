@@ -306,7 +306,13 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     rows, cols = passable.shape
     pad_r, pad_c = (-rows) % factor, (-cols) % factor
     padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
-    coarse = padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).any(axis=(1, 3))
+    # OR of the factor^2 strided views: a reduction over the reshaped block axes is ten
+    # times slower (numpy reduces non-contiguous axes element by element).
+    coarse = padded[::factor, ::factor].copy()
+    for dr in range(factor):
+        for dc in range(factor):
+            if dr or dc:
+                coarse |= padded[dr::factor, dc::factor]
     width = coarse.shape[1]
     coarse_cells = []
     for f in frontiers:
@@ -357,6 +363,19 @@ class FrontierFieldCache:
         return np.ascontiguousarray(cells, dtype=np.int32).tobytes()
 
 
+def _near_changes(old: np.ndarray, new: np.ndarray) -> tuple | None:
+    """Cells within two of a cell that differs between grids ``old`` and ``new`` (the reach of
+    fast marching's second-order stencil), as (window, mask within it); None when none differs.
+    The dilation runs on the changes' bounding box only (two cells wider): changes are local."""
+    changed = old != new
+    rows = np.flatnonzero(changed.any(axis=1))
+    if not rows.size:
+        return None
+    cols = np.flatnonzero(changed.any(axis=0))
+    window = (slice(max(rows[0] - 2, 0), rows[-1] + 3), slice(max(cols[0] - 2, 0), cols[-1] + 3))
+    return window, ndimage.binary_dilation(changed[window], structure=np.ones((5, 5), bool))
+
+
 def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2,
                        cache: FrontierFieldCache | None = None) -> np.ndarray:
     """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
@@ -385,27 +404,25 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     if cache is not None:
         keys = [cache.key(cells) for cells in coarse_cells]
         limits: dict[int, tuple[np.ndarray, float]] = {}
-        near_changes: dict[int, np.ndarray | None] = {}  # per grid (fields of one step share it)
+        near_changes: dict[int, tuple | None] = {}  # per grid (fields of one step share it)
         for i, key in enumerate(keys):
             entry = cache.entries.get(key)
             if entry is None or entry[1].shape != coarse.shape:
                 continue
             field, grid = entry
             if id(grid) not in near_changes:
-                changed = grid != coarse
-                # Two cells round every change: the second-order stencil reaches two cells.
-                near_changes[id(grid)] = ndimage.binary_dilation(changed, structure=np.ones((5, 5), bool)) \
-                    if changed.any() else None
+                near_changes[id(grid)] = _near_changes(grid, coarse)
             near = near_changes[id(grid)]
-            limits[i] = (field, np.inf if near is None else float(field[near].min()))
+            limits[i] = (field, np.inf if near is None else float(field[near[0]][near[1]].min()))
         for i, (field, limit) in limits.items():
             values = nearest(field)
             for j in np.flatnonzero(~done[i] & (values < limit)):
                 out[i, j] = out[j, i] = values[j]
                 done[i, j] = done[j, i] = True
-    for i in range(k):
-        if done[i].all():
-            continue
+    # March the frontier with the most missing pairs first (a greedy vertex cover of them):
+    # when the missing pairs all touch one frontier, that is one field, not one per partner.
+    while not done.all():
+        i = int(np.argmax((~done).sum(axis=1)))
         field = distance_field(coarse, coarse_cells[i], resolution=resolution * factor)
         fields[i] = field
         values = nearest(field)

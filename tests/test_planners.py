@@ -475,6 +475,29 @@ def test_robot_distances_agree_with_a_fine_field():
     assert fine[1] > 2 * (38 - 10) * res  # round the wall's end
     np.testing.assert_allclose(coarse, fine, atol=2 * 2 * res)
 
+
+def test_near_changes_equal_a_whole_grid_dilation():
+    """The cache's reuse limit looks within two cells of every change; the windowed dilation
+    must mark exactly the cells a 5 x 5 dilation of the whole grid marks."""
+    from scipy import ndimage
+
+    from navkit.planners import _near_changes
+
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        old = rng.random((40, 37)) < 0.5
+        new = old.copy()
+        for _ in range(rng.integers(0, 6)):
+            r, c = rng.integers(0, 40), rng.integers(0, 37)
+            new[r, c] = ~new[r, c]
+        got = _near_changes(old, new)
+        if not (old != new).any():
+            assert got is None
+            continue
+        mask = np.zeros(old.shape, bool)
+        mask[got[0]] = got[1]
+        np.testing.assert_array_equal(mask, ndimage.binary_dilation(old != new, structure=np.ones((5, 5), bool)))
+
 def test_lsp_planner_refuses_no_inflation():
     with pytest.raises(NavkitError, match="inflation_cells >= 1"):
         LSPPlanner(model=object(), inflation_cells=0)
