@@ -330,7 +330,8 @@ def _padding_cells(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
 
 
 def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -> np.ndarray:
-    """(B, R, C) class indices -> (B, classes, Rc, Cc) float32 share of each class per coarse cell.
+    """(B, R, C) class indices -> (B, Rc, Cc, classes) float32 share of each class per coarse
+    cell, channels last (the layout the network runs in).
 
     Cells of the padding (beyond R, C) count as class 0 (unknown / void).
     """
@@ -338,14 +339,11 @@ def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -
     if values.size and (values.min() < 0 or values.max() >= classes):
         raise NavkitError(f"{name} values must lie in [0, {classes}), found {int(values.min())}..{int(values.max())}")
     rc, cc = coarse_shape((rows, cols), factor)
-    # Class-major codes (class, batch, coarse cell): the counts come out as (classes, B, Rc, Cc),
-    # so only the two leading axes swap (no copy at all for B = 1), not a strided transpose.
-    n = b * rc * cc
-    codes = values.astype(np.int64) * n + _coarse_index(b, rows, cols, factor)
-    counts = np.bincount(codes.ravel(), minlength=classes * n).reshape(classes, b, rc, cc)
-    counts[0] += _padding_cells(b, rows, cols, factor)
-    fractions = counts.astype(np.float32) / np.float32(factor * factor)
-    return np.ascontiguousarray(fractions.transpose(1, 0, 2, 3))
+    # Cell-major codes (batch, coarse cell, class): the counts come out channels last directly.
+    codes = _coarse_index(b, rows, cols, factor) * classes + values.astype(np.int64)
+    counts = np.bincount(codes.ravel(), minlength=b * rc * cc * classes).reshape(b, rc, cc, classes)
+    counts[..., 0] += _padding_cells(b, rows, cols, factor)
+    return counts.astype(np.float32) / np.float32(factor * factor)
 
 
 def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
@@ -366,7 +364,8 @@ def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np
 
 
 def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None = None,
-                  frontier_mask=None, device=None, encoder: "IncrementalEncoder | None" = None) -> torch.Tensor:
+                  frontier_mask=None, device=None, encoder: "IncrementalEncoder | None" = None,
+                  pad_multiple: int = 1) -> torch.Tensor:
     """Encode maps as the network's coarse input (see the module docstring).
 
     Parameters
@@ -382,10 +381,14 @@ def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None =
     encoder : IncrementalEncoder, optional
         Counts the class fractions of one map (B = 1) from the last map it saw, recounting
         only where this one differs (same result).
+    pad_multiple : int
+        Pad the coarse grid (bottom and right) to a multiple of this, as
+        :meth:`FrontierUNet.forward` would (``2 ** depth`` saves it the copy).
 
     Returns
     -------
-    (B, 46, ceil(R / f), ceil(C / f)) float32 tensor.
+    (B, 46, ceil(R / f), ceil(C / f)) float32 tensor (rounded up to ``pad_multiple``), stored
+    channels last (``torch.channels_last``; ``.contiguous()`` for the NCHW layout).
     """
     config = config or ModelConfig()
     occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
@@ -414,7 +417,16 @@ def encode_inputs(occupancy, semantic, goal_map, *, config: ModelConfig | None =
     sem = fractions(semantic, NUM_CLASSES, f, "semantic")
     goal, _ = _masked_means(goal_map, frontier_mask, f)
     goal /= np.float32(config.goal_scale)
-    return torch.from_numpy(np.concatenate([occ, sem, goal], axis=1)).to(device or "cpu")
+    rc, cc = occ.shape[1:3]
+    # One channels-last buffer, already padded as FrontierUNet.forward pads (unknown = 1 in
+    # channel 0, 0 elsewhere): the network then neither copies nor pads it again.
+    x = np.zeros((b, rc + (-rc) % pad_multiple, cc + (-cc) % pad_multiple, INPUT_CHANNELS), np.float32)
+    x[:, :rc, :cc, :OCCUPANCY_CLASSES] = occ
+    x[:, :rc, :cc, OCCUPANCY_CLASSES:OCCUPANCY_CLASSES + NUM_CLASSES] = sem
+    x[:, :rc, :cc, OCCUPANCY_CLASSES + NUM_CLASSES:] = goal.transpose(0, 2, 3, 1)
+    x[:, rc:, :, 0] = 1.0
+    x[:, :, cc:, 0] = 1.0
+    return torch.from_numpy(x).permute(0, 3, 1, 2).to(device or "cpu")
 
 
 class IncrementalEncoder:
@@ -452,7 +464,7 @@ class IncrementalEncoder:
             r0, c0 = rows[0] // factor, cols[0] // factor
             r1, c1 = rows[-1] // factor + 1, cols[-1] // factor + 1
             block = values[r0 * factor:r1 * factor, c0 * factor:c1 * factor]
-            fractions[:, r0:r1, c0:c1] = _class_fractions(block[None], classes, factor, name)[0]
+            fractions[r0:r1, c0:c1] = _class_fractions(block[None], classes, factor, name)[0]
             previous[r0 * factor:r1 * factor, c0 * factor:c1 * factor] = block
         return fractions[None]
 
@@ -543,10 +555,10 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
         return np.zeros(0), np.zeros(0), np.zeros(0)
     device = next(model.parameters()).device
     x = encode_inputs(occupancy, semantic, goal_map, config=config, frontier_mask=id_map > 0, device=device,
-                      encoder=encoder)
+                      encoder=encoder, pad_multiple=2 ** config.depth)
     network = inference_model(model)
     with torch.inference_mode():
-        out = network(x.contiguous(memory_format=torch.channels_last))[0]
+        out = network(x.contiguous(memory_format=torch.channels_last))[0]  # already so: no copy
     per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
                             out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
     ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)

@@ -212,8 +212,9 @@ def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
     rows = max(s["occupancy"].shape[0] for s in samples)
     cols = max(s["occupancy"].shape[1] for s in samples)
     batch = {name: np.stack([_pad(s[name], rows, cols) for s in samples]) for name in SAMPLE_ARRAYS}
+    # NCHW, as training has always run (the encoder's output is stored channels last).
     inputs = encode_inputs(batch["occupancy"], batch["semantic"], batch["goal_map"], config=config,
-                           frontier_mask=batch["mask_ps"])
+                           frontier_mask=batch["mask_ps"]).contiguous()
     targets, masks = [], []
     for channel in ("ps", "rs", "re"):
         label, mask = downsample_labels(batch[f"label_{channel}"], batch[f"mask_{channel}"], config.downsample)

@@ -76,6 +76,29 @@ def test_encode_inputs_pads_odd_maps_as_unknown():
     np.testing.assert_allclose(x[0, 0].numpy(), 1 - x[0, 2].numpy())
 
 
+def test_encode_inputs_pads_as_the_network_would():
+    """Padded in the encoder (channels last, as predict_frontiers feeds the network) or inside
+    forward: the same input cells and bit-identical outputs on the real cells."""
+    model = tiny_model(seed=2).eval()
+    rng = np.random.default_rng(5)
+    occupancy = rng.integers(0, 3, (37, 29)).astype(np.uint8)
+    semantic = rng.integers(0, NUM_CLASSES, (37, 29)).astype(np.uint8)
+    mask = rng.random((37, 29)) < 0.05
+    goal = np.zeros((2, 37, 29), np.float32)
+    goal[:, mask] = rng.normal(size=(2, mask.sum()))
+    multiple = 2 ** TINY.depth
+    plain = encode_inputs(occupancy, semantic, goal, config=TINY, frontier_mask=mask)
+    padded = encode_inputs(occupancy, semantic, goal, config=TINY, frontier_mask=mask, pad_multiple=multiple)
+    h, w = plain.shape[-2:]
+    assert padded.shape[-2] % multiple == 0 and padded.shape[-1] % multiple == 0 and padded.shape[-2] > h
+    assert padded.is_contiguous(memory_format=torch.channels_last)
+    assert torch.equal(padded[..., :h, :w], plain)
+    beyond = torch.ones(padded.shape[-2:], dtype=bool)
+    beyond[:h, :w] = False
+    assert (padded[0, 0][beyond] == 1).all() and (padded[0, 1:][:, beyond] == 0).all()
+    with torch.inference_mode():
+        np.testing.assert_array_equal(model(padded)[..., :h, :w].numpy(), model(plain).numpy())
+
 def test_encode_inputs_validates():
     with pytest.raises(NavkitError, match="goal_map"):
         encode_inputs(np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8), np.zeros((4, 4)))
