@@ -187,7 +187,9 @@ class LSPPlanner:
             return {"mode": "none", "frontier_set": frontier_set}
         # Known-space distances: one field from the robot ...
         passable = traversable | (frontier_set.id_map > 0)
-        robot_to = robot_distances(frontiers, passable, start, resolution=res)
+        # (Frontier cells are passable, so the coarse grid is the same for any subset of them.)
+        coarse, coarse_cells = coarse_passable(passable, frontiers, 2)
+        robot_to = robot_distances(frontiers, passable, start, resolution=res, coarse=(coarse, coarse_cells))
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
@@ -207,7 +209,8 @@ class LSPPlanner:
             truncated = True
         # ... and one field per kept frontier, for the frontier-to-frontier distances.
         between = np.full((len(frontiers), len(frontiers)), big)
-        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, cache=self.fields)
+        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, cache=self.fields,
+                                          coarse=(coarse, [coarse_cells[i] for i in keep]))
         between[np.ix_(keep, keep)] = np.where(np.isfinite(kept_between), kept_between, big)
         cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
         ordering = [int(keep[i]) for i in order]
@@ -324,16 +327,20 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     return coarse, coarse_cells
 
 
-def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = 2) -> np.ndarray:
+def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = 2,
+                    coarse: tuple | None = None) -> np.ndarray:
     """(K,) known-space travel distances (metres) from the robot's cell to each frontier's
     nearest cell: one field, marched on the same coarse grid as :func:`frontier_distances`
     (the robot's coarse cell counts as passable), so both terms of the expected cost carry the
-    same error of about a coarse cell, for a quarter of the fine field's cost."""
+    same error of about a coarse cell, for a quarter of the fine field's cost. ``coarse``:
+    :func:`coarse_passable`'s result for these arguments, when the caller has it already."""
     from navkit.geodesic import distance_field
 
-    coarse, coarse_cells = coarse_passable(passable, frontiers, factor)
+    coarse, coarse_cells = coarse or coarse_passable(passable, frontiers, factor)
     robot = (int(robot_cell[0]) // factor, int(robot_cell[1]) // factor)
-    coarse[robot] = True
+    if not coarse[robot]:
+        coarse = coarse.copy()  # the caller's grid stays as it is
+        coarse[robot] = True
     field = distance_field(coarse, np.array([robot]), resolution=resolution * factor)
     return _per_frontier_min(coarse_cells)(field)
 
@@ -377,7 +384,7 @@ def _near_changes(old: np.ndarray, new: np.ndarray) -> tuple | None:
 
 
 def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2,
-                       cache: FrontierFieldCache | None = None) -> np.ndarray:
+                       cache: FrontierFieldCache | None = None, coarse: tuple | None = None) -> np.ndarray:
     """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
     to the nearest cell of every other, one multi-source field per frontier.
 
@@ -390,6 +397,7 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     (:class:`FrontierFieldCache`) fields of earlier steps are reused where exact: every entry
     then equals what a fresh field from one of the two frontiers gives (the fields agree with
     each other to about a coarse cell, so the direction used may differ from the uncached call).
+    ``coarse``: :func:`coarse_passable`'s result for these arguments, when the caller has it.
     """
     from navkit.geodesic import distance_field
 
@@ -397,7 +405,7 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     out = np.zeros((k, k))
     if k < 2:
         return out
-    coarse, coarse_cells = coarse_passable(passable, frontiers, factor)
+    coarse, coarse_cells = coarse or coarse_passable(passable, frontiers, factor)
     nearest = _per_frontier_min(coarse_cells)
     done = np.eye(k, dtype=bool)
     fields: dict[int, np.ndarray] = {}
