@@ -223,6 +223,34 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
     [(1, 5, (2, 4), True)]
     """
     occupancy, robot = _validate(occupancy, robot_cell, inflation_cells, min_size)
+    # Work on the known part of the map only: every free, occupied and frontier cell lies in the
+    # bounding box of the known cells (and the robot), and a margin wider than the inflation
+    # and the reach keeps each filter's result inside it as on the whole grid (the box's border
+    # cells are unknown, as the cells beyond it are). Same frontiers, same order, same ids.
+    margin = max(int(inflation_cells), int(inflation_cells if reach_cells is None else reach_cells)) + 2
+    known = occupancy != UNKNOWN
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+    if rows.size:
+        r0, r1 = max(min(rows[0], robot[0]) - margin, 0), min(max(rows[-1], robot[0]) + margin + 1, occupancy.shape[0])
+        c0, c1 = max(min(cols[0], robot[1]) - margin, 0), min(max(cols[-1], robot[1]) + margin + 1, occupancy.shape[1])
+        if (r1 - r0) * (c1 - c0) < 0.8 * occupancy.size:
+            inner = _extract_frontiers(occupancy[r0:r1, c0:c1], (robot[0] - r0, robot[1] - c0), inflation_cells,
+                                       min_size, reach_cells, offset=(r0, c0))
+            window = (slice(r0, r1), slice(c0, c1))
+            id_map = np.zeros(occupancy.shape, np.int32)
+            id_map[window] = inner.id_map
+            region = np.zeros(occupancy.shape, bool)
+            region[window] = inner.reachable_mask
+            return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
+                               robot_cell=inner.robot_cell)
+    return _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells)
+
+
+def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells, offset=(0, 0)) -> FrontierSet:
+    """:func:`extract_frontiers` on validated arguments, over the whole of ``occupancy``, a
+    window at ``offset`` of the map: frontier cells, subgoals and the seed are given in the
+    map's cells (the subgoal's mean and ties are computed there), the id map and region in
+    the window's."""
     mask = frontier_mask(occupancy)
     labels, count = ndimage.label(mask, structure=_EIGHT)
     id_map = np.zeros(occupancy.shape, dtype=np.int32)
@@ -236,7 +264,7 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
             rows, cols = groups[label]
             if rows.size < min_size:
                 continue
-            cells = np.stack([rows, cols], axis=1).astype(np.int64)
+            cells = np.stack([rows + offset[0], cols + offset[1]], axis=1).astype(np.int64)
             mean = cells.mean(axis=0)
             k = int(np.argmin(((cells - mean) ** 2).sum(axis=1)))
             fid = len(frontiers) + 1
@@ -244,4 +272,5 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
             frontiers.append(Frontier(id=fid, cells=cells, size=int(rows.size),
                                       subgoal_cell=(int(cells[k, 0]), int(cells[k, 1])),
                                       reachable=bool(reach[rows, cols].any())))
-    return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region, robot_cell=seed)
+    return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region,
+                       robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]))

@@ -164,3 +164,34 @@ def test_no_frontiers():
     occ = np.full((10, 10), F, dtype=np.uint8)
     fs = extract_frontiers(occ, robot_cell=(5, 5))
     assert fs.frontiers == [] and not fs.id_map.any() and fs.reachable_frontiers == []
+
+
+def test_extraction_on_the_known_window_equals_the_whole_grid():
+    """extract_frontiers works on the bounding box of the known cells; on random partial maps
+    (a known patch of rooms and clutter in a large unknown grid, the robot anywhere on it) it
+    must give what the whole-grid computation gives: frontiers, ids, cells, subgoals,
+    reachability, id map, region and seed."""
+    from navkit.frontiers import _extract_frontiers
+
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        occupancy = np.zeros((90, 120), np.uint8)
+        r0, c0 = rng.integers(0, 60), rng.integers(0, 90)
+        h, w = rng.integers(5, 30), rng.integers(5, 30)
+        patch = np.where(rng.random((h, w)) < 0.15, 1, 2).astype(np.uint8)
+        patch[rng.random((h, w)) < 0.1] = 0
+        occupancy[r0:r0 + h, c0:c0 + w] = patch[:90 - r0, :120 - c0]
+        free = np.argwhere(occupancy == 2)
+        robot = tuple(free[rng.integers(len(free))]) if trial % 4 else (int(rng.integers(90)), int(rng.integers(120)))
+        if occupancy[robot] == 1:
+            continue
+        for inflation in (0, 2):
+            got = extract_frontiers(occupancy, robot_cell=robot, inflation_cells=inflation, min_size=2)
+            want = _extract_frontiers(occupancy, robot, inflation, 2, None)
+            assert len(got.frontiers) == len(want.frontiers)
+            for a, b in zip(got.frontiers, want.frontiers):
+                assert (a.id, a.size, a.subgoal_cell, a.reachable) == (b.id, b.size, b.subgoal_cell, b.reachable)
+                np.testing.assert_array_equal(a.cells, b.cells)
+            np.testing.assert_array_equal(got.id_map, want.id_map)
+            np.testing.assert_array_equal(got.reachable_mask, want.reachable_mask)
+            assert got.robot_cell == want.robot_cell
