@@ -44,7 +44,7 @@ import numpy as np
 from navkit.errors import NavkitError
 
 #: Largest number of subgoals :func:`best_ordering` accepts. The DP's time and memory grow as
-#: 2^K K^2 / 2^K K: K = 16 plans in about a tenth of a second on one CPU core
+#: 2^K K^2 / 2^K K: K = 16 plans in about 25 ms on one CPU core (K = 14: 5.5 ms)
 #: (``bench/bench_expected_cost.py``); planners keep the best ``MAX_EXACT_FRONTIERS`` of a
 #: larger set with :func:`select_frontiers`.
 MAX_EXACT_FRONTIERS = 16

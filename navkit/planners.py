@@ -120,7 +120,7 @@ class LSPPlanner:
     (:func:`straight_line_to_goal`). With more than ``max_frontiers`` (default 14) frontiers,
     the most promising are kept by :func:`navkit.expected_cost.select_frontiers` (least
     single-frontier expected cost D + P_S R_S + (1 - P_S) R_E per unit of P_S) and the decision
-    says so (``truncated``). 14 keeps the exact programme at about 20 ms a step; up to 16 is
+    says so (``truncated``). 14 keeps the exact programme at about 5.5 ms a step; up to 16 is
     allowed.
     """
 
