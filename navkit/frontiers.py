@@ -235,7 +235,7 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
         c0, c1 = max(min(cols[0], robot[1]) - margin, 0), min(max(cols[-1], robot[1]) + margin + 1, occupancy.shape[1])
         if (r1 - r0) * (c1 - c0) < 0.8 * occupancy.size:
             inner = _extract_frontiers(occupancy[r0:r1, c0:c1], (robot[0] - r0, robot[1] - c0), inflation_cells,
-                                       min_size, reach_cells, offset=(r0, c0))
+                                       min_size, reach_cells, offset=(int(r0), int(c0)))
             window = (slice(r0, r1), slice(c0, c1))
             id_map = np.zeros(occupancy.shape, np.int32)
             id_map[window] = inner.id_map

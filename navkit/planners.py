@@ -133,8 +133,8 @@ class LSPPlanner:
             raise NavkitError(f"max_frontiers must lie in 1..{MAX_EXACT_FRONTIERS} (the exact search's limit), "
                               f"got {max_frontiers}")
         if inflation_cells < 1:
-            # The frontier-to-frontier fields march at half resolution; an obstacle band of
-            # fewer than 3 cells could open there (coarse_passable).
+            # The frontier-to-frontier fields march at half resolution, where an obstacle band
+            # of fewer than 3 cells opens even along a straight wall (coarse_passable).
             raise NavkitError(f"the lsp planner needs inflation_cells >= 1, got {inflation_cells}")
         self.model = model
         self.inflation_cells = inflation_cells
@@ -302,9 +302,16 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     one-cell-wide passage (a door seen through a gap, a frontier reached past a corner) keeps
     its finite distance. Requiring all fine cells, the earlier rule, cut about one frontier pair
     in seven of an office episode off (distance 1e6 in the planner's programme).
-    Walls do not open: a band of at least ``2 factor - 1`` non-passable cells holds a whole
-    line of coarse cells (axis-aligned or diagonal), and the planner's inflation gives every
-    occupied cell a band of ``2 inflation + 1`` (5 cells by default, 3 needed at factor 2).
+
+    The price is the opposite error where the non-passable band between two passable cells is
+    thin. A straight axis-aligned wall holds: a band of at least ``2 factor - 1`` cells holds a
+    whole line of coarse cells, and the planner's inflation gives every occupied cell a band
+    of ``2 inflation + 1`` (5 by default). But the coarse grid can cross a gap that the
+    inflation seals with a thinner band (a hole narrower than the robot), a thin sloped wall,
+    or a one- or two-cell strip of unknown cells; a distance through one reads short. On the
+    frontier pairs of an office episode that cost at most 0.72 m (1st percentile 0.41 m short,
+    99th 0.08 m long, against fine fields). The robot is unaffected: the local planner moves
+    on the fine grid, so such an error can mislead a choice but never opens a path.
     """
     rows, cols = passable.shape
     pad_r, pad_c = (-rows) % factor, (-cols) % factor
@@ -389,9 +396,10 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     to the nearest cell of every other, one multi-source field per frontier.
 
     The fields march on a grid ``factor`` times coarser (:func:`coarse_passable`: what is
-    connected stays connected, and no wall opens while obstacles are inflated by at least
-    ``factor - 1`` cells); this costs about a coarse cell of accuracy (on an office episode's
-    pairs, 0.4 m shorter to 0.1 m longer than fine fields, 1st to 99th percentile) and is
+    connected stays connected; straight walls hold while obstacles are inflated by at least
+    ``factor - 1`` cells, but thin seals can be crossed); this costs about a coarse cell of
+    accuracy (on an office episode's pairs, 0.4 m shorter to 0.1 m longer than fine fields,
+    1st to 99th percentile, at most 0.72 m short) and is
     ``factor ** 2`` times cheaper, which keeps an LSP step near twice an optimistic one. Travel distance between
     two cell sets is symmetric, so K - 1 fields suffice. With a ``cache``
     (:class:`FrontierFieldCache`) fields of earlier steps are reused where exact: every entry

@@ -194,4 +194,4 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
                 np.testing.assert_array_equal(a.cells, b.cells)
             np.testing.assert_array_equal(got.id_map, want.id_map)
             np.testing.assert_array_equal(got.reachable_mask, want.reachable_mask)
-            assert got.robot_cell == want.robot_cell
+            assert got.robot_cell == want.robot_cell and all(type(v) is int for v in got.robot_cell)
