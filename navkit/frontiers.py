@@ -31,7 +31,7 @@ from scipy import ndimage
 from skimage.morphology import disk
 
 from navkit.errors import NavkitError
-from navkit.grid import FREE, OCCUPIED, UNKNOWN
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, mask_window
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 _FOUR = ndimage.generate_binary_structure(2, 1)
@@ -229,20 +229,18 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
     # cells are unknown, as the cells beyond it are). Same frontiers, same order, same ids.
     margin = max(int(inflation_cells), int(inflation_cells if reach_cells is None else reach_cells)) + 2
     known = occupancy != UNKNOWN
-    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
-    if rows.size:
-        r0, r1 = max(min(rows[0], robot[0]) - margin, 0), min(max(rows[-1], robot[0]) + margin + 1, occupancy.shape[0])
-        c0, c1 = max(min(cols[0], robot[1]) - margin, 0), min(max(cols[-1], robot[1]) + margin + 1, occupancy.shape[1])
-        if (r1 - r0) * (c1 - c0) < 0.8 * occupancy.size:
-            inner = _extract_frontiers(occupancy[r0:r1, c0:c1], (robot[0] - r0, robot[1] - c0), inflation_cells,
-                                       min_size, reach_cells, offset=(int(r0), int(c0)))
-            window = (slice(r0, r1), slice(c0, c1))
-            id_map = np.zeros(occupancy.shape, np.int32)
-            id_map[window] = inner.id_map
-            region = np.zeros(occupancy.shape, bool)
-            region[window] = inner.reachable_mask
-            return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
-                               robot_cell=inner.robot_cell)
+    known[robot] = True
+    window = mask_window(known, margin)
+    (r0, r1), (c0, c1) = (window[0].start, window[0].stop), (window[1].start, window[1].stop)
+    if (r1 - r0) * (c1 - c0) < 0.8 * occupancy.size:
+        inner = _extract_frontiers(occupancy[window], (robot[0] - r0, robot[1] - c0), inflation_cells,
+                                   min_size, reach_cells, offset=(r0, c0))
+        id_map = np.zeros(occupancy.shape, np.int32)
+        id_map[window] = inner.id_map
+        region = np.zeros(occupancy.shape, bool)
+        region[window] = inner.reachable_mask
+        return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
+                           robot_cell=inner.robot_cell)
     return _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells)
 
 

@@ -24,6 +24,7 @@ import numpy as np
 import skfmm
 
 from navkit.errors import NavkitError
+from navkit.grid import mask_window
 
 #: Offsets (drow, dcol) of the 8 neighbours, and their step lengths in cells.
 _NEIGHBOURS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
@@ -106,9 +107,7 @@ def distance_field(traversable, sources, *, resolution: float, max_distance: flo
         return out
     # March only over the bounding box of the traversable cells: partial maps are mostly
     # unknown margin, and the cost of fast marching grows with the cells it sees.
-    rows = np.flatnonzero(traversable.any(axis=1))
-    cols = np.flatnonzero(traversable.any(axis=0))
-    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    box = mask_window(traversable)
     free, src = traversable[box], source[box]
     # Zero exactly on the sources, positive elsewhere: skfmm freezes zero cells at distance 0
     # and marches outwards from them; masked cells neither hold nor pass the front.

@@ -64,3 +64,21 @@ class GridSpec:
     def from_attrs(cls, attrs: dict) -> "GridSpec":
         (ox, oz), (rows, cols) = attrs["origin"], attrs["shape"]
         return cls(float(ox), float(oz), float(attrs["resolution"]), int(rows), int(cols))
+
+
+def mask_window(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """The bounding box of ``mask``'s true cells, ``margin`` cells wider on every side and
+    clipped to the grid, as (row slice, col slice); None when no cell is true.
+
+    >>> m = np.zeros((5, 6), bool); m[2, 3] = m[3, 4] = True
+    >>> mask_window(m)
+    (slice(2, 4, None), slice(3, 5, None))
+    >>> mask_window(m, margin=2)
+    (slice(0, 5, None), slice(1, 6, None))
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not rows.size:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, mask.shape[0])),
+            slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, mask.shape[1])))

@@ -50,6 +50,7 @@ from torch.nn import functional as F
 from navkit import __version__
 from navkit.artifacts import atomic_path
 from navkit.errors import NavkitError
+from navkit.grid import mask_window
 from navkit.semantics import NUM_CLASSES
 
 OCCUPANCY_CLASSES = 3
@@ -456,13 +457,11 @@ class IncrementalEncoder:
             self._state[name] = (values.copy(), fractions, factor)
             return fractions[None]
         previous, fractions, _ = last
-        changed = values != previous
-        rows = np.flatnonzero(changed.any(axis=1))
-        if rows.size:
-            cols = np.flatnonzero(changed.any(axis=0))
+        window = mask_window(values != previous)
+        if window is not None:
             # Whole coarse cells: from the coarse row/col of the first change to that of the last.
-            r0, c0 = rows[0] // factor, cols[0] // factor
-            r1, c1 = rows[-1] // factor + 1, cols[-1] // factor + 1
+            r0, c0 = window[0].start // factor, window[1].start // factor
+            r1, c1 = (window[0].stop - 1) // factor + 1, (window[1].stop - 1) // factor + 1
             block = values[r0 * factor:r1 * factor, c0 * factor:c1 * factor]
             fractions[r0:r1, c0:c1] = _class_fractions(block[None], classes, factor, name)[0]
             previous[r0 * factor:r1 * factor, c0 * factor:c1 * factor] = block

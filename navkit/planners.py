@@ -28,7 +28,7 @@ from scipy import ndimage
 
 from navkit.errors import NavkitError
 from navkit.frontiers import inflate, nearest_cell
-from navkit.grid import FREE, OCCUPIED, GridSpec
+from navkit.grid import FREE, OCCUPIED, GridSpec, mask_window
 
 
 @dataclass
@@ -382,11 +382,9 @@ def _near_changes(old: np.ndarray, new: np.ndarray) -> tuple | None:
     fast marching's second-order stencil), as (window, mask within it); None when none differs.
     The dilation runs on the changes' bounding box only (two cells wider): changes are local."""
     changed = old != new
-    rows = np.flatnonzero(changed.any(axis=1))
-    if not rows.size:
+    window = mask_window(changed, margin=2)
+    if window is None:
         return None
-    cols = np.flatnonzero(changed.any(axis=0))
-    window = (slice(max(rows[0] - 2, 0), rows[-1] + 3), slice(max(cols[0] - 2, 0), cols[-1] + 3))
     return window, ndimage.binary_dilation(changed[window], structure=np.ones((5, 5), bool))
 
 
