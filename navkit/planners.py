@@ -188,8 +188,9 @@ class LSPPlanner:
         # Known-space distances: one field from the robot ...
         passable = traversable | (frontier_set.id_map > 0)
         # (Frontier cells are passable, so the coarse grid is the same for any subset of them.)
-        coarse, coarse_cells = coarse_passable(passable, frontiers, 2)
-        robot_to = robot_distances(frontiers, passable, start, resolution=res, coarse=(coarse, coarse_cells))
+        coarse, coarse_cells = coarse_passable(passable, frontiers, FIELD_FACTOR)
+        robot_to = robot_distances(frontiers, passable, start, resolution=res, factor=FIELD_FACTOR,
+                                   coarse=(coarse, coarse_cells))
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
@@ -209,8 +210,8 @@ class LSPPlanner:
             truncated = True
         # ... and one field per kept frontier, for the frontier-to-frontier distances.
         between = np.full((len(frontiers), len(frontiers)), big)
-        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, cache=self.fields,
-                                          coarse=(coarse, [coarse_cells[i] for i in keep]))
+        kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, factor=FIELD_FACTOR,
+                                          cache=self.fields, coarse=(coarse, [coarse_cells[i] for i in keep]))
         between[np.ix_(keep, keep)] = np.where(np.isfinite(kept_between), kept_between, big)
         cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
         ordering = [int(keep[i]) for i in order]
@@ -292,6 +293,10 @@ def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
     return np.maximum(out - 0.5 * grid.resolution, 0.0)
 
 
+#: How many times coarser than the map the LSP planner's distance fields march (coarse_passable).
+FIELD_FACTOR = 2
+
+
 def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.ndarray, list[np.ndarray]]:
     """The grid the frontier-to-frontier fields march on, ``factor`` times coarser, and each
     frontier's coarse cells.
@@ -334,7 +339,7 @@ def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.nd
     return coarse, coarse_cells
 
 
-def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = 2,
+def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = FIELD_FACTOR,
                     coarse: tuple | None = None) -> np.ndarray:
     """(K,) known-space travel distances (metres) from the robot's cell to each frontier's
     nearest cell: one field, marched on the same coarse grid as :func:`frontier_distances`
@@ -388,7 +393,7 @@ def _near_changes(old: np.ndarray, new: np.ndarray) -> tuple | None:
     return window, ndimage.binary_dilation(changed[window], structure=np.ones((5, 5), bool))
 
 
-def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = 2,
+def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = FIELD_FACTOR,
                        cache: FrontierFieldCache | None = None, coarse: tuple | None = None) -> np.ndarray:
     """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
     to the nearest cell of every other, one multi-source field per frontier.
