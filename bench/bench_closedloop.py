@@ -42,11 +42,10 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
     render_ms = 1000 * (time.perf_counter() - t0) / 30
     print(f"render one 256x256 frame: {render_ms:.1f} ms")
     planners = {"optimistic": OptimisticPlanner(), "lsp": LSPPlanner(model)}
-    results = {}
+    fastest = {}  # name -> (seconds, steps, successes, mean planning ms) of its fastest run
     # Each planner runs ``repeats`` times, alternating, and the fastest run counts (as timeit
     # does): the loop is deterministic, so the runs differ only by the machine's noise, which
     # on a shared 2-core VM moves a single run by 10 % or more.
-    best = {name: np.inf for name in planners}
     for _ in range(repeats):
         for name, planner in planners.items():
             steps = 0
@@ -60,12 +59,12 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
                 steps += row["steps"]
                 successes += row["success"]
                 planning += record.planning_ms
-            if seconds < best[name]:
-                best[name] = seconds
-                results[name] = (steps, successes, np.mean(planning))
+            if name not in fastest or seconds < fastest[name][0]:
+                fastest[name] = (seconds, steps, successes, np.mean(planning))
+    results = {}
     for name, planner in planners.items():
-        steps, successes, planning_ms = results[name]
-        step_ms = 1000 * best[name] / max(steps, 1)
+        seconds, steps, successes, planning_ms = fastest[name]
+        step_ms = 1000 * seconds / max(steps, 1)
         results[name] = step_ms
         print(f"{name:>10}: {steps} steps over {len(episodes)} episodes, {1000 / step_ms:.1f} steps/s, "
               f"{step_ms:.1f} ms/step = {step_ms / render_ms:.2f}x a render (goal <= 4x); success {successes}/{len(episodes)}"
