@@ -31,6 +31,23 @@ _NEIGHBOURS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1,
 _STEP_LENGTHS = np.hypot(_NEIGHBOURS[:, 0], _NEIGHBOURS[:, 1])
 
 
+def _source_cells(sources: np.ndarray, shape) -> np.ndarray:
+    """Validated (n, 2) int64 (row, col) cells, on the grid, from an (n, 2) array (not a mask)."""
+    if sources.size and (sources.ndim > 2 or sources.shape[-1] != 2):
+        raise NavkitError(
+            f"sources has shape {sources.shape}; pass an (n, 2) array of (row, col) cells or a bool mask")
+    cells = sources.reshape(-1, 2) if sources.size else np.zeros((0, 2), np.int64)
+    if not np.issubdtype(cells.dtype, np.integer):
+        if not np.all(np.equal(np.mod(cells, 1), 0)):
+            raise NavkitError("source cells must be integer (row, col) indices; round them first")
+        cells = cells.astype(np.int64)
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < shape[1])
+    if not np.all(inside):
+        bad = cells[~inside][0].tolist()
+        raise NavkitError(f"source cell {bad} lies off the {shape[0]} x {shape[1]} grid; clip or drop it")
+    return cells
+
+
 def _source_mask(sources, shape) -> np.ndarray:
     """A bool (R, C) mask from a mask or an (n, 2) array of (row, col) cells."""
     sources = np.asarray(sources)
@@ -40,18 +57,7 @@ def _source_mask(sources, shape) -> np.ndarray:
                 f"sources mask has shape {sources.shape} but the grid is {shape}; "
                 "pass a mask of the grid's shape or an (n, 2) array of (row, col) cells")
         return sources
-    cells = sources.reshape(-1, 2) if sources.size else np.zeros((0, 2), np.int64)
-    if sources.size and (sources.ndim > 2 or sources.shape[-1] != 2):
-        raise NavkitError(
-            f"sources has shape {sources.shape}; pass an (n, 2) array of (row, col) cells or a bool mask")
-    if not np.issubdtype(cells.dtype, np.integer):
-        if not np.all(np.equal(np.mod(cells, 1), 0)):
-            raise NavkitError("source cells must be integer (row, col) indices; round them first")
-        cells = cells.astype(np.int64)
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < shape[1])
-    if not np.all(inside):
-        bad = cells[~inside][0].tolist()
-        raise NavkitError(f"source cell {bad} lies off the {shape[0]} x {shape[1]} grid; clip or drop it")
+    cells = _source_cells(sources, shape)
     mask = np.zeros(shape, dtype=bool)
     mask[cells[:, 0], cells[:, 1]] = True
     return mask
@@ -92,46 +98,91 @@ def distance_field(traversable, sources, *, resolution: float, max_distance: flo
     >>> float(d[2, 1]), bool(np.isinf(d[2, 2])), float(d[2, 4]) > 4.0
     (1.0, True, True)
     """
-    traversable = np.asarray(traversable)
-    if traversable.ndim != 2 or traversable.dtype != bool:
-        raise NavkitError(
-            f"traversable must be a 2-D bool grid, got {traversable.dtype} of shape {traversable.shape}")
-    if not resolution > 0:
-        raise NavkitError(f"resolution must be positive metres per cell, got {resolution}")
-    source = _source_mask(sources, traversable.shape) & traversable
-    out = np.full(traversable.shape, np.inf)
-    if not source.any():
+    return FieldMarcher(traversable, resolution=resolution, speed=speed).field(sources, max_distance=max_distance)
+
+
+class FieldMarcher:
+    """Distance fields from many source sets over one grid, as :func:`distance_field` computes
+    them (it is one of these, used once), with the work that depends only on the grid done once:
+    checking it, cropping to its traversable cells' bounding box, the mask and the speeds.
+
+    A planner marching a field per frontier on the same grid saves about a tenth of each field.
+
+    >>> free = np.ones((4, 6), dtype=bool)
+    >>> marcher = FieldMarcher(free, resolution=0.5)
+    >>> [round(float(marcher.field([(0, 0)])[0, 4]), 9), float(marcher.field([(0, 5)])[0, 4])]
+    [2.0, 0.5]
+    """
+
+    def __init__(self, traversable, *, resolution: float, speed=None):
+        traversable = np.asarray(traversable)
+        if traversable.ndim != 2 or traversable.dtype != bool:
+            raise NavkitError(
+                f"traversable must be a 2-D bool grid, got {traversable.dtype} of shape {traversable.shape}")
+        if not resolution > 0:
+            raise NavkitError(f"resolution must be positive metres per cell, got {resolution}")
+        self.traversable = traversable
+        self.resolution = float(resolution)
+        # March only over the bounding box of the traversable cells: partial maps are mostly
+        # unknown margin, and the cost of fast marching grows with the cells it sees.
+        self.box = mask_window(traversable)
+        self.free = traversable[self.box] if self.box is not None else np.zeros((0, 0), bool)
+        self.blocked = ~self.free
+        self.count = int(np.count_nonzero(self.free))
+        self.speed = None
+        if speed is not None:
+            speed = np.asarray(speed, dtype=float)
+            if speed.shape != traversable.shape:
+                raise NavkitError(f"speed has shape {speed.shape} but the grid is {traversable.shape}")
+            if self.box is not None:
+                local_speed = speed[self.box]
+                if not np.all(local_speed[self.free] > 0):
+                    raise NavkitError("speed must be positive on every traversable cell; clip it above 0")
+                self.speed = np.ma.MaskedArray(local_speed, mask=self.blocked)
+
+    def _local_sources(self, sources) -> np.ndarray | None:
+        """Sources as a bool mask of the box, on traversable cells only; None when the grid has
+        no traversable cell. Validated as :func:`distance_field` documents."""
+        shape = self.traversable.shape
+        sources = np.asarray(sources)
+        if sources.dtype == bool:
+            mask = _source_mask(sources, shape)
+            return None if self.box is None else mask[self.box] & self.free
+        cells = _source_cells(sources, shape)
+        if self.box is None:
+            return None
+        local = np.zeros(self.free.shape, dtype=bool)
+        rows, cols = cells[:, 0] - self.box[0].start, cells[:, 1] - self.box[1].start
+        # Cells outside the box are not traversable, so no sources.
+        within = (rows >= 0) & (rows < local.shape[0]) & (cols >= 0) & (cols < local.shape[1])
+        local[rows[within], cols[within]] = True
+        return local & self.free
+
+    def field(self, sources, *, max_distance: float | None = None) -> np.ndarray:
+        """The field from ``sources`` (a bool mask or (n, 2) cells; those on non-traversable
+        cells are ignored): :func:`distance_field`'s result on this grid."""
+        out = np.full(self.traversable.shape, np.inf)
+        source = self._local_sources(sources)
+        n_sources = 0 if source is None else int(np.count_nonzero(source))
+        if not n_sources:
+            return out
+        if n_sources == self.count:  # every traversable cell is a source: nothing to march
+            out[self.box] = np.where(source, 0.0, np.inf)
+            return out
+        # Zero exactly on the sources, positive elsewhere: skfmm freezes zero cells at distance 0
+        # and marches outwards from them; masked cells neither hold nor pass the front.
+        phi = np.ma.MaskedArray(np.where(source, 0.0, 1.0), mask=self.blocked)
+        narrow = 0.0 if max_distance is None else float(max_distance) / self.resolution + 1.0
+        if self.speed is None:
+            dist = skfmm.distance(phi, dx=1.0, order=2, narrow=narrow)
+        else:
+            dist = skfmm.travel_time(phi, self.speed, dx=1.0, order=2, narrow=narrow)
+        # Cells the front never reached (other components, beyond the narrow band) come back masked.
+        reached = ~np.ma.getmaskarray(dist) & self.free
+        out[self.box] = np.where(reached, np.abs(np.ma.getdata(dist)) * self.resolution, np.inf)
+        if max_distance is not None:
+            out[out > max_distance] = np.inf
         return out
-    if source.sum() == traversable.sum():
-        out[source] = 0.0
-        return out
-    # March only over the bounding box of the traversable cells: partial maps are mostly
-    # unknown margin, and the cost of fast marching grows with the cells it sees.
-    box = mask_window(traversable)
-    free, src = traversable[box], source[box]
-    # Zero exactly on the sources, positive elsewhere: skfmm freezes zero cells at distance 0
-    # and marches outwards from them; masked cells neither hold nor pass the front.
-    phi = np.ma.MaskedArray(np.where(src, 0.0, 1.0), mask=~free)
-    narrow = 0.0 if max_distance is None else float(max_distance) / resolution + 1.0
-    if speed is None:
-        dist = skfmm.distance(phi, dx=1.0, order=2, narrow=narrow)
-    else:
-        speed = np.asarray(speed, dtype=float)
-        if speed.shape != traversable.shape:
-            raise NavkitError(f"speed has shape {speed.shape} but the grid is {traversable.shape}")
-        local_speed = speed[box]
-        if not np.all(local_speed[free] > 0):
-            raise NavkitError("speed must be positive on every traversable cell; clip it above 0")
-        dist = skfmm.travel_time(phi, np.ma.MaskedArray(local_speed, mask=~free), dx=1.0, order=2,
-                                 narrow=narrow)
-    # Cells the front never reached (other components, beyond the narrow band) come back masked.
-    reached = ~np.ma.getmaskarray(dist) & free
-    inner = np.full(free.shape, np.inf)
-    inner[reached] = np.abs(np.ma.getdata(dist)[reached]) * resolution
-    out[box] = inner
-    if max_distance is not None:
-        out[out > max_distance] = np.inf
-    return out
 
 
 def _check_cell(cell, shape, what: str) -> tuple[int, int]:
