@@ -23,7 +23,7 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
     planner = LSPPlanner(model)
     position = np.array([robot_xz[0], attrs.get("floor_y", 0.0), robot_xz[1]])
     context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal_xz))
-    result = planner.evaluate(context, with_q=True)
+    result = planner.evaluate(context, report=True)
     plan = {"kind": "plan", "maps": str(maps_path), "model": str(model_path), "robot_xz": list(robot_xz),
             "goal_xz": list(goal_xz), "mode": result["mode"], "frontiers": []}
     if result["mode"] == "goal":

@@ -158,8 +158,11 @@ class LSPPlanner:
         return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, id_map, ids,
                                  resolution=context.grid.resolution, encoder=self.encoder)
 
-    def evaluate(self, context: PlanningContext, *, with_q: bool = False) -> dict:
-        """Everything one high-level decision uses: frontiers, predictions, distances, Q, ordering."""
+    def evaluate(self, context: PlanningContext, *, report: bool = False) -> dict:
+        """Everything one high-level decision uses: frontiers, predictions, distances, ordering.
+
+        ``report``: also what ``navkit plan`` shows and a decision does not need, each
+        frontier's Q and, when the goal is reachable through known space, its distance."""
         from navkit.expected_cost import best_ordering, select_frontiers
         from navkit.frontiers import extract_frontiers
         from navkit.geodesic import distance_field
@@ -173,13 +176,14 @@ class LSPPlanner:
         traversable = known_traversable(occupancy, self.inflation_cells)
         start = nearest_true(traversable, robot) or (int(robot[0]), int(robot[1]))
         reach = traversable | _cell_mask(occupancy.shape, start)
-        # Only march the robot's field on this grid when the goal is in its reach (the rare
-        # last steps): usually no cell near the goal is known free, or none is connected.
+        # The goal is reachable when a cell near it is connected to the robot: exactly where the
+        # robot's field would be finite there, so the field (a fine one, the dearest a step
+        # could march) is marched only for a report of the distance.
         if _window_connected(reach, start, goal_cell, radius=2):
+            if not report:
+                return {"mode": "goal"}
             robot_field = distance_field(reach, np.array([start]), resolution=res)
-            goal_distance = _near_value(robot_field, goal_cell, radius=2)
-            if np.isfinite(goal_distance):
-                return {"mode": "goal", "goal_distance": goal_distance}
+            return {"mode": "goal", "goal_distance": _near_value(robot_field, goal_cell, radius=2)}
         frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=self.inflation_cells,
                                          min_size=self.min_frontier_size)
         frontiers = [f for f in frontier_set.frontiers if f.reachable]
@@ -217,7 +221,7 @@ class LSPPlanner:
         ordering = [int(keep[i]) for i in order]
         # Q of each frontier: the best expected cost among orderings that start with it.
         q = np.full(len(frontiers), np.nan)
-        for local, index in enumerate(keep if with_q else []):
+        for local, index in enumerate(keep if report else []):
             rest = [k for k in range(len(keep)) if k != local]
             if rest:
                 sub_cost, _ = best_ordering(between[np.ix_(keep, keep)][local, rest],
@@ -410,7 +414,7 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     each other to about a coarse cell, so the direction used may differ from the uncached call).
     ``coarse``: :func:`coarse_passable`'s result for these arguments, when the caller has it.
     """
-    from navkit.geodesic import distance_field
+    from navkit.geodesic import FieldMarcher
 
     k = len(frontiers)
     out = np.zeros((k, k))
@@ -440,9 +444,11 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
                 done[i, j] = done[j, i] = True
     # March the frontier with the most missing pairs first (a greedy vertex cover of them):
     # when the missing pairs all touch one frontier, that is one field, not one per partner.
+    marcher = None  # built on the first field this step needs: the grid's share of each field, once
     while not done.all():
         i = int(np.argmax((~done).sum(axis=1)))
-        field = distance_field(coarse, coarse_cells[i], resolution=resolution * factor)
+        marcher = marcher or FieldMarcher(coarse, resolution=resolution * factor)
+        field = marcher.field(coarse_cells[i])
         fields[i] = field
         values = nearest(field)
         for j in np.flatnonzero(~done[i]):

@@ -138,7 +138,7 @@ def test_lsp_chooses_the_corridor_frontier(stub):
     occupancy = world()
     planner = LSPPlanner(model=object())
     ctx = context(occupancy)
-    result = planner.evaluate(ctx, with_q=True)
+    result = planner.evaluate(ctx, report=True)
     assert result["mode"] == "frontier"
     frontiers = result["frontiers"]
     assert len(frontiers) == 2
@@ -527,7 +527,7 @@ def test_lsp_truth_predicts_the_labels_and_reaches_the_goal(scene_and_renderer):
 
 
 def test_goal_window_connectivity_agrees_with_the_robot_field():
-    # The planner skips the robot's field unless a cell near the goal is connected to the robot;
+    # The planner decides "goal reachable" by this test alone (the field is marched only for a report);
     # on random grids this must say exactly where the field would be finite near the goal.
     from navkit.geodesic import distance_field
     from navkit.planners import _near_value, _window_connected
