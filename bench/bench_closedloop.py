@@ -5,7 +5,10 @@ One generated apartment and one office by default: offices are larger (2 to 3 ti
 cells), with more frontiers at once, and an LSP step grows faster with the map than an
 optimistic step does, so the apartment alone understates the ratio.
 
-Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--repeats R] [--styles apartment,office]
+Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--repeats R] [--styles apartment,office] [--threads T]
+
+``--threads 1`` times one core, as each worker of ``navkit eval --workers N`` runs (the network
+is the only part that uses a second thread, so LSP gains more from it than optimistic does).
 """
 
 import argparse
@@ -96,7 +99,14 @@ def main():
     parser.add_argument("--repeats", type=int, default=3, help="runs per planner; the fastest counts")
     parser.add_argument("--styles", default="apartment,office",
                         help="comma-separated scene styles, one generated scene each")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch CPU threads (default: torch's choice); 1 times one core, as an eval worker runs")
     args = parser.parse_args()
+    import torch
+
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    print(f"torch threads: {torch.get_num_threads()}")
     folder = Path(tempfile.mkdtemp())
     from navkit.model import FrontierUNet, ModelConfig, load_checkpoint, shipped_model_path
 
