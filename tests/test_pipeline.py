@@ -2,8 +2,8 @@
 
 It checks the results table (rows and metrics in range), the DAgger round (LSP trials driven
 by the first model, and the evaluated model fine-tuned from it on both datasets), that a rerun
-of the finished workflow does nothing, and that removing one eval output reruns only that job
-(and the table).
+of the finished workflow does nothing, that removing one eval output reruns only that job
+(and the table), and that an interrupted training job resumes its last epoch's checkpoint.
 """
 
 import json
@@ -106,3 +106,37 @@ def test_removing_one_eval_output_reruns_only_that_job(smoke):
     assert result.returncode == 0, result.stderr[-2000:]
     assert sorted(planned_rules(result)) == ["all", "eval", "table"]
     assert "lsp-oracle" in result.stdout
+
+
+def test_an_interrupted_training_job_resumes_its_checkpoint(smoke):
+    # Last in the file: it retrains the first model, which leaves the jobs below it out of date.
+    import re
+
+    import torch
+
+    first = smoke / "round0" / "model.pt"
+
+    def work_folder(*args) -> Path:
+        dry = snakemake(smoke, str(first), "--dry-run", "--printshellcmds", "--forcerun", "train", *args)
+        assert dry.returncode == 0, dry.stdout[-2000:] + dry.stderr[-2000:]
+        return Path(re.search(r"-o (\S+)/model\.pt --resume", dry.stdout).group(1))
+
+    work = work_folder()
+    # A changed training configuration (or relabelled data) trains in another folder, afresh.
+    assert work_folder("--config", f"out={smoke}", "train={epochs: 2, batch_size: 4}") != work
+    # Plant the checkpoint an interrupted job would have left, marked so that a resumed run is
+    # told from a fresh one (which, with the same seed, would train the same weights).
+    payload = torch.load(first, map_location="cpu", weights_only=True)
+    payload["metrics"]["history"][0]["train_loss"] = 123.0
+    work.mkdir(parents=True)
+    torch.save(payload, work / "model.pt")
+    result = snakemake(smoke, str(first), "--forcerun", "train")
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    after = torch.load(first, map_location="cpu", weights_only=True)
+    assert after["metrics"]["history"][0]["train_loss"] == 123.0  # resumed, not trained again
+    assert after["epoch"] == 1
+    assert json.loads((first.parent / "model.metrics.json").read_text())["history"][0]["train_loss"] == 123.0
+    assert (first.parent / "model.curves.png").exists()
+    assert not work.exists()
+    ran = re.findall(r"^(?:local)?rule (\w+):", result.stdout + result.stderr, flags=re.M)
+    assert ran == ["train"], ran
