@@ -107,6 +107,7 @@ class FieldMarcher:
     checking it, cropping to its traversable cells' bounding box, the mask and the speeds.
 
     A planner marching a field per frontier on the same grid saves about a tenth of each field.
+    The marcher reads ``traversable`` when it is built: change the grid, build a new one.
 
     >>> free = np.ones((4, 6), dtype=bool)
     >>> marcher = FieldMarcher(free, resolution=0.5)

@@ -144,3 +144,21 @@ def test_speed_scales_travel_time_and_bends_paths():
     around = np.hypot(13, 20) + 20 + np.hypot(13, 19)  # to row 2, along the lane, back down
     assert t[15, 59] < through
     assert t[15, 59] == pytest.approx(around, rel=0.1)
+
+
+def test_field_marcher_reused_over_many_sources_equals_fresh_fields():
+    from navkit.geodesic import FieldMarcher
+
+    rng = np.random.default_rng(11)
+    free = rng.random((40, 50)) < 0.7
+    free[:5] = False  # a blocked margin, so the marcher crops
+    marcher = FieldMarcher(free, resolution=0.1)
+    for trial in range(12):
+        cells = rng.integers(0, [40, 50], size=(int(rng.integers(1, 8)), 2))
+        sources = cells if trial % 3 else np.isin(np.arange(free.size).reshape(free.shape),
+                                                  cells[:, 0] * 50 + cells[:, 1])
+        expected = distance_field(free, sources, resolution=0.1)
+        np.testing.assert_array_equal(marcher.field(sources), expected)
+    # A source that lies off the grid is refused as distance_field refuses it.
+    with pytest.raises(NavkitError, match="off the"):
+        marcher.field(np.array([(40, 0)]))
