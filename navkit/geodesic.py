@@ -40,7 +40,8 @@ def _source_cells(sources: np.ndarray, shape) -> np.ndarray:
     if not np.issubdtype(cells.dtype, np.integer):
         if not np.all(np.equal(np.mod(cells, 1), 0)):
             raise NavkitError("source cells must be integer (row, col) indices; round them first")
-        cells = cells.astype(np.int64)
+    # Signed and wide whatever they came as: unsigned cells would wrap round when shifted.
+    cells = cells.astype(np.int64, copy=False)
     inside = (cells[:, 0] >= 0) & (cells[:, 0] < shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < shape[1])
     if not np.all(inside):
         bad = cells[~inside][0].tolist()
@@ -107,7 +108,9 @@ class FieldMarcher:
     checking it, cropping to its traversable cells' bounding box, the mask and the speeds.
 
     A planner marching a field per frontier on the same grid saves about a tenth of each field.
-    The marcher reads ``traversable`` when it is built: change the grid, build a new one.
+    The marcher keeps views of ``traversable`` and what it derived from it when it was built:
+    do not change the grid while using it; build a new one. It checks ``speed`` when built,
+    so a bad speed is refused even where :func:`distance_field` has nothing to march.
 
     >>> free = np.ones((4, 6), dtype=bool)
     >>> marcher = FieldMarcher(free, resolution=0.5)

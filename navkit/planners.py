@@ -447,7 +447,8 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     marcher = None  # built on the first field this step needs: the grid's share of each field, once
     while not done.all():
         i = int(np.argmax((~done).sum(axis=1)))
-        marcher = marcher or FieldMarcher(coarse, resolution=resolution * factor)
+        if marcher is None:
+            marcher = FieldMarcher(coarse, resolution=resolution * factor)
         field = marcher.field(coarse_cells[i])
         fields[i] = field
         values = nearest(field)

@@ -162,3 +162,21 @@ def test_field_marcher_reused_over_many_sources_equals_fresh_fields():
     # A source that lies off the grid is refused as distance_field refuses it.
     with pytest.raises(NavkitError, match="off the"):
         marcher.field(np.array([(40, 0)]))
+
+
+def test_unsigned_source_cells_do_not_wrap_round():
+    # Cells are shifted into the traversable cells' bounding box; unsigned ones must not wrap.
+    free = np.zeros((300, 4), dtype=bool)
+    free[5:] = True
+    d = distance_field(free, np.array([[0, 0]], np.uint8), resolution=1.0)  # a blocked cell: no source
+    assert np.all(np.isinf(d))
+    d = distance_field(free, np.array([[6, 1]], np.uint16), resolution=1.0)
+    assert d[6, 1] == 0.0 and np.isfinite(d[299, 3])
+
+
+def test_a_bad_speed_is_refused_even_with_nothing_to_march():
+    free = np.ones((6, 6), dtype=bool)
+    with pytest.raises(NavkitError, match="positive"):
+        distance_field(free, np.zeros((0, 2), int), resolution=1.0, speed=np.zeros((6, 6)))
+    with pytest.raises(NavkitError, match="shape"):
+        distance_field(free, np.array([(0, 0)]), resolution=1.0, speed=np.ones((5, 6)))
