@@ -7,8 +7,8 @@ optimistic step does, so the apartment alone understates the ratio.
 
 Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--repeats R] [--styles apartment,office] [--threads T]
 
-``--threads 1`` times one core, as each worker of ``navkit eval --workers N`` runs (the network
-is the only part that uses a second thread, so LSP gains more from it than optimistic does).
+``--threads 1`` times one core, as each worker of ``navkit eval --workers N`` (N >= 2) runs: the
+network gains most from a second thread, so LSP gains more from it than optimistic does.
 """
 
 import argparse
@@ -93,13 +93,20 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
     return ratio
 
 
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes", type=int, default=4, help="episodes per scene")
     parser.add_argument("--repeats", type=int, default=3, help="runs per planner; the fastest counts")
     parser.add_argument("--styles", default="apartment,office",
                         help="comma-separated scene styles, one generated scene each")
-    parser.add_argument("--threads", type=int, default=None,
+    parser.add_argument("--threads", type=positive_int, default=None,
                         help="torch CPU threads (default: torch's choice); 1 times one core, as an eval worker runs")
     args = parser.parse_args()
     import torch
