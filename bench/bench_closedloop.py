@@ -102,8 +102,8 @@ def positive_int(text: str) -> int:
 
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("--episodes", type=int, default=4, help="episodes per scene")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per planner; the fastest counts")
+    parser.add_argument("--episodes", type=positive_int, default=4, help="episodes per scene")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="runs per planner; the fastest counts")
     parser.add_argument("--styles", default="apartment,office",
                         help="comma-separated scene styles, one generated scene each")
     parser.add_argument("--threads", type=positive_int, default=None,
