@@ -111,6 +111,7 @@ class FrontierDataset(Dataset):
         self.counts = counts
         self.index = [(shard, i) for shard, count in enumerate(counts) for i in range(count)]
         self._open: dict[int, object] = {}
+        self._arrays: dict[int, dict] = {}
         self._pid = None
 
     def __len__(self) -> int:
@@ -119,19 +120,27 @@ class FrontierDataset(Dataset):
     def _artifact(self, shard: int):
         # Open handles are per process: a forked DataLoader worker must not reuse the parent's.
         if self._pid != os.getpid():
-            self._open, self._pid = {}, os.getpid()
+            self._open, self._arrays, self._pid = {}, {}, os.getpid()
         if shard not in self._open:
             self._open[shard] = open_artifact(self.paths[shard], "dataset")
         return self._open[shard]
 
+    def _shard_arrays(self, shard: int) -> dict:
+        # Looking an array up in its group reads its metadata again (about 1 ms in Zarr 3, as
+        # long as reading the sample), so each shard's arrays are looked up once per process.
+        artifact = self._artifact(shard)
+        if shard not in self._arrays:
+            self._arrays[shard] = {name: artifact[name] for name in SAMPLE_ARRAYS}
+        return self._arrays[shard]
+
     def __getitem__(self, item: int) -> dict:
         shard, i = self.index[item]
-        artifact = self._artifact(shard)
-        return {name: np.asarray(artifact[name][i]) for name in SAMPLE_ARRAYS}
+        arrays = self._shard_arrays(shard)
+        return {name: np.asarray(arrays[name][i]) for name in SAMPLE_ARRAYS}
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_open"], state["_pid"] = {}, None
+        state["_open"], state["_arrays"], state["_pid"] = {}, {}, None
         return state
 
     def has_positive(self) -> bool:

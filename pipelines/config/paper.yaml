@@ -1,11 +1,11 @@
 # The paper's scale: 61 / 11 / 18 scenes, at least 20 test episodes per test scene.
-# On this project's 2-core machine: labels 1 h 42 min (-c 2), training about 55 min an epoch,
+# On this project's 2-core machine: labels 1 h 42 min (-c 2), training about 23 min an epoch,
 # the seven evals over 360 episodes about 1.5 h. Every step resumes after an interruption.
 out: out/paper
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
 episodes: {per_scene: 20, seed: 0}
 label: {trials: {train: 30, val: 10}, save_prob: 0.2, seed: 0, max_steps: 500}  # 38,300 + 2,309 val samples
-train: {epochs: 6, batch_size: 8}
+train: {epochs: 4, batch_size: 8}  # the local schedule: lr 1e-3 for two epochs, 1e-4 for two; 5.3x its steps
 eval: {workers: 2}
 runs:
   optimistic-built: {planner: optimistic, oracle_map: false}
