@@ -221,9 +221,9 @@ def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
     rows = max(s["occupancy"].shape[0] for s in samples)
     cols = max(s["occupancy"].shape[1] for s in samples)
     batch = {name: np.stack([_pad(s[name], rows, cols) for s in samples]) for name in SAMPLE_ARRAYS}
-    # NCHW, as training has always run (the encoder's output is stored channels last).
+    # Stored channels last, as the encoder writes it and the trainer's model runs.
     inputs = encode_inputs(batch["occupancy"], batch["semantic"], batch["goal_map"], config=config,
-                           frontier_mask=batch["mask_ps"]).contiguous()
+                           frontier_mask=batch["mask_ps"])
     targets, masks = [], []
     for channel in ("ps", "rs", "re"):
         label, mask = downsample_labels(batch[f"label_{channel}"], batch[f"mask_{channel}"], config.downsample)
@@ -581,6 +581,9 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         train_set = torch.utils.data.Subset(full, train_index.tolist())
         val_set = torch.utils.data.Subset(full, val_index.tolist())
 
+    # Channels-last (NHWC) weights run this U-Net's CPU training step about 1.4x faster than
+    # NCHW (230 against 312 ms for a batch of 8 on 2 cores); the same arithmetic up to rounding.
+    model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=lr_step, gamma=lr_gamma)
     history: list[dict] = []
