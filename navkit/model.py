@@ -340,11 +340,18 @@ def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -
     if values.size and (values.min() < 0 or values.max() >= classes):
         raise NavkitError(f"{name} values must lie in [0, {classes}), found {int(values.min())}..{int(values.max())}")
     rc, cc = coarse_shape((rows, cols), factor)
-    # Cell-major codes (batch, coarse cell, class): the counts come out channels last directly.
-    codes = _coarse_index(b, rows, cols, factor) * classes + values.astype(np.int64)
-    counts = np.bincount(codes.ravel(), minlength=b * rc * cc * classes).reshape(b, rc, cc, classes)
-    counts[..., 0] += _padding_cells(b, rows, cols, factor)
-    return counts.astype(np.float32) / np.float32(factor * factor)
+    index, padding = _coarse_index(1, rows, cols, factor)[0], _padding_cells(1, rows, cols, factor)[0]
+    out = np.empty((b, rc, cc, classes), np.float32)
+    # One map at a time: a batch's int64 codes and counts (about 70 MB for 8 maps of 500 x 600
+    # cells) would be fresh pages on every call, which made this several times slower.
+    for k in range(b):
+        # Cell-major codes (coarse cell, class): the counts come out channels last directly.
+        codes = index * classes + values[k]
+        counts = np.bincount(codes.ravel(), minlength=rc * cc * classes).reshape(rc, cc, classes)
+        counts[..., 0] += padding
+        out[k] = counts
+    out /= np.float32(factor * factor)
+    return out
 
 
 def _masked_means(values: np.ndarray, mask: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:

@@ -206,9 +206,13 @@ class AugmentedDataset(Dataset):
         return dihedral(self.base[item], self.symmetry(item))
 
 
-def _pad(array: np.ndarray, rows: int, cols: int) -> np.ndarray:
-    pad = [(0, 0)] * (array.ndim - 2) + [(0, rows - array.shape[-2]), (0, cols - array.shape[-1])]
-    return np.pad(array, pad)  # zeros: unknown occupancy, void, no goal offset, false masks
+def _stack_padded(arrays: list, rows: int, cols: int) -> np.ndarray:
+    """Stack arrays of shape (..., r, c) into (B, ..., rows, cols), padded with zeros (unknown
+    occupancy, void, no goal offset, false masks) at the bottom and right, in one copy."""
+    out = np.zeros((len(arrays),) + arrays[0].shape[:-2] + (rows, cols), np.result_type(*arrays))
+    for slot, array in zip(out, arrays):
+        slot[..., :array.shape[-2], :array.shape[-1]] = array
+    return out
 
 
 def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
@@ -220,7 +224,7 @@ def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
     """
     rows = max(s["occupancy"].shape[0] for s in samples)
     cols = max(s["occupancy"].shape[1] for s in samples)
-    batch = {name: np.stack([_pad(s[name], rows, cols) for s in samples]) for name in SAMPLE_ARRAYS}
+    batch = {name: _stack_padded([s[name] for s in samples], rows, cols) for name in SAMPLE_ARRAYS}
     # Stored channels last, as the encoder writes it and the trainer's model runs.
     inputs = encode_inputs(batch["occupancy"], batch["semantic"], batch["goal_map"], config=config,
                            frontier_mask=batch["mask_ps"])

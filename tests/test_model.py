@@ -67,6 +67,21 @@ def test_encode_inputs_fractions_and_goal_means():
     np.testing.assert_allclose(x[0, 3:3 + NUM_CLASSES].sum(0), 1.0)
 
 
+def test_class_fractions_of_a_batch_match_a_dense_one_hot():
+    from navkit.model import _class_fractions
+
+    rng = np.random.default_rng(0)
+    for b, rows, cols, factor, classes in [(3, 7, 11, 3, 41), (2, 8, 8, 4, 3), (1, 5, 2, 2, 5), (4, 1, 9, 5, 7)]:
+        values = rng.integers(0, classes, (b, rows, cols)).astype(np.uint8)
+        rc, cc = -(-rows // factor), -(-cols // factor)
+        padded = np.zeros((b, rc * factor, cc * factor), np.int64)  # the padding counts as class 0
+        padded[:, :rows, :cols] = values
+        dense = np.eye(classes)[padded].reshape(b, rc, factor, cc, factor, classes).mean(axis=(2, 4))
+        got = _class_fractions(values, classes, factor, "semantic")
+        assert got.shape == (b, rc, cc, classes) and got.dtype == np.float32
+        np.testing.assert_allclose(got, dense, rtol=0, atol=1e-7)
+
+
 def test_encode_inputs_pads_odd_maps_as_unknown():
     occupancy = np.full((3, 5), 2, dtype=np.uint8)
     x = encode_inputs(occupancy, np.zeros((3, 5), np.uint8), np.zeros((2, 3, 5)), config=ModelConfig(downsample=2))
