@@ -100,7 +100,7 @@ def main():
         path = write_synthetic_dataset(Path(tmp) / "bench.zarr", args.samples, 480, 480)
         dataset = FrontierDataset([path])
         torch.manual_seed(0)
-        model = FrontierUNet(config).to(device)
+        model = FrontierUNet(config).to(device, memory_format=torch.channels_last)  # as navkit train runs it
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
         loader = _loader(dataset, batch_size=args.batch_size, workers=args.workers, config=config, shuffle=True,
                          generator=torch.Generator().manual_seed(0))
