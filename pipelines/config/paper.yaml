@@ -1,5 +1,5 @@
 # The paper's scale: 61 / 11 / 18 scenes, at least 20 test episodes per test scene.
-# On this project's 2-core machine: labels 1 h 42 min (-c 2), training about 50 min an epoch,
+# On this project's 2-core machine: labels 1 h 42 min (-c 2), training about 47 min an epoch,
 # the seven evals over 360 episodes about 1.5 h. Every step resumes after an interruption.
 out: out/paper
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
