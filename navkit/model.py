@@ -298,8 +298,8 @@ def select_device(preferred: str | None = None) -> torch.device:
 
 # --------------------------------------------------------------------------- inputs
 #
-# The encoders run in numpy (in DataLoader workers during training) and touch each fine cell
-# once: class fractions by one bincount over (coarse cell, class) codes, and the goal and
+# The encoders run in numpy (in the DataLoader's collate during training) and touch each fine cell
+# once: class fractions by one bincount a map over (coarse cell, class) codes, the goal and
 # label means by weighted bincounts over the sparse frontier cells only. A dense one-hot
 # (B, 41, R, C) tensor would be ~40 times the work.
 
@@ -311,21 +311,20 @@ def coarse_shape(shape, downsample: int) -> tuple[int, int]:
 
 
 @functools.lru_cache(maxsize=8)
-def _coarse_index(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
-    """(B, R, C) int64: flat index of each fine cell's coarse cell in a (B, Rc, Cc) grid."""
-    rc, cc = coarse_shape((rows, cols), factor)
-    index = (np.arange(batch)[:, None, None] * rc + (np.arange(rows) // factor)[None, :, None]) * cc \
-        + (np.arange(cols) // factor)[None, None, :]
+def _coarse_index(rows: int, cols: int, factor: int) -> np.ndarray:
+    """(R, C) int64: flat index of each fine cell's coarse cell in an (Rc, Cc) grid."""
+    _, cc = coarse_shape((rows, cols), factor)
+    index = (np.arange(rows) // factor)[:, None] * cc + (np.arange(cols) // factor)[None, :]
     index.setflags(write=False)
     return index
 
 
 @functools.lru_cache(maxsize=8)
-def _padding_cells(batch: int, rows: int, cols: int, factor: int) -> np.ndarray:
-    """(B, Rc, Cc) int64: fine cells of each coarse cell that lie beyond the map (padding)."""
+def _padding_cells(rows: int, cols: int, factor: int) -> np.ndarray:
+    """(Rc, Cc) int64: fine cells of each coarse cell that lie beyond the map (padding)."""
     rc, cc = coarse_shape((rows, cols), factor)
-    real = np.bincount(_coarse_index(batch, rows, cols, factor).ravel(), minlength=batch * rc * cc)
-    padding = factor * factor - real.reshape(batch, rc, cc)
+    real = np.bincount(_coarse_index(rows, cols, factor).ravel(), minlength=rc * cc)
+    padding = factor * factor - real.reshape(rc, cc)
     padding.setflags(write=False)
     return padding
 
@@ -340,7 +339,7 @@ def _class_fractions(values: np.ndarray, classes: int, factor: int, name: str) -
     if values.size and (values.min() < 0 or values.max() >= classes):
         raise NavkitError(f"{name} values must lie in [0, {classes}), found {int(values.min())}..{int(values.max())}")
     rc, cc = coarse_shape((rows, cols), factor)
-    index, padding = _coarse_index(1, rows, cols, factor)[0], _padding_cells(1, rows, cols, factor)[0]
+    index, padding = _coarse_index(rows, cols, factor), _padding_cells(rows, cols, factor)
     out = np.empty((b, rc, cc, classes), np.float32)
     # One map at a time: a batch's int64 codes and counts (about 70 MB for 8 maps of 500 x 600
     # cells) would be fresh pages on every call, which made this several times slower.
