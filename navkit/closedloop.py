@@ -16,7 +16,7 @@ import numpy as np
 from navkit import agent as actions
 from navkit.errors import NavkitError
 from navkit.geometry import AGENT_RADIUS, FORWARD_STEP, TURN_ANGLE, heading_vector, quat_to_yaw
-from navkit.grid import FREE, UNKNOWN
+from navkit.grid import FREE, OCCUPIED, UNKNOWN
 from navkit.metrics import SUCCESS_DISTANCE, episode_metrics
 from navkit.planners import PlanningContext, known_traversable
 
@@ -128,9 +128,13 @@ def endgame_action(occupancy, grid, position, yaw, goal_xz, *, stop_distance, de
     (``inflation_cells``) and off ``blocked`` cells (the local planner's collision memory), so a
     sequence the agent cannot drive is not chosen again and again.
     """
-    traversable = known_traversable(occupancy, inflation_cells)
     if blocked is not None:
-        traversable &= ~blocked
+        # A remembered collision is an obstacle like any other: the body keeps clear of it too.
+        occupancy = np.where(blocked, OCCUPIED, occupancy)
+    traversable = known_traversable(occupancy, inflation_cells)
+    # Samples half a cell apart along each step, so no single blocked cell slips between two.
+    samples = int(np.ceil(2 * FORWARD_STEP / grid.resolution))
+    fractions = np.arange(1, samples + 1) / samples
     best = None
     for length in range(1, depth + 1):
         for sequence in itertools.product((actions.MOVE_FORWARD, actions.TURN_LEFT, actions.TURN_RIGHT), repeat=length):
@@ -145,7 +149,7 @@ def endgame_action(occupancy, grid, position, yaw, goal_xz, *, stop_distance, de
                     heading -= TURN_ANGLE
                 else:
                     v = heading_vector(heading)
-                    for s in np.linspace(0.05, 1.0, 5):
+                    for s in fractions:
                         r, c = grid.world_to_cell(x + v[0] * FORWARD_STEP * s, z + v[2] * FORWARD_STEP * s)
                         if not (grid.contains(r, c) and traversable[r, c]):
                             ok = False
@@ -269,7 +273,8 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
         collided = agent.step(action)
         if collided:
             collisions += 1
-            local.record_collision(position, agent.yaw)
+            # Where the step stopped, not where it began: the obstacle lies just ahead of that.
+            local.record_collision(agent.position, agent.yaw)
         path_length += float(np.hypot(*(agent.position - position)[[0, 2]]))
     final = agent.position
     record.final_occupancy = mapper.occupancy.copy()

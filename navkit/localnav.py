@@ -257,14 +257,14 @@ class LocalPlanner:
 
         A step is clear when its straight sweep stays off obstacles inflated by the body. When
         the robot faces its aim but the step is blocked (cutting a door's corner), it dodges:
-        it turns to the side whose step is clear and closer to the aim, and may then step
-        forward up to one turn angle beyond the tolerance, rather than turning straight back
-        into the blocked heading (that would loop).
+        it turns to the side whose step is clear and closer to the aim, and steps forward on
+        the first clear heading up to 90 degrees off the aim, rather than turning straight back
+        into the blocked heading (that would loop): a sideways step still loses no ground.
         """
         level = plan.level if plan.level is not None else self.agent_cells
         clear = self._step_clear(grid, robot, robot_xz, yaw, level)
         plan.extra["step_clear"] = clear
-        tolerance = self.heading_tolerance + (self.turn_angle if self._dodge else 0.0)
+        tolerance = np.pi / 2 if self._dodge else self.heading_tolerance
         if abs(error) <= tolerance and clear:
             self._dodge = None
             return MOVE_FORWARD

@@ -245,6 +245,48 @@ def test_collisions_never_cross_a_wall(scene, monkeypatch):
     assert_row_consistent(row, record)
 
 
+def test_a_collision_is_remembered_where_the_step_stopped(scene, monkeypatch):
+    """Driven straight at the A-B wall (x 3..3.1), every remembered collision point lies at the
+    wall's face: it is taken 0.15 m ahead of where the blocked step stopped (x = 2.85, the
+    edge of navigable space on 5 cm cells), not of where it began (x = 2.75, which would mark
+    free floor at 2.9, right beside the robot, and box it in)."""
+    from navkit import localnav
+
+    marks = []
+    monkeypatch.setattr(localnav.LocalPlanner, "act", lambda self, *a, **k: actions.MOVE_FORWARD)
+    original = localnav.LocalPlanner.record_collision
+
+    def spy(self, position, yaw):
+        marks.append(np.asarray(position, float).copy())
+        original(self, position, yaw)
+
+    monkeypatch.setattr(localnav.LocalPlanner, "record_collision", spy)
+    small = Renderer(scene.mesh, CameraIntrinsics(width=64, height=64))
+    row, record = run_episode(scene, small, episode((1.5, 0.0, 0.5), C, FACING_PLUS_X), OptimisticPlanner(),
+                              LoopOptions(max_steps=8))
+    assert row["collisions"] == len(marks) == 3
+    for position in marks:
+        assert position[0] == pytest.approx(2.85, abs=1e-3)  # where the body touches the wall
+        ahead = position[0] + 0.1 + 0.05  # record_collision marks agent radius + one cell ahead
+        assert 3.0 - 0.005 <= ahead <= 3.1  # at the wall's face or inside it
+
+
+def test_endgame_keeps_the_body_off_a_remembered_collision():
+    """Beside the straight step to the goal lies one remembered collision cell: the step would
+    pass 0.05 m from it, inside the body, so the endgame does not take it."""
+    from navkit.closedloop import endgame_action
+
+    grid = GridSpec(0.0, 0.0, 0.05, 40, 40)
+    occupancy = np.full(grid.shape, FREE, dtype=np.uint8)
+    x, z = grid.cell_centre(20, 20)
+    goal = (x, z - 0.25)  # one forward step ahead (facing -z)
+    assert endgame_action(occupancy, grid, (x, 0.0, z), 0.0, goal, stop_distance=0.1) == actions.MOVE_FORWARD
+    blocked = np.zeros(grid.shape, bool)
+    blocked[17, 21] = True  # 0.15 m ahead, one cell to the side of the step's line
+    assert endgame_action(occupancy, grid, (x, 0.0, z), 0.0, goal, stop_distance=0.1,
+                          blocked=blocked) != actions.MOVE_FORWARD
+
+
 # --------------------------------------------------------------------------- invalid episodes
 
 

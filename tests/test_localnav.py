@@ -227,6 +227,27 @@ def test_recovery_after_repeated_collisions():
     assert planner.act(occ, grid, here, 0.0, (1.5, 0.2)) == TURN_RIGHT
 
 
+def test_a_blocked_heading_is_dodged_without_looping():
+    """A remembered collision on the robot's front-right diagonal blocks its step straight at
+    the target and every heading to its right; the first clear heading lies far to the left.
+    The dodge steps out that way (a sideways step loses no ground) and goes on, where turning
+    back toward the blocked heading would loop in place until the stuck recovery."""
+    grid = GridSpec(0.0, 0.0, RES, 40, 40)
+    occ = np.full(grid.shape, F, dtype=np.uint8)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = O, O, O, O
+    sim = Sim(occ, grid, grid.cell_centre(20, 20), yaw=0.0)
+    planner = LocalPlanner(resolution=RES)
+    planner._collision_xz = np.array([grid.cell_centre(19, 21)])
+    statuses = []
+    emit = planner._emit
+    planner._emit = lambda action, plan: statuses.append(plan.status) or emit(action, plan)
+    reached, trajectory, collisions = run(planner, occ, sim, grid.cell_centre(6, 20), steps=40)
+    assert reached and collisions == 0
+    assert "recovery" not in statuses
+    # 0.7 m straight: three forward steps and the turns of one dodge, with a little to spare.
+    assert len(trajectory) <= 12
+
+
 def test_never_plans_through_a_wall():
     grid = GridSpec(0.0, 0.0, RES, 40, 80)
     occ = np.full(grid.shape, F, dtype=np.uint8)
