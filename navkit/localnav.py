@@ -164,7 +164,12 @@ class LocalPlanner:
         self.last_plan = _Plan()
 
     def record_collision(self, position, yaw: float) -> None:
-        """Remember that the last forward step collided: the cell just ahead is an obstacle."""
+        """Remember that the last forward step collided: the cell just ahead is an obstacle.
+
+        ``position`` is where the blocked step stopped (the body touching the obstacle), not
+        where it began: the cell ``agent_radius`` plus one cell ahead of it along ``yaw`` is
+        marked. From the step's start that cell would lie on free floor beside the robot.
+        """
         position = np.asarray(position, dtype=float).reshape(-1)
         ahead = self.agent_radius + self.resolution
         point = (position[0] - np.sin(yaw) * ahead, position[2] - np.cos(yaw) * ahead)

@@ -237,10 +237,19 @@ def test_a_blocked_heading_is_dodged_without_looping():
     occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = O, O, O, O
     sim = Sim(occ, grid, grid.cell_centre(20, 20), yaw=0.0)
     planner = LocalPlanner(resolution=RES)
-    planner._collision_xz = np.array([grid.cell_centre(19, 21)])
+    mark_x, mark_z = grid.cell_centre(19, 21)
+    # Facing -z, record_collision marks the cell 0.15 m ahead: (19, 21) from 0.15 m behind it.
+    planner.record_collision([mark_x, 0.0, mark_z + 0.15], 0.0)
+    assert np.argwhere(planner.collision_mask(grid)).tolist() == [[19, 21]]
     statuses = []
-    emit = planner._emit
-    planner._emit = lambda action, plan: statuses.append(plan.status) or emit(action, plan)
+    act = planner.act
+
+    def act_and_log(*args, **kwargs):
+        action = act(*args, **kwargs)
+        statuses.append(planner.last_plan.status)
+        return action
+
+    planner.act = act_and_log
     reached, trajectory, collisions = run(planner, occ, sim, grid.cell_centre(6, 20), steps=40)
     assert reached and collisions == 0
     assert "recovery" not in statuses
