@@ -236,7 +236,11 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
             record.actions.append(actions.TURN_LEFT)
             agent.step(actions.TURN_LEFT)
             continue
-        context = PlanningContext(mapper.occupancy, mapper.semantic, grid, position, agent.yaw, goal_xz, step)
+        # The high-level planner sees the local planner's collision memory as obstacles, so it
+        # never keeps choosing a subgoal that remembered collisions have sealed off.
+        blocked = local.collision_mask(grid) if collisions else None
+        seen = mapper.occupancy if blocked is None else np.where(blocked, OCCUPIED, mapper.occupancy).astype(np.uint8)
+        context = PlanningContext(seen, mapper.semantic, grid, position, agent.yaw, goal_xz, step)
         t0 = time.perf_counter()
         decision = planner.plan(context)
         if decision.info.get("fallback"):
@@ -245,7 +249,7 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
         action = None
         if distance < options.endgame_distance:
             action = endgame_action(occupancy, grid, position, agent.yaw, goal_xz, stop_distance=options.stop_distance,
-                                    blocked=local.collision_mask(grid))
+                                    blocked=blocked)
             if action is None and distance < options.success_distance - 0.02:
                 # Within the success radius by the agent's own estimate and no short sequence
                 # gets closer: stop here rather than wear against an obstacle.

@@ -192,6 +192,60 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
     return region, reach, seed
 
 
+def entry_cell(frontier, region, reach_cells: int, *, within=None) -> tuple[int, int] | None:
+    """The cell to head for to visit ``frontier`` from ``region`` (a :attr:`FrontierSet.reachable_mask`).
+
+    That is its subgoal cell when a robot in the region reaches it (the cell lies within
+    ``reach_cells`` of the region, as reachability is defined above, and in the bool mask
+    ``within`` when one is given), else the reached cell of the frontier nearest the subgoal
+    cell; None when the frontier has no reached cell. A frontier is an 8-connected group, so a
+    long thin one (a streak of floor seen far off through a gap) can be reached at one end
+    while its subgoal lies past a diagonal-only link or a strip of unknown cells that no
+    edge-connected path through known space crosses. The reach itself may step over a cell or
+    two of unknown space; ``within`` = the robot's edge-connected free space
+    (:func:`free_component`) keeps only cells a path through known free cells gets to.
+
+    >>> occ = np.zeros((5, 9), dtype=np.uint8)
+    >>> occ[2, :3] = FREE; occ[3, 3:] = FREE    # two streaks that touch diagonally only
+    >>> fs = extract_frontiers(occ, robot_cell=(2, 0), inflation_cells=0)
+    >>> f = fs.frontiers[0]; f.subgoal_cell, f.reachable
+    ((3, 4), True)
+    >>> entry_cell(f, fs.reachable_mask, 0)
+    (2, 2)
+    """
+    cells = np.asarray(frontier.cells)
+    rows, cols = region.shape
+    r0, c0 = np.maximum(cells.min(axis=0) - reach_cells, 0)
+    r1, c1 = np.minimum(cells.max(axis=0) + reach_cells + 1, (rows, cols))
+    # Every region cell within reach of a frontier cell lies in this box, so inflating the box
+    # alone gives the same answer on the frontier's cells as inflating the whole region.
+    reached = inflate(region[r0:r1, c0:c1], int(reach_cells))[cells[:, 0] - r0, cells[:, 1] - c0]
+    if within is not None:
+        reached &= within[cells[:, 0], cells[:, 1]]
+    if not reached.any():
+        return None
+    subgoal = np.asarray(frontier.subgoal_cell)
+    hits = cells[reached]
+    k = int(np.argmin(((hits - subgoal) ** 2).sum(axis=1)))
+    return int(hits[k, 0]), int(hits[k, 1])
+
+
+def free_component(occupancy, cell) -> np.ndarray:
+    """Bool (R, C): the free cells edge-connected to ``cell`` through free cells (empty when
+    ``cell`` is not free). The local planner, given known space only, reaches exactly these.
+
+    >>> occ = np.array([[2, 2, 1, 2], [1, 2, 0, 2]], dtype=np.uint8)
+    >>> free_component(occ, (0, 0)).astype(int).tolist()
+    [[1, 1, 0, 0], [0, 1, 0, 0]]
+    """
+    occupancy = np.asarray(occupancy)
+    row, col = int(cell[0]), int(cell[1])
+    if occupancy[row, col] != FREE:
+        return np.zeros(occupancy.shape, dtype=bool)
+    labels, _ = ndimage.label(occupancy == FREE, structure=_FOUR)
+    return labels == labels[row, col]
+
+
 def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_size: int = 1,
                       reach_cells: int | None = None) -> FrontierSet:
     """Find the frontiers of a partial map and which of them the robot can reach.

@@ -40,7 +40,10 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
                                       "q": None if np.isnan(result["q"][i]) else float(result["q"][i]),
                                       "considered": i in result["kept"]})
         ordering = [int(result["frontiers"][i].id) for i in result["ordering"]]
+        cell, through_unknown = planner.target_cell(context, result)
+        x, z = state.grid.cell_centre(*cell)
         plan.update(chosen=ordering[0], ordering=ordering, expected_cost=result["cost"],
+                    target_xz=[float(x), float(z)], target_through_unknown=through_unknown,
                     truncated=result["truncated"],
                     # Known-space distances between frontiers (rows/columns in "frontiers" order, metres).
                     frontier_distances=np.round(result["between"], 4).tolist())
@@ -71,6 +74,8 @@ def draw_plan(state, plan, out, *, overwrite=False):
         q = "-" if f["q"] is None else f"{f['q']:.1f}"
         ax.text(x, z, f" #{f['id']} P={f['ps']:.2f} Rs={f['rs']:.1f} Re={f['re']:.1f} Q={q}", fontsize=6,
                 bbox=dict(facecolor="white", alpha=0.7, lw=0, pad=0.5))
+    if plan.get("target_xz") is not None:
+        ax.plot(*plan["target_xz"], "x", color="black", ms=9, mew=2, label="heads for")
     ax.plot(*plan["robot_xz"], "o", color="tab:green", ms=8, label="robot")
     ax.plot(*plan["goal_xz"], "*", color="tab:red", ms=12, label="goal")
     ax.set_title(plan["summary"], fontsize=8)

@@ -249,11 +249,32 @@ class LSPPlanner:
                             reason="no reachable frontier" if mode == "none" else "NaN prediction; optimistic fallback",
                             info={"planning_ms": ms, "fallback": mode})
         chosen = result["frontiers"][result["ordering"][0]]
-        x, z = context.grid.cell_centre(*chosen.subgoal_cell)
-        return Decision((float(x), float(z)), unknown_is_free=False, subgoal_xz=(float(x), float(z)),
+        cell, unknown_is_free = self.target_cell(context, result)
+        x, z = context.grid.cell_centre(*cell)
+        return Decision((float(x), float(z)), unknown_is_free=unknown_is_free, subgoal_xz=(float(x), float(z)),
                         reason="least expected cost",
                         info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
-                              "truncated": result["truncated"]})
+                              "truncated": result["truncated"], "entry": tuple(cell) != tuple(chosen.subgoal_cell)})
+
+    def target_cell(self, context: PlanningContext, result: dict) -> tuple[tuple[int, int], bool]:
+        """Where to head for the chosen frontier of ``result`` (:meth:`evaluate`, mode
+        ``frontier``), and whether the local planner may cross unknown cells on the way.
+
+        Its subgoal cell, through known free space; where the robot cannot get to the subgoal
+        that way (a long frontier reached at one end only), the reached cell of the frontier
+        nearest it (:func:`navkit.frontiers.entry_cell`). A frontier reached only over a cell or
+        two of unknown space (the reach may step over them) is headed for with unknown space
+        allowed.
+        """
+        from navkit.frontiers import entry_cell, free_component
+
+        chosen = result["frontiers"][result["ordering"][0]]
+        frontier_set = result["frontier_set"]
+        cell = entry_cell(chosen, frontier_set.reachable_mask, self.inflation_cells,
+                          within=free_component(context.occupancy, frontier_set.robot_cell))
+        if cell is None:
+            return tuple(chosen.subgoal_cell), True
+        return cell, False
 
 
 class TruthLSPPlanner(LSPPlanner):

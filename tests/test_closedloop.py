@@ -287,6 +287,41 @@ def test_endgame_keeps_the_body_off_a_remembered_collision():
                           blocked=blocked) != actions.MOVE_FORWARD
 
 
+
+def test_the_high_level_planner_sees_remembered_collisions_as_obstacles(scene, monkeypatch):
+    """Whatever the local planner remembers as a collision, the planner's map shows as occupied
+    from the next step on (and not before), so LSP never keeps choosing a subgoal that the
+    remembered collisions have sealed off. The collision is planted at (1.5, 2.5) in room A,
+    floor the map never marks occupied, so the occupied cell there can only come from the
+    memory."""
+    from navkit import localnav
+
+    monkeypatch.setattr(localnav.LocalPlanner, "act", lambda self, *a, **k: actions.MOVE_FORWARD)
+    original = localnav.LocalPlanner.record_collision
+    # A step that stopped at (1.5, 2.65) facing -z remembers the cell 0.15 m ahead: (1.5, 2.5).
+    monkeypatch.setattr(localnav.LocalPlanner, "record_collision",
+                        lambda self, position, yaw: original(self, np.array([1.5, 0.0, 2.65]), 0.0))
+
+    class Recording(OptimisticPlanner):
+        seen = []
+
+        def plan(self, context):
+            self.seen.append(context.occupancy.copy())
+            return super().plan(context)
+
+    planner = Recording()
+    small = Renderer(scene.mesh, CameraIntrinsics(width=64, height=64))
+    row, record = run_episode(scene, small, episode((1.5, 0.0, 0.5), C, FACING_PLUS_X), planner,
+                              LoopOptions(max_steps=8))
+    cell = scene.gt.grid.world_to_cell(1.5, 2.5)
+    assert record.final_occupancy[cell] != OCCUPIED  # the built map does not hold it
+    assert row["collisions"] == 3
+    first = 5  # five free steps to the A-B wall; the sixth (index 5) is the first blocked one
+    assert all(seen[cell] != OCCUPIED for seen in planner.seen[:first + 1])
+    assert all(seen[cell] == OCCUPIED for seen in planner.seen[first + 1:])
+    assert len(planner.seen) == 8
+
+
 # --------------------------------------------------------------------------- invalid episodes
 
 

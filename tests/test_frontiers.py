@@ -195,3 +195,69 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
             np.testing.assert_array_equal(got.id_map, want.id_map)
             np.testing.assert_array_equal(got.reachable_mask, want.reachable_mask)
             assert got.robot_cell == want.robot_cell and all(type(v) is int for v in got.robot_cell)
+
+
+
+# --------------------------------------------------------------------------- where to head for
+
+
+def _streak_world():
+    """A walled 20 x 30 room (rows 10..29, cols 0..29; robot at (20, 15)) with a two-cell gap in
+    its top wall at (9, 29) and (9, 30), and beyond it a streak of floor seen far off that
+    leaves the gap diagonally: cells (8 - k, 31 + k), k = 0..7, each touching the next at a
+    corner only. Frontier cells join over corners, so gap and streak are one frontier; a path
+    over cell edges through known free space gets onto the gap, never onto the streak."""
+    occ = np.full((30, 45), U, np.uint8)
+    occ[9, 0:31] = O
+    occ[9:30, 30] = O
+    occ[10:30, 0:30] = F
+    occ[9, 29:31] = F
+    for k in range(8):
+        occ[8 - k, 31 + k] = F
+    return occ
+
+
+def test_entry_cell_of_a_frontier_reached_at_one_end_only():
+    from navkit.frontiers import entry_cell, free_component
+    from navkit.grid import GridSpec
+    from navkit.localnav import LocalPlanner
+
+    occ = _streak_world()
+    fs = extract_frontiers(occ, robot_cell=(20, 15), inflation_cells=0, reach_cells=2)
+    (f,) = fs.frontiers
+    streak = [(8 - k, 31 + k) for k in range(8)]
+    assert sorted(map(tuple, f.cells)) == sorted([(9, 29), (9, 30)] + streak)
+    assert f.reachable and tuple(f.subgoal_cell) in streak[2:]  # the subgoal lies out on the streak
+    region = fs.reachable_mask
+
+    def nearest_subgoal(cells):
+        return min(cells, key=lambda c: (c[0] - f.subgoal_cell[0]) ** 2 + (c[1] - f.subgoal_cell[1]) ** 2)
+
+    # Reached = within 2 cells (a digital disk: offsets with dr^2 + dc^2 <= 4) of a region cell.
+    region_cells = np.argwhere(region)
+    reached = [c for c in map(tuple, f.cells) if (((region_cells - c) ** 2).sum(axis=1) <= 4).any()]
+    assert (8, 31) in reached  # one corner step past the gap: the reach steps over unknown cells
+    assert entry_cell(f, region, 2) == nearest_subgoal(reached) == (8, 31)
+    # Kept to the robot's edge-connected free space, only the gap itself is left.
+    own = free_component(occ, (20, 15))
+    assert entry_cell(f, region, 2, within=own) == nearest_subgoal([c for c in reached if own[c]]) == (9, 30)
+    # The local planner, kept to known space, gets to that cell and to neither of the others.
+    grid = GridSpec(0.0, 0.0, 0.05, *occ.shape)
+    robot = np.array([*grid.cell_centre(20, 15)])
+    for cell, status in (((9, 30), "path"), ((8, 31), "no_path"), (tuple(f.subgoal_cell), "no_path")):
+        local = LocalPlanner(resolution=0.05)
+        local.act(occ, grid, np.array([robot[0], 0.0, robot[1]]), 0.0, grid.cell_centre(*cell), unknown_is_free=False)
+        assert local.last_plan.status == status, cell
+    # A frontier the region does not reach has no entry cell.
+    assert entry_cell(f, np.zeros_like(region), 2) is None
+
+
+def test_free_component_follows_cell_edges_only():
+    from navkit.frontiers import free_component
+
+    occ = _streak_world()
+    own = free_component(occ, (20, 15))
+    assert own.sum() == 20 * 30 + 2  # the room and the gap; the streak joins it at corners only
+    assert own[9, 30] and not own[8, 31]
+    assert free_component(occ, (8, 31)).sum() == 1
+    assert not free_component(occ, (0, 0)).any()  # an unknown cell is in no free component

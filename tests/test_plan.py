@@ -65,6 +65,9 @@ def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, untra
     best = min(costs, key=costs.get)
     assert plan["expected_cost"] == pytest.approx(costs[best], abs=1e-3)
     assert plan["ordering"] == [ids[i] for i in best]
+    # Both openings are reached through known space: the robot heads for the chosen subgoal.
+    assert plan["target_xz"] == pytest.approx(by_id[plan["chosen"]]["subgoal_xz"])
+    assert plan["target_through_unknown"] is False
     assert (folder / "plan.png").stat().st_size > 1000
 
 

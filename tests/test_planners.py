@@ -550,3 +550,69 @@ def test_goal_window_connectivity_agrees_with_the_robot_field():
     for far in [(-4, 5), (-10, 5), (5, -6), (14, 5)]:
         assert not _window_connected(open_grid, (5, 5), far, radius=2)
         assert _near_value(field, far, radius=2) == float("inf")
+
+
+def _reaches(occupancy, target_xz, *, unknown_is_free=False):
+    """Whether the local planner from the robot finds a path to ``target_xz``."""
+    local = LocalPlanner(resolution=GRID.resolution)
+    local.act(occupancy, GRID, context(occupancy).position, 0.0, target_xz, unknown_is_free=unknown_is_free)
+    return local.last_plan.status == "path"
+
+
+def test_lsp_heads_for_the_reached_end_of_a_frontier_whose_subgoal_it_cannot_reach(stub):
+    """Beyond the north opening a streak of floor seen far off runs away diagonally (cells
+    (18 - k, 17 - k), corner to corner): one frontier with the opening, whose subgoal lies on
+    the streak, where no path over cell edges through known space goes. LSP heads for the
+    frontier cell the robot does reach that lies nearest the subgoal (gen-office-0063 #167
+    turned in place for 400 steps at such a subgoal)."""
+    from navkit.frontiers import entry_cell, free_component
+
+    occupancy = world(east_open=False)
+    for k in range(15):
+        occupancy[18 - k, 17 - k] = FREE
+    planner = LSPPlanner(model=object())
+    ctx = context(occupancy)
+    result = planner.evaluate(ctx)
+    (chosen,) = result["frontiers"]
+    cells = set(map(tuple, chosen.cells))
+    assert {(18 - k, 17 - k) for k in range(15)} <= cells
+    assert not _reaches(occupancy, centre(chosen.subgoal_cell))  # the old target
+    decision = planner.plan(ctx)
+    target = tuple(int(v) for v in GRID.world_to_cell(*decision.target_xz))
+    assert decision.info["entry"] is True and decision.unknown_is_free is False
+    assert target in cells and _reaches(occupancy, decision.target_xz)
+    # Among the frontier's cells the robot reaches through known free space, it is the one
+    # nearest the subgoal (brute force over the cells the local planner gets to).
+    own = free_component(occupancy, ROBOT_CELL)
+    reached = [c for c in cells if own[c] and _reaches(occupancy, centre(c))]
+    sub = np.asarray(chosen.subgoal_cell)
+    best = min(((np.asarray(c) - sub) ** 2).sum() for c in reached)
+    assert ((np.asarray(target) - sub) ** 2).sum() == best
+    assert entry_cell(chosen, result["frontier_set"].reachable_mask, 2, within=own) == target
+
+
+def test_lsp_crosses_unknown_cells_to_a_frontier_reached_only_over_them(monkeypatch):
+    """The north opening is seen as a one-cell strip of unknown (row 19) with floor beyond it
+    (row 18): the frontier there is within the reach of the room, over that strip, yet no cell
+    of it joins the room through known free space. Heading for it, the local planner is let
+    through unknown cells; kept to known space it would find no path."""
+    occupancy = world(east_open=False, north_open=False)
+    occupancy[19, NORTH_COLS] = UNKNOWN
+    occupancy[18, NORTH_COLS] = FREE
+    far_props, near_props = dict(ps=0.99, rs=1.0, re=1.0), dict(ps=0.01, rs=50.0, re=50.0)
+
+    def predictor(model, occ, semantic, goal_map, id_map, ids, **kwargs):
+        """Favours the frontier on row 18 over the nearer room edge below the strip."""
+        props = [far_props if np.argwhere(id_map == i)[:, 0].mean() < 18.5 else near_props for i in ids]
+        return tuple(np.array([p[name] for p in props], float) for name in ("ps", "rs", "re"))
+
+    monkeypatch.setattr(model_module, "predict_frontiers", predictor)
+    planner = LSPPlanner(model=object())
+    result = planner.evaluate(context(occupancy))
+    far = [f for f in result["frontiers"] if (np.asarray(f.cells)[:, 0] == 18).all()]
+    assert len(far) == 1 and len(result["frontiers"]) > 1
+    decision = planner.plan(context(occupancy))
+    assert GRID.world_to_cell(*decision.target_xz) == far[0].subgoal_cell
+    assert decision.unknown_is_free is True
+    assert not _reaches(occupancy, decision.target_xz)
+    assert _reaches(occupancy, decision.target_xz, unknown_is_free=True)
