@@ -192,41 +192,33 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
     return region, reach, seed
 
 
-def entry_cell(frontier, region, reach_cells: int, *, within=None) -> tuple[int, int] | None:
-    """The cell to head for to visit ``frontier`` from ``region`` (a :attr:`FrontierSet.reachable_mask`).
+def entry_cell(frontier, reachable) -> tuple[int, int] | None:
+    """The cell to head for to visit ``frontier`` when the robot can get to the cells of the
+    bool grid ``reachable`` (for a local planner kept to known space, :func:`free_component`).
 
-    That is its subgoal cell when a robot in the region reaches it (the cell lies within
-    ``reach_cells`` of the region, as reachability is defined above, and in the bool mask
-    ``within`` when one is given), else the reached cell of the frontier nearest the subgoal
-    cell; None when the frontier has no reached cell. A frontier is an 8-connected group, so a
-    long thin one (a streak of floor seen far off through a gap) can be reached at one end
-    while its subgoal lies past a diagonal-only link or a strip of unknown cells that no
-    edge-connected path through known space crosses. The reach itself may step over a cell or
-    two of unknown space; ``within`` = the robot's edge-connected free space
-    (:func:`free_component`) keeps only cells a path through known free cells gets to.
+    That is the frontier's subgoal cell when it is reachable, else the reachable cell of the
+    frontier nearest the subgoal cell; None when no cell of the frontier is reachable. A
+    frontier is an 8-connected group and counts as reachable when one cell lies within reach
+    of the robot's region, so a long thin one (a streak of floor seen far off through a gap)
+    can be reached at one end while its subgoal lies past a corner-only link or a strip of
+    unknown cells that no path over cell edges through known free space crosses.
 
     >>> occ = np.zeros((5, 9), dtype=np.uint8)
-    >>> occ[2, :3] = FREE; occ[3, 3:] = FREE    # two streaks that touch diagonally only
+    >>> occ[2, :3] = FREE; occ[3, 3:] = FREE    # two streaks that touch at a corner only
     >>> fs = extract_frontiers(occ, robot_cell=(2, 0), inflation_cells=0)
     >>> f = fs.frontiers[0]; f.subgoal_cell, f.reachable
     ((3, 4), True)
-    >>> entry_cell(f, fs.reachable_mask, 0)
+    >>> entry_cell(f, free_component(occ, (2, 0)))
     (2, 2)
     """
     cells = np.asarray(frontier.cells)
-    rows, cols = region.shape
-    r0, c0 = np.maximum(cells.min(axis=0) - reach_cells, 0)
-    r1, c1 = np.minimum(cells.max(axis=0) + reach_cells + 1, (rows, cols))
-    # Every region cell within reach of a frontier cell lies in this box, so inflating the box
-    # alone gives the same answer on the frontier's cells as inflating the whole region.
-    reached = inflate(region[r0:r1, c0:c1], int(reach_cells))[cells[:, 0] - r0, cells[:, 1] - c0]
-    if within is not None:
-        reached &= within[cells[:, 0], cells[:, 1]]
-    if not reached.any():
+    subgoal = tuple(int(v) for v in frontier.subgoal_cell)
+    if reachable[subgoal]:
+        return subgoal
+    hits = cells[reachable[cells[:, 0], cells[:, 1]]]
+    if not len(hits):
         return None
-    subgoal = np.asarray(frontier.subgoal_cell)
-    hits = cells[reached]
-    k = int(np.argmin(((hits - subgoal) ** 2).sum(axis=1)))
+    k = int(np.argmin(((hits - np.asarray(subgoal)) ** 2).sum(axis=1)))
     return int(hits[k, 0]), int(hits[k, 1])
 
 

@@ -260,18 +260,17 @@ class LSPPlanner:
         """Where to head for the chosen frontier of ``result`` (:meth:`evaluate`, mode
         ``frontier``), and whether the local planner may cross unknown cells on the way.
 
-        Its subgoal cell, through known free space; where the robot cannot get to the subgoal
-        that way (a long frontier reached at one end only), the reached cell of the frontier
-        nearest it (:func:`navkit.frontiers.entry_cell`). A frontier reached only over a cell or
-        two of unknown space (the reach may step over them) is headed for with unknown space
-        allowed.
+        Its subgoal cell, through known free space; where no path over cell edges through known
+        free cells gets to the subgoal (a long frontier reached at one end only), the cell of
+        the frontier nearest it that such a path gets to (:func:`navkit.frontiers.entry_cell`).
+        A frontier no such path gets to (it is reached over a cell or two of unknown space:
+        reachability may step over them) is headed for with unknown space allowed.
         """
         from navkit.frontiers import entry_cell, free_component
 
         chosen = result["frontiers"][result["ordering"][0]]
         frontier_set = result["frontier_set"]
-        cell = entry_cell(chosen, frontier_set.reachable_mask, self.inflation_cells,
-                          within=free_component(context.occupancy, frontier_set.robot_cell))
+        cell = entry_cell(chosen, free_component(context.occupancy, frontier_set.robot_cell))
         if cell is None:
             return tuple(chosen.subgoal_cell), True
         return cell, False

@@ -228,28 +228,41 @@ def test_entry_cell_of_a_frontier_reached_at_one_end_only():
     streak = [(8 - k, 31 + k) for k in range(8)]
     assert sorted(map(tuple, f.cells)) == sorted([(9, 29), (9, 30)] + streak)
     assert f.reachable and tuple(f.subgoal_cell) in streak[2:]  # the subgoal lies out on the streak
-    region = fs.reachable_mask
-
-    def nearest_subgoal(cells):
-        return min(cells, key=lambda c: (c[0] - f.subgoal_cell[0]) ** 2 + (c[1] - f.subgoal_cell[1]) ** 2)
-
-    # Reached = within 2 cells (a digital disk: offsets with dr^2 + dc^2 <= 4) of a region cell.
-    region_cells = np.argwhere(region)
-    reached = [c for c in map(tuple, f.cells) if (((region_cells - c) ** 2).sum(axis=1) <= 4).any()]
-    assert (8, 31) in reached  # one corner step past the gap: the reach steps over unknown cells
-    assert entry_cell(f, region, 2) == nearest_subgoal(reached) == (8, 31)
-    # Kept to the robot's edge-connected free space, only the gap itself is left.
     own = free_component(occ, (20, 15))
-    assert entry_cell(f, region, 2, within=own) == nearest_subgoal([c for c in reached if own[c]]) == (9, 30)
-    # The local planner, kept to known space, gets to that cell and to neither of the others.
+    # Of the frontier's cells only the gap's join the room over cell edges; (9, 30) is nearer.
+    assert entry_cell(f, own) == (9, 30)
+    # The local planner, kept to known space, gets to that cell, and neither one corner step
+    # further on nor to the subgoal.
     grid = GridSpec(0.0, 0.0, 0.05, *occ.shape)
-    robot = np.array([*grid.cell_centre(20, 15)])
+    x, z = grid.cell_centre(20, 15)
     for cell, status in (((9, 30), "path"), ((8, 31), "no_path"), (tuple(f.subgoal_cell), "no_path")):
         local = LocalPlanner(resolution=0.05)
-        local.act(occ, grid, np.array([robot[0], 0.0, robot[1]]), 0.0, grid.cell_centre(*cell), unknown_is_free=False)
+        local.act(occ, grid, np.array([x, 0.0, z]), 0.0, grid.cell_centre(*cell), unknown_is_free=False)
         assert local.last_plan.status == status, cell
-    # A frontier the region does not reach has no entry cell.
-    assert entry_cell(f, np.zeros_like(region), 2) is None
+    assert entry_cell(f, np.zeros_like(own)) is None  # no cell of it reachable: nowhere to head
+
+
+def test_entry_cell_is_the_subgoal_when_reachable_else_the_nearest_reachable_cell():
+    """On hand-made cells and masks, against a brute-force nearest cell."""
+    from types import SimpleNamespace
+
+    from navkit.frontiers import entry_cell
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        cells = np.unique(rng.integers(0, 12, size=(15, 2)), axis=0)
+        subgoal = tuple(cells[rng.integers(len(cells))])
+        frontier = SimpleNamespace(cells=cells, subgoal_cell=subgoal)
+        reachable = rng.random((12, 12)) < 0.3
+        hits = [tuple(c) for c in cells if reachable[tuple(c)]]
+        got = entry_cell(frontier, reachable)
+        if reachable[subgoal]:
+            assert got == subgoal  # even where other cells lie nearer the robot
+        elif not hits:
+            assert got is None
+        else:
+            best = min((c[0] - subgoal[0]) ** 2 + (c[1] - subgoal[1]) ** 2 for c in hits)
+            assert got in hits and (got[0] - subgoal[0]) ** 2 + (got[1] - subgoal[1]) ** 2 == best
 
 
 def test_free_component_follows_cell_edges_only():

@@ -588,7 +588,7 @@ def test_lsp_heads_for_the_reached_end_of_a_frontier_whose_subgoal_it_cannot_rea
     sub = np.asarray(chosen.subgoal_cell)
     best = min(((np.asarray(c) - sub) ** 2).sum() for c in reached)
     assert ((np.asarray(target) - sub) ** 2).sum() == best
-    assert entry_cell(chosen, result["frontier_set"].reachable_mask, 2, within=own) == target
+    assert entry_cell(chosen, own) == target
 
 
 def test_lsp_crosses_unknown_cells_to_a_frontier_reached_only_over_them(monkeypatch):
