@@ -76,12 +76,16 @@ class FrontierSet:
         The robot's reachable region (module docstring).
     robot_cell : tuple[int, int]
         The cell the region was grown from (the robot's, or its stand-in).
+    free_mask : bool ndarray (R, C)
+        The free cells edge-connected to the robot's (or its stand-in's) through free cells
+        (:func:`free_component`): where a local planner kept to known space gets to.
     """
 
     frontiers: list = field(default_factory=list)
     id_map: np.ndarray | None = None
     reachable_mask: np.ndarray | None = None
     robot_cell: tuple[int, int] | None = None
+    free_mask: np.ndarray | None = None
 
     @property
     def reachable_frontiers(self) -> list:
@@ -156,8 +160,8 @@ def nearest_cell(mask, cell) -> tuple[int, int] | None:
 
 
 def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
-                     reach_cells: int | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """The robot's reachable region and the cells it can touch from there.
+                     reach_cells: int | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int], np.ndarray]:
+    """The robot's reachable region, the cells it can touch from there, and its free space.
 
     Returns
     -------
@@ -167,6 +171,8 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
         Free cells within ``reach_cells`` of ``region`` (``region`` included).
     seed : (row, col)
         The cell the region was grown from.
+    own : bool ndarray (R, C)
+        The robot's edge-connected free space (:func:`free_component`), which holds ``region``.
     """
     occupancy, robot = _validate(occupancy, robot_cell, inflation_cells, 1)
     free = occupancy == FREE
@@ -176,10 +182,9 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
         # Unknown cell under the robot: stand in the nearest free cell.
         stand_in = nearest_cell(free, robot)
         if stand_in is None:
-            return empty, empty.copy(), robot
+            return empty, empty.copy(), robot, empty.copy()
         robot = stand_in
-    free_labels, _ = ndimage.label(free, structure=_FOUR)
-    own = free_labels == free_labels[robot]
+    own = free_component(occupancy, robot)
     traversable = own & ~inflate(occupancy == OCCUPIED, int(inflation_cells))
     seed = robot if traversable[robot] else nearest_cell(traversable, robot)
     if seed is None:
@@ -189,7 +194,7 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = 2,
         labels, _ = ndimage.label(traversable, structure=_FOUR)
         region = labels == labels[seed]
     reach = inflate(region, reach_cells) & free
-    return region, reach, seed
+    return region, reach, seed, own
 
 
 def entry_cell(frontier, reachable) -> tuple[int, int] | None:
@@ -285,21 +290,23 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
         id_map[window] = inner.id_map
         region = np.zeros(occupancy.shape, bool)
         region[window] = inner.reachable_mask
+        own = np.zeros(occupancy.shape, bool)
+        own[window] = inner.free_mask  # every free cell lies in the window
         return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
-                           robot_cell=inner.robot_cell)
+                           robot_cell=inner.robot_cell, free_mask=own)
     return _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells)
 
 
 def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells, offset=(0, 0)) -> FrontierSet:
     """:func:`extract_frontiers` on validated arguments, over the whole of ``occupancy``, a
     window at ``offset`` of the map: frontier cells, subgoals and the seed are given in the
-    map's cells (the subgoal's mean and ties are computed there), the id map and region in
-    the window's."""
+    map's cells (the subgoal's mean and ties are computed there), the id map, region and free
+    mask in the window's."""
     mask = frontier_mask(occupancy)
     labels, count = ndimage.label(mask, structure=_EIGHT)
     id_map = np.zeros(occupancy.shape, dtype=np.int32)
-    region, reach, seed = reachable_region(occupancy, robot_cell=robot, inflation_cells=inflation_cells,
-                                           reach_cells=reach_cells)
+    region, reach, seed, own = reachable_region(occupancy, robot_cell=robot, inflation_cells=inflation_cells,
+                                                reach_cells=reach_cells)
     frontiers = []
     if count:
         # value_indices gives each label's cells in row-major order in one pass.
@@ -317,4 +324,4 @@ def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells,
                                       subgoal_cell=(int(cells[k, 0]), int(cells[k, 1])),
                                       reachable=bool(reach[rows, cols].any())))
     return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region,
-                       robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]))
+                       robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]), free_mask=own)

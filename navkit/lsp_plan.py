@@ -40,7 +40,7 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
                                       "q": None if np.isnan(result["q"][i]) else float(result["q"][i]),
                                       "considered": i in result["kept"]})
         ordering = [int(result["frontiers"][i].id) for i in result["ordering"]]
-        cell, through_unknown = planner.target_cell(context, result)
+        cell, through_unknown = planner.target_cell(result)
         x, z = state.grid.cell_centre(*cell)
         plan.update(chosen=ordering[0], ordering=ordering, expected_cost=result["cost"],
                     target_xz=[float(x), float(z)], target_through_unknown=through_unknown,

@@ -249,14 +249,14 @@ class LSPPlanner:
                             reason="no reachable frontier" if mode == "none" else "NaN prediction; optimistic fallback",
                             info={"planning_ms": ms, "fallback": mode})
         chosen = result["frontiers"][result["ordering"][0]]
-        cell, unknown_is_free = self.target_cell(context, result)
+        cell, unknown_is_free = self.target_cell(result)
         x, z = context.grid.cell_centre(*cell)
         return Decision((float(x), float(z)), unknown_is_free=unknown_is_free, subgoal_xz=(float(x), float(z)),
                         reason="least expected cost",
                         info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
                               "truncated": result["truncated"], "entry": tuple(cell) != tuple(chosen.subgoal_cell)})
 
-    def target_cell(self, context: PlanningContext, result: dict) -> tuple[tuple[int, int], bool]:
+    def target_cell(self, result: dict) -> tuple[tuple[int, int], bool]:
         """Where to head for the chosen frontier of ``result`` (:meth:`evaluate`, mode
         ``frontier``), and whether the local planner may cross unknown cells on the way.
 
@@ -266,11 +266,10 @@ class LSPPlanner:
         A frontier no such path gets to (it is reached over a cell or two of unknown space:
         reachability may step over them) is headed for with unknown space allowed.
         """
-        from navkit.frontiers import entry_cell, free_component
+        from navkit.frontiers import entry_cell
 
         chosen = result["frontiers"][result["ordering"][0]]
-        frontier_set = result["frontier_set"]
-        cell = entry_cell(chosen, free_component(context.occupancy, frontier_set.robot_cell))
+        cell = entry_cell(chosen, result["frontier_set"].free_mask)
         if cell is None:
             return tuple(chosen.subgoal_cell), True
         return cell, False

@@ -170,8 +170,8 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
     """extract_frontiers works on the bounding box of the known cells; on random partial maps
     (a known patch of rooms and clutter in a large unknown grid, the robot anywhere on it) it
     must give what the whole-grid computation gives: frontiers, ids, cells, subgoals,
-    reachability, id map, region and seed."""
-    from navkit.frontiers import _extract_frontiers
+    reachability, id map, region, seed and free mask."""
+    from navkit.frontiers import _extract_frontiers, free_component
 
     rng = np.random.default_rng(11)
     for trial in range(40):
@@ -195,6 +195,9 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
             np.testing.assert_array_equal(got.id_map, want.id_map)
             np.testing.assert_array_equal(got.reachable_mask, want.reachable_mask)
             assert got.robot_cell == want.robot_cell and all(type(v) is int for v in got.robot_cell)
+            np.testing.assert_array_equal(got.free_mask, want.free_mask)
+            if occupancy[got.robot_cell] == 2:  # the free mask is the seed's edge-connected free space
+                np.testing.assert_array_equal(got.free_mask, free_component(occupancy, got.robot_cell))
 
 
 
