@@ -89,11 +89,17 @@ class FrontierDataset(Dataset):
         Dataset artifacts (Zarr or HDF5).
     resolution : float, optional
         When given, every shard's grid must have this resolution.
+    skip_no_success : bool
+        Leave out the samples in which no frontier leads to the goal (every P_S label 0). In
+        nearly all of them the goal is already in known space, where LSP heads straight for it
+        and never asks the network, so they only teach it P_S = 0 next to a visible goal. Read
+        from each shard's per-sample ``frontier_positive`` (from ``label_ps`` and ``mask_ps``
+        where a shard lacks it). ``skipped`` counts them.
     """
 
-    def __init__(self, paths, *, resolution: float | None = None):
+    def __init__(self, paths, *, resolution: float | None = None, skip_no_success: bool = False):
         self.paths = [Path(p) for p in paths]
-        counts = []
+        counts, kept = [], []
         for path in self.paths:
             with open_artifact(path, "dataset") as artifact:
                 missing = [name for name in SAMPLE_ARRAYS if name not in artifact]
@@ -107,9 +113,13 @@ class FrontierDataset(Dataset):
                         and not math.isclose(float(grid_resolution), resolution, rel_tol=1e-6):
                     raise NavkitError(f"{path} has {grid_resolution} m cells but the model works on {resolution} m "
                                       "cells; label the scenes at the model's resolution")
+                keep = _with_success(artifact, count) if skip_no_success else np.ones(count, bool)
             counts.append(count)
+            kept.append(np.flatnonzero(keep))
         self.counts = counts
-        self.index = [(shard, i) for shard, count in enumerate(counts) for i in range(count)]
+        self.skip_no_success = bool(skip_no_success)
+        self.index = [(shard, int(i)) for shard, rows in enumerate(kept) for i in rows]
+        self.skipped = sum(counts) - len(self.index)
         self._open: dict[int, object] = {}
         self._arrays: dict[int, dict] = {}
         self._pid = None
@@ -150,6 +160,14 @@ class FrontierDataset(Dataset):
             if np.any(np.asarray(arrays["mask_ps"][i]) & (np.asarray(arrays["label_ps"][i]) > 0.5)):
                 return True
         return False
+
+
+def _with_success(artifact, count: int) -> np.ndarray:
+    """(count,) bool: which samples of a dataset artifact have a frontier labelled P_S = 1."""
+    if "frontier_positive" in artifact:
+        return np.asarray(artifact["frontier_positive"][:count]) > 0
+    label, mask = artifact["label_ps"], artifact["mask_ps"]
+    return np.array([bool(np.any(np.asarray(mask[i]) & (np.asarray(label[i]) > 0.5))) for i in range(count)])
 
 
 def dihedral(sample: dict, k: int) -> dict:
@@ -376,10 +394,11 @@ def calibrate(model: FrontierUNet, loader, *, device=None) -> dict:
 
 
 def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite: bool = False,
-                         device=None) -> dict:
+                         device=None, skip_no_success: bool = False) -> dict:
     """Fit the P_S calibration of the checkpoint at ``path`` on the dataset artifacts ``val``
-    and write the checkpoint (everything else unchanged) to ``out`` (default: in place).
-    Returns :func:`calibration_report`."""
+    (with ``skip_no_success``, only on their samples in which a frontier leads to the goal, see
+    :class:`FrontierDataset`) and write the checkpoint (everything else unchanged) to ``out``
+    (default: in place). Returns :func:`calibration_report`."""
     path = Path(path)
     out = Path(out) if out is not None else path
     if out != path and out.exists() and not overwrite:
@@ -388,12 +407,16 @@ def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite:
     if not val_paths:
         raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
     model, _ = load_checkpoint(path, device=device)
-    val_set = FrontierDataset(val_paths, resolution=model.config.resolution)
+    val_set = FrontierDataset(val_paths, resolution=model.config.resolution, skip_no_success=skip_no_success)
     if len(val_set) == 0:
+        if val_set.skipped:
+            raise NavkitError(f"none of the {val_set.skipped} validation samples has a frontier that leads to the goal; "
+                              "calibrate on more samples or without skip_no_success")
         raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
     report = calibrate(model, _loader(val_set, batch_size=batch_size, workers=0, config=model.config,
                                       shuffle=False), device=device)
     report["val"] = [str(p) for p in val_paths]
+    report["skip_no_success"] = bool(skip_no_success)
     payload = torch.load(path, map_location="cpu", weights_only=True)
     payload["calibration"] = model.calibration.to_dict()
     payload.setdefault("metrics", {})["calibration"] = _json_safe(report)
@@ -480,7 +503,7 @@ def _loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
 def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: float = 1e-3, lr_step: int = 2,
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
-          device=None, augment: bool = True, init=None) -> dict:
+          device=None, augment: bool = True, init=None, skip_no_success: bool = False) -> dict:
     """Train a :class:`FrontierUNet` and write its checkpoint to ``out``.
 
     Parameters
@@ -517,6 +540,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         Start from this checkpoint's architecture and weights (fine-tuning, say on data
         gathered along the model's own trajectories) with a fresh optimizer, schedule and
         history; ``config`` is then ignored. The checkpoint records it in ``training.init``.
+    skip_no_success : bool
+        Train, validate and calibrate only on samples in which some frontier leads to the goal
+        (:class:`FrontierDataset`); the states where LSP asks the network. Recorded in
+        ``training.skip_no_success``; a resumed run keeps the setting it started with.
 
     Returns
     -------
@@ -525,7 +552,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         ``train_l1_rs_m``, ``train_l1_re_m``, ``val_loss``, ``val_ps_accuracy``, ``val_ps_auc``,
         ``val_rs_mae_m``, ``val_re_mae_m``, ``val_frontiers``), ``final`` (the last of them),
         ``validation`` (where validation samples came from), ``train_samples``,
-        ``val_samples``, ``checkpoint``.
+        ``val_samples``, ``checkpoint``, and with ``skip_no_success`` the samples left out
+        (``skipped_no_success``).
     """
     from tqdm import tqdm
 
@@ -554,6 +582,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         config = previous["config"]
         # Continue as the run began (checkpoints from before augmentation trained without it).
         augment = bool((previous.get("training") or {}).get("augment", False))
+        skip_no_success = bool((previous.get("training") or {}).get("skip_no_success", False))
     else:
         if out.exists() and not overwrite:
             raise NavkitError(f"{out} already exists; pass resume to continue it or overwrite to replace it")
@@ -565,8 +594,11 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             torch.manual_seed(seed)
             model = FrontierUNet(config).to(device)
 
-    full = FrontierDataset(datasets, resolution=config.resolution)
+    full = FrontierDataset(datasets, resolution=config.resolution, skip_no_success=skip_no_success)
     if len(full) == 0:
+        if full.skipped:
+            raise NavkitError(f"none of the {full.skipped} training samples has a frontier that leads to the goal; "
+                              "label more trials or train without skip_no_success")
         raise NavkitError(f"the training datasets hold no samples ({', '.join(map(str, datasets))}); "
                           "label some episodes first")
     if not full.has_positive():
@@ -575,7 +607,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     if val:
         val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
         train_set = full
-        val_set = FrontierDataset(val_paths, resolution=config.resolution)
+        val_set = FrontierDataset(val_paths, resolution=config.resolution, skip_no_success=skip_no_success)
         if len(val_set) == 0:
             raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
         validation = "validation datasets"
@@ -604,7 +636,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     training = {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr), "lr_step": int(lr_step),
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
-                "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment)}
+                "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
+                "skip_no_success": bool(skip_no_success)}
     if init is not None:
         training["init"] = describe_input(init)
     elif previous is not None and (previous.get("training") or {}).get("init"):
@@ -617,6 +650,9 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     def summary():
         result = {"history": history, "final": history[-1] if history else {}, "validation": validation,
                   "train_samples": len(train_set), "val_samples": len(val_set), "checkpoint": str(out)}
+        if skip_no_success:
+            # Samples left out of the training and validation datasets together.
+            result["skipped_no_success"] = full.skipped + (val_set.skipped if val_paths else 0)
         if calibration is not None:
             result["calibration"] = calibration
         return result

@@ -425,3 +425,100 @@ def test_init_starts_from_a_checkpoint_with_a_fresh_run(tmp_path):
         train([data], out=tuned, epochs=2, init=base, resume=True, progress=False)
     with pytest.raises(NavkitError, match="also the output"):
         train([data], out=base, epochs=1, init=base, overwrite=True, progress=False)
+
+
+# --------------------------------------------------------------------------- samples with no successful frontier
+
+
+def _with_positive_vector(path, samples):
+    """``write_dataset`` plus the label stage's per-sample ``frontier_positive`` count."""
+    write_dataset(path, samples)
+    from navkit.artifacts import open_artifact
+
+    with open_artifact(path, "dataset", mode="a") as artifact:
+        counts = [int(np.any(s["mask_ps"] & (s["label_ps"] > 0.5))) for s in samples]
+        artifact.create_array("frontier_positive", np.asarray(counts, np.int32))
+    return path
+
+
+@pytest.mark.parametrize("vector", [True, False])
+def test_skip_no_success_keeps_exactly_the_samples_with_a_positive_frontier(tmp_path, vector):
+    rng = np.random.default_rng(11)
+    success = [True, False, False, True, False, True]
+    samples = [make_sample(rng, 9, 12, s) for s in success]
+    # A positive label outside the frontier mask does not count (the fallback reads both).
+    samples[1]["label_ps"][0, 0] = 1.0
+    write = _with_positive_vector if vector else write_dataset
+    a = write(tmp_path / "a.zarr", samples[:4])
+    b = write(tmp_path / "b.zarr", samples[4:])
+    dataset = FrontierDataset([a, b], skip_no_success=True)
+    assert dataset.index == [(0, 0), (0, 3), (1, 1)]
+    assert dataset.skipped == 3 and len(FrontierDataset([a, b])) == 6
+    assert all(np.any(dataset[i]["mask_ps"] & (dataset[i]["label_ps"] > 0.5)) for i in range(len(dataset)))
+
+
+def test_training_with_skip_no_success_trains_validates_and_calibrates_on_the_kept_samples(tmp_path):
+    rng = np.random.default_rng(12)
+    train_flags = [True, False, True, False, False, True, True, False]
+    val_flags = [False, True, True, False, True, False]
+    train_data = write_dataset(tmp_path / "t.zarr", [make_sample(rng, 10, 12, s) for s in train_flags])
+    val_samples = [make_sample(rng, 10, 12, s) for s in val_flags]
+    # A second frontier in every validation sample, so the kept ones hold negatives too.
+    for sample in val_samples:
+        sample["mask_ps"][-1, 1:4] = True
+        sample["occupancy"][-1, 1:4] = 2
+    val_data = write_dataset(tmp_path / "v.zarr", val_samples)
+    out = tmp_path / "model.pt"
+    metrics = train([train_data], out=out, val=[val_data], epochs=1, batch_size=2, config=TINY, progress=False,
+                    skip_no_success=True)
+    assert metrics["train_samples"] == sum(train_flags) and metrics["val_samples"] == sum(val_flags)
+    assert metrics["skipped_no_success"] == (len(train_flags) - sum(train_flags)) + (len(val_flags) - sum(val_flags))
+    # Two frontiers (the column and the bottom strip) in each kept validation sample.
+    assert metrics["calibration"]["frontiers"] == 2 * sum(val_flags)
+    _, info = load_checkpoint(out, device="cpu")
+    assert info["training"]["skip_no_success"] is True
+    # A resumed run keeps the setting it started with.
+    more = train([train_data], out=out, val=[val_data], epochs=2, batch_size=2, config=TINY, progress=False,
+                 resume=True)
+    assert more["train_samples"] == sum(train_flags)
+    assert load_checkpoint(out, device="cpu")[1]["training"]["skip_no_success"] is True
+    # The default keeps every sample.
+    plain = train([train_data], out=tmp_path / "plain.pt", val=[val_data], epochs=1, batch_size=2, config=TINY,
+                  progress=False)
+    assert plain["train_samples"] == len(train_flags) and "skipped_no_success" not in plain
+    assert plain["calibration"]["frontiers"] == 2 * len(val_flags)
+
+
+def test_skip_no_success_with_nothing_left_is_a_user_error(tmp_path):
+    rng = np.random.default_rng(13)
+    data = write_dataset(tmp_path / "d.zarr", [make_sample(rng, 8, 10, False) for _ in range(3)])
+    with pytest.raises(NavkitError, match="none of the 3 training samples"):
+        train([data], out=tmp_path / "m.pt", epochs=1, config=TINY, progress=False, skip_no_success=True)
+    path = save_checkpoint(tmp_path / "c.pt", FrontierUNet(TINY))
+    with pytest.raises(NavkitError, match="none of the 3 validation samples"):
+        calibrate_checkpoint(path, [data], skip_no_success=True)
+    assert not (tmp_path / "m.pt").exists()
+
+
+def test_calibrate_command_skip_no_success_fits_on_the_kept_frontiers(tmp_path):
+    from click.testing import CliRunner
+
+    from navkit.cli.main import cli
+
+    rng = np.random.default_rng(14)
+    samples = [make_sample(rng, 8, 10, s) for s in (True, False, False, True)]
+    data = write_dataset(tmp_path / "d.zarr", samples)
+    path = save_checkpoint(tmp_path / "m.pt", FrontierUNet(TINY))
+    # Two positive frontiers and nothing else: too few to fit, said in one line, not a crash.
+    result = CliRunner().invoke(cli, ["calibrate", str(path), str(data), "--skip-no-success"])
+    assert result.exit_code == 0, result.output
+    assert "2 frontiers hold too few successes or failures" in result.output
+    report = load_checkpoint(path, device="cpu")[1]["metrics"]["calibration"]
+    assert report["frontiers"] == 2 and report["skip_no_success"] is True and report["scale"] == 1.0
+    # A negative strip in every sample: the kept two samples give 2 positives and 2 negatives.
+    for sample in samples:
+        sample["mask_ps"][-1, 1:4] = True
+        sample["occupancy"][-1, 1:4] = 2
+    data = write_dataset(tmp_path / "e.zarr", samples)
+    result = CliRunner().invoke(cli, ["calibrate", str(path), str(data), "--skip-no-success"])
+    assert result.exit_code == 0 and "fitted on 4 frontiers" in result.output, result.output

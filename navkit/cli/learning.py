@@ -55,10 +55,13 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
               help="DataLoader worker processes.")
 @click.option("--augment/--no-augment", default=True, show_default=True,
               help="Show each training sample under a random rotation / reflection of the grid.")
+@click.option("--skip-no-success", is_flag=True,
+              help="Leave out samples in which no frontier leads to the goal (it is already in known space, "
+                   "where LSP never asks the network).")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
-def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment, output,
-                  overwrite):
+def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment,
+                  skip_no_success, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -81,8 +84,10 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
         torch.set_num_threads(threads)
     metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
                     workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume,
-                    augment=augment, init=init)
+                    augment=augment, init=init, skip_no_success=skip_no_success)
     click.echo(f"wrote {output}")
+    if (metrics or {}).get("skipped_no_success") is not None:
+        click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")
     final = (metrics or {}).get("final") or {}
     shown = {k: v for k, v in final.items() if isinstance(v, float)}
     if shown:
@@ -93,8 +98,11 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
 @click.argument("model", type=click.Path(exists=True, dir_okay=False))
 @click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
 @output_opt("Calibrated checkpoint (default: rewrite MODEL in place).", required=False)
+@click.option("--skip-no-success", is_flag=True,
+              help="Leave out samples in which no frontier leads to the goal (it is already in known space, "
+                   "where LSP never asks the network).")
 @overwrite_opt
-def calibrate_command(model, val, output, overwrite):
+def calibrate_command(model, val, output, skip_no_success, overwrite):
     """Fit a model's P_S calibration (Platt scaling) on validation datasets VAL.
 
     Fit on held-out data, not the training data. navkit train does this after its last epoch; use this for a checkpoint trained without it
@@ -106,9 +114,15 @@ def calibrate_command(model, val, output, overwrite):
     """
     from navkit.train import calibrate_checkpoint
 
-    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite)
-    click.echo(f"wrote {output or model}: P_S' = sigmoid({report['scale']:.3f} logit(P_S) + {report['bias']:.3f}) "
-               f"fitted on {report['frontiers']} frontiers; NLL {report['nll_before']:.4f} -> {report['nll_after']:.4f}")
+    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite, skip_no_success=skip_no_success)
+    if report.get("nll_before") is None:
+        # fit_calibration needs two positive and two negative frontiers; with fewer it keeps the identity.
+        click.echo(f"wrote {output or model}: {report['frontiers']} frontiers hold too few successes or failures "
+                   "to fit; P_S is left uncalibrated")
+    else:
+        click.echo(f"wrote {output or model}: P_S' = sigmoid({report['scale']:.3f} logit(P_S) + {report['bias']:.3f}) "
+                   f"fitted on {report['frontiers']} frontiers; NLL {report['nll_before']:.4f} -> "
+                   f"{report['nll_after']:.4f}")
     for name in ("raw", "calibrated"):
         click.echo(f"  {name}: P_S bin, frontiers, mean P_S, observed success rate")
         for row in report[f"reliability_{name}"]:
