@@ -65,7 +65,9 @@ from navkit.model import (
     frontier_means,
     load_checkpoint,
     save_checkpoint,
+    SYMMETRY_COUNTS,
     select_device,
+    symmetric_forward,
 )
 
 #: Arrays every dataset artifact must hold (docs/artifacts.md, section 8).
@@ -342,7 +344,8 @@ def frontier_metrics(frontiers: dict) -> dict:
 def evaluate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None = None) -> dict:
     """Validation loss and per-frontier metrics of ``model`` over ``loader``'s batches.
 
-    The metrics are of the raw network (no :class:`~navkit.model.Calibration`). When
+    The metrics are of the raw network (no :class:`~navkit.model.Calibration`), averaged over
+    ``model.symmetries`` grid symmetries (:func:`~navkit.model.symmetric_forward`). When
     ``frontiers`` is a dict it receives the per-frontier arrays of
     :func:`batch_frontier_predictions`, concatenated.
     """
@@ -353,7 +356,7 @@ def evaluate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None
     losses, weights, parts = [], [], []
     with torch.no_grad():
         for batch in loader:
-            output = model(batch["inputs"].to(device))
+            output = symmetric_forward(model, batch["inputs"].to(device), model.symmetries)
             loss, _ = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
                                   distance_scale=config.distance_scale)
             losses.append(float(loss))
@@ -394,11 +397,13 @@ def calibrate(model: FrontierUNet, loader, *, device=None) -> dict:
 
 
 def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite: bool = False,
-                         device=None, skip_no_success: bool = False) -> dict:
+                         device=None, skip_no_success: bool = False, symmetries: int | None = None) -> dict:
     """Fit the P_S calibration of the checkpoint at ``path`` on the dataset artifacts ``val``
     (with ``skip_no_success``, only on their samples in which a frontier leads to the goal, see
     :class:`FrontierDataset`) and write the checkpoint (everything else unchanged) to ``out``
-    (default: in place). Returns :func:`calibration_report`."""
+    (default: in place). ``symmetries`` (1, 4 or 8; default: the checkpoint's) sets how many grid
+    symmetries the model averages its predictions over, and the calibration is fitted on those
+    averaged predictions. Returns :func:`calibration_report`."""
     path = Path(path)
     out = Path(out) if out is not None else path
     if out != path and out.exists() and not overwrite:
@@ -406,7 +411,11 @@ def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite:
     val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
     if not val_paths:
         raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
+    if symmetries is not None and symmetries not in SYMMETRY_COUNTS:
+        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
     model, _ = load_checkpoint(path, device=device)
+    if symmetries is not None:
+        model.symmetries = int(symmetries)
     val_set = FrontierDataset(val_paths, resolution=model.config.resolution, skip_no_success=skip_no_success)
     if len(val_set) == 0:
         if val_set.skipped:
@@ -417,8 +426,10 @@ def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite:
                                       shuffle=False), device=device)
     report["val"] = [str(p) for p in val_paths]
     report["skip_no_success"] = bool(skip_no_success)
+    report["symmetries"] = int(model.symmetries)
     payload = torch.load(path, map_location="cpu", weights_only=True)
     payload["calibration"] = model.calibration.to_dict()
+    payload["symmetries"] = int(model.symmetries)
     payload.setdefault("metrics", {})["calibration"] = _json_safe(report)
     with atomic_path(out, overwrite=True) as tmp:
         torch.save(payload, tmp)
@@ -503,7 +514,8 @@ def _loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
 def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: float = 1e-3, lr_step: int = 2,
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
-          device=None, augment: bool = True, init=None, skip_no_success: bool = False) -> dict:
+          device=None, augment: bool = True, init=None, skip_no_success: bool = False,
+          symmetries: int = 1) -> dict:
     """Train a :class:`FrontierUNet` and write its checkpoint to ``out``.
 
     Parameters
@@ -544,6 +556,12 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         Train, validate and calibrate only on samples in which some frontier leads to the goal
         (:class:`FrontierDataset`); the states where LSP asks the network. Recorded in
         ``training.skip_no_success``; a resumed run keeps the setting it started with.
+    symmetries : int
+        The grid symmetries (1, 4 or 8) the finished model averages its predictions over
+        (:func:`navkit.model.symmetric_forward`), saved with it. The per-epoch validation is of
+        the plain network; the P_S calibration after the last epoch is fitted on the averaged
+        predictions, in one more validation pass when ``symmetries`` > 1. Recorded in
+        ``training.symmetries``; a resumed run keeps the setting it started with.
 
     Returns
     -------
@@ -565,6 +583,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             raise NavkitError(f"{name} must be >= 1, got {value}")
     if not lr > 0:
         raise NavkitError(f"lr must be > 0, got {lr}")
+    if symmetries not in SYMMETRY_COUNTS:
+        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
     out = Path(out)
     device = select_device(device)
 
@@ -583,6 +603,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         # Continue as the run began (checkpoints from before augmentation trained without it).
         augment = bool((previous.get("training") or {}).get("augment", False))
         skip_no_success = bool((previous.get("training") or {}).get("skip_no_success", False))
+        symmetries = int((previous.get("training") or {}).get("symmetries", 1))
     else:
         if out.exists() and not overwrite:
             raise NavkitError(f"{out} already exists; pass resume to continue it or overwrite to replace it")
@@ -620,6 +641,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     # Channels-last (NHWC) weights run this U-Net's CPU training step faster than NCHW (343
     # against 420 ms for a batch of 8 paper maps on 2 cores); the same arithmetic up to rounding.
     model = model.to(memory_format=torch.channels_last)
+    model.symmetries = 1  # validate the plain network each epoch; the setting is applied at the end
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=lr_step, gamma=lr_gamma)
     history: list[dict] = []
@@ -637,7 +659,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
-                "skip_no_success": bool(skip_no_success)}
+                "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries)}
     if init is not None:
         training["init"] = describe_input(init)
     elif previous is not None and (previous.get("training") or {}).get("init"):
@@ -690,9 +712,14 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                        for key, value in evaluate(model, val_loader, device=device, frontiers=frontiers).items()})
         history.append(record)
         if epoch + 1 == epochs:
-            # Post-hoc P_S calibration, fitted on this last validation pass's frontiers.
-            model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
-            calibration = _json_safe(calibration_report(frontiers, model.calibration))
+            # Post-hoc P_S calibration, fitted on this last validation pass's frontiers (or on
+            # one more pass averaged over the symmetries the model will predict with).
+            if symmetries > 1:
+                model.symmetries = symmetries
+                calibration = _json_safe(calibrate(model, val_loader, device=device))
+            else:
+                model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
+                calibration = _json_safe(calibration_report(frontiers, model.calibration))
         save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=summary(),
                         optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),
                         epoch=epoch + 1, overwrite=True)
@@ -703,6 +730,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         plot_curves(history, curves_path(out))
         if calibration is None:
             # A resumed run with no epoch left to train: calibrate on one validation pass.
+            model.symmetries = symmetries
             calibration = _json_safe(calibrate(model, val_loader, device=device))
             save_checkpoint(out, model, config=config, training=training, datasets=seen, metrics=summary(),
                             optimizer_state=optimizer.state_dict(), scheduler_state=scheduler.state_dict(),

@@ -381,3 +381,89 @@ def test_incremental_encoder_matches_a_fresh_encoding_step_after_step():
     with pytest.raises(NavkitError, match="one map at a time"):
         encode_inputs(np.stack([other, other]), np.stack([other, other]), np.zeros((2, 2, 16, 20), np.float32),
                       config=config, encoder=encoder)
+
+
+# --------------------------------------------------------------------------- test-time symmetries
+
+
+def _goal_sample(rng, rows, cols):
+    occupancy, semantic = random_map(rng, rows, cols)
+    id_map = np.zeros((rows, cols), dtype=np.int32)
+    id_map[2, 3:9] = 1
+    id_map[5:12, cols - 3] = 2
+    id_map[rows - 1, 0:3] = 3
+    goal = np.zeros((2, rows, cols), dtype=np.float32)
+    goal[:, id_map > 0] = rng.normal(size=(2, int((id_map > 0).sum()))) * 5
+    return {"occupancy": occupancy, "semantic": semantic, "goal_map": goal, "ids": id_map}
+
+
+@pytest.mark.parametrize("k", range(8))
+def test_transform_input_moves_the_encoding_as_dihedral_moves_the_maps(k):
+    from navkit.model import transform_input
+    from navkit.train import dihedral
+
+    rng = np.random.default_rng(k)
+    sample = _goal_sample(rng, 16, 24)  # multiples of downsample: coarse cells map to coarse cells
+    moved = dihedral(sample, k)
+    expected = encode_inputs(moved["occupancy"], moved["semantic"], moved["goal_map"], config=TINY,
+                             frontier_mask=moved["ids"] > 0)
+    x = encode_inputs(sample["occupancy"], sample["semantic"], sample["goal_map"], config=TINY,
+                      frontier_mask=sample["ids"] > 0)
+    torch.testing.assert_close(transform_input(x, k), expected)
+
+
+def test_symmetric_forward_is_the_plain_network_at_one_and_equivariant_at_eight():
+    from navkit.model import symmetric_forward, transform_input, untransform_output
+
+    model = tiny_model(seed=5)
+    x = torch.rand(2, INPUT_CHANNELS, 8, 12)  # coarse sides multiples of 2**depth: no padding
+    with torch.no_grad():
+        torch.testing.assert_close(symmetric_forward(model, x, 1), model(x))
+        base = symmetric_forward(model, x, 8)
+        # By hand: the mean of the eight outputs, each moved back to x's cells.
+        by_hand = sum(untransform_output(model(transform_input(x, k)), k) for k in range(8)) / 8
+        torch.testing.assert_close(base, by_hand)
+        assert not torch.allclose(base, model(x), atol=1e-4)  # the plain network is not symmetric
+        for k in range(8):
+            torch.testing.assert_close(untransform_output(symmetric_forward(model, transform_input(x, k), 8), k), base,
+                                       atol=1e-5, rtol=1e-5)
+        flips = symmetric_forward(model, x, 4)
+        for k in range(4):
+            torch.testing.assert_close(untransform_output(symmetric_forward(model, transform_input(x, k), 4), k), flips,
+                                       atol=1e-5, rtol=1e-5)
+    with pytest.raises(NavkitError, match="symmetries must be one of 1, 4, 8"):
+        symmetric_forward(model, x, 3)
+
+
+def test_predictions_over_eight_symmetries_do_not_depend_on_the_maps_orientation(tmp_path):
+    from navkit.train import dihedral
+
+    rng = np.random.default_rng(9)
+    sample = _goal_sample(rng, 16, 24)  # coarse 8 x 12: no padding to break the symmetry
+    model = tiny_model(seed=6)
+    ids = [1, 2, 3]
+
+    def predict(s):
+        return predict_frontiers(model, s["occupancy"], s["semantic"], s["goal_map"], s["ids"], ids)
+
+    plain = [predict(dihedral(sample, k)) for k in range(8)]
+    assert not np.allclose(plain[0][0], plain[5][0], atol=1e-4)
+    model.symmetries = 8
+    reference = predict(sample)
+    for k in range(1, 8):
+        for a, b in zip(predict(dihedral(sample, k)), reference):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    # The setting travels with the checkpoint; older ones (no key) read as the plain network.
+    path = save_checkpoint(tmp_path / "m.pt", model)
+    loaded, _ = load_checkpoint(path, device="cpu")
+    assert loaded.symmetries == 8
+    np.testing.assert_allclose(predict_frontiers(loaded, sample["occupancy"], sample["semantic"], sample["goal_map"],
+                                                 sample["ids"], ids)[0], reference[0], rtol=1e-6)
+    payload = torch.load(path, weights_only=True)
+    del payload["symmetries"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt", device="cpu")[0].symmetries == 1
+    payload["symmetries"] = 5
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(NavkitError, match="mismatched"):
+        load_checkpoint(tmp_path / "bad.pt", device="cpu")

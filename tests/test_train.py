@@ -522,3 +522,35 @@ def test_calibrate_command_skip_no_success_fits_on_the_kept_frontiers(tmp_path):
     data = write_dataset(tmp_path / "e.zarr", samples)
     result = CliRunner().invoke(cli, ["calibrate", str(path), str(data), "--skip-no-success"])
     assert result.exit_code == 0 and "fitted on 4 frontiers" in result.output, result.output
+
+
+def test_training_with_symmetries_calibrates_on_the_averaged_predictions(tmp_path):
+    train_data = tiny_dataset(tmp_path / "t.zarr", 6, seed=21)
+    val_data = tiny_dataset(tmp_path / "v.zarr", 6, seed=22)
+    out = tmp_path / "model.pt"
+    metrics = train([train_data], out=out, val=[val_data], epochs=4, batch_size=3, config=TINY, progress=False,
+                    symmetries=8)
+    model, info = load_checkpoint(out, device="cpu")
+    assert model.symmetries == 8 and info["training"]["symmetries"] == 8
+    report = metrics["calibration"]
+    # Independently: the averaged raw P_S of the validation frontiers refit to the same numbers,
+    # and the plain network's fit to others.
+    loader = DataLoader(FrontierDataset([val_data]), batch_size=3, collate_fn=lambda s: collate_samples(s, config=TINY))
+    model.calibration = Calibration()
+    fits = {}
+    for symmetries in (8, 1):
+        frontiers = {}
+        model.symmetries = symmetries
+        evaluate(model, loader, frontiers=frontiers)
+        fits[symmetries] = fit_calibration(frontiers["ps"], frontiers["ps_label"])
+    assert fits[8].scale == pytest.approx(report["scale"], rel=1e-4)
+    assert fits[8].bias == pytest.approx(report["bias"], rel=1e-4, abs=1e-6)
+    assert (fits[1].scale, fits[1].bias) != pytest.approx((report["scale"], report["bias"]), rel=1e-3)
+    assert report["frontiers"] == metrics["history"][-1]["val_frontiers"]
+    # calibrate_checkpoint changes the setting only when asked.
+    again = calibrate_checkpoint(out, [val_data], out=tmp_path / "same.pt")
+    assert again["symmetries"] == 8 and load_checkpoint(tmp_path / "same.pt", device="cpu")[0].symmetries == 8
+    four = calibrate_checkpoint(out, [val_data], out=tmp_path / "four.pt", symmetries=4)
+    assert four["symmetries"] == 4 and load_checkpoint(tmp_path / "four.pt", device="cpu")[0].symmetries == 4
+    with pytest.raises(NavkitError, match="symmetries must be one of"):
+        train([train_data], out=tmp_path / "x.pt", epochs=1, config=TINY, progress=False, symmetries=2)

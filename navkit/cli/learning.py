@@ -58,10 +58,13 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 @click.option("--skip-no-success", is_flag=True,
               help="Leave out samples in which no frontier leads to the goal (it is already in known space, "
                    "where LSP never asks the network).")
+@click.option("--symmetries", type=click.Choice(["1", "4", "8"]), default="1", show_default=True,
+              help="Grid symmetries (rotations / reflections) the model averages each prediction over, "
+                   "saved with it (8: 8 forward passes a step); the calibration is fitted on the averaged predictions.")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
 def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment,
-                  skip_no_success, output, overwrite):
+                  skip_no_success, symmetries, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -84,7 +87,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
         torch.set_num_threads(threads)
     metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
                     workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume,
-                    augment=augment, init=init, skip_no_success=skip_no_success)
+                    augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries))
     click.echo(f"wrote {output}")
     if (metrics or {}).get("skipped_no_success") is not None:
         click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")
@@ -101,8 +104,11 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
 @click.option("--skip-no-success", is_flag=True,
               help="Leave out samples in which no frontier leads to the goal (it is already in known space, "
                    "where LSP never asks the network).")
+@click.option("--symmetries", type=click.Choice(["1", "4", "8"]), default=None,
+              help="Grid symmetries (rotations / reflections) the model averages each prediction over, "
+                   "saved with it (default: the model's own setting); the calibration is fitted on the averaged predictions.")
 @overwrite_opt
-def calibrate_command(model, val, output, skip_no_success, overwrite):
+def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite):
     """Fit a model's P_S calibration (Platt scaling) on validation datasets VAL.
 
     Fit on held-out data, not the training data. navkit train does this after its last epoch; use this for a checkpoint trained without it
@@ -114,7 +120,8 @@ def calibrate_command(model, val, output, skip_no_success, overwrite):
     """
     from navkit.train import calibrate_checkpoint
 
-    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite, skip_no_success=skip_no_success)
+    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite, skip_no_success=skip_no_success,
+                                  symmetries=None if symmetries is None else int(symmetries))
     if report.get("nll_before") is None:
         # fit_calibration needs two positive and two negative frontiers; with fewer it keeps the identity.
         click.echo(f"wrote {output or model}: {report['frontiers']} frontiers hold too few successes or failures "
