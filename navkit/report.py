@@ -103,7 +103,9 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list
 
         info = checkpoint_info(model)
         samples = (info.get("metrics") or {}).get("train_samples", "?")
-        note = f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs)."
+        averaged = (f"; each prediction averaged over {info['symmetries']} grid symmetries"
+                    if info.get("symmetries", 1) > 1 else "")
+        note = f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs{averaged})."
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))
