@@ -37,11 +37,18 @@ class EvalConfig:
     video: bool = False
     depth_noise: float = 0.0
     initial_scan: bool = True
+    #: lsp-truth only: the estimates taken from the labeller (some of ps, rs, re), the rest from
+    #: ``model``; None: all three.
+    truth: tuple[str, ...] | None = None
 
     def comparable(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
         data = asdict(self)
         data.pop("video")
+        if self.truth is None:
+            data.pop("truth")  # as runs recorded it before partial truth existed
+        else:
+            data["truth"] = list(self.truth)
         return data
 
 
@@ -66,13 +73,14 @@ def _init_worker(config: EvalConfig, threads: int | None = None):
     _WORKER["config"] = config
     _WORKER["scenes"] = {}
     model = None
-    if config.planner == "lsp":
+    if config.model is not None:
         from navkit.model import load_checkpoint
 
         model, _ = load_checkpoint(config.model)
     from navkit.planners import make_planner
 
-    _WORKER["planner"] = make_planner(config.planner, model=model)
+    options = {"truth": config.truth} if config.truth is not None else {}
+    _WORKER["planner"] = make_planner(config.planner, model=model, **options)
 
 
 def _scene(scene_id):
@@ -241,6 +249,16 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
     from navkit.metrics import summarize
 
     out_dir = Path(out_dir)
+    if config.truth is not None:
+        from navkit.planners import TRUTH_HEADS
+
+        if config.planner != "lsp-truth":
+            raise NavkitError(f"only the lsp-truth planner takes true estimates, not {config.planner}")
+        if not config.truth or any(head not in TRUTH_HEADS for head in config.truth):
+            raise NavkitError(f"true estimates must be some of {', '.join(TRUTH_HEADS)}, got {list(config.truth)}")
+        if set(config.truth) != set(TRUTH_HEADS) and config.model is None:
+            raise NavkitError("the lsp-truth planner takes the estimates that are not true from a model; "
+                              "pass one")
     episodes = read_episodes(config.episodes, validate=False)
     if limit is not None:
         episodes = episodes[:limit]
@@ -287,6 +305,8 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
     rows = sorted((r for r in read_rows(rows_path) if f"{r.get('scene_id')}::{r.get('episode_id')}" in keys),
                   key=lambda r: r.get("index", 0))
     summary = summarize(rows)
+    if config.truth is not None:
+        summary["truth"] = list(config.truth)
     summary.update({"planner": config.planner, "map": "known" if config.planner == "known" else
                     ("oracle" if config.oracle_map else "built"),
                     "invalid": [{"episode_id": r["episode_id"], "scene_id": r["scene_id"],
@@ -299,7 +319,8 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
 
 def format_summary(summary: dict) -> str:
     """The printed table: Success, SPL, SoftSPL in percent with 95 % intervals."""
-    lines = [f"{summary['planner']} ({summary['map']} map): {summary['num_valid']} valid episodes, "
+    truth = f" with true {', '.join(summary['truth'])}" if summary.get("truth") else ""
+    lines = [f"{summary['planner']}{truth} ({summary['map']} map): {summary['num_valid']} valid episodes, "
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
     for name in ("success", "spl", "softspl"):

@@ -275,16 +275,34 @@ class LSPPlanner:
         return cell, False
 
 
+#: The frontier properties LSP estimates, as :class:`TruthLSPPlanner` names them.
+TRUTH_HEADS = ("ps", "rs", "re")
+
+
 class TruthLSPPlanner(LSPPlanner):
     """LSP with the labeller's ground-truth P_S, R_S and R_E (:mod:`navkit.labels`) in place of
     the network: how well the planner does with perfect estimates. A diagnostic that separates
     the planner's share of LSP's cost from the model's, not a navigation method (it reads the
-    ground-truth map, as the labels do)."""
+    ground-truth map, as the labels do).
+
+    ``truth`` names the properties taken from the labeller (default all of :data:`TRUTH_HEADS`);
+    the others come from ``model``, which is then required. That says which of the network's
+    estimates costs LSP the most. A true R_S exists only for a frontier whose true P_S is 1 and
+    a true R_E only where it is 0; where the true one is missing the model's is used.
+    """
 
     name = "lsp-truth"
 
-    def __init__(self, **options):
-        super().__init__(model=None, **options)
+    def __init__(self, *, model=None, truth=TRUTH_HEADS, **options):
+        truth = tuple(dict.fromkeys(truth))
+        unknown = [head for head in truth if head not in TRUTH_HEADS]
+        if unknown or not truth:
+            raise NavkitError(f"truth must name some of {', '.join(TRUTH_HEADS)}, got {', '.join(truth) or 'none'}")
+        if model is None and set(truth) != set(TRUTH_HEADS):
+            raise NavkitError(f"the lsp-truth planner takes {', '.join(h for h in TRUTH_HEADS if h not in truth)} "
+                              "from a model when not all are true: pass --model model.pt")
+        super().__init__(model=model, **options)
+        self.truth = tuple(head for head in TRUTH_HEADS if head in truth)
         self._gt = None  # the scene the labeller was built for (built once per scene)
         self._labeller = None
 
@@ -301,8 +319,14 @@ class TruthLSPPlanner(LSPPlanner):
     def predict(self, context, frontiers, goal_map, id_map, ids):
         goal_cell = tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz))
         labels = self._labeller.label(context.occupancy != 0, frontiers, goal_cell, only_reachable=False)
-        # R_S exists only where P_S = 1 and R_E only where P_S = 0; the other is never weighed.
-        return labels.ps.copy(), np.nan_to_num(labels.rs), np.nan_to_num(labels.re)
+        if len(self.truth) == len(TRUTH_HEADS):
+            # R_S exists only where P_S = 1 and R_E only where P_S = 0; the other is never weighed.
+            return labels.ps.copy(), np.nan_to_num(labels.rs), np.nan_to_num(labels.re)
+        estimates = dict(zip(TRUTH_HEADS, super().predict(context, frontiers, goal_map, id_map, ids)))
+        true = {"ps": labels.ps, "rs": labels.rs, "re": labels.re}
+        for head in self.truth:
+            estimates[head] = np.where(np.isfinite(true[head]), true[head], estimates[head])
+        return estimates["ps"], estimates["rs"], estimates["re"]
 
 
 def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
@@ -542,10 +566,10 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
             raise NavkitError("the lsp planner needs a model: pass --model model.pt")
         return LSPPlanner(model, **options)
     if name == "lsp-truth":
-        return TruthLSPPlanner(**options)
+        return TruthLSPPlanner(model=model, **options)
     raise NavkitError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
 
 
-__all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "TruthLSPPlanner",
+__all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "TruthLSPPlanner", "TRUTH_HEADS",
            "KnownMapPlanner",
            "make_planner", "PLANNERS"]

@@ -24,12 +24,23 @@ ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet"
              ("lsp-truth", "built"): "LSP, true P_S/R_S/R_E", ("lsp-truth", "oracle"): "LSP*, true P_S/R_S/R_E"}
 
 
+HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
+
+
+def _row_name(summary: dict) -> str:
+    if summary.get("truth"):  # lsp-truth with some estimates from the model: "LSP, true P_S"
+        star = "*" if summary["map"] == "oracle" else ""
+        return f"LSP{star}, true {'/'.join(HEAD_NAMES.get(h, h) for h in summary['truth'])}"
+    return ROW_NAMES.get((summary["planner"], summary["map"]), summary["planner"])
+
+
 def table_rows(summaries: list[dict]) -> list[dict]:
     rows = []
     for summary in summaries:
-        row = {"planner": summary["planner"], "map": summary["map"],
-               "name": ROW_NAMES.get((summary["planner"], summary["map"]), summary["planner"]),
+        row = {"planner": summary["planner"], "map": summary["map"], "name": _row_name(summary),
                "episodes": summary["num_valid"], "invalid": summary["num_invalid"]}
+        if summary.get("truth"):
+            row["truth"] = list(summary["truth"])
         for metric in ("success", "spl", "softspl"):
             entry = summary.get(metric) or {}
             row[metric] = entry.get("mean")

@@ -210,3 +210,34 @@ def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tm
     # Another configuration is replaced too.
     evaluate(replace(ours, max_steps=59), out, limit=1, replace_stale=True, progress=False)
     assert read_json(out / "run.json")["config"]["max_steps"] == 59
+
+
+def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp_path):
+    from click.testing import CliRunner
+
+    from navkit.cli.main import cli
+    from navkit.evaluate import format_summary
+    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+    assert "truth" not in config.comparable()  # runs recorded before partial truth still resume
+    model = save_checkpoint(tmp_path / "model.pt", FrontierUNet(ModelConfig(base_channels=4, depth=2)))
+    partial = replace(config, planner="lsp-truth", truth=("ps",), model=str(model))
+    out = tmp_path / "run"
+    summary = evaluate(partial, out, progress=False)
+    assert summary["truth"] == ["ps"] and summary["planner"] == "lsp-truth"
+    assert summary["num_valid"] == len(VALID)
+    assert read_json(out / "run.json")["config"]["truth"] == ["ps"]
+    assert "lsp-truth with true ps (built map)" in format_summary(summary)
+    rows = read_rows(out / "episodes.jsonl")
+    assert all(r.get("planning_ms") for r in rows if r.get("valid"))
+    # The same run with all three true is another configuration.
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate(replace(partial, truth=None, model=None), out, progress=False)
+    with pytest.raises(NavkitError, match="only the lsp-truth planner takes true estimates"):
+        evaluate(replace(config, truth=("ps",)), tmp_path / "x", progress=False)
+    with pytest.raises(NavkitError, match="from a model"):
+        evaluate(replace(partial, model=None), tmp_path / "y", progress=False)
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--true", "ps", "--scenes-dir",
+                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and "only the lsp-truth planner takes true estimates" in result.output

@@ -56,7 +56,12 @@ def test_table_has_every_row_with_metrics_in_range(smoke):
     rows = json.loads((smoke / "results" / "table1.json").read_text())
     kinds = {(row["planner"], row["map"]) for row in rows}
     assert kinds == {("optimistic", "built"), ("optimistic", "oracle"), ("lsp", "built"), ("lsp", "oracle"),
-                     ("known", "known")}
+                     ("known", "known"), ("lsp-truth", "built")}
+    # The lsp-truth run takes P_S from the labeller and R_S / R_E from the pipeline's model.
+    partial = next(row for row in rows if row["planner"] == "lsp-truth")
+    assert partial["name"] == "LSP, true P_S" and partial["truth"] == ["ps"]
+    run = json.loads((smoke / "results" / "lsp-true-ps" / "run.json").read_text())
+    assert run["config"]["truth"] == ["ps"] and run["config"]["model"].endswith("model.pt")
     for row in rows:
         assert row["episodes"] == 2
         for metric in ("success", "spl", "softspl"):

@@ -616,3 +616,57 @@ def test_lsp_crosses_unknown_cells_to_a_frontier_reached_only_over_them(monkeypa
     assert decision.unknown_is_free is True
     assert not _reaches(occupancy, decision.target_xz)
     assert _reaches(occupancy, decision.target_xz, unknown_is_free=True)
+
+
+@pytest.mark.parametrize("truth", [("ps",), ("rs", "re")])
+def test_lsp_truth_with_some_estimates_from_the_model(scene_and_renderer, monkeypatch, truth):
+    """The named estimates are the labeller's (where it has one), the others the model's."""
+    from navkit.closedloop import LoopOptions, run_episode
+    from navkit.planners import TruthLSPPlanner
+
+    model_values = {"ps": 0.3, "rs": 7.25, "re": 3.5}  # values the labeller never gives
+
+    def constant(model, occupancy, semantic, goal_map, frontier_id_map, frontier_ids, **kwargs):
+        n = len(frontier_ids)
+        return tuple(np.full(n, model_values[head]) for head in ("ps", "rs", "re"))
+
+    monkeypatch.setattr(model_module, "predict_frontiers", constant)
+    scene, renderer = scene_and_renderer
+    planner = make_planner("lsp-truth", model=object(), truth=truth)
+    full = TruthLSPPlanner()
+    full.reset(gt=scene.gt)
+    seen = []
+    original = planner.predict
+
+    def recording(context, frontiers, goal_map, id_map, ids):
+        got = original(context, frontiers, goal_map, id_map, ids)
+        labels = full._labeller.label(context.occupancy != 0, frontiers,
+                                      tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz)),
+                                      only_reachable=False)
+        seen.append((got, labels))
+        return got
+
+    planner.predict = recording
+    episode = {"episode_id": "part", "scene_id": "small", "start_position": [4.6, 0.0, 4.0],
+               "start_rotation": [0.0, 0.0, 0.0, 1.0], "goals": [{"position": [1.5, 0.0, 1.5], "radius": 0.2}]}
+    row, _ = run_episode(scene, renderer, episode, planner, LoopOptions(max_steps=150, initial_scan=True))
+    assert row["success"] == 1.0 and seen
+    for (ps, rs, re), labels in seen:
+        true = {"ps": labels.ps, "rs": labels.rs, "re": labels.re}
+        for head, got in (("ps", ps), ("rs", rs), ("re", re)):
+            if head in truth:
+                has = np.isfinite(true[head])
+                np.testing.assert_array_equal(got[has], true[head][has])
+                assert np.all(got[~has] == model_values[head])
+            else:
+                assert np.all(got == model_values[head])
+    # Both kinds of frontier turned up, so each branch above was checked.
+    assert any((labels.ps == 1).any() for _, labels in seen) and any((labels.ps == 0).any() for _, labels in seen)
+
+
+def test_lsp_truth_needs_a_model_for_the_estimates_it_does_not_take_true():
+    with pytest.raises(NavkitError, match="pass --model"):
+        make_planner("lsp-truth", truth=("ps",))
+    with pytest.raises(NavkitError, match="truth must name some of ps, rs, re"):
+        make_planner("lsp-truth", model=object(), truth=("pq",))
+    assert make_planner("lsp-truth", truth=("re", "ps", "rs")).truth == ("ps", "rs", "re")

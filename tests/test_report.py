@@ -30,3 +30,16 @@ def test_report_orders_rows_and_says_how_the_model_predicts(tmp_path, symmetries
     assert "trained on 123 samples for 2 epochs" in table
     assert ("averaged over 8 grid symmetries" in table) == (symmetries == 8)
     assert json.loads((tmp_path / "out" / "table1.json").read_text()) == rows
+
+
+def test_rows_of_lsp_with_some_true_estimates_are_named_by_them(tmp_path):
+    full = _summary(tmp_path / "a" / "summary.json", "lsp-truth", "built", 95.0)
+    ps = json.loads(_summary(tmp_path / "b" / "summary.json", "lsp-truth", "oracle", 94.0).read_text())
+    ps["truth"] = ["ps"]
+    (tmp_path / "b" / "summary.json").write_text(json.dumps(ps))
+    distances = json.loads(_summary(tmp_path / "c" / "summary.json", "lsp-truth", "built", 89.0).read_text())
+    distances["truth"] = ["rs", "re"]
+    (tmp_path / "c" / "summary.json").write_text(json.dumps(distances))
+    rows = write_report([tmp_path / "c" / "summary.json", tmp_path / "b" / "summary.json", full], tmp_path / "out")
+    assert [row["name"] for row in rows] == ["LSP, true P_S/R_S/R_E", "LSP, true R_S/R_E", "LSP*, true P_S"]
+    assert rows[1]["truth"] == ["rs", "re"] and "truth" not in rows[0]

@@ -71,6 +71,9 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, outpu
 @click.option("--oracle-map", is_flag=True, help="Map with ground-truth occupancy on observed cells (the paper's *).")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
               help="LSP model checkpoint (default: the model shipped with navkit).")
+@click.option("--true", "truth", type=click.Choice(["ps", "rs", "re"]), multiple=True,
+              help="lsp-truth only: take just this estimate from the labeller (repeat for more) and the others "
+                   "from --model, to see which of the model's estimates costs LSP most (default: all three true).")
 @click.option("--scenes-dir", type=click.Path(exists=True, file_okay=False), required=True,
               help="Folder holding the scene directories the episodes name.")
 @click.option("--episodes", "episodes_path", type=click.Path(exists=True, dir_okay=False), required=True,
@@ -88,28 +91,39 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, seed, outpu
 @click.option("--replace-stale", is_flag=True,
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
-def eval_command(planner, oracle_map, model, scenes_dir, episodes_path, limit, max_steps, depth_noise, initial_scan,
-                 video, workers, output, overwrite, replace_stale):
+def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
+                 initial_scan, video, workers, output, overwrite, replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b
     Example:
       navkit eval --planner optimistic --oracle-map --scenes-dir scenes \\
           --episodes test.json.gz -o results/optimistic-oracle --workers 2
+      navkit eval --planner lsp-truth --true ps --model model.pt --scenes-dir scenes \\
+          --episodes test.json.gz -o results/lsp-true-ps
     """
     from pathlib import Path
 
     from navkit.evaluate import EvalConfig, evaluate, format_summary
 
-    if planner == "lsp" and model is None:
+    from navkit.planners import TRUTH_HEADS
+
+    truth = tuple(head for head in TRUTH_HEADS if head in truth) or None
+    if truth is not None and planner != "lsp-truth":
+        raise click.BadParameter("only the lsp-truth planner takes true estimates", param_hint="'--true'")
+    if truth == TRUTH_HEADS:
+        truth = None  # all three: the plain lsp-truth run
+    partial = planner == "lsp-truth" and truth is not None
+    if (planner == "lsp" or partial) and model is None:
         from navkit.model import shipped_model_path
 
         model = shipped_model_path()
-    if planner != "lsp" and model is not None:
-        raise click.BadParameter("only the lsp planner uses a model", param_hint="'--model'")
+    if not (planner == "lsp" or partial) and model is not None:
+        raise click.BadParameter("only the lsp planner (and lsp-truth with --true) uses a model",
+                                 param_hint="'--model'")
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes_path)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
-                        depth_noise=depth_noise, initial_scan=initial_scan)
+                        depth_noise=depth_noise, initial_scan=initial_scan, truth=truth)
     summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite, replace_stale=replace_stale)
     click.echo(format_summary(summary))
 

@@ -17,3 +17,5 @@ runs:
   # Diagnostic: LSP with ground-truth frontier properties (what a perfect model would give).
   lsp-truth-built: {planner: lsp-truth, oracle_map: false}
   lsp-truth-oracle: {planner: lsp-truth, oracle_map: true}
+  # Diagnostic: true P_S with the model's R_S and R_E (which of the model's estimates costs LSP most).
+  lsp-true-ps-built: {planner: lsp-truth, oracle_map: false, truth: [ps]}

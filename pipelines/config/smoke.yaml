@@ -12,3 +12,4 @@ runs:
   lsp-built: {planner: lsp, oracle_map: false}
   lsp-oracle: {planner: lsp, oracle_map: true}
   known: {planner: known, oracle_map: true}
+  lsp-true-ps: {planner: lsp-truth, oracle_map: false, truth: [ps]}  # true P_S, the model's R_S / R_E
