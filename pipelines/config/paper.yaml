@@ -1,6 +1,7 @@
 # The paper's scale: 61 / 11 / 18 scenes, at least 20 test episodes per test scene.
 # On this project's 2-core machine: labels 1 h 42 min (-c 2), training about 45 min an epoch,
-# the seven evals over 360 episodes about 1.5 h. Every step resumes after an interruption.
+# the seven evals over 360 episodes about 1.5 h, the true-P_S diagnostic 44 min. Every step
+# resumes after an interruption.
 # It produced the shipped model and results/table1.*.
 out: out/paper
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
