@@ -250,15 +250,12 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
 
     out_dir = Path(out_dir)
     if config.truth is not None:
-        from navkit.planners import TRUTH_HEADS
+        # Checked here, not first in the workers that build the planner.
+        from navkit.planners import check_truth
 
         if config.planner != "lsp-truth":
             raise NavkitError(f"only the lsp-truth planner takes true estimates, not {config.planner}")
-        if not config.truth or any(head not in TRUTH_HEADS for head in config.truth):
-            raise NavkitError(f"true estimates must be some of {', '.join(TRUTH_HEADS)}, got {list(config.truth)}")
-        if set(config.truth) != set(TRUTH_HEADS) and config.model is None:
-            raise NavkitError("the lsp-truth planner takes the estimates that are not true from a model; "
-                              "pass one")
+        check_truth(tuple(config.truth), has_model=config.model is not None)
     episodes = read_episodes(config.episodes, validate=False)
     if limit is not None:
         episodes = episodes[:limit]

@@ -257,6 +257,13 @@ class FrontierUNet(nn.Module):
 SYMMETRY_COUNTS = (1, 4, 8)
 
 
+def check_symmetries(symmetries) -> int:
+    """``symmetries`` as an int, or a NavkitError when it is not one of :data:`SYMMETRY_COUNTS`."""
+    if symmetries not in SYMMETRY_COUNTS:
+        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
+    return int(symmetries)
+
+
 def transform_input(x: torch.Tensor, k: int) -> torch.Tensor:
     """Network input ``x`` (B, 46, h, w) under grid symmetry ``k`` (0..7), as
     :func:`navkit.train.dihedral` moves a sample: bit 4 transposes (swaps x and z), bit 2 flips
@@ -297,9 +304,7 @@ def symmetric_forward(network: nn.Module, x: torch.Tensor, symmetries: int = 1) 
     (``train --augment``), so each is a fair view of the same map; their mean is a small
     ensemble (on the paper configuration's validation frontiers it lowers the P_S NLL by
     about 5 %). Costs ``symmetries`` forward passes."""
-    if symmetries not in SYMMETRY_COUNTS:
-        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
-    if symmetries == 1:
+    if check_symmetries(symmetries) == 1:
         return network(x)
     total = None
     for k in range(symmetries):

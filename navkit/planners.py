@@ -279,6 +279,19 @@ class LSPPlanner:
 TRUTH_HEADS = ("ps", "rs", "re")
 
 
+def check_truth(truth, *, has_model: bool) -> tuple[str, ...]:
+    """The estimates ``truth`` names, in :data:`TRUTH_HEADS` order, or a NavkitError when it names
+    none, one that is not an estimate, or leaves some to a model there is not."""
+    unknown = [head for head in truth if head not in TRUTH_HEADS]
+    if unknown or not truth:
+        raise NavkitError(f"truth must name some of {', '.join(TRUTH_HEADS)}, got {', '.join(truth) or 'none'}")
+    truth = tuple(head for head in TRUTH_HEADS if head in truth)
+    if not has_model and truth != TRUTH_HEADS:
+        raise NavkitError(f"the lsp-truth planner takes {', '.join(h for h in TRUTH_HEADS if h not in truth)} "
+                          "from a model when not all are true: pass --model model.pt")
+    return truth
+
+
 class TruthLSPPlanner(LSPPlanner):
     """LSP with the labeller's ground-truth P_S, R_S and R_E (:mod:`navkit.labels`) in place of
     the network: how well the planner does with perfect estimates. A diagnostic that separates
@@ -294,15 +307,9 @@ class TruthLSPPlanner(LSPPlanner):
     name = "lsp-truth"
 
     def __init__(self, *, model=None, truth=TRUTH_HEADS, **options):
-        truth = tuple(dict.fromkeys(truth))
-        unknown = [head for head in truth if head not in TRUTH_HEADS]
-        if unknown or not truth:
-            raise NavkitError(f"truth must name some of {', '.join(TRUTH_HEADS)}, got {', '.join(truth) or 'none'}")
-        if model is None and set(truth) != set(TRUTH_HEADS):
-            raise NavkitError(f"the lsp-truth planner takes {', '.join(h for h in TRUTH_HEADS if h not in truth)} "
-                              "from a model when not all are true: pass --model model.pt")
+        truth = check_truth(tuple(truth), has_model=model is not None)
         super().__init__(model=model, **options)
-        self.truth = tuple(head for head in TRUTH_HEADS if head in truth)
+        self.truth = truth
         self._gt = None  # the scene the labeller was built for (built once per scene)
         self._labeller = None
 

@@ -64,8 +64,8 @@ from navkit.model import (
     fit_calibration,
     frontier_means,
     load_checkpoint,
+    check_symmetries,
     save_checkpoint,
-    SYMMETRY_COUNTS,
     select_device,
     symmetric_forward,
 )
@@ -119,7 +119,6 @@ class FrontierDataset(Dataset):
             counts.append(count)
             kept.append(np.flatnonzero(keep))
         self.counts = counts
-        self.skip_no_success = bool(skip_no_success)
         self.index = [(shard, int(i)) for shard, rows in enumerate(kept) for i in rows]
         self.skipped = sum(counts) - len(self.index)
         self._open: dict[int, object] = {}
@@ -411,11 +410,11 @@ def calibrate_checkpoint(path, val, *, out=None, batch_size: int = 8, overwrite:
     val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
     if not val_paths:
         raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
-    if symmetries is not None and symmetries not in SYMMETRY_COUNTS:
-        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
+    if symmetries is not None:
+        symmetries = check_symmetries(symmetries)
     model, _ = load_checkpoint(path, device=device)
     if symmetries is not None:
-        model.symmetries = int(symmetries)
+        model.symmetries = symmetries
     val_set = FrontierDataset(val_paths, resolution=model.config.resolution, skip_no_success=skip_no_success)
     if len(val_set) == 0:
         if val_set.skipped:
@@ -583,8 +582,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             raise NavkitError(f"{name} must be >= 1, got {value}")
     if not lr > 0:
         raise NavkitError(f"lr must be > 0, got {lr}")
-    if symmetries not in SYMMETRY_COUNTS:
-        raise NavkitError(f"symmetries must be one of {', '.join(map(str, SYMMETRY_COUNTS))}, got {symmetries}")
+    symmetries = check_symmetries(symmetries)
     out = Path(out)
     device = select_device(device)
 
@@ -601,9 +599,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         model, previous = load_checkpoint(out, device=device)
         config = previous["config"]
         # Continue as the run began (checkpoints from before augmentation trained without it).
-        augment = bool((previous.get("training") or {}).get("augment", False))
-        skip_no_success = bool((previous.get("training") or {}).get("skip_no_success", False))
-        symmetries = int((previous.get("training") or {}).get("symmetries", 1))
+        began = previous.get("training") or {}
+        augment = bool(began.get("augment", False))
+        skip_no_success = bool(began.get("skip_no_success", False))
+        symmetries = int(began.get("symmetries", 1))
     else:
         if out.exists() and not overwrite:
             raise NavkitError(f"{out} already exists; pass resume to continue it or overwrite to replace it")
