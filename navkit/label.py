@@ -138,7 +138,7 @@ def _unpack(packed: dict) -> dict:
 def _run_trial(trial: int) -> list[dict]:
     from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
     from navkit.frontiers import extract_frontiers
-    from navkit.labels import make_sample
+    from navkit.labels import beyond_known, make_sample
     from navkit.planners import known_traversable, nearest_true
 
     scene, options = _WORKER["scene"], _WORKER["options"]
@@ -159,7 +159,8 @@ def _run_trial(trial: int) -> list[dict]:
         if not reachable:
             return
         goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
-        labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell)
+        labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell,
+                                           beyond=beyond_known(occupancy, frontier_set.free_mask))
         sample = make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
                              labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
         packed = _pack(sample)

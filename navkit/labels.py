@@ -4,8 +4,14 @@ For a partial map (the cells it has ``observed``), a goal cell and the partial m
 frontiers, each frontier f gets three labels computed from the ground truth:
 
 - the *unknown region* is ground-truth free space the partial map has not observed,
-  ``gt_free & ~observed``; f's *unknown components* are the edge-connected (4-connected)
-  components of that region that touch one of f's cells through a cell edge;
+  ``gt_free & ~observed``, together with the ground-truth free cells of ``beyond`` when it is
+  given: observed free floor the robot cannot get to through known free space (floor seen
+  through a gap, or past a strip of unknown cells; :func:`beyond_known`). The robot has to
+  go round through unknown space to get there, so a path to the goal or an exploration tour
+  may cross it; without it, unknown pockets joined only through such floor split in two,
+  and a frontier that leads to the goal that way read P_S = 0. f's *unknown components* are
+  the edge-connected (4-connected) components of that region that touch one of f's cells
+  through a cell edge;
 - ``P_S`` = 1 if the goal cell lies in, or shares an edge with, one of f's components;
 - ``R_S`` (only where P_S = 1) = travel distance from f to the goal through the goal's
   components: one step over a cell edge from one of f's cells into them, then the distance
@@ -88,7 +94,7 @@ from skimage.morphology import skeletonize
 
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
-from navkit.grid import GridSpec
+from navkit.grid import FREE, GridSpec
 
 #: Most nodes (start included) a frontier's TSP sees; more are farthest-point subsampled.
 MAX_TSP_NODES = 60
@@ -328,7 +334,8 @@ class SceneLabeller:
 
     def attrs(self) -> dict:
         """The labelling parameters, for a dataset's attributes."""
-        return {"connectivity": 4, "max_tsp_nodes": self.max_tsp_nodes,
+        return {"connectivity": 4, "region": "unknown and observed free beyond the robot's known free space",
+                "max_tsp_nodes": self.max_tsp_nodes,
                 "exact_tsp_max_nodes": self.exact_tsp_max_nodes, "seed": self.seed,
                 "tour_kicks": TOUR_KICKS,
                 "single_cell_cost": "2 * resolution",
@@ -336,7 +343,8 @@ class SceneLabeller:
 
     # ------------------------------------------------------------------ public entry point
 
-    def label(self, observed, frontiers, goal_cell, *, only_reachable: bool = True) -> FrontierLabels:
+    def label(self, observed, frontiers, goal_cell, *, only_reachable: bool = True,
+              beyond=None) -> FrontierLabels:
         """Labels of each frontier of a partial map.
 
         Parameters
@@ -350,6 +358,9 @@ class SceneLabeller:
         only_reachable : bool
             Leave frontiers with ``reachable=False`` unlabelled (all ``nan``): the planner never
             picks them, and labelling costs time.
+        beyond : bool ndarray (R, C), optional
+            Observed cells that count with the unknown region (module docstring): pass
+            :func:`beyond_known` of the partial map and its frontier set.
 
         Returns
         -------
@@ -361,6 +372,12 @@ class SceneLabeller:
                               f"{observed.dtype} of shape {observed.shape}")
         goal = _cell(goal_cell, self.shape, "goal_cell")
         unknown = self.gt_free & ~observed
+        if beyond is not None:
+            beyond = np.asarray(beyond)
+            if beyond.shape != self.shape or beyond.dtype != bool:
+                raise NavkitError(f"beyond must be a bool grid of the scene's shape {self.shape}, got "
+                                  f"{beyond.dtype} of shape {beyond.shape}")
+            unknown |= self.gt_free & beyond
         components, count = ndimage.label(unknown, structure=_FOUR)
         sizes = np.bincount(components.ravel(), minlength=count + 1)
         boxes = ndimage.find_objects(components)
@@ -631,7 +648,26 @@ def _cells(cells, shape) -> np.ndarray:
     return cells
 
 
-def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cache: SceneLabeller | None = None):
+def beyond_known(occupancy, free_mask) -> np.ndarray:
+    """Bool (R, C): free cells of ``occupancy`` outside ``free_mask``, the robot's
+    edge-connected known free space (``FrontierSet.free_mask``): floor the map has seen but
+    the robot gets to only through unknown space. Pass it to :meth:`SceneLabeller.label`.
+
+    >>> occ = np.array([[2, 2, 0, 2, 2]], dtype=np.uint8)   # floor seen past an unknown cell
+    >>> beyond_known(occ, occ == 9).astype(int).tolist()     # (no known free space at all)
+    [[1, 1, 0, 1, 1]]
+    >>> beyond_known(occ, np.array([[True, True, False, False, False]])).astype(int).tolist()
+    [[0, 0, 0, 1, 1]]
+    """
+    occupancy = np.asarray(occupancy)
+    free_mask = np.asarray(free_mask, dtype=bool)
+    if free_mask.shape != occupancy.shape:
+        raise NavkitError(f"free_mask has shape {free_mask.shape}, the map {occupancy.shape}")
+    return (occupancy == FREE) & ~free_mask
+
+
+def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cache: SceneLabeller | None = None,
+                    beyond=None):
     """``(ps, rs, re)`` of each frontier (see :class:`SceneLabeller`; pass ``cache`` to reuse it).
 
     Examples
@@ -649,7 +685,7 @@ def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cach
         cache = SceneLabeller(gt_free, resolution=resolution)
     elif cache.shape != np.shape(gt_free) or cache.resolution != float(resolution):
         raise NavkitError("cache was built for another grid; build a SceneLabeller from this gt_free")
-    labels = cache.label(observed, frontiers, goal_cell)
+    labels = cache.label(observed, frontiers, goal_cell, beyond=beyond)
     return labels.ps, labels.rs, labels.re
 
 

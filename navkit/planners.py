@@ -151,12 +151,13 @@ class LSPPlanner:
         self.fields.clear()
         self.encoder.clear()
 
-    def predict(self, context: PlanningContext, frontiers, goal_map, id_map, ids):
-        """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``id_map``): the network's estimates."""
+    def predict(self, context: PlanningContext, frontiers, goal_map, frontier_set, ids):
+        """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``frontier_set.id_map``): the
+        network's estimates."""
         from navkit.model import predict_frontiers
 
-        return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, id_map, ids,
-                                 resolution=context.grid.resolution, encoder=self.encoder)
+        return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, frontier_set.id_map,
+                                 ids, resolution=context.grid.resolution, encoder=self.encoder)
 
     def evaluate(self, context: PlanningContext, *, report: bool = False) -> dict:
         """Everything one high-level decision uses: frontiers, predictions, distances, ordering.
@@ -198,7 +199,7 @@ class LSPPlanner:
         # The same goal channels the training samples were built with.
         goal_map = goal_offset_map(frontiers, context.goal_xz, grid)
         ids = [f.id for f in frontiers]
-        ps, rs, re = self.predict(context, frontiers, goal_map, frontier_set.id_map, ids)
+        ps, rs, re = self.predict(context, frontiers, goal_map, frontier_set, ids)
         if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
             return {"mode": "nan", "frontier_set": frontier_set}
         # No path from a frontier to the goal is shorter than the straight line: the network's
@@ -323,13 +324,16 @@ class TruthLSPPlanner(LSPPlanner):
             self._gt = gt
             self._labeller = SceneLabeller(gt.navigable, resolution=gt.grid.resolution)
 
-    def predict(self, context, frontiers, goal_map, id_map, ids):
+    def predict(self, context, frontiers, goal_map, frontier_set, ids):
+        from navkit.labels import beyond_known
+
         goal_cell = tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz))
-        labels = self._labeller.label(context.occupancy != 0, frontiers, goal_cell, only_reachable=False)
+        labels = self._labeller.label(context.occupancy != 0, frontiers, goal_cell, only_reachable=False,
+                                      beyond=beyond_known(context.occupancy, frontier_set.free_mask))
         if len(self.truth) == len(TRUTH_HEADS):
             # R_S exists only where P_S = 1 and R_E only where P_S = 0; the other is never weighed.
             return labels.ps.copy(), np.nan_to_num(labels.rs), np.nan_to_num(labels.re)
-        estimates = dict(zip(TRUTH_HEADS, super().predict(context, frontiers, goal_map, id_map, ids)))
+        estimates = dict(zip(TRUTH_HEADS, super().predict(context, frontiers, goal_map, frontier_set, ids)))
         true = {"ps": labels.ps, "rs": labels.rs, "re": labels.re}
         for head in self.truth:
             estimates[head] = np.where(np.isfinite(true[head]), true[head], estimates[head])

@@ -9,7 +9,7 @@ import pytest
 
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.labels import (FrontierLabels, SceneLabeller, label_frontiers, make_sample,
+from navkit.labels import (FrontierLabels, SceneLabeller, beyond_known, label_frontiers, make_sample,
                            solve_closed_tour)
 
 RES = 0.05
@@ -195,6 +195,73 @@ def test_frontier_with_nothing_behind_it_and_unreachable_frontier():
     labels = SceneLabeller(free, resolution=RES).label(observed, [wall_side, far], goal)
     assert labels.ps[0] == 0.0 and labels.re[0] == 0.0
     assert np.isnan(labels.ps[1]) and np.isnan(labels.rs[1]) and np.isnan(labels.re[1])
+
+
+def pocket_row():
+    """A one-cell corridor, row 2, cols 1..10: the robot's known floor at cols 1-2, unknown
+    cols 3-4, floor seen beyond them at cols 5-6 (through a gap, say), unknown cols 7-10."""
+    free = np.zeros((5, 12), dtype=bool)
+    free[2, 1:11] = True
+    occupancy = np.zeros(free.shape, dtype=np.uint8)
+    occupancy[2, 1:3] = 2
+    occupancy[2, 5:7] = 2
+    robot_free = np.zeros(free.shape, dtype=bool)
+    robot_free[2, 1:3] = True
+    return free, occupancy, robot_free, frontier([(2, 2)])
+
+
+def test_floor_seen_beyond_unknown_cells_joins_the_unknown_region():
+    free, occupancy, robot_free, f = pocket_row()
+    labeller = SceneLabeller(free, resolution=RES)
+    beyond = beyond_known(occupancy, robot_free)
+    assert np.argwhere(beyond).tolist() == [[2, 5], [2, 6]]
+    # Without it the seen floor splits the unknown cells in two and the goal at col 9 seems
+    # out of the frontier's reach.
+    assert labeller.label(occupancy != 0, [f], (2, 9)).ps[0] == 0.0
+    labels = labeller.label(occupancy != 0, [f], (2, 9), beyond=beyond)
+    # One step into col 3, then 6 cells along the corridor to col 9.
+    assert labels.ps[0] == 1.0
+    assert labels.rs[0] == pytest.approx(7 * RES, abs=1e-6)
+
+
+def test_exploration_tour_runs_on_past_floor_seen_beyond():
+    free, occupancy, robot_free, f = pocket_row()
+    goal = (0, 0)                                          # off the corridor: P_S = 0 either way
+    labeller = SceneLabeller(free, resolution=RES)
+    assert np.argwhere(labeller.skeleton).tolist() == [[2, c] for c in range(1, 11)]
+    # A tree: twice its edges inside the components plus twice the subgoal's step onto it.
+    alone = labeller.label(occupancy != 0, [f], goal)      # cols 3-4: one edge
+    assert alone.ps[0] == 0.0 and alone.re[0] == pytest.approx((2 * 1 + 2 * 1) * RES, abs=1e-6)
+    joined = labeller.label(occupancy != 0, [f], goal, beyond=beyond_known(occupancy, robot_free))
+    assert joined.ps[0] == 0.0 and joined.re[0] == pytest.approx((2 * 7 + 2 * 1) * RES, abs=1e-6)
+
+
+def test_pocket_behind_a_frontier_the_robot_cannot_reach_leads_to_the_goal():
+    """The edge case met in the paper configuration's validation data: the only frontier
+    touching the goal's unknown pocket lay on floor the robot had seen but could not get to,
+    so every frontier it could reach read P_S = 0."""
+    from navkit.frontiers import extract_frontiers
+
+    free = np.ones((5, 14), dtype=bool)
+    occupancy = np.zeros(free.shape, dtype=np.uint8)
+    occupancy[:, 0:4] = 2                                  # the robot's room
+    occupancy[:, 6:9] = 2                                  # floor seen beyond two unknown columns
+    fs = extract_frontiers(occupancy, robot_cell=(2, 1), inflation_cells=0)
+    reachable = [f for f in fs.frontiers if f.reachable]
+    assert len(reachable) == 1 and set(map(tuple, reachable[0].cells[:, 1:])) == {(3,)}
+    seen_beyond = np.zeros(free.shape, dtype=bool)
+    seen_beyond[:, 6:9] = True
+    assert np.array_equal(beyond_known(occupancy, fs.free_mask), seen_beyond)
+    labeller = SceneLabeller(free, resolution=RES)
+    goal = (2, 12)
+    assert labeller.label(occupancy != 0, fs.frontiers, goal).ps[fs.frontiers.index(reachable[0])] == 0.0
+    labels = labeller.label(occupancy != 0, fs.frontiers, goal, beyond=beyond_known(occupancy, fs.free_mask))
+    k = fs.frontiers.index(reachable[0])
+    assert labels.ps[k] == 1.0
+    # From col 3 one step east, then 8 cells to the goal (fast marching: up to 0.4 cells long).
+    assert 9 * RES - 1e-9 <= labels.rs[k] <= 9.4 * RES
+    # Frontiers on the seen floor are not the robot's to reach and stay unlabelled.
+    assert all(np.isnan(labels.ps[i]) for i, f in enumerate(fs.frontiers) if not f.reachable)
 
 
 def brute_force_tour(distance):

@@ -512,8 +512,8 @@ def test_lsp_truth_predicts_the_labels_and_reaches_the_goal(scene_and_renderer):
     seen = []
     original = planner.predict
 
-    def recording(context, frontiers, goal_map, id_map, ids):
-        ps, rs, re = original(context, frontiers, goal_map, id_map, ids)
+    def recording(context, frontiers, goal_map, frontier_set, ids):
+        ps, rs, re = original(context, frontiers, goal_map, frontier_set, ids)
         seen.append(ps)
         return ps, rs, re
 
@@ -622,6 +622,7 @@ def test_lsp_crosses_unknown_cells_to_a_frontier_reached_only_over_them(monkeypa
 def test_lsp_truth_with_some_estimates_from_the_model(scene_and_renderer, monkeypatch, truth):
     """The named estimates are the labeller's (where it has one), the others the model's."""
     from navkit.closedloop import LoopOptions, run_episode
+    from navkit.labels import beyond_known
     from navkit.planners import TruthLSPPlanner
 
     model_values = {"ps": 0.3, "rs": 7.25, "re": 3.5}  # values the labeller never gives
@@ -638,11 +639,12 @@ def test_lsp_truth_with_some_estimates_from_the_model(scene_and_renderer, monkey
     seen = []
     original = planner.predict
 
-    def recording(context, frontiers, goal_map, id_map, ids):
-        got = original(context, frontiers, goal_map, id_map, ids)
+    def recording(context, frontiers, goal_map, frontier_set, ids):
+        got = original(context, frontiers, goal_map, frontier_set, ids)
         labels = full._labeller.label(context.occupancy != 0, frontiers,
                                       tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz)),
-                                      only_reachable=False)
+                                      only_reachable=False,
+                                      beyond=beyond_known(context.occupancy, frontier_set.free_mask))
         seen.append((got, labels))
         return got
 
@@ -670,3 +672,30 @@ def test_lsp_truth_needs_a_model_for_the_estimates_it_does_not_take_true():
     with pytest.raises(NavkitError, match="truth must name some of ps, rs, re"):
         make_planner("lsp-truth", model=object(), truth=("pq",))
     assert make_planner("lsp-truth", truth=("re", "ps", "rs")).truth == ("ps", "rs", "re")
+
+
+def test_lsp_truth_counts_floor_seen_beyond_unknown_cells_as_a_way_to_the_goal():
+    """East of the room's opening the map has seen a stretch of corridor floor past unknown
+    cells; the corridor goes on, unknown, to the goal. The ground truth says the east
+    frontier leads there, the closed north room does not."""
+    from types import SimpleNamespace
+
+    from navkit.planners import TruthLSPPlanner
+
+    occupancy = world()
+    occupancy[EAST_ROWS, 51:61] = FREE                     # seen beyond cols 42..50 (unknown)
+    gt_free = occupancy == FREE
+    gt_free[EAST_ROWS, 41:96] = True                       # the corridor on to the goal
+    gt_free[8:19, 12:34] = True                            # a closed room north
+    gt_free[19, NORTH_COLS] = True
+    planner = TruthLSPPlanner()
+    planner.reset(gt=SimpleNamespace(navigable=gt_free, occupancy=np.where(gt_free, FREE, OCCUPIED), grid=GRID))
+    result = planner.evaluate(context(occupancy))
+    assert result["mode"] == "frontier"
+    east = [k for k, f in enumerate(result["frontiers"]) if any(in_east_opening(c) for c in f.cells)]
+    north = [k for k, f in enumerate(result["frontiers"]) if any(in_north_opening(c) for c in f.cells)]
+    assert len(east) == 1 and len(north) == 1
+    assert result["ps"][east[0]] == 1.0 and result["ps"][north[0]] == 0.0
+    # Out of the opening (col 41), through the corridor to the goal at col 90.
+    assert result["rs"][east[0]] == pytest.approx((90 - 41) * GRID.resolution, abs=0.1)
+    assert in_east_opening(planner.target_cell(result)[0])
