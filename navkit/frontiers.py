@@ -79,6 +79,11 @@ class FrontierSet:
     free_mask : bool ndarray (R, C)
         The free cells edge-connected to the robot's (or its stand-in's) through free cells
         (:func:`free_component`): where a local planner kept to known space gets to.
+    reach_mask : bool ndarray (R, C)
+        The free cells within reach of the reachable region (a frontier is reachable when one
+        of its cells lies here): where the robot gets to through known space at its
+        inflation. Free cells outside it are seen but not yet got to
+        (:func:`navkit.labels.beyond_known`).
     """
 
     frontiers: list = field(default_factory=list)
@@ -86,6 +91,7 @@ class FrontierSet:
     reachable_mask: np.ndarray | None = None
     robot_cell: tuple[int, int] | None = None
     free_mask: np.ndarray | None = None
+    reach_mask: np.ndarray | None = None
 
     @property
     def reachable_frontiers(self) -> list:
@@ -292,8 +298,10 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = 2, min_si
         region[window] = inner.reachable_mask
         own = np.zeros(occupancy.shape, bool)
         own[window] = inner.free_mask  # every free cell lies in the window
+        reach = np.zeros(occupancy.shape, bool)
+        reach[window] = inner.reach_mask
         return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
-                           robot_cell=inner.robot_cell, free_mask=own)
+                           robot_cell=inner.robot_cell, free_mask=own, reach_mask=reach)
     return _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells)
 
 
@@ -324,4 +332,5 @@ def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells,
                                       subgoal_cell=(int(cells[k, 0]), int(cells[k, 1])),
                                       reachable=bool(reach[rows, cols].any())))
     return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region,
-                       robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]), free_mask=own)
+                       robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]), free_mask=own,
+                       reach_mask=reach)

@@ -160,7 +160,7 @@ def _run_trial(trial: int) -> list[dict]:
             return
         goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
         labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell,
-                                           beyond=beyond_known(occupancy, frontier_set.free_mask))
+                                           beyond=beyond_known(occupancy, frontier_set.reach_mask))
         sample = make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
                              labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
         packed = _pack(sample)

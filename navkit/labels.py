@@ -5,11 +5,13 @@ frontiers, each frontier f gets three labels computed from the ground truth:
 
 - the *unknown region* is ground-truth free space the partial map has not observed,
   ``gt_free & ~observed``, together with the ground-truth free cells of ``beyond`` when it is
-  given: observed free floor the robot cannot get to through known free space (floor seen
-  through a gap, or past a strip of unknown cells; :func:`beyond_known`). The robot has to
-  go round through unknown space to get there, so a path to the goal or an exploration tour
-  may cross it; without it, unknown pockets joined only through such floor split in two,
-  and a frontier that leads to the goal that way read P_S = 0. f's *unknown components* are
+  given: observed free floor the robot cannot get to through known space (floor seen past
+  a strip of unknown cells, or a sliver of a corridor seen past a corner, too narrow for
+  the robot as the map stands; :func:`beyond_known`). The robot gets there only once more
+  of the map is known, so a path to the goal or an exploration tour may cross it. Without
+  it, unknown pockets joined only through such floor split in two (a frontier that leads to
+  the goal that way read P_S = 0), and a way to the goal down a seen sliver read as the
+  long way round through unknown cells alone. f's *unknown components* are
   the edge-connected (4-connected) components of that region that touch one of f's cells
   through a cell edge;
 - ``P_S`` = 1 if the goal cell lies in, or shares an edge with, one of f's components;
@@ -334,7 +336,7 @@ class SceneLabeller:
 
     def attrs(self) -> dict:
         """The labelling parameters, for a dataset's attributes."""
-        return {"connectivity": 4, "region": "unknown and observed free beyond the robot's known free space",
+        return {"connectivity": 4, "region": "unknown and observed free beyond the robot's reach in known space",
                 "max_tsp_nodes": self.max_tsp_nodes,
                 "exact_tsp_max_nodes": self.exact_tsp_max_nodes, "seed": self.seed,
                 "tour_kicks": TOUR_KICKS,
@@ -648,10 +650,10 @@ def _cells(cells, shape) -> np.ndarray:
     return cells
 
 
-def beyond_known(occupancy, free_mask) -> np.ndarray:
-    """Bool (R, C): free cells of ``occupancy`` outside ``free_mask``, the robot's
-    edge-connected known free space (``FrontierSet.free_mask``): floor the map has seen but
-    the robot gets to only through unknown space. Pass it to :meth:`SceneLabeller.label`.
+def beyond_known(occupancy, reach_mask) -> np.ndarray:
+    """Bool (R, C): free cells of ``occupancy`` outside ``reach_mask``, where the robot gets to
+    through known space (``FrontierSet.reach_mask``): floor the map has seen but the robot
+    cannot get to yet. Pass it to :meth:`SceneLabeller.label`.
 
     >>> occ = np.array([[2, 2, 0, 2, 2]], dtype=np.uint8)   # floor seen past an unknown cell
     >>> beyond_known(occ, occ == 9).astype(int).tolist()     # (no known free space at all)
@@ -660,10 +662,10 @@ def beyond_known(occupancy, free_mask) -> np.ndarray:
     [[0, 0, 0, 1, 1]]
     """
     occupancy = np.asarray(occupancy)
-    free_mask = np.asarray(free_mask, dtype=bool)
-    if free_mask.shape != occupancy.shape:
-        raise NavkitError(f"free_mask has shape {free_mask.shape}, the map {occupancy.shape}")
-    return (occupancy == FREE) & ~free_mask
+    reach_mask = np.asarray(reach_mask, dtype=bool)
+    if reach_mask.shape != occupancy.shape:
+        raise NavkitError(f"reach_mask has shape {reach_mask.shape}, the map {occupancy.shape}")
+    return (occupancy == FREE) & ~reach_mask
 
 
 def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cache: SceneLabeller | None = None,

@@ -329,7 +329,7 @@ class TruthLSPPlanner(LSPPlanner):
 
         goal_cell = tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz))
         labels = self._labeller.label(context.occupancy != 0, frontiers, goal_cell, only_reachable=False,
-                                      beyond=beyond_known(context.occupancy, frontier_set.free_mask))
+                                      beyond=beyond_known(context.occupancy, frontier_set.reach_mask))
         if len(self.truth) == len(TRUTH_HEADS):
             # R_S exists only where P_S = 1 and R_E only where P_S = 0; the other is never weighed.
             return labels.ps.copy(), np.nan_to_num(labels.rs), np.nan_to_num(labels.re)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from navkit.errors import NavkitError
 from navkit.frontiers import extract_frontiers, frontier_mask
@@ -170,7 +171,7 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
     """extract_frontiers works on the bounding box of the known cells; on random partial maps
     (a known patch of rooms and clutter in a large unknown grid, the robot anywhere on it) it
     must give what the whole-grid computation gives: frontiers, ids, cells, subgoals,
-    reachability, id map, region, seed and free mask."""
+    reachability, id map, region, seed, free mask and reach."""
     from navkit.frontiers import _extract_frontiers, free_component
 
     rng = np.random.default_rng(11)
@@ -196,6 +197,14 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
             np.testing.assert_array_equal(got.reachable_mask, want.reachable_mask)
             assert got.robot_cell == want.robot_cell and all(type(v) is int for v in got.robot_cell)
             np.testing.assert_array_equal(got.free_mask, want.free_mask)
+            np.testing.assert_array_equal(got.reach_mask, want.reach_mask)
+            # The reach: free cells within the inflation (a Euclidean disk) of the region, and a
+            # frontier is reachable exactly when one of its cells lies there.
+            near = ndimage.distance_transform_edt(~got.reachable_mask) <= inflation + 1e-9
+            np.testing.assert_array_equal(got.reach_mask, near & (occupancy == 2) if got.reachable_mask.any()
+                                          else got.reach_mask & False)
+            for f in got.frontiers:
+                assert f.reachable == bool(got.reach_mask[f.cells[:, 0], f.cells[:, 1]].any())
             if occupancy[got.robot_cell] == 2:  # the free mask is the seed's edge-connected free space
                 np.testing.assert_array_equal(got.free_mask, free_component(occupancy, got.robot_cell))
 

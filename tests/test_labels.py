@@ -205,15 +205,15 @@ def pocket_row():
     occupancy = np.zeros(free.shape, dtype=np.uint8)
     occupancy[2, 1:3] = 2
     occupancy[2, 5:7] = 2
-    robot_free = np.zeros(free.shape, dtype=bool)
-    robot_free[2, 1:3] = True
-    return free, occupancy, robot_free, frontier([(2, 2)])
+    robot_reach = np.zeros(free.shape, dtype=bool)    # where the robot gets to in known space
+    robot_reach[2, 1:3] = True
+    return free, occupancy, robot_reach, frontier([(2, 2)])
 
 
 def test_floor_seen_beyond_unknown_cells_joins_the_unknown_region():
-    free, occupancy, robot_free, f = pocket_row()
+    free, occupancy, robot_reach, f = pocket_row()
     labeller = SceneLabeller(free, resolution=RES)
-    beyond = beyond_known(occupancy, robot_free)
+    beyond = beyond_known(occupancy, robot_reach)
     assert np.argwhere(beyond).tolist() == [[2, 5], [2, 6]]
     # Without it the seen floor splits the unknown cells in two and the goal at col 9 seems
     # out of the frontier's reach.
@@ -225,14 +225,14 @@ def test_floor_seen_beyond_unknown_cells_joins_the_unknown_region():
 
 
 def test_exploration_tour_runs_on_past_floor_seen_beyond():
-    free, occupancy, robot_free, f = pocket_row()
+    free, occupancy, robot_reach, f = pocket_row()
     goal = (0, 0)                                          # off the corridor: P_S = 0 either way
     labeller = SceneLabeller(free, resolution=RES)
     assert np.argwhere(labeller.skeleton).tolist() == [[2, c] for c in range(1, 11)]
     # A tree: twice its edges inside the components plus twice the subgoal's step onto it.
     alone = labeller.label(occupancy != 0, [f], goal)      # cols 3-4: one edge
     assert alone.ps[0] == 0.0 and alone.re[0] == pytest.approx((2 * 1 + 2 * 1) * RES, abs=1e-6)
-    joined = labeller.label(occupancy != 0, [f], goal, beyond=beyond_known(occupancy, robot_free))
+    joined = labeller.label(occupancy != 0, [f], goal, beyond=beyond_known(occupancy, robot_reach))
     assert joined.ps[0] == 0.0 and joined.re[0] == pytest.approx((2 * 7 + 2 * 1) * RES, abs=1e-6)
 
 
@@ -251,17 +251,52 @@ def test_pocket_behind_a_frontier_the_robot_cannot_reach_leads_to_the_goal():
     assert len(reachable) == 1 and set(map(tuple, reachable[0].cells[:, 1:])) == {(3,)}
     seen_beyond = np.zeros(free.shape, dtype=bool)
     seen_beyond[:, 6:9] = True
-    assert np.array_equal(beyond_known(occupancy, fs.free_mask), seen_beyond)
+    assert np.array_equal(beyond_known(occupancy, fs.reach_mask), seen_beyond)
     labeller = SceneLabeller(free, resolution=RES)
     goal = (2, 12)
     assert labeller.label(occupancy != 0, fs.frontiers, goal).ps[fs.frontiers.index(reachable[0])] == 0.0
-    labels = labeller.label(occupancy != 0, fs.frontiers, goal, beyond=beyond_known(occupancy, fs.free_mask))
+    labels = labeller.label(occupancy != 0, fs.frontiers, goal, beyond=beyond_known(occupancy, fs.reach_mask))
     k = fs.frontiers.index(reachable[0])
     assert labels.ps[k] == 1.0
     # From col 3 one step east, then 8 cells to the goal (fast marching: up to 0.4 cells long).
     assert 9 * RES - 1e-9 <= labels.rs[k] <= 9.4 * RES
     # Frontiers on the seen floor are not the robot's to reach and stay unlabelled.
     assert all(np.isnan(labels.ps[i]) for i, f in enumerate(fs.frontiers) if not f.reachable)
+
+
+def test_a_way_to_the_goal_along_seen_floor_the_robot_cannot_get_down_yet():
+    """A corridor's first stretch is seen from a room's doorway: three cells of floor hugging
+    the corridor's north wall, so close to it that the inflated robot cannot get down it as
+    the map stands, though the floor is joined to the robot's own. Past the wall's end the
+    corridor opens north into the goal's room. The reachable frontier (the doorway and the
+    seen floor's south edge) leads there along that floor."""
+    from navkit.frontiers import extract_frontiers
+
+    occupancy = np.zeros((24, 50), np.uint8)
+    occupancy[1:21, 1:22] = 1
+    occupancy[2:20, 2:21] = 2                      # the room
+    occupancy[6:13, 21] = 2                        # a doorway in its east wall
+    occupancy[5, 22:31] = 1                        # the corridor's north wall
+    occupancy[6:9, 22:41] = 2                      # the seen stretch of corridor
+    occupancy[6:9, 41] = 1                         # and an obstacle at its far end
+    free = np.zeros(occupancy.shape, bool)
+    free[2:20, 2:21] = free[6:13, 21] = True
+    free[6:9, 22:41] = True                        # the corridor
+    free[9:13, 22:30] = True                       # a closet off it, below the doorway
+    free[2:6, 31:46] = True                        # the goal's room, north past the wall's end
+    goal = (3, 40)
+    fs = extract_frontiers(occupancy, robot_cell=(10, 10), inflation_cells=3)
+    [reachable] = [f for f in fs.frontiers if f.reachable]
+    k = fs.frontiers.index(reachable)
+    assert fs.free_mask[6:9, 22:41].all()          # the robot's own free space ...
+    assert not fs.reach_mask[6:9, 25:41].any()     # ... but out of its reach
+    labeller = SceneLabeller(free, resolution=RES)
+    # Through unknown cells alone the frontier reaches only the closet.
+    assert labeller.label(occupancy != 0, fs.frontiers, goal).ps[k] == 0.0
+    labels = labeller.label(occupancy != 0, fs.frontiers, goal, beyond=beyond_known(occupancy, fs.reach_mask))
+    assert labels.ps[k] == 1.0
+    # From the frontier's cell (8, 40) one step north, then four more to the goal.
+    assert labels.rs[k] == pytest.approx(5 * RES, abs=0.4 * RES)
 
 
 def brute_force_tour(distance):

@@ -644,7 +644,7 @@ def test_lsp_truth_with_some_estimates_from_the_model(scene_and_renderer, monkey
         labels = full._labeller.label(context.occupancy != 0, frontiers,
                                       tuple(int(v) for v in context.grid.world_to_cell(*context.goal_xz)),
                                       only_reachable=False,
-                                      beyond=beyond_known(context.occupancy, frontier_set.free_mask))
+                                      beyond=beyond_known(context.occupancy, frontier_set.reach_mask))
         seen.append((got, labels))
         return got
 
