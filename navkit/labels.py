@@ -11,8 +11,8 @@ frontiers, each frontier f gets three labels computed from the ground truth:
   of the map is known, so a path to the goal or an exploration tour may cross it. Without
   it, unknown pockets joined only through such floor split in two (a frontier that leads to
   the goal that way read P_S = 0), and a way to the goal down a seen sliver read as the
-  long way round through unknown cells alone. f's *unknown components* are
-  the edge-connected (4-connected) components of that region that touch one of f's cells
+  long way round through unknown cells alone. f's *unknown components* are the
+  edge-connected (4-connected) components of that region that touch one of f's cells
   through a cell edge;
 - ``P_S`` = 1 if the goal cell lies in, or shares an edge with, one of f's components;
 - ``R_S`` (only where P_S = 1) = travel distance from f to the goal through the goal's

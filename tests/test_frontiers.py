@@ -200,9 +200,11 @@ def test_extraction_on_the_known_window_equals_the_whole_grid():
             np.testing.assert_array_equal(got.reach_mask, want.reach_mask)
             # The reach: free cells within the inflation (a Euclidean disk) of the region, and a
             # frontier is reachable exactly when one of its cells lies there.
-            near = ndimage.distance_transform_edt(~got.reachable_mask) <= inflation + 1e-9
-            np.testing.assert_array_equal(got.reach_mask, near & (occupancy == 2) if got.reachable_mask.any()
-                                          else got.reach_mask & False)
+            if got.reachable_mask.any():
+                near = ndimage.distance_transform_edt(~got.reachable_mask) <= inflation + 1e-9
+                np.testing.assert_array_equal(got.reach_mask, near & (occupancy == 2))
+            else:
+                assert not got.reach_mask.any()
             for f in got.frontiers:
                 assert f.reachable == bool(got.reach_mask[f.cells[:, 0], f.cells[:, 1]].any())
             if occupancy[got.robot_cell] == 2:  # the free mask is the seed's edge-connected free space
