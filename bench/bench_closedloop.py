@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from navkit.closedloop import LoopOptions, run_episode
-from navkit.episodes import sample_scene_episodes
+from navkit.pointnav import sample_scene_episodes
 from navkit.planners import LSPPlanner, OptimisticPlanner
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 from navkit.scene.generate import generate_scene_with_maps
 from navkit.scene.io import load_scene, save_scene
 
@@ -143,10 +143,11 @@ class _Timed:
 
 def label_sampler(scene, *, save_prob: float = 0.2, seed: int = 0, inflation_cells: int = 2, min_size: int = 3):
     """An ``on_step`` that makes the label stage's training sample at randomly saved steps
-    (:func:`navkit.label._run_trial`'s, without the trip to the dataset) and times each."""
+    (:func:`navkit.stages.label._run_trial`'s, without the trip to the dataset) and times each."""
     from navkit.frontiers import extract_frontiers
-    from navkit.labels import SceneLabeller, beyond_known, make_sample
-    from navkit.planners import known_traversable, nearest_true
+    from navkit.dataset import make_sample
+    from navkit.labels import SceneLabeller, beyond_known
+    from navkit.grid import known_traversable, nearest_cell
 
     grid = scene.gt.grid
     labeller = SceneLabeller(scene.gt.navigable, resolution=grid.resolution, seed=seed)
@@ -159,7 +160,7 @@ def label_sampler(scene, *, save_prob: float = 0.2, seed: int = 0, inflation_cel
         t0 = time.perf_counter()
         occupancy = mapper.occupancy
         robot = grid.world_to_cell(agent.position[0], agent.position[2])
-        start = nearest_true(known_traversable(occupancy, inflation_cells), robot) or robot
+        start = nearest_cell(known_traversable(occupancy, inflation_cells), robot) or robot
         frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation_cells,
                                          min_size=min_size)
         if any(f.reachable for f in frontier_set.frontiers):

@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 
-from navkit.episodes import sample_episodes
+from navkit.pointnav import sample_episodes
 from navkit.grid import GridSpec
 
 
@@ -34,7 +34,7 @@ if __name__ == "__main__":
         diff = {k: sum(ep["info"]["difficulty"] == k for ep in episodes) for k in ("easy", "medium", "hard")}
         print(f"{n} episodes on a {grid.rows}x{grid.cols} grid: {dt:.2f} s ({1e3 * dt / n:.0f} ms/episode); "
               f"geodesic median {np.median(geo):.1f} m, max {geo.max():.1f} m; {diff}")
-    from navkit.agent import ACTIONS, Agent
+    from navkit.simulator import ACTIONS, Agent
 
     x, z = grid.cell_centre(50, 50)
     agent = Agent(nav, grid, [x, 0.0, z], 0.3)

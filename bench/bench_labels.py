@@ -18,7 +18,8 @@ import numpy as np
 
 from navkit.frontiers import extract_frontiers
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
-from navkit.labels import SceneLabeller, make_sample
+from navkit.dataset import make_sample
+from navkit.labels import SceneLabeller
 
 
 def visible(occupancy, cell, radius_cells, rays=720):

@@ -17,7 +17,7 @@ import numpy as np
 from navkit.geometry import FORWARD_STEP, TURN_ANGLE, heading_vector, yaw_to_quat
 from navkit.grid import FREE, OCCUPIED
 from navkit.mapping import Mapper, OracleMapper
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 from navkit.scene.generate import generate_scene
 from navkit.scene.gtmaps import compute_gt_maps
 

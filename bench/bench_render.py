@@ -16,7 +16,7 @@ import numpy as np
 import open3d as o3d
 
 from navkit.geometry import yaw_to_quat
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 
 
 def apartment():

@@ -8,7 +8,8 @@ import time
 
 import numpy as np
 
-from navkit.episodes import largest_island, sample_episodes
+from navkit.grid import largest_component
+from navkit.pointnav import sample_episodes
 from navkit.geodesic import distance_field
 from navkit.grid import GridSpec
 from navkit.scene.generate import generate_scene_with_maps
@@ -29,7 +30,7 @@ def large_floor(rows=1200, cols=2400, seeds=(2, 3, 4, 5)):
         nav[i * TILE[0] + 140:i * TILE[0] + 150, 20:cols - 20] = True
     for j in range(cols // TILE[1]):
         nav[20:rows - 20, j * TILE[1] + 200:j * TILE[1] + 210] = True
-    return largest_island(nav), GridSpec(0.0, 0.0, 0.05, rows, cols)
+    return largest_component(nav), GridSpec(0.0, 0.0, 0.05, rows, cols)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from navkit.artifacts import write_artifact
 from navkit.grid import GridSpec
 from navkit.model import FrontierUNet, ModelConfig, predict_frontiers, select_device
 from navkit.semantics import NUM_CLASSES
-from navkit.train import SAMPLE_ARRAYS, FrontierDataset, _loader, masked_loss
+from navkit.stages.train import SAMPLE_ARRAYS, FrontierDataset, _loader, masked_loss
 
 
 def synthetic_map(rng, rows, cols):

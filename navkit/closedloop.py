@@ -13,12 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from navkit import agent as actions
+from navkit import simulator as actions
 from navkit.errors import NavkitError
 from navkit.geometry import AGENT, AgentSpec, heading_vector, quat_to_yaw
 from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, UNKNOWN
 from navkit.metrics import MAX_STEPS, SUCCESS_DISTANCE, episode_metrics
-from navkit.planners import PlanningContext, known_traversable
+from navkit.grid import known_traversable
+from navkit.planners import PlanningContext
 
 
 class InvalidEpisode(Exception):
@@ -198,7 +199,7 @@ def run_episode(scene, renderer, episode, planner, options: LoopOptions = LoopOp
     ``on_step(step, mapper, agent, setup)`` is called after every map update (the label stage
     saves training samples there). Raises :class:`InvalidEpisode` when the episode cannot run.
     """
-    from navkit.agent import Agent, add_depth_noise
+    from navkit.simulator import Agent, add_depth_noise
     from navkit.localnav import LocalPlanner
     from navkit.mapping import Mapper, OracleMapper
 

@@ -28,10 +28,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from scipy import ndimage
-from skimage.morphology import disk
 
 from navkit.errors import NavkitError
-from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, UNKNOWN, mask_window
+from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, UNKNOWN, inflate, mask_window, nearest_cell
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 _FOUR = ndimage.generate_binary_structure(2, 1)
@@ -120,16 +119,6 @@ def frontier_mask(occupancy) -> np.ndarray:
     return (occupancy == FREE) & near_unknown
 
 
-def inflate(obstacles, radius_cells: int) -> np.ndarray:
-    """Bool (R, C): cells within ``radius_cells`` (a digital disk) of an obstacle cell."""
-    obstacles = np.asarray(obstacles, dtype=bool)
-    if radius_cells <= 0:
-        return obstacles.copy()
-    kernel = disk(int(radius_cells)).astype(np.uint8)
-    return cv2.dilate(np.ascontiguousarray(obstacles, dtype=np.uint8), kernel, borderType=cv2.BORDER_CONSTANT,
-                      borderValue=0).astype(bool)
-
-
 def _validate(occupancy, robot_cell, inflation_cells, min_size):
     occupancy = np.asarray(occupancy)
     if occupancy.ndim != 2:
@@ -153,16 +142,6 @@ def _validate(occupancy, robot_cell, inflation_cells, min_size):
         raise NavkitError(f"inflation_cells must be >= 0 and min_size >= 1, got "
                           f"{inflation_cells} and {min_size}")
     return occupancy, (row, col)
-
-
-def nearest_cell(mask, cell) -> tuple[int, int] | None:
-    """The cell of ``mask`` nearest ``cell`` (Euclidean), or None if the mask is empty."""
-    where = np.flatnonzero(mask)
-    if where.size == 0:
-        return None
-    rows, cols = np.divmod(where, mask.shape[1])
-    k = int(np.argmin((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2))
-    return int(rows[k]), int(cols[k])
 
 
 def reachable_region(occupancy, *, robot_cell, inflation_cells: int = INFLATION_CELLS,
@@ -336,3 +315,14 @@ def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells,
     return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region,
                        robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]), free_mask=own,
                        reach_mask=reach)
+
+
+def frontier_cells(cells, shape) -> np.ndarray:
+    """int64 (N, 2): a frontier's (row, col) cells, checked to lie on a grid of ``shape``."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if cells.shape[0] == 0:
+        raise NavkitError("a frontier has no cells; build frontiers with navkit.frontiers.extract_frontiers")
+    if (cells < 0).any() or (cells[:, 0] >= shape[0]).any() or (cells[:, 1] >= shape[1]).any():
+        raise NavkitError(f"a frontier has cells off the {shape[0]} x {shape[1]} grid; "
+                          "were the frontiers extracted from a map of this scene?")
+    return cells

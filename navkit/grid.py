@@ -4,11 +4,17 @@ Cell ``(row, col)`` has its centre at ``x = origin_x + (col + 0.5) * res`` and
 ``z = origin_z + (row + 0.5) * res``. Rows grow with +z, so a grid drawn as an image (row 0 at
 the top) is the floor seen from above with forward (-z) pointing up the page.
 Occupancy values: 0 unknown, 1 occupied, 2 free.
+
+Besides the convention, this module holds the grid operations every stage shares (windows,
+inflation, nearest cells, block pooling, components), so that no feature module keeps its own copy.
 """
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+from scipy import ndimage
+from skimage.morphology import disk
 
 from navkit.geometry import AGENT
 
@@ -89,3 +95,68 @@ def mask_window(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None
     cols = np.flatnonzero(mask.any(axis=0))
     return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, mask.shape[0])),
             slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, mask.shape[1])))
+
+
+def inflate(obstacles, radius_cells: int) -> np.ndarray:
+    """Bool (R, C): cells within ``radius_cells`` (a digital disk) of an obstacle cell."""
+    obstacles = np.asarray(obstacles, dtype=bool)
+    if radius_cells <= 0:
+        return obstacles.copy()
+    kernel = disk(int(radius_cells)).astype(np.uint8)
+    return cv2.dilate(np.ascontiguousarray(obstacles, dtype=np.uint8), kernel, borderType=cv2.BORDER_CONSTANT,
+                      borderValue=0).astype(bool)
+
+
+def known_traversable(occupancy: np.ndarray, inflation_cells: int) -> np.ndarray:
+    """Known free cells clear of occupied cells by a disk of ``inflation_cells``."""
+    return (occupancy == FREE) & ~inflate(occupancy == OCCUPIED, inflation_cells)
+
+
+def nearest_cell(mask, cell) -> tuple[int, int] | None:
+    """The cell of ``mask`` nearest ``cell`` (Euclidean; ``cell`` itself when set), or None if
+    the mask is empty.
+
+    >>> m = np.zeros((3, 4), bool); m[0, 3] = m[2, 0] = True
+    >>> nearest_cell(m, (0, 1)), nearest_cell(m, (2, 0)), nearest_cell(m * False, (0, 0))
+    ((0, 3), (2, 0), None)
+    """
+    row, col = int(cell[0]), int(cell[1])
+    if 0 <= row < mask.shape[0] and 0 <= col < mask.shape[1] and mask[row, col]:
+        return row, col
+    where = np.flatnonzero(mask)
+    if where.size == 0:
+        return None
+    rows, cols = np.divmod(where, mask.shape[1])
+    k = int(np.argmin((rows - row) ** 2 + (cols - col) ** 2))
+    return int(rows[k]), int(cols[k])
+
+
+def block_any(mask: np.ndarray, factor: int) -> np.ndarray:
+    """Bool (ceil(R / factor), ceil(C / factor)): whether any cell of each factor x factor block is set.
+
+    >>> block_any(np.eye(4, dtype=bool), 3).astype(int).tolist()
+    [[1, 0], [0, 1]]
+    """
+    rows, cols = mask.shape
+    padded = np.pad(np.asarray(mask, dtype=bool), ((0, (-rows) % factor), (0, (-cols) % factor)))
+    if factor <= 15:
+        # Area averaging of 0 / 255 is positive exactly where a block holds a set cell (at
+        # least 255 / factor^2 >= 1 before rounding); far cheaper than a reduction over blocks.
+        small = cv2.resize(padded.view(np.uint8) * np.uint8(255), (padded.shape[1] // factor, padded.shape[0] // factor),
+                           interpolation=cv2.INTER_AREA)
+        return small > 0
+    return padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).any(axis=(1, 3))
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 4-connected component of ``mask`` (an empty mask if none).
+
+    >>> m = np.array([[1, 0, 1, 1], [0, 0, 0, 1]], bool)
+    >>> largest_component(m).astype(int).tolist()
+    [[0, 0, 1, 1], [0, 0, 0, 1]]
+    """
+    labels, count = ndimage.label(mask)
+    if count == 0:
+        return np.zeros_like(mask, dtype=bool)
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == (1 + int(np.argmax(sizes)))

@@ -96,7 +96,8 @@ from skimage.morphology import skeletonize
 
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
-from navkit.grid import FREE, GridSpec
+from navkit.frontiers import frontier_cells
+from navkit.grid import FREE, block_any
 
 #: Most nodes (start included) a frontier's TSP sees; more are farthest-point subsampled.
 MAX_TSP_NODES = 60
@@ -442,7 +443,7 @@ class SceneLabeller:
         for i, frontier in enumerate(frontiers):
             if only_reachable and not frontier.reachable:
                 continue
-            cells = _cells(frontier.cells, self.shape)
+            cells = frontier_cells(frontier.cells, self.shape)
             subgoal = _cell(frontier.subgoal_cell, self.shape, "subgoal_cell")
             touched = [int(c) for c in _touching(components, cells)]
             if goal_components.intersection(touched):
@@ -505,7 +506,7 @@ class SceneLabeller:
                 # A large map's field marches on cells twice as wide (a coarse cell passable
                 # when one of its cells is; the navigable map's walls are at least five cells
                 # thick, so none is crossed): a quarter of the cells, R_S about a coarse cell off.
-                passable = _block_any(passable, factor)
+                passable = block_any(passable, factor)
                 source = source // factor
             local = distance_field(passable, [source], resolution=self.resolution * factor,
                                    max_distance=scene.goal_limit)
@@ -618,7 +619,7 @@ class SceneLabeller:
                 # attachment edge about a coarse cell off, for a quarter of the cells.
                 f = COARSE_GOAL_FACTOR
                 sources = np.unique(np.asarray(sources) // f, axis=0)
-                field = distance_field(_block_any(passable, f), sources, resolution=self.resolution * f)
+                field = distance_field(block_any(passable, f), sources, resolution=self.resolution * f)
                 return field[rr // f, cc // f]
             return distance_field(passable, sources, resolution=self.resolution)[rr, cc]
         # A path no longer than the limit stays within that Euclidean radius of its source, so
@@ -738,18 +739,6 @@ def _member(labels, wanted) -> np.ndarray:
     return table[labels]
 
 
-def _block_any(mask: np.ndarray, factor: int) -> np.ndarray:
-    """Bool (ceil(R / factor), ceil(C / factor)): whether any cell of each factor x factor block is set."""
-    rows, cols = mask.shape
-    padded = np.pad(mask, ((0, (-rows) % factor), (0, (-cols) % factor)))
-    coarse = padded[::factor, ::factor].copy()
-    for dr in range(factor):
-        for dc in range(factor):
-            if dr or dc:
-                coarse |= padded[dr::factor, dc::factor]
-    return coarse
-
-
 def _touching(components, cells) -> np.ndarray:
     """Labels (> 0) of components sharing an edge with any of ``cells``."""
     rows, cols = components.shape
@@ -777,16 +766,6 @@ def _cell(cell, shape, what) -> np.ndarray:
         raise NavkitError(f"{what} ({row}, {col}) lies off the {shape[0]} x {shape[1]} grid; "
                           "convert world points with the map's GridSpec")
     return np.array([row, col], dtype=np.int64)
-
-
-def _cells(cells, shape) -> np.ndarray:
-    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    if cells.shape[0] == 0:
-        raise NavkitError("a frontier has no cells; build frontiers with navkit.frontiers.extract_frontiers")
-    if (cells < 0).any() or (cells[:, 0] >= shape[0]).any() or (cells[:, 1] >= shape[1]).any():
-        raise NavkitError(f"a frontier has cells off the {shape[0]} x {shape[1]} grid; "
-                          "were the frontiers extracted from a map of this scene?")
-    return cells
 
 
 def beyond_known(occupancy, reach_mask) -> np.ndarray:
@@ -831,69 +810,3 @@ def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cach
 
 
 # ---------------------------------------------------------------------- training samples
-
-
-def goal_offset_map(frontiers, goal_xz, grid: GridSpec, *, only_reachable: bool = True) -> np.ndarray:
-    """float32 (2, R, C): goal x - subgoal x and goal z - subgoal z (metres) on each frontier's
-    cells, 0 elsewhere: the U-Net's goal channels (docs/design.md section 4). The planner must build
-    its input with this same function."""
-    out = np.zeros((2, grid.rows, grid.cols), dtype=np.float32)
-    gx, gz = float(goal_xz[0]), float(goal_xz[1])
-    for frontier in frontiers:
-        if only_reachable and not frontier.reachable:
-            continue
-        cells = _cells(frontier.cells, grid.shape)
-        sx, sz = grid.cell_centre(*frontier.subgoal_cell)
-        out[0, cells[:, 0], cells[:, 1]] = gx - float(sx)
-        out[1, cells[:, 0], cells[:, 1]] = gz - float(sz)
-    return out
-
-
-def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, goal_xz, grid: GridSpec) -> dict:
-    """The arrays of one training tuple (docs/artifacts.md, section 8), without the
-    per-sample scalars (``robot``, ``goal``, ``episode``, ``step``) the caller adds.
-
-    Parameters
-    ----------
-    occupancy, semantic : uint8 (R, C)
-        The partial map.
-    frontier_set : FrontierSet
-        Its frontiers; ``labels`` must follow the order of ``frontier_set.frontiers``.
-    labels : FrontierLabels
-        From :meth:`SceneLabeller.label`.
-    goal_xz : (x, z) world metres
-    grid : GridSpec
-
-    Returns
-    -------
-    dict
-        ``occupancy``, ``semantic`` (R, C) uint8; ``goal_map`` (2, R, C) float32;
-        ``label_ps``, ``label_rs``, ``label_re`` (R, C) float32 (0 off the masks);
-        ``mask_ps`` (cells of labelled frontiers), ``mask_rs`` (of those with P_S = 1),
-        ``mask_re`` (P_S = 0) (R, C) bool. Only reachable, labelled frontiers appear.
-    """
-    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
-    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
-        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
-                          f"the grid's shape {grid.shape}")
-    frontiers = list(frontier_set.frontiers)
-    if len(labels) != len(frontiers):
-        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
-    shape = grid.shape
-    label_ps, label_rs, label_re = (np.zeros(shape, np.float32) for _ in range(3))
-    mask_ps, mask_rs, mask_re = (np.zeros(shape, bool) for _ in range(3))
-    labelled = []
-    for frontier, ps, rs, re in zip(frontiers, labels.ps, labels.rs, labels.re):
-        if not frontier.reachable or np.isnan(ps):
-            continue
-        labelled.append(frontier)
-        r, c = _cells(frontier.cells, shape).T
-        label_ps[r, c], mask_ps[r, c] = ps, True
-        if ps == 1.0:
-            label_rs[r, c], mask_rs[r, c] = rs, True
-        else:
-            label_re[r, c], mask_re[r, c] = re, True
-    return {"occupancy": occupancy.astype(np.uint8), "semantic": semantic.astype(np.uint8),
-            "goal_map": goal_offset_map(labelled, goal_xz, grid),
-            "label_ps": label_ps, "label_rs": label_rs, "label_re": label_re,
-            "mask_ps": mask_ps, "mask_rs": mask_rs, "mask_re": mask_re}

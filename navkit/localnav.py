@@ -50,12 +50,11 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from navkit.agent import sweep_blocked
+from navkit.simulator import sweep_blocked
 from navkit.errors import NavkitError
-from navkit.frontiers import inflate
 from navkit.geodesic import descend, distance_field
 from navkit.geometry import AGENT, radius_cells, wrap_angle
-from navkit.grid import FREE, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec
+from navkit.grid import FREE, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec, block_any, inflate
 
 MOVE_FORWARD = "MOVE_FORWARD"
 TURN_LEFT = "TURN_LEFT"
@@ -593,7 +592,7 @@ class LocalPlanner:
                                borderType=cv2.BORDER_CONSTANT, borderValue=0)
             self._guide_free[rung] = self._base & ~grown.view(bool)
         free = self._guide_free[rung]
-        coarse = _any_pool(free, f)
+        coarse = block_any(free, f)
         goal = (target[0] // f, target[1] // f)
         coarse[goal] = True
         here = (robot[0] // f, robot[1] // f)
@@ -687,17 +686,6 @@ class LocalPlanner:
         z = grid.origin_z + (path[best, 0] + 0.5) * self.resolution
         x = grid.origin_x + (path[best, 1] + 0.5) * self.resolution
         return (float(x), float(z))
-
-
-def _any_pool(mask: np.ndarray, factor: int) -> np.ndarray:
-    """Bool (ceil(R / factor), ceil(C / factor)): whether any cell of each factor x factor block is set."""
-    rows, cols = mask.shape
-    padded = np.pad(mask, ((0, (-rows) % factor), (0, (-cols) % factor)))
-    # Area averaging of 0 / 255 is positive exactly where a block holds a set cell (at least
-    # 255 / factor^2 before rounding); far cheaper than a reduction over reshaped block axes.
-    small = cv2.resize(padded.view(np.uint8) * np.uint8(255), (padded.shape[1] // factor, padded.shape[0] // factor),
-                       interpolation=cv2.INTER_AREA)
-    return small > 0
 
 
 def _streamline(field_, start, length_cells: float, step: float = 0.5) -> np.ndarray:

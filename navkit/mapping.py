@@ -49,7 +49,7 @@ import numpy as np
 from navkit.errors import NavkitError
 from navkit.geometry import AGENT_HEIGHT, AGENT_MAX_CLIMB, CAMERA_HEIGHT, MAX_DEPTH, CameraIntrinsics
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
-from navkit.render import rotation_matrices, validate_poses
+from navkit.raycast import rotation_matrices, validate_poses
 from navkit.scene.mesh import GroundTruthMaps
 from navkit.semantics import CEILING, NUM_CLASSES, VOID
 

@@ -266,7 +266,7 @@ def check_symmetries(symmetries) -> int:
 
 def transform_input(x: torch.Tensor, k: int) -> torch.Tensor:
     """Network input ``x`` (B, 46, h, w) under grid symmetry ``k`` (0..7), as
-    :func:`navkit.train.dihedral` moves a sample: bit 4 transposes (swaps x and z), bit 2 flips
+    :func:`navkit.stages.train.dihedral` moves a sample: bit 4 transposes (swaps x and z), bit 2 flips
     the rows (z -> -z), bit 1 flips the columns (x -> -x). The two goal channels hold a world
     offset (x, z) and are swapped and negated to match; the others move with their cells."""
     if k & 4:

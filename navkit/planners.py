@@ -28,9 +28,8 @@ import numpy as np
 from scipy import ndimage
 
 from navkit.errors import NavkitError
-from navkit.frontiers import inflate, nearest_cell
 from navkit.geometry import AGENT, AgentSpec
-from navkit.grid import FREE, OCCUPIED, GridSpec, mask_window
+from navkit.grid import FREE, OCCUPIED, GridSpec, block_any, known_traversable, mask_window, nearest_cell
 
 
 @dataclass
@@ -64,19 +63,6 @@ class Planner(Protocol):
     def reset(self, *, gt=None, agent: AgentSpec | None = None) -> None: ...
 
     def plan(self, context: PlanningContext) -> Decision: ...
-
-
-def known_traversable(occupancy: np.ndarray, inflation_cells: int) -> np.ndarray:
-    """Known free cells clear of occupied cells by a disk of ``inflation_cells``."""
-    return (occupancy == FREE) & ~inflate(occupancy == OCCUPIED, inflation_cells)
-
-
-def nearest_true(mask: np.ndarray, cell) -> tuple[int, int] | None:
-    """The cell of ``mask`` nearest ``cell`` (itself when set); None when mask is empty."""
-    row, col = int(cell[0]), int(cell[1])
-    if 0 <= row < mask.shape[0] and 0 <= col < mask.shape[1] and mask[row, col]:
-        return row, col
-    return nearest_cell(mask, (row, col))
 
 
 class OptimisticPlanner:
@@ -197,7 +183,7 @@ class LSPPlanner:
         from navkit.expected_cost import best_ordering, select_frontiers
         from navkit.frontiers import extract_frontiers
         from navkit.geodesic import distance_field
-        from navkit.labels import goal_offset_map
+        from navkit.model_inputs import goal_offset_map
 
         grid = context.grid
         occupancy = context.occupancy
@@ -206,7 +192,7 @@ class LSPPlanner:
         goal_cell = grid.world_to_cell(*context.goal_xz)
         inflation = self.inflation_for(res)
         traversable = known_traversable(occupancy, inflation)
-        start = nearest_true(traversable, robot) or (int(robot[0]), int(robot[1]))
+        start = nearest_cell(traversable, robot) or (int(robot[0]), int(robot[1]))
         reach = traversable | _cell_mask(occupancy.shape, start)
         # The goal is reachable when a cell near it is connected to the robot: exactly where the
         # robot's field would be finite there, so the field (a fine one, the dearest a step
@@ -527,7 +513,7 @@ class FrontierPredictionCache:
                 R0, C0 = max(r0 - radius, 0), max(c0 - radius, 0)
                 R1, C1 = min(r1 + radius, crows), min(c1 + radius, ccols)
                 block = changed[R0 * ds:R1 * ds, C0 * ds:C1 * ds]
-                coarse = _block_any(block, ds)
+                coarse = block_any(block, ds)
                 side = 2 * radius + 1
                 grown = cv2.dilate(coarse.view(np.uint8), np.ones((side, side), np.uint8),
                                    borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
@@ -581,13 +567,6 @@ class _CroppedFractions:
         whole = self.encoder.fractions(self.maps[name][None], classes, factor, name)
         rows, cols = self.crop
         return whole[:, rows.start // factor:-(-rows.stop // factor), cols.start // factor:-(-cols.stop // factor)]
-
-
-def _block_any(mask: np.ndarray, factor: int) -> np.ndarray:
-    """Bool (ceil(R / factor), ceil(C / factor)): whether any cell of each factor x factor block is set."""
-    rows, cols = mask.shape
-    padded = np.pad(mask, ((0, (-rows) % factor), (0, (-cols) % factor)))
-    return padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).any(axis=(1, 3))
 
 
 class FrontierFieldCache:

@@ -4,7 +4,7 @@ The navigable region is the union of the navigable cells, each a closed square o
 (docs/design.md section 2: cell ``(row, col)`` spans ``x`` in ``[origin_x + col res, origin_x +
 (col + 1) res]``, likewise ``z`` with ``row``). A point may travel along any path inside the
 region; two cells that touch only at a corner do not connect (a zero-width gap is no passage,
-as :mod:`navkit.geodesic` and the agent's :func:`navkit.agent.free_distance` hold too).
+as :mod:`navkit.geodesic` and the agent's :func:`navkit.simulator.free_distance` hold too).
 
 The shortest path between two points of such a polygonal region is a polyline whose inner
 vertices are *reflex corners* of the region: grid vertices where three of the four cells

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from navkit.agent import (ACTIONS, MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, WALL_CLEARANCE, Agent,
+from navkit.simulator import (ACTIONS, MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, WALL_CLEARANCE, Agent,
                           add_depth_noise, free_distance)
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import SMALL_SCENE_BOXES, box_mesh
-from navkit import agent as actions
+from navkit import simulator as actions
 from navkit.geometry import AGENT, AgentSpec, yaw_to_quat
 from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec
 
@@ -47,7 +47,7 @@ def _door_cells(gt) -> int:
 
 
 def test_a_scene_without_agent_gets_habitat_defaults(small_scene, tmp_path):
-    from navkit.label import LabelOptions
+    from navkit.stages.label import LabelOptions
     from navkit.planners import LSPPlanner
     from navkit.scene.io import load_scene
 
@@ -91,8 +91,8 @@ def test_the_labeller_reads_the_scene_navigable_space(wide_scene):
     cells from one jamb and 10 - i from the other, and is navigable where both exceed the
     radius in cells, 0.25 / 0.1 = 2.5: i = 3..7, 5 cells (with the default 0.10 m, i = 2..8,
     7 cells). The table (0.8 m tall) is a step for a robot climbing 0.9 m: navigable."""
-    from navkit import label
-    from navkit.label import LabelOptions
+    from navkit.stages import label
+    from navkit.stages.label import LabelOptions
     from navkit.scene.gtmaps import compute_gt_maps
 
     gt = wide_scene.gt
@@ -157,7 +157,7 @@ def test_mapping_follows_the_grid_and_the_obstacle_band(wide_scene):
     the 0.8 m table as an obstacle, the scene's (0.9, 1.5] does not; both on the scene's 10 cm
     grid, the camera 1.1 m up."""
     from navkit.mapping import Mapper
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
 
     spec = wide_scene.agent_spec
     renderer = Renderer(wide_scene.mesh, camera_height=spec.camera_height)
@@ -182,9 +182,9 @@ def test_the_closed_loop_runs_the_scene_robot(wide_scene, monkeypatch):
     band, and a local planner whose body is ceil(0.25 / 0.1) = 3 cells (ladder 3, 2, 1, 0)."""
     from navkit import localnav
     from navkit.closedloop import LoopOptions, run_episode
-    from navkit.episodes import make_episode
+    from navkit.pointnav import make_episode
     from navkit.planners import OptimisticPlanner
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
 
     built = []
 

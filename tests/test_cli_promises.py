@@ -235,12 +235,12 @@ def test_interrupted_suite_resumes_keeping_the_scenes_written(tmp_path, capsys, 
 
 
 def test_ctrl_c_exits_130(small_scene, tmp_path, capsys, monkeypatch):
-    import navkit.show
+    import navkit.stages.show
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(navkit.show, "show", interrupted)
+    monkeypatch.setattr(navkit.stages.show, "show", interrupted)
     code, out, err = run_main(capsys, "show", small_scene, "-o", tmp_path / "x.png")
     assert code == 130
     assert err.strip().startswith("navkit: interrupted;") and "Traceback" not in err

@@ -11,13 +11,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from navkit import agent as actions
-from navkit.agent import Agent
+from navkit import simulator as actions
+from navkit.simulator import Agent
 from navkit.closedloop import InvalidEpisode, LoopOptions, prepare_episode, run_episode, scan_turns
 from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 from navkit.planners import KnownMapPlanner, OptimisticPlanner
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 from navkit.scene.io import load_scene
 from navkit.scene.mesh import GroundTruthMaps
 

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from navkit.artifacts import open_artifact
 from navkit.cli.main import cli
-from navkit.label import LabelOptions, label_scene
+from navkit.stages.label import LabelOptions, label_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,7 +7,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from navkit.episodes import (EPISODE_KEYS, difficulty, ratio_keep_probability, read_episodes, resolve_scene,
+from navkit.pointnav import (EPISODE_KEYS, difficulty, ratio_keep_probability, read_episodes, resolve_scene,
                              sample_episodes, start_yaw, validate_episode, write_episodes)
 from navkit.errors import NavkitError
 from navkit.geodesic import geodesic_distance

@@ -8,7 +8,7 @@ import pytest
 
 from navkit.artifacts import read_json, write_json
 from navkit.errors import NavkitError
-from navkit.evaluate import EvalConfig, evaluate, format_summary, read_rows
+from navkit.stages.eval import EvalConfig, evaluate, format_summary, read_rows
 
 A = [1.5, 0.0, 1.5]
 B = [4.6, 0.0, 1.5]
@@ -216,7 +216,7 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     from click.testing import CliRunner
 
     from navkit.cli.main import cli
-    from navkit.evaluate import format_summary
+    from navkit.stages.eval import format_summary
     from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
 
     assert "truth" not in config.comparable()  # runs recorded before partial truth still resume

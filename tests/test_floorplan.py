@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from navkit.cli.main import main
-from navkit.episodes import sample_scene_episodes
+from navkit.pointnav import sample_scene_episodes
 from navkit.errors import NavkitError
 from navkit.geometry import CameraIntrinsics
 from navkit.grid import FREE, OCCUPIED, UNKNOWN
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 from navkit.scene.floorplan import (
     import_floorplan,
     import_floorplan_suite,

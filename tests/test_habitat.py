@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from navkit.cli.main import cli, main
-from navkit.episodes import read_episodes, resolve_scene
+from navkit.pointnav import read_episodes, resolve_scene
 from navkit.scene.gltf import glb_bytes, linear_to_srgb, read_glb, srgb_to_linear, write_glb
 from navkit.scene.io import load_scene
 from navkit.scene.mesh import SceneMesh

@@ -10,7 +10,7 @@ from scipy import ndimage
 from navkit.artifacts import open_artifact
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.label import MAP_ARRAYS, VECTOR_ARRAYS, LabelOptions, label_scene
+from navkit.stages.label import MAP_ARRAYS, VECTOR_ARRAYS, LabelOptions, label_scene
 from navkit.scene.io import load_scene
 
 #: Short trials, most steps saved: enough samples to check, little rendering.
@@ -157,10 +157,10 @@ def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, unt
     import hashlib
 
     from navkit.closedloop import LoopOptions, run_episode
-    from navkit.label import trial_episode
+    from navkit.stages.label import trial_episode
     from navkit.model import load_checkpoint
     from navkit.planners import LSPPlanner
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
 
     calls = []
     plan = LSPPlanner.plan

@@ -9,8 +9,8 @@ import pytest
 
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.labels import (FrontierLabels, SceneLabeller, beyond_known, label_frontiers, make_sample,
-                           solve_closed_tour)
+from navkit.dataset import make_sample
+from navkit.labels import FrontierLabels, SceneLabeller, beyond_known, label_frontiers, solve_closed_tour
 
 RES = 0.05
 

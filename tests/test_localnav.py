@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from navkit.errors import NavkitError
-from navkit.frontiers import inflate
+from navkit.grid import inflate
 from navkit.grid import GridSpec
 from navkit.localnav import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, LocalPlanner, heading_error
 
@@ -322,7 +322,7 @@ def test_a_step_that_cuts_a_wall_corner_is_not_taken():
     """The step 40 degrees off the +x axis from a cell centre touches the corner cell of an
     inflated wall for a tenth of a cell: points sampled every half cell along the step miss it,
     the agent's exact traversal does not, so the planner must not step forward."""
-    from navkit.agent import Agent
+    from navkit.simulator import Agent
 
     grid = GridSpec(0.0, 0.0, RES, 40, 40)
     occupancy = np.full(grid.shape, F, np.uint8)
@@ -352,7 +352,7 @@ def test_a_step_judged_clear_is_clear_for_the_agent():
     headings, every step the planner's check calls clear the agent (same cells: free space
     minus the 2-cell inflation) moves whole, without a collision; and most blocked ones do
     collide (the check is not merely timid)."""
-    from navkit.agent import Agent
+    from navkit.simulator import Agent
 
     rng = np.random.default_rng(0)
     grid = GridSpec(0.0, 0.0, RES, 60, 60)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from navkit.agent import MOVE_FORWARD, STOP, Agent
+from navkit.simulator import MOVE_FORWARD, STOP, Agent
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
 from navkit.metrics import bootstrap_ci, episode_metrics, summarize

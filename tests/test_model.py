@@ -400,7 +400,7 @@ def _goal_sample(rng, rows, cols):
 @pytest.mark.parametrize("k", range(8))
 def test_transform_input_moves_the_encoding_as_dihedral_moves_the_maps(k):
     from navkit.model import transform_input
-    from navkit.train import dihedral
+    from navkit.stages.train import dihedral
 
     rng = np.random.default_rng(k)
     sample = _goal_sample(rng, 16, 24)  # multiples of downsample: coarse cells map to coarse cells
@@ -436,7 +436,7 @@ def test_symmetric_forward_is_the_plain_network_at_one_and_equivariant_at_eight(
 
 
 def test_predictions_over_eight_symmetries_do_not_depend_on_the_maps_orientation(tmp_path):
-    from navkit.train import dihedral
+    from navkit.stages.train import dihedral
 
     rng = np.random.default_rng(9)
     sample = _goal_sample(rng, 16, 24)  # coarse 8 x 12: no padding to break the symmetry

@@ -284,7 +284,7 @@ def test_make_planner():
 
 @pytest.fixture(scope="module")
 def scene_and_renderer(small_scene):
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
     from navkit.scene.io import load_scene
 
     scene = load_scene(small_scene)
@@ -293,7 +293,7 @@ def scene_and_renderer(small_scene):
 
 def test_known_map_planner_spl_near_one(scene_and_renderer):
     from navkit.closedloop import LoopOptions, run_episode
-    from navkit.episodes import sample_scene_episodes
+    from navkit.pointnav import sample_scene_episodes
 
     scene, renderer = scene_and_renderer
     episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=3, seed=3,
@@ -418,7 +418,8 @@ def test_coarse_fields_do_not_open_an_inflated_wall(wall_col):
     distance from one top corner to the other must go round the wall's end, like the fine one."""
     from types import SimpleNamespace
 
-    from navkit.planners import frontier_distances, known_traversable
+    from navkit.grid import known_traversable
+    from navkit.planners import frontier_distances
 
     res = 0.05
     occupancy = np.full((44, 44), OCCUPIED, np.uint8)
@@ -709,7 +710,7 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
     import torch
 
     from navkit.frontiers import extract_frontiers
-    from navkit.labels import goal_offset_map
+    from navkit.model_inputs import goal_offset_map
     from navkit.model import FrontierUNet, ModelConfig, predict_frontiers
     from navkit.planners import CROP_CELLS, receptive_radius
 

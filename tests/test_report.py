@@ -3,7 +3,7 @@ import json
 import pytest
 
 from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
-from navkit.report import write_report
+from navkit.stages.report import write_report
 
 
 def _summary(path, planner, map_kind, spl):

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from navkit.agent import free_distance
+from navkit.simulator import free_distance
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
 from navkit.grid import GridSpec

@@ -87,7 +87,7 @@ def colour_distance(a, b):
 
 
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
-    from navkit.show import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
+    from navkit.stages.show import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 
     names = semantics.NAMES
     assert colour_distance(DISPLAY_COLOURS[names.index("door")], DISPLAY_COLOURS[names.index("wall")]) > 150
@@ -116,7 +116,7 @@ def test_scene_picture_has_metres_legends_per_panel_and_readable_room_names(smal
 
 def test_map_picture_shows_the_robot_a_legend_and_only_frontiers_planners_use(artifacts, tmp_path, figures):
     from navkit.artifacts import open_artifact
-    from navkit.show import planner_min_frontier_size
+    from navkit.stages.show import planner_min_frontier_size
 
     assert main(["show", str(artifacts / "maps.zarr"), "--frontiers", str(artifacts / "frontiers.zarr"),
                  "-o", str(tmp_path / "map.png")]) == 0
@@ -173,7 +173,7 @@ def test_plan_picture_numbers_frontiers_readably_and_tabulates_them(artifacts, u
 
 
 def test_results_plot_starts_its_axis_where_the_values_are(tmp_path, figures):
-    from navkit.report import bar_plot, y_range
+    from navkit.stages.report import bar_plot, y_range
 
     rows = json.loads((ROOT / "results" / "table1.json").read_text())
     bar_plot(rows, tmp_path / "table1.png")

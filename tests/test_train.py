@@ -11,7 +11,7 @@ from navkit.grid import GridSpec
 from torch.utils.data import DataLoader
 
 from navkit.model import Calibration, FrontierUNet, ModelConfig, fit_calibration, load_checkpoint, save_checkpoint
-from navkit.train import (
+from navkit.stages.train import (
     FrontierDataset,
     batch_frontier_predictions,
     binary_accuracy,
@@ -331,8 +331,8 @@ def _world_transform(k, rows, cols):
 def test_dihedral_matches_the_goal_map_rebuilt_in_the_transformed_world():
     from navkit.frontiers import Frontier
     from navkit.grid import GridSpec
-    from navkit.labels import goal_offset_map
-    from navkit.train import dihedral
+    from navkit.model_inputs import goal_offset_map
+    from navkit.stages.train import dihedral
 
     rows, cols = 7, 10
     grid = GridSpec(0.0, 0.0, 0.5, rows, cols)
@@ -375,7 +375,7 @@ def test_dihedral_matches_the_goal_map_rebuilt_in_the_transformed_world():
 
 
 def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
-    from navkit.train import AugmentedDataset, dihedral
+    from navkit.stages.train import AugmentedDataset, dihedral
 
     base = [{"label_rs": np.arange(12, dtype=np.float32).reshape(3, 4)} for _ in range(64)]
     a, b = AugmentedDataset(base, seed=3), AugmentedDataset(base, seed=3)
@@ -388,7 +388,7 @@ def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
 
 
 def test_augmentation_accepts_any_seed_and_resume_keeps_the_setting(tmp_path):
-    from navkit.train import AugmentedDataset
+    from navkit.stages.train import AugmentedDataset
 
     assert 0 <= AugmentedDataset([None], seed=-1).symmetry(0) < 8
     data = tiny_dataset(tmp_path / "d.zarr", 4)

@@ -8,16 +8,16 @@ import json
 import numpy as np
 import pytest
 
-from navkit import agent as actions
-from navkit.agent import Agent
+from navkit import simulator as actions
+from navkit.simulator import Agent
 from navkit.artifacts import write_json
 from navkit.closedloop import LoopOptions, run_episode, scan_turns
 from navkit.errors import NavkitError
-from navkit.evaluate import EvalConfig, evaluate
+from navkit.stages.eval import EvalConfig, evaluate
 from navkit.geometry import CameraIntrinsics
 from navkit.grid import GridSpec
 from navkit.planners import KnownMapPlanner
-from navkit.render import Renderer
+from navkit.raycast import Renderer
 
 
 def test_agent_turns_by_its_turn_angle():
@@ -44,7 +44,7 @@ def test_scan_turns_follow_the_turn_angle():
 @pytest.fixture(scope="module")
 def generated_scene(tmp_path_factory):
     """A small generated apartment and six of its episodes, 2 to 8 m apart."""
-    from navkit.episodes import sample_episodes
+    from navkit.pointnav import sample_episodes
     from navkit.scene.generate import generate_scene_with_maps
     from navkit.scene.io import load_scene, save_scene
 

@@ -2,7 +2,7 @@
 
 Every pair of points among the two end points and the reflex corners of the navigable cells
 (found here by a plain loop) is joined when the agent's own straight-line motion test,
-:func:`navkit.agent.free_distance`, lets the segment through; corners are moved 1e-6 cells
+:func:`navkit.simulator.free_distance`, lets the segment through; corners are moved 1e-6 cells
 into their free diagonal cell first, since that test counts a point on a blocked cell's
 border as blocked. Dijkstra (networkx) over that graph gives the shortest path, at most
 about 1e-5 cells off the true one.
@@ -13,7 +13,7 @@ import itertools
 import networkx as nx
 import numpy as np
 
-from navkit.agent import free_distance
+from navkit.simulator import free_distance
 from navkit.grid import GridSpec
 
 NUDGE = 1e-6

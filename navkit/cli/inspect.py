@@ -19,7 +19,7 @@ def inspect_command(path, as_json):
       navkit inspect frames.zarr
       navkit inspect model.pt --json | jq .config
     """
-    from navkit.inspection import describe, format_description
+    from navkit.stages.inspect import describe, format_description
 
     description = describe(path)
     click.echo(json.dumps(description, indent=2) if as_json else format_description(description))

@@ -31,7 +31,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
       navkit label scenes/gen-apartment-0000 --trials 50 -o data/apt0.zarr --workers 2
       navkit label scenes/gen-apartment-0000 --trials 10 --planner lsp --model model.pt --seed 1 -o data/apt0-lsp.zarr
     """
-    from navkit.label import LabelOptions, label_scene
+    from navkit.stages.label import LabelOptions, label_scene
 
     options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps,
                            planner=planner, model=model)
@@ -81,7 +81,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     from pathlib import Path
 
     from navkit.errors import NavkitError
-    from navkit.train import train
+    from navkit.stages.train import train
 
     if Path(output).exists() and not (overwrite or resume):
         raise NavkitError(f"{output} already exists; pass --resume to continue it or --overwrite to replace it")
@@ -133,7 +133,7 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
     from pathlib import Path
 
     from navkit.errors import NavkitError
-    from navkit.train import calibrate_checkpoint
+    from navkit.stages.train import calibrate_checkpoint
 
     if output is None and not overwrite:
         raise click.BadParameter(f"give the calibrated checkpoint to write (-o calibrated.pt), or pass --overwrite "

@@ -56,7 +56,7 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
     Example:
       navkit episodes scenes/ --split test -n 20 --seed 0 -o test.json.gz
     """
-    from navkit.episodes import habitat_scene_id, sample_episodes, with_scene_ids, write_episodes
+    from navkit.pointnav import habitat_scene_id, sample_episodes, with_scene_ids, write_episodes
     from navkit.scene.io import load_scene
 
     if min_geodesic >= max_geodesic:
@@ -121,7 +121,7 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
     from pathlib import Path
 
     from navkit.errors import NavkitError
-    from navkit.evaluate import EvalConfig, evaluate, format_invalid, format_summary
+    from navkit.stages.eval import EvalConfig, evaluate, format_invalid, format_summary
 
     from navkit.planners import TRUTH_HEADS
 
@@ -169,7 +169,7 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
     Example:
       navkit plan maps.zarr --goal 3.0,-4.5 --model model.pt -o plan.json --png plan.png
     """
-    from navkit.lsp_plan import plan_on_maps
+    from navkit.stages.plan import plan_on_maps
 
     if output is None and png is None:
         raise click.BadParameter("give -o plan.json and/or --png plan.png", param_hint="'-o'")
@@ -196,7 +196,7 @@ def report_command(summaries, model, output, overwrite):
     """
     from pathlib import Path
 
-    from navkit.report import markdown, write_report
+    from navkit.stages.report import markdown, write_report
 
     paths = [Path(s) / "summary.json" if Path(s).is_dir() else Path(s) for s in summaries]
     rows = write_report(paths, output, model=model, overwrite=overwrite)

@@ -26,7 +26,7 @@ def render_command(scene_dir, poses_path, width, height, hfov, batch_size, outpu
     Example:
       navkit render scenes/apt0 --poses walk.json -o frames.zarr
     """
-    from navkit.frames import read_poses, render_poses
+    from navkit.stages.render import read_poses, render_poses
     from navkit.geometry import CameraIntrinsics
     from navkit.scene.io import load_scene
 
@@ -57,7 +57,7 @@ def map_command(frames, oracle_scene, scene_dir, every_step, output, overwrite):
     from pathlib import Path
 
     from navkit.artifacts import open_artifact
-    from navkit.maps import build_maps
+    from navkit.stages.map import build_maps
     from navkit.scene.io import load_scene
 
     scene_path = oracle_scene or scene_dir
@@ -91,7 +91,7 @@ def frontiers_command(maps, robot, min_size, inflation, step, output, overwrite)
     Example:
       navkit frontiers maps.zarr --robot 1.5,-2.0 -o frontiers.zarr
     """
-    from navkit.maps import compute_frontiers
+    from navkit.stages.map import compute_frontiers
 
     frontier_set = compute_frontiers(maps, output, robot_xz=robot, min_size=min_size, inflation_cells=inflation,
                                      step=step, overwrite=overwrite)
@@ -114,7 +114,7 @@ def show_command(path, index, frontiers, step, output, overwrite):
       navkit show scenes/apt0 -o apt0.png
       navkit show maps.zarr --frontiers frontiers.zarr -o map.png
     """
-    from navkit.show import show
+    from navkit.stages.show import show
 
     show(path, output, index=index, frontiers=frontiers, step=step, overwrite=overwrite)
     click.echo(f"wrote {output}")

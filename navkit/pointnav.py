@@ -49,13 +49,12 @@ import zlib
 from pathlib import Path, PurePosixPath
 
 import numpy as np
-from scipy import ndimage
 
 from navkit.artifacts import read_json, write_json
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
 from navkit.geometry import quat_to_yaw, yaw_to_quat
-from navkit.grid import GridSpec
+from navkit.grid import GridSpec, largest_component
 from navkit.shortest_path import shortest_paths
 
 #: Keys of every episode, as habitat-lab's PointNav-v1 files hold them.
@@ -112,15 +111,6 @@ def _scene_rng(seed: int, scene_id: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(scene_id.encode())]))
 
 
-def largest_island(navigable: np.ndarray) -> np.ndarray:
-    """The largest 4-connected component of ``navigable`` (empty mask if none)."""
-    labels, count = ndimage.label(navigable)
-    if count == 0:
-        return np.zeros_like(navigable, dtype=bool)
-    sizes = np.bincount(labels.ravel())[1:]
-    return labels == (1 + int(np.argmax(sizes)))
-
-
 def sample_scene_episodes(scene_id: str, navigable, grid: GridSpec, floor_y: float, *, n: int, seed: int,
                           min_geodesic: float = 1.0, max_geodesic: float = 30.0, ratio_threshold: float = 1.1,
                           goals_per_start: int = 10, max_starts: int | None = None,
@@ -140,7 +130,7 @@ def sample_scene_episodes(scene_id: str, navigable, grid: GridSpec, floor_y: flo
     if not 0 <= min_geodesic < max_geodesic:
         raise NavkitError(f"need 0 <= min_geodesic < max_geodesic, got {min_geodesic} and {max_geodesic}")
     rng = _scene_rng(seed, scene_id)
-    island = largest_island(navigable)
+    island = largest_component(navigable)
     start_cells = np.argwhere(island)
     if len(start_cells) == 0:
         raise NavkitError(f"scene {scene_id!r} has no navigable cell; check its gt_maps")

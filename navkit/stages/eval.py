@@ -13,7 +13,6 @@ Output folder ``results/RUN``:
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from navkit.artifacts import atomic_path, describe_differences, describe_input, 
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
+from navkit.workers import task_results
 
 
 @dataclass(frozen=True)
@@ -67,11 +67,7 @@ def _safe(text: str) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(config: EvalConfig, threads: int | None = None):
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(threads)  # parallel workers share the cores: one thread each
+def _init_worker(config: EvalConfig):
     _WORKER.clear()
     _WORKER["config"] = config
     _WORKER["scenes"] = {}
@@ -87,8 +83,8 @@ def _init_worker(config: EvalConfig, threads: int | None = None):
 
 
 def _scene(scene_id):
-    from navkit.episodes import resolve_scene
-    from navkit.render import Renderer
+    from navkit.pointnav import resolve_scene
+    from navkit.raycast import Renderer
     from navkit.scene.io import load_scene
 
     cache = _WORKER["scenes"]
@@ -103,7 +99,7 @@ def _scene(scene_id):
 def _run_one(task):
     index, episode, out_dir = task
     config: EvalConfig = _WORKER["config"]
-    from navkit.episodes import validate_episode
+    from navkit.pointnav import validate_episode
 
     base = {"episode_id": str(episode.get("episode_id")) if isinstance(episode, dict) else str(index),
             "scene_id": str(episode.get("scene_id")) if isinstance(episode, dict) else None, "index": index}
@@ -138,7 +134,7 @@ def draw_episode(scene, episode, record, out, row):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navkit.show import grid_extent, metric_axes, occupancy_image
+    from navkit.stages.show import grid_extent, metric_axes, occupancy_image
 
     grid = scene.gt.grid
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -167,7 +163,7 @@ def write_video(record, stem: Path, scene):
     """Egocentric RGB beside the growing map, as MP4 (or GIF when no MP4 encoder is available)."""
     import cv2
 
-    from navkit.show import occupancy_image
+    from navkit.stages.show import occupancy_image
 
     if not record.frames:
         return None
@@ -244,7 +240,7 @@ def check_scenes(episodes: list, scenes_dir) -> None:
     """Refuse episodes none of whose scenes resolve under ``scenes_dir`` (a wrong --scenes-dir),
     saying why and, when ``scenes_dir`` is itself a scene directory, which folder was meant.
     Episodes of some missing scenes are left to run and be recorded as invalid."""
-    from navkit.episodes import resolve_scene
+    from navkit.pointnav import resolve_scene
 
     scene_ids = list(dict.fromkeys(str(e.get("scene_id")) for e in episodes
                                    if isinstance(e, dict) and e.get("scene_id") is not None))
@@ -274,7 +270,7 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
              progress=True, name: str | None = None) -> dict:
     """Run (or resume) an evaluation; return the summary.
 
-    ``name``, when given, is the row's name in :mod:`navkit.report`'s table (a label, not part
+    ``name``, when given, is the row's name in :mod:`navkit.stages.report`'s table (a label, not part
     of the run's identity: a run resumes whatever it is called).
 
     A folder holding a run of the same configuration and the same input contents resumes it.
@@ -283,7 +279,7 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
     ``overwrite`` always starts over."""
     from tqdm import tqdm
 
-    from navkit.episodes import read_episodes
+    from navkit.pointnav import read_episodes
     from navkit.metrics import summarize
 
     out_dir = Path(out_dir)
@@ -331,15 +327,10 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
                 bar.set_postfix_str(f"success {success:.0f}%, mean SPL {spl:.1f}", refresh=False)
             bar.update(1)
 
-        if workers <= 1:
-            _init_worker(config)
-            for task in tasks:
-                record(_run_one(task))
-        else:
-            context = multiprocessing.get_context("spawn")
-            with context.Pool(workers, initializer=_init_worker, initargs=(config, 1)) as pool:
-                for row in pool.imap_unordered(_run_one, tasks, chunksize=1):
-                    record(row)
+        with task_results(_run_one, tasks, workers=workers, initializer=_init_worker, initargs=(config,),
+                          ordered=False) as rows:
+            for row in rows:
+                record(row)
     bar.close()
     keys = {episode_key(e) for e in episodes if isinstance(e, dict)}
     rows = sorted((r for r in read_rows(rows_path) if f"{r.get('scene_id')}::{r.get('episode_id')}" in keys),

@@ -84,7 +84,7 @@ def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsic
     """Render every pose of ``scene`` and write the frames artifact at ``out``."""
     from tqdm import tqdm
 
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
 
     check_output(out, overwrite)  # refuse an existing output before rendering, not after
     check_poses_in_scene(scene, positions)

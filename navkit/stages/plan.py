@@ -23,7 +23,7 @@ def goal_on_map(state, goal_xz, *, option="--goal") -> None:
 
 
 def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=None, png=None, overwrite=False):
-    from navkit.maps import load_map, robot_cell_on_map
+    from navkit.stages.map import load_map, robot_cell_on_map
     from navkit.model import load_checkpoint
     from navkit.planners import LSPPlanner, PlanningContext
 
@@ -81,7 +81,7 @@ def draw_plan(state, plan, out, *, overwrite=False):
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from navkit.show import (crop, draw_robot, grid_extent, label_points, legend_below, metric_axes,
+    from navkit.stages.show import (crop, draw_robot, grid_extent, label_points, legend_below, metric_axes,
                              occupancy_handles, occupancy_image)
 
     frontiers = sorted(plan["frontiers"], key=lambda f: f["id"])

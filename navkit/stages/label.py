@@ -15,7 +15,6 @@ and a rerun (or a rerun with more ``--trials``) continues where it stopped.
 
 from __future__ import annotations
 
-import multiprocessing
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from navkit.artifacts import describe_differences, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
+from navkit.workers import task_results
 from navkit.geometry import AgentSpec
 from navkit.metrics import MAX_STEPS
 
@@ -84,20 +84,16 @@ _WORKER: dict = {}
 def trial_episode(scene, trial: int, seed: int) -> dict:
     """The start/goal pair of trial ``trial``: drawn on its own seed, so trials 0..N-1 are the
     same whatever N is (a dataset can be extended with more trials)."""
-    from navkit.episodes import sample_scene_episodes
+    from navkit.pointnav import sample_scene_episodes
 
     gt = scene.gt
     return sample_scene_episodes(scene.name, gt.navigable, gt.grid, scene.floor_y, n=1,
                                  seed=int(np.random.SeedSequence([seed, trial]).generate_state(1)[0]))[0]
 
 
-def _init_worker(scene_path: str, options: LabelOptions, threads: int | None = None):
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(threads)
+def _init_worker(scene_path: str, options: LabelOptions):
     from navkit.labels import SceneLabeller
-    from navkit.render import Renderer
+    from navkit.raycast import Renderer
     from navkit.scene.io import load_scene
 
     scene = load_scene(scene_path)
@@ -151,8 +147,9 @@ def _unpack(packed: dict) -> dict:
 def _run_trial(trial: int) -> list[dict]:
     from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
     from navkit.frontiers import extract_frontiers
-    from navkit.labels import beyond_known, make_sample
-    from navkit.planners import known_traversable, nearest_true
+    from navkit.dataset import make_sample
+    from navkit.labels import beyond_known
+    from navkit.grid import known_traversable, nearest_cell
 
     scene, options = _WORKER["scene"], _WORKER["options"]
     episode = trial_episode(scene, trial, options.seed)
@@ -165,7 +162,7 @@ def _run_trial(trial: int) -> list[dict]:
             return
         occupancy = mapper.occupancy
         robot = grid.world_to_cell(agent.position[0], agent.position[2])
-        start = nearest_true(known_traversable(occupancy, options.inflation_cells), robot) or robot
+        start = nearest_cell(known_traversable(occupancy, options.inflation_cells), robot) or robot
         frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=options.inflation_cells,
                                          min_size=options.min_frontier_size)
         reachable = [f for f in frontier_set.frontiers if f.reachable]
@@ -248,31 +245,22 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
     new = 0
     bar = tqdm(total=options.trials, initial=done, desc=f"label {scene.name}", unit="trial", disable=not progress)
     try:
-        if workers <= 1:
-            _init_worker(str(scene.path), options)
-            results = map(_run_trial, trials)
-            pool = None
-        else:
-            pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker,
-                                                             initargs=(str(scene.path), options, 1))
-            results = pool.imap(_run_trial, trials)
-        for trial, samples in zip(trials, results):
-            for packed in samples:
-                sample = _unpack(packed)
-                for name in MAP_ARRAYS:
-                    artifact.append(name, sample[name][None])
-                artifact.append("goal_map", sample["goal_map"][None])
-                for name, (shape, dtype) in VECTOR_ARRAYS.items():
-                    artifact.append(name, np.asarray(packed[name], dtype).reshape((1,) + shape))
-            n += len(samples)
-            new += len(samples)
-            # Commit point: everything up to this trial is now part of the dataset.
-            artifact.set_attrs(num_samples=n, trials_done=trial + 1)
-            bar.update(1)
-            bar.set_postfix(samples=n)
-        if pool is not None:
-            pool.close()
-            pool.join()
+        with task_results(_run_trial, trials, workers=workers, initializer=_init_worker,
+                          initargs=(str(scene.path), options)) as results:
+            for trial, samples in zip(trials, results):
+                for packed in samples:
+                    sample = _unpack(packed)
+                    for name in MAP_ARRAYS:
+                        artifact.append(name, sample[name][None])
+                    artifact.append("goal_map", sample["goal_map"][None])
+                    for name, (shape, dtype) in VECTOR_ARRAYS.items():
+                        artifact.append(name, np.asarray(packed[name], dtype).reshape((1,) + shape))
+                n += len(samples)
+                new += len(samples)
+                # Commit point: everything up to this trial is now part of the dataset.
+                artifact.set_attrs(num_samples=n, trials_done=trial + 1)
+                bar.update(1)
+                bar.set_postfix(samples=n)
     finally:
         bar.close()
         artifact.close()

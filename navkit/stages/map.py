@@ -42,7 +42,7 @@ def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, 
     """
     from tqdm import tqdm
 
-    from navkit.frames import frames_intrinsics, intrinsics_attrs, load_frames
+    from navkit.stages.render import frames_intrinsics, intrinsics_attrs, load_frames
     from navkit.mapping import Mapper, OracleMapper
 
     if oracle and scene is None:

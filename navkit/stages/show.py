@@ -359,7 +359,7 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
     from matplotlib.lines import Line2D
 
     from navkit.geometry import quat_to_yaw
-    from navkit.maps import load_map
+    from navkit.stages.map import load_map
 
     state, attrs = load_map(artifact.path, step=step)
     grid = state.grid
