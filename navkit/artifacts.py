@@ -104,7 +104,7 @@ def check_output(path, overwrite: bool) -> Path:
     """Refuse to replace an existing output unless ``overwrite``; create the parent folder."""
     path = Path(path)
     if path.exists() and not overwrite:
-        raise ArtifactError(f"{path} already exists; pass --overwrite to replace it")
+        raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
 

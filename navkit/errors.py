@@ -2,11 +2,49 @@
 
 The CLI turns a :class:`NavkitError` into one line on stderr and exit code 1; any other
 exception is a bug and keeps its traceback (shown with ``--debug`` / ``NAVKIT_DEBUG=1``).
+
+The library does not know the command line: where a message names the argument to change, it
+names it as a ``{field}`` listed in ``options`` (or ``flags``, for on/off arguments). Read from
+Python, the field is the parameter (``model``, ``overwrite=True``); the CLI shows it as the
+command's option (``--model``, ``--overwrite``), whose name is the parameter's with ``-`` for
+``_``.
+
+>>> error = NavkitError("out.zarr already exists; pass {overwrite} to replace it", flags=["overwrite"])
+>>> str(error)
+'out.zarr already exists; pass overwrite=True to replace it'
+>>> error.render(cli=True)
+'out.zarr already exists; pass --overwrite to replace it'
+>>> NavkitError("{step} 7 is out of range", options=["step"]).render(cli=True)
+'--step 7 is out of range'
 """
+
+from __future__ import annotations
+
+
+def option_name(parameter: str) -> str:
+    """The CLI option of a library parameter: ``label_names`` -> ``--label-names``."""
+    return "--" + parameter.replace("_", "-")
 
 
 class NavkitError(Exception):
     """A user-facing error: the message says what is wrong and how to fix it."""
+
+    def __init__(self, message: str, *, options=(), flags=()):
+        super().__init__(message)
+        self.template = message
+        self.options = tuple(options)
+        self.flags = tuple(flags)
+
+    def render(self, *, cli: bool = False) -> str:
+        """The message with its argument fields named for Python (default) or for the CLI."""
+        text = self.template
+        for name in self.options + self.flags:
+            shown = option_name(name) if cli else (f"{name}=True" if name in self.flags else name)
+            text = text.replace("{" + name + "}", shown)
+        return text
+
+    def __str__(self) -> str:
+        return self.render()
 
 
 class ArtifactError(NavkitError):

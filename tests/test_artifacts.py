@@ -305,7 +305,7 @@ def test_errors_are_navkit_errors():
 def test_refuses_to_overwrite_unless_asked(tmp_path, name):
     path = tmp_path / name
     write_sample(path)
-    with pytest.raises(ArtifactError, match=r"already exists; pass --overwrite to replace it"):
+    with pytest.raises(ArtifactError, match=r"already exists; pass overwrite=True to replace it"):
         with write_artifact(path, "frames"):
             pass
     with open_artifact(path) as artifact:

@@ -104,7 +104,7 @@ def _run(args):
     except NavkitError as exc:
         if debug:
             traceback.print_exc()
-        click.echo(f"navkit: error: {exc}", err=True)
+        click.echo(f"navkit: error: {exc.render(cli=True)}", err=True)
         return 1
     except KeyboardInterrupt:
         click.echo(INTERRUPTED, err=True)

@@ -30,7 +30,7 @@ def check_model(ctx, param, value):
         load_checkpoint(value, device="cpu")
     except NavkitError as exc:  # a file of the wrong content, like an artifact of the wrong kind: exit 1
         name = param.opts[0] if isinstance(param, click.Option) else param.human_readable_name
-        raise NavkitError(f"{name} {exc}") from None
+        raise NavkitError(f"{name} {exc.render(cli=True)}") from None
     return value
 
 
