@@ -35,16 +35,38 @@ class NavkitError(Exception):
         self.options = tuple(options)
         self.flags = tuple(flags)
 
+    #: The CLI's option for each parameter where it is not ``option_name(parameter)`` (set by
+    #: :func:`navkit.cli.options.run_stage` from the command's own click parameters).
+    cli_names: dict | None = None
+
     def render(self, *, cli: bool = False) -> str:
         """The message with its argument fields named for Python (default) or for the CLI."""
         text = self.template
         for name in self.options + self.flags:
-            shown = option_name(name) if cli else (f"{name}=True" if name in self.flags else name)
+            if cli:
+                shown = (self.cli_names or {}).get(name) or option_name(name)
+            else:
+                shown = f"{name}=True" if name in self.flags else name
             text = text.replace("{" + name + "}", shown)
         return text
 
     def __str__(self) -> str:
         return self.render()
+
+
+class BadArgument(NavkitError):
+    """One argument's value is one the stage cannot take (``argument`` names the parameter).
+
+    The CLI shows it as click shows a bad option value (``Invalid value for '--true': ...``,
+    exit code 2), so a rule can live in the library and still read as a usage error.
+
+    >>> BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"]).render(cli=True)
+    'must be below --max-geodesic'
+    """
+
+    def __init__(self, message: str, argument: str, *, options=(), flags=()):
+        super().__init__(message, options=options, flags=flags)
+        self.argument = argument
 
 
 class ArtifactError(NavkitError):

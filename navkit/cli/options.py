@@ -58,3 +58,33 @@ class XZ(click.ParamType):
         if isinstance(value, tuple):
             return value
         return parse_xz(value, f"'--{param.name}'" if param else "x,z")
+
+
+def run_stage(function, /, *args, **kwargs):
+    """Call ``function`` (a command's one library call) with the command's click context at hand.
+
+    A :class:`~navkit.errors.BadArgument` becomes click's usage error for the option it names
+    (exit 2); any other :class:`~navkit.errors.NavkitError` goes on, knowing the command's
+    option names, so the CLI prints ``--true`` where the library's parameter is ``truth``.
+    """
+    from navkit.errors import BadArgument, NavkitError
+
+    ctx = click.get_current_context()
+    names = {p.name: (max(p.opts, key=len) if isinstance(p, click.Option) else p.human_readable_name)
+             for p in ctx.command.params}
+    try:
+        return function(*args, **kwargs)
+    except BadArgument as exc:
+        exc.cli_names = names
+        hint = names.get(exc.argument, option_name_of(exc.argument))
+        raise click.BadParameter(exc.render(cli=True), ctx=ctx,
+                                 param_hint=hint if not hint.startswith("-") else f"'{hint}'") from None
+    except NavkitError as exc:
+        exc.cli_names = names
+        raise
+
+
+def option_name_of(parameter: str) -> str:
+    from navkit.errors import option_name
+
+    return option_name(parameter)
