@@ -33,12 +33,10 @@ Why edge connectivity (not 8). Distances come from ``navkit.geodesic``, whose fa
 front passes only through cell edges (a corner-only contact is no passage). Components and
 adjacency use the same rule, so P_S = 1 always comes with a finite R_S.
 
-The skeleton and its graph are computed once per scene (:class:`SceneLabeller`):
-``skimage.morphology.skeletonize`` of ``gt_free``, and a weighted pixel graph over its pixels
-with *m-adjacency* (edge neighbours at one cell width, diagonal neighbours at sqrt(2) cell
-widths only where the two pixels share no edge neighbour on the skeleton). Plain
-8-adjacency would close little triangles at every junction, so a skeleton that is a tree would
-not give a tree graph and the doubled-tree identity below would fail.
+The skeleton and its graph are computed once per scene (:class:`SceneLabeller`), by
+:func:`navkit.skeleton.free_space_skeleton` of ``gt_free``: ``skeletonize`` and a weighted
+pixel graph with m-adjacency, so that a skeleton that is a tree gives a tree graph (and the
+doubled-tree identity below holds).
 
 R_E, per frontier (only the restricted subgraph is touched):
 
@@ -52,21 +50,19 @@ R_E, per frontier (only the restricted subgraph is touched):
    through the components (fast marching from the subgoal through the components and f's
    cells); the edge's weight is that distance. A piece the subgoal cannot reach that way is
    joined by its distance from f's nearest cell; a piece unreachable even so is left out;
-4. degree-2 chains between nodes are contracted (edge weight = the chain's length), so the
-   shortest-path metric between nodes is a Dijkstra (``scipy.sparse.csgraph``) over a graph
-   of nodes only;
+4. degree-2 chains between nodes are contracted (:func:`navkit.skeleton.contract_chains`;
+   edge weight = the chain's length), so the shortest-path metric between nodes is a
+   Dijkstra (``scipy.sparse.csgraph``) over a graph of nodes only;
 5. at most ``max_tsp_nodes`` nodes (start included) enter the TSP: beyond that, the start and
    then repeatedly the node farthest (in the metric) from those already chosen
    (farthest-point sampling, deterministic); the far ends of the skeleton are kept, nodes in
    between dropped (a tour of a subset, shortcutting the full tour, is never longer);
-6. the tour: exact (python-tsp's Held-Karp programme, :func:`_held_karp`) up to
-   ``exact_tsp_max_nodes`` nodes; beyond that the preorder walk of the metric's minimum
-   spanning tree (a 2-approximation, and optimal when the skeleton is a tree) improved by
-   iterated 2-opt: best-improvement 2-opt, then :data:`TOUR_KICKS` seeded double-bridge
-   restarts, keeping the best (vectorised here: python-tsp's own local search spends about
-   0.15 s per 60-node tour re-summing tours in Python). Quality is bounded by the MST weight,
-   a lower bound on any tour; ``FrontierLabels.tour_to_mst`` holds the ratio (between 1 and
-   2 by construction; exactly 2 on a tree, where the optimum is the doubled tree).
+6. the tour: :func:`navkit.tsp.solve_closed_tour`, exact up to ``exact_tsp_max_nodes`` nodes,
+   beyond that the preorder walk of the metric's minimum spanning tree (a 2-approximation,
+   and optimal when the skeleton is a tree) improved by iterated 2-opt. Quality is bounded
+   by the MST weight, a lower bound on any tour; ``FrontierLabels.tour_to_mst`` holds the
+   ratio (between 1 and 2 by construction; exactly 2 on a tree, where the optimum is the
+   doubled tree).
 
 Special cases: a component of a single cell costs two cell widths (``2 * resolution``); a
 component holding no skeleton pixel costs twice the farthest travel distance from the
@@ -78,9 +74,8 @@ Key property (tested): where f's components hold a skeleton that is a tree, R_E 
 the sum of its edge lengths plus twice the subgoal's distance to the skeleton.
 
 Caps, so no sample stalls: ``max_tsp_nodes`` (default :data:`MAX_TSP_NODES`), the exact
-solver's size :data:`EXACT_TSP_MAX_NODES` (python-tsp's Held-Karp takes about 12 ms at 10
-nodes but 90 ms at 12 and triples per node), and 2-opt moves (at most n^2 per run, each
-strictly shortening the tour). Everything is deterministic for a given ``seed``.
+solver's size (default :data:`navkit.tsp.EXACT_TSP_MAX_NODES`) and 2-opt's moves (both in
+:mod:`navkit.tsp`). Everything is deterministic for a given ``seed``.
 :meth:`SceneLabeller.attrs` lists the parameters for the dataset's attributes.
 """
 
@@ -90,21 +85,18 @@ import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import ndimage
 from scipy.sparse import csgraph
-from skimage.morphology import skeletonize
 
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
 from navkit.frontiers import frontier_cells
 from navkit.grid import FREE, block_any
+from navkit.skeleton import contract_chains, free_space_skeleton, graph_from_edges, symmetric_graph
+from navkit.tsp import EXACT_TSP_MAX_NODES, TOUR_KICKS, solve_closed_tour
 
 #: Most nodes (start included) a frontier's TSP sees; more are farthest-point subsampled.
 MAX_TSP_NODES = 60
-#: Largest TSP solved exactly (python-tsp's dynamic programme); larger ones use 2-opt.
-EXACT_TSP_MAX_NODES = 10
-#: Double-bridge restarts of the iterated 2-opt used beyond the exact solver's size.
-TOUR_KICKS = 8
 #: Maps of more cells than this (larger than any generated apartment or office) march the
 #: goal's field for R_S, and the unbounded attachment fields of R_E, on cells
 #: COARSE_GOAL_FACTOR times wider.
@@ -154,171 +146,6 @@ class FrontierLabels:
         return int(self.ps.shape[0])
 
 
-@dataclass(frozen=True)
-class Tour:
-    """A closed tour: its length, node order (starting at node 0) and how it was found."""
-
-    length: float
-    order: tuple[int, ...]
-    exact: bool
-    mst_weight: float
-
-
-def solve_closed_tour(distance, *, exact_max_nodes: int = EXACT_TSP_MAX_NODES, seed: int = 0,
-                      kicks: int = TOUR_KICKS) -> Tour:
-    """Shortest closed tour through all nodes of a symmetric metric (a TSP), from node 0.
-
-    Parameters
-    ----------
-    distance : float ndarray (n, n)
-        Symmetric, finite, zero diagonal (a shortest-path metric).
-    exact_max_nodes : int
-        Up to this many nodes the tour is exact (python-tsp's dynamic programme); beyond,
-        an iterated 2-opt from the MST preorder walk (module docstring).
-    seed : int
-        Seeds the random double-bridge kicks of the iterated 2-opt.
-    kicks : int
-        Restarts of 2-opt from a kicked copy of the best tour (0: plain 2-opt).
-
-    Examples
-    --------
-    >>> d = np.array([[0., 1., 2.], [1., 0., 1.], [2., 1., 0.]])
-    >>> solve_closed_tour(d).length
-    4.0
-    """
-    distance = np.asarray(distance, dtype=np.float64)
-    n = distance.shape[0]
-    if distance.shape != (n, n) or not np.all(np.isfinite(distance)):
-        raise NavkitError(f"distance must be a finite square matrix, got shape {distance.shape}")
-    if n <= 1:
-        return Tour(0.0, tuple(range(n)), True, 0.0)
-    mst = _mst(distance)
-    mst_weight = float(mst.sum())
-    if n <= 3:
-        order = tuple(range(n))
-        return Tour(_tour_length(distance, order), order, True, mst_weight)
-    if n <= exact_max_nodes:
-        order, length = _held_karp(distance)
-        return Tour(float(length), order, True, mst_weight)
-    # The MST's preorder walk shortcuts the doubled MST: at most 2x optimal, and exactly
-    # optimal on a tree metric, which is what most skeleton pieces give.
-    start = csgraph.depth_first_order(mst, 0, directed=False, return_predecessors=False)
-    best = _two_opt(distance, np.asarray(start, dtype=np.int64))
-    best_length = _tour_length(distance, best)
-    rng = np.random.default_rng(seed)
-    for _ in range(kicks):
-        # Double bridge: A B C D -> A C B D, a move 2-opt cannot undo in one step.
-        cut = np.sort(rng.choice(np.arange(1, n), 3, replace=False))
-        kicked = np.concatenate([best[:cut[0]], best[cut[1]:cut[2]], best[cut[0]:cut[1]], best[cut[2]:]])
-        kicked = _two_opt(distance, kicked)
-        length = _tour_length(distance, kicked)
-        if length < best_length - 1e-12:
-            best, best_length = kicked, length
-    return Tour(best_length, tuple(int(i) for i in best), False, mst_weight)
-
-
-def _held_karp(distance: np.ndarray) -> tuple[tuple[int, ...], float]:
-    """The shortest closed tour from node 0 by the Held-Karp programme of python-tsp's
-    ``solve_tsp_dynamic_programming`` (the same recursion, ``dist(i, N) = min over j in N of
-    d[i, j] + dist(j, N - {j})``, so the same length to the last bit), evaluated a subset size
-    at a time over arrays instead of by recursion in Python (about 6 ms at 10 nodes there).
-    Ties between tours go to the lowest node; python-tsp may pick another tour of that length."""
-    n = distance.shape[0]
-    m = n - 1  # nodes 1..n-1 as bits 0..m-1
-    masks = np.arange(1 << m)
-    popcount = np.array([bin(int(x)).count("1") for x in masks])
-    value = np.empty((1 << m, n))
-    value[0] = distance[:, 0]  # dist(i, {}) = d[i, 0]
-    choice = np.zeros((1 << m, n), dtype=np.int64)
-    for size in range(1, m + 1):
-        layer = masks[popcount == size]
-        bits = (layer[:, None] >> np.arange(m)[None, :]) & 1
-        members = np.nonzero(bits)[1].reshape(len(layer), size) + 1  # node ids, ascending
-        before = layer[:, None] ^ (1 << (members - 1))
-        # total[k, s, i] = d[i, j] + dist(j, N - {j}) for j = members[k, s]
-        total = distance[:, members].transpose(1, 2, 0) + value[before, members][:, :, None]
-        best = np.argmin(total, axis=1)  # first (lowest) j on ties
-        value[layer] = np.take_along_axis(total, best[:, None, :], axis=1)[:, 0, :]
-        choice[layer] = np.take_along_axis(members, best, axis=1)
-    order, here, left = [0], 0, (1 << m) - 1
-    while left:
-        here = int(choice[left, here])
-        order.append(here)
-        left &= ~(1 << (here - 1))
-    return tuple(order), float(value[(1 << m) - 1, 0])
-
-
-def _two_opt(distance: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """Best-improvement 2-opt, every move's gain evaluated at once; node ``order[0]`` stays first.
-
-    Written out because python-tsp's ``solve_tsp_local_search`` re-sums the whole tour for
-    each of its O(n^2) neighbours in Python (about 0.15 s per 60-node tour here), while the
-    gains of all 2-opt moves are one vectorised expression.
-    """
-    n = order.size
-    i, j = np.triu_indices(n, 2)
-    keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
-    i, j = i[keep], j[keep]
-    order = order.copy()
-    for _ in range(n * n):                      # each move shortens the tour; bound the loop anyway
-        a, b, c, e = order[i], order[i + 1], order[j], order[(j + 1) % n]
-        gain = distance[a, b] + distance[c, e] - distance[a, c] - distance[b, e]
-        k = int(np.argmax(gain))
-        if not gain[k] > 1e-12:
-            break
-        order[i[k] + 1:j[k] + 1] = order[i[k] + 1:j[k] + 1][::-1].copy()
-    return order
-
-
-def _mst(distance: np.ndarray) -> sparse.csr_matrix:
-    # csgraph reads 0 as "no edge": distinct nodes at zero distance still need an edge.
-    tiny = np.where(np.eye(distance.shape[0], dtype=bool), 0.0, np.maximum(distance, 1e-12))
-    return csgraph.minimum_spanning_tree(tiny)
-
-
-def _tour_length(distance: np.ndarray, order) -> float:
-    order = np.asarray(order)
-    return float(distance[order, np.roll(order, -1)].sum())
-
-
-def skeleton_graph(skeleton, *, resolution: float) -> sparse.csr_matrix:
-    """Weighted m-adjacency graph over the pixels of a skeleton, in their row-major order.
-
-    Edge neighbours weigh ``resolution``; diagonal neighbours ``sqrt(2) * resolution``, and
-    only where the two share no edge neighbour on the skeleton (which would already link
-    them), so a skeleton drawn as a tree gives a tree.
-
-    Examples
-    --------
-    >>> s = np.zeros((3, 3), dtype=bool); s[1, :] = True; s[0, 1] = True   # a T
-    >>> float(skeleton_graph(s, resolution=1.0).sum() / 2)   # three unit edges, no diagonals
-    3.0
-    """
-    skeleton = np.asarray(skeleton, dtype=bool)
-    rows, cols = skeleton.shape
-    ids = np.full((rows + 2, cols + 2), -1, dtype=np.int64)
-    ids[1:-1, 1:-1][skeleton] = np.arange(int(skeleton.sum()))
-    on = ids >= 0
-    heads, tails, weights = [], [], []
-    core = (slice(1, -1), slice(1, -1))
-
-    def shifted(dr, dc):
-        return (slice(1 + dr, rows + 1 + dr), slice(1 + dc, cols + 1 + dc))
-
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        pair = on[core] & on[shifted(dr, dc)]
-        if dr and dc:
-            # The two pixels sharing an edge with both ends of the diagonal.
-            pair &= ~on[shifted(dr, 0)] & ~on[shifted(0, dc)]
-        heads.append(ids[core][pair])
-        tails.append(ids[shifted(dr, dc)][pair])
-        weights.append(np.full(int(pair.sum()), resolution * (np.sqrt(2.0) if dr and dc else 1.0)))
-    head, tail, weight = (np.concatenate(a) for a in (heads, tails, weights))
-    n = int(skeleton.sum())
-    graph = sparse.coo_matrix((np.r_[weight, weight], (np.r_[head, tail], np.r_[tail, head])), shape=(n, n))
-    return graph.tocsr()
-
-
 class SceneLabeller:
     """Labels frontiers of partial maps of one scene; holds the scene's skeleton and graph.
 
@@ -340,7 +167,8 @@ class SceneLabeller:
     skeleton : bool ndarray (R, C)
         ``skeletonize(gt_free)``.
     graph : scipy.sparse.csr_matrix
-        :func:`skeleton_graph` of it (metres), nodes = skeleton pixels in row-major order.
+        :func:`navkit.skeleton.skeleton_graph` of it (metres), nodes = skeleton pixels in
+        row-major order.
     """
 
     def __init__(self, gt_free, *, resolution: float, max_tsp_nodes: int = MAX_TSP_NODES,
@@ -359,15 +187,9 @@ class SceneLabeller:
         self.max_tsp_nodes = int(max_tsp_nodes)
         self.exact_tsp_max_nodes = int(exact_tsp_max_nodes)
         self.seed = int(seed)
-        self.skeleton = skeletonize(gt_free)
-        self.skeleton.setflags(write=False)
-        self._pixel_id = np.full(gt_free.shape, -1, dtype=np.int64)
-        self._pixel_id[self.skeleton] = np.arange(int(self.skeleton.sum()))
-        self.graph = skeleton_graph(self.skeleton, resolution=self.resolution)
-        self._degree = np.diff(self.graph.indptr)
-        upper = sparse.triu(self.graph, k=1).tocoo()
-        self._edge_head, self._edge_tail = upper.row.astype(np.int64), upper.col.astype(np.int64)
-        self._edge_weight = upper.data
+        self._skeleton = free_space_skeleton(gt_free, resolution=self.resolution)
+        self.skeleton = self._skeleton.mask
+        self.graph = self._skeleton.graph
         #: Exploration tours of the last labelled map, by frontier and the cells of its
         #: components; how many were solved and how many reused.
         self._tours: dict = {}
@@ -566,15 +388,10 @@ class SceneLabeller:
 
     def _skeleton_tour(self, skeleton, passable, cells, subgoal, offset):
         rr, cc = np.nonzero(skeleton)
-        ids = self._pixel_id[rr + offset[0], cc + offset[1]]
-        # The scene graph's edges with both ends inside, renumbered (cheaper than slicing a
-        # sparse matrix by rows and columns).
-        local = np.full(self._degree.shape[0], -1, dtype=np.int64)
-        local[ids] = np.arange(ids.shape[0])
-        head, tail = local[self._edge_head], local[self._edge_tail]
-        inside = (head >= 0) & (tail >= 0)
-        head, tail, weight = head[inside], tail[inside], self._edge_weight[inside]
-        _, piece = csgraph.connected_components(_symmetric(head, tail, weight, ids.shape[0]), directed=False)
+        # The scene graph's edges with both ends inside, renumbered.
+        ids, head, tail, weight = self._skeleton.within(rr + offset[0], cc + offset[1])
+        _, piece = csgraph.connected_components(symmetric_graph(head, tail, weight, ids.shape[0]),
+                                                directed=False)
 
         # Attach each piece to the start at its pixel nearest the subgoal (module docstring).
         reach = np.full(ids.shape[0], np.inf)
@@ -595,17 +412,17 @@ class SceneLabeller:
         keep = _member(piece, piece[first])
 
         degree_inside = np.bincount(head, minlength=ids.shape[0]) + np.bincount(tail, minlength=ids.shape[0])
-        is_node = (self._degree[ids] != 2) | (degree_inside != 2)
+        is_node = (self._skeleton.degree[ids] != 2) | (degree_inside != 2)
         is_node[first] = True
         is_node &= keep
         # A piece that is a bare cycle has no junction or end: its attachment pixel stands in.
         node_index = np.full(ids.shape[0], -1, dtype=np.int64)
         node_index[is_node] = np.arange(int(is_node.sum()))
-        graph = _contract(head, tail, weight, is_node, node_index, keep)
+        graph = contract_chains(head, tail, weight, is_node, node_index, keep)
         n = int(is_node.sum())
         start = n
         edges = graph + [(np.full(first.size, start), node_index[first], reach[first])]
-        metric_graph = _graph_from_edges(edges, n + 1)
+        metric_graph = graph_from_edges(edges, n + 1)
         chosen, distance = self._choose_nodes(metric_graph, start, n + 1)
         tour = solve_closed_tour(distance, exact_max_nodes=self.exact_tsp_max_nodes, seed=self.seed)
         return tour, n + 1
@@ -671,64 +488,6 @@ class _Scratch:
             self.digests[label] = hashlib.blake2b(np.asarray(shape, np.int64).tobytes() + cells.tobytes(),
                                                   digest_size=16).digest()
         return self.digests[label]
-
-
-def _symmetric(head, tail, weight, n) -> sparse.csr_matrix:
-    return sparse.coo_matrix((np.r_[weight, weight], (np.r_[head, tail], np.r_[tail, head])),
-                             shape=(n, n)).tocsr()
-
-
-def _contract(head, tail, weight, is_node, node_index, keep):
-    """Edges (a, b, w) between nodes, degree-2 chains between them summed into one edge.
-
-    ``head``, ``tail``, ``weight``: each undirected pixel edge once.
-    """
-    live = keep[head] & keep[tail]
-    head, tail, weight = head[live], tail[live], weight[live]
-    chain = ~is_node & keep
-    label = np.full(is_node.shape[0], -1, dtype=np.int64)
-    if chain.any():
-        chain_id = np.cumsum(chain) - 1
-        on_chain = chain[head] & chain[tail]
-        graph = _symmetric(chain_id[head[on_chain]], chain_id[tail[on_chain]], weight[on_chain],
-                           int(chain.sum()))
-        label[chain] = csgraph.connected_components(graph, directed=False)[1]
-    both_nodes = is_node[head] & is_node[tail]
-    both_chain = chain[head] & chain[tail]
-    mixed = ~both_nodes & ~both_chain
-    edges = [(node_index[head[both_nodes]], node_index[tail[both_nodes]], weight[both_nodes])]
-    if mixed.any():
-        n_chains = int(label.max()) + 1
-        length = np.bincount(label[head[both_chain]], weights=weight[both_chain], minlength=n_chains)
-        h, t, w = head[mixed], tail[mixed], weight[mixed]
-        chain_end = np.where(chain[h], h, t)
-        node_end = np.where(chain[h], t, h)
-        which = label[chain_end]
-        order = np.argsort(which, kind="stable")
-        which, node_end, w = which[order], node_end[order], w[order]
-        # Every chain is a path with exactly two ends, each next to a node (pure cycles got a
-        # node of their own), so its mixed edges come in pairs.
-        counts = np.bincount(which, minlength=n_chains)
-        pairs = np.flatnonzero(counts == 2)
-        starts = np.searchsorted(which, pairs)
-        a, b = node_index[node_end[starts]], node_index[node_end[starts + 1]]
-        total = length[pairs] + w[starts] + w[starts + 1]
-        loop = a == b
-        edges.append((a[~loop], b[~loop], total[~loop]))
-    return edges
-
-
-def _graph_from_edges(edges, n):
-    head = np.concatenate([e[0] for e in edges]).astype(np.int64)
-    tail = np.concatenate([e[1] for e in edges]).astype(np.int64)
-    weight = np.concatenate([e[2] for e in edges]).astype(np.float64)
-    lo, hi = np.minimum(head, tail), np.maximum(head, tail)
-    # Parallel chains between two nodes: keep the shortest (a sparse matrix would add them).
-    order = np.lexsort((weight, hi, lo))
-    lo, hi, weight = lo[order], hi[order], weight[order]
-    first = np.r_[True, (np.diff(lo) != 0) | (np.diff(hi) != 0)]
-    lo, hi, weight = lo[first], hi[first], weight[first]
-    return sparse.coo_matrix((weight, (lo, hi)), shape=(n, n)).tocsr()
 
 
 def _member(labels, wanted) -> np.ndarray:
@@ -807,6 +566,3 @@ def label_frontiers(*, gt_free, observed, frontiers, goal_cell, resolution, cach
         raise NavkitError("cache was built for another grid; build a SceneLabeller from this gt_free")
     labels = cache.label(observed, frontiers, goal_cell, beyond=beyond)
     return labels.ps, labels.rs, labels.re
-
-
-# ---------------------------------------------------------------------- training samples

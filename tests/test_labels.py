@@ -10,7 +10,8 @@ import pytest
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
 from navkit.dataset import make_sample
-from navkit.labels import FrontierLabels, SceneLabeller, beyond_known, label_frontiers, solve_closed_tour
+from navkit.labels import FrontierLabels, SceneLabeller, beyond_known, label_frontiers
+from navkit.tsp import solve_closed_tour
 
 RES = 0.05
 
