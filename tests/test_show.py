@@ -87,7 +87,7 @@ def colour_distance(a, b):
 
 
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
-    from navkit.stages.show import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
+    from navkit.drawing import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 
     names = semantics.NAMES
     assert colour_distance(DISPLAY_COLOURS[names.index("door")], DISPLAY_COLOURS[names.index("wall")]) > 150

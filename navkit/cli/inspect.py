@@ -1,8 +1,8 @@
 """``navkit inspect``: the schema of any artifact, as text or JSON."""
 
-import json
-
 import click
+
+from navkit.cli.options import run_stage
 
 
 @click.command("inspect")
@@ -19,7 +19,6 @@ def inspect_command(path, as_json):
       navkit inspect frames.zarr
       navkit inspect model.pt --json | jq .config
     """
-    from navkit.stages.inspect import describe, format_description
+    from navkit.stages.inspect import inspect
 
-    description = describe(path)
-    click.echo(json.dumps(description, indent=2) if as_json else format_description(description))
+    click.echo(run_stage(inspect, path, as_json=as_json))

@@ -134,7 +134,7 @@ def draw_episode(scene, episode, record, out, row):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navkit.stages.show import grid_extent, metric_axes, occupancy_image
+    from navkit.drawing import grid_extent, metric_axes, occupancy_image
 
     grid = scene.gt.grid
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -163,7 +163,7 @@ def write_video(record, stem: Path, scene):
     """Egocentric RGB beside the growing map, as MP4 (or GIF when no MP4 encoder is available)."""
     import cv2
 
-    from navkit.stages.show import occupancy_image
+    from navkit.drawing import occupancy_image
 
     if not record.frames:
         return None

@@ -1,7 +1,8 @@
-"""Describe any navkit artifact as plain data (for ``navkit inspect``)."""
+"""The inspect stage (``navkit inspect``): describe any navkit artifact as plain data, and as text or JSON."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -117,3 +118,10 @@ def format_description(description: dict, indent: int = 0) -> str:
                 text = text[:157] + "..."
             lines.append(f"{pad}{key}: {text}")
     return "\n".join(line for line in lines if line)
+
+
+def inspect(path, *, as_json: bool = False) -> str:
+    """What ``navkit inspect`` prints of the artifact at ``path``: :func:`describe`'s tree as
+    indented text (:func:`format_description`), or as JSON with ``as_json``."""
+    description = describe(path)
+    return json.dumps(description, indent=2) if as_json else format_description(description)

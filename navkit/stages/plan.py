@@ -81,8 +81,8 @@ def draw_plan(state, plan, out, *, overwrite=False):
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from navkit.stages.show import (crop, draw_robot, grid_extent, label_points, legend_below, metric_axes,
-                             occupancy_handles, occupancy_image)
+    from navkit.drawing import (crop, draw_robot, grid_extent, label_points, legend_below, metric_axes,
+                                occupancy_handles, occupancy_image)
 
     frontiers = sorted(plan["frontiers"], key=lambda f: f["id"])
     fig, (ax, table_ax) = plt.subplots(1, 2, figsize=(12, 6), gridspec_kw={"width_ratios": [1.25, 1]})

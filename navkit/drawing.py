@@ -1,0 +1,273 @@
+"""Drawing grids, maps and legends in metres with matplotlib (the primitives of ``navkit show``,
+``navkit plan --png`` and the eval stage's episode pictures).
+
+Every top-down panel has axes in metres (world x to the right, z down the page, as the grid
+stores it: :func:`grid_extent`, :func:`metric_axes`) and is cropped to what it shows
+(:func:`crop`); each panel's legend sits under that panel (:func:`legend_below`). The semantic
+palette is mpcat40's (:data:`navkit.semantics.COLOURS`) except three classes, so a top-down
+picture reads like a floor plan: walls dark, floor light and doors gold
+(:data:`DISPLAY_COLOURS`); navigable floor is light blue, apart from every class colour a map
+shows. Labels (room names, frontier values) are placed where they fit, turned or smaller
+rather than on top of each other (:func:`label_regions`, :func:`label_points`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navkit import semantics
+from navkit.artifacts import atomic_path
+
+#: Occupancy cells: unknown, occupied, free.
+OCCUPANCY_COLOURS = np.array([[200, 200, 200], [40, 40, 40], [255, 255, 255]], np.uint8)
+OCCUPANCY_NAMES = ("unknown", "occupied", "free")
+NAVIGABLE_COLOUR = np.array([140, 190, 235], np.uint8)
+UNKNOWN_COLOUR = OCCUPANCY_COLOURS[0]
+WALL, FLOOR, DOOR = (semantics.NAMES.index(name) for name in ("wall", "floor", "door"))
+#: The palette of semantic pictures: mpcat40's, with walls dark, floor light and doors gold.
+DISPLAY_COLOURS = semantics.COLOURS.copy()
+DISPLAY_COLOURS[WALL] = (70, 70, 70)
+DISPLAY_COLOURS[FLOOR] = (238, 234, 222)
+DISPLAY_COLOURS[DOOR] = (255, 200, 0)
+FRONTIER_COLOURS = {"reachable": "tab:blue", "unreachable": "tab:purple"}
+LABEL_SIZES = (9, 8, 7)  # points; nothing smaller is drawn
+
+
+# --------------------------------------------------------------------------- figures and panels
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure(ncols, nrows=1, size=4.0, *, ticks=False, height=None):
+    """A figure of ``nrows`` x ``ncols`` panels, ``size`` inches wide (``height`` tall); no ticks unless ``ticks``."""
+    plt = pyplot()
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size * ncols, (height or size) * nrows), squeeze=False)
+    if not ticks:
+        for ax in axes.flat:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    return fig, axes
+
+
+def save_png(fig, out, overwrite):
+    """Write ``fig`` to the PNG ``out`` (atomically, at 100 dpi) and close it."""
+    plt = pyplot()
+    with atomic_path(out, overwrite=overwrite) as tmp:
+        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
+def grid_extent(grid):
+    """imshow extent so axes read world x (right) and z (down the page)."""
+    return (grid.origin_x, grid.origin_x + grid.cols * grid.resolution,
+            grid.origin_z + grid.rows * grid.resolution, grid.origin_z)
+
+
+def metric_axes(ax):
+    """Axes in metres on a top-down panel drawn with :func:`grid_extent`."""
+    ax.set_xlabel("x (m)", fontsize=8)
+    ax.set_ylabel("z (m)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_aspect("equal")
+
+
+def crop(ax, grid, mask, *, points=(), margin=1.0):
+    """Limit a top-down panel to the cells of ``mask`` (and ``points``, x-z pairs) plus ``margin`` metres."""
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0 and not len(points):
+        return
+    xs, zs = list(grid.cell_centre(rows, cols)) if rows.size else ([], [])
+    xs = np.concatenate([np.asarray(xs, float), [p[0] for p in points]])
+    zs = np.concatenate([np.asarray(zs, float), [p[1] for p in points]])
+    lo_x, hi_x = grid_extent(grid)[:2]
+    hi_z, lo_z = grid_extent(grid)[2:]
+    ax.set_xlim(max(lo_x, xs.min() - margin), min(hi_x, xs.max() + margin))
+    ax.set_ylim(min(hi_z, zs.max() + margin), max(lo_z, zs.min() - margin))  # z grows down the page
+
+
+def legend_below(ax, handles, *, ncol=3, title=None):
+    """The panel's legend, under its x axis label."""
+    if handles:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=ncol, fontsize=8,
+                  frameon=False, title=title, title_fontsize=8, handlelength=1.2, columnspacing=1.0)
+
+
+def legend_patch(colour, label):
+    """A legend entry: a swatch of ``colour`` (RGB 0..255, or 0..1) named ``label``."""
+    from matplotlib.patches import Patch
+
+    colour = np.asarray(colour, float)
+    return Patch(facecolor=colour / 255.0 if colour.max() > 1 else colour, edgecolor="0.5", linewidth=0.5,
+                 label=label)
+
+
+def display_colourize(semantic: np.ndarray) -> np.ndarray:
+    """RGB of a semantic map in :data:`DISPLAY_COLOURS`."""
+    return DISPLAY_COLOURS[np.minimum(semantic, semantics.NUM_CLASSES - 1)]
+
+
+def semantic_handles(*semantic: np.ndarray, max_entries=24) -> list:
+    """Legend patches of the classes present (void left out), in class order."""
+    present = sorted(set().union(*(np.unique(s).tolist() for s in semantic)) - {0})[:max_entries]
+    return [legend_patch(DISPLAY_COLOURS[i], semantics.NAMES[i].replace("_", " ")) for i in present]
+
+
+def semantic_legend(ax, semantic: np.ndarray, *, max_entries=24, unlabelled=None):
+    """The semantic classes of ``semantic`` as a legend under ``ax`` (the panel that shows them);
+    ``unlabelled`` (a mask) adds an entry for seen cells without a class, where it holds any."""
+    handles = semantic_handles(semantic, max_entries=max_entries)
+    if unlabelled is not None and np.any(unlabelled):
+        handles.append(legend_patch(DISPLAY_COLOURS[0], "seen, no class"))
+    legend_below(ax, handles, ncol=4)
+
+
+def occupancy_image(occupancy):
+    """RGB of an occupancy grid (unknown, occupied, free) in :data:`OCCUPANCY_COLOURS`."""
+    return OCCUPANCY_COLOURS[np.clip(occupancy, 0, 2)]
+
+
+def occupancy_handles(*, navigable=False, doors=False):
+    """Legend patches of an occupancy panel (with ``navigable``: of a scene's ground truth)."""
+    if not navigable:
+        return [legend_patch(OCCUPANCY_COLOURS[2], "free"), legend_patch(OCCUPANCY_COLOURS[1], "occupied"),
+                legend_patch(OCCUPANCY_COLOURS[0], "unknown")]
+    return ([legend_patch(NAVIGABLE_COLOUR, "navigable"), legend_patch(OCCUPANCY_COLOURS[2], "free, not navigable"),
+             legend_patch(OCCUPANCY_COLOURS[1], "occupied")]
+            + ([legend_patch(DISPLAY_COLOURS[DOOR], "door")] if doors else [])
+            + [legend_patch(OCCUPANCY_COLOURS[0], "outside")])
+
+
+# --------------------------------------------------------------------------- labels that fit
+
+
+def _overlaps(a, b, pad=2.0) -> bool:
+    return not (a.x1 + pad < b.x0 or b.x1 + pad < a.x0 or a.y1 + pad < b.y0 or b.y1 + pad < a.y0)
+
+
+def _inside(ext, box) -> bool:
+    return ext.x0 >= box.x0 and ext.x1 <= box.x1 and ext.y0 >= box.y0 and ext.y1 <= box.y1
+
+
+def label_regions(ax, items, *, taken=()):
+    """Write each ``(text, (x0, z0, x1, z1))`` at the middle of its rectangle, at the largest of
+    :data:`LABEL_SIZES`, level or turned upright, that fits inside the rectangle and clear of
+    the labels already written; where none does, the smallest level one. Call once the panel's
+    limits are final. Returns the labels' display extents."""
+    from matplotlib.transforms import Bbox
+
+    renderer = ax.figure.canvas.get_renderer()
+    placed = list(taken)
+    style = dict(ha="center", va="center", color="black", clip_on=True,
+                 bbox=dict(facecolor="white", alpha=0.75, lw=0, pad=1.0))
+    for text, (x0, z0, x1, z1) in items:
+        corners = ax.transData.transform([[x0, z0], [x1, z1]])
+        box = Bbox.from_extents(corners[:, 0].min(), corners[:, 1].min(), corners[:, 0].max(), corners[:, 1].max())
+        chosen = None
+        for size in LABEL_SIZES:
+            for rotation in (0, 90):
+                label = ax.text((x0 + x1) / 2, (z0 + z1) / 2, text, fontsize=size, rotation=rotation, **style)
+                ext = label.get_window_extent(renderer)
+                if _inside(ext, box) and not any(_overlaps(ext, other) for other in placed):
+                    chosen = ext
+                    break
+                label.remove()
+            if chosen is not None:
+                break
+        if chosen is None:
+            label = ax.text((x0 + x1) / 2, (z0 + z1) / 2, text, fontsize=LABEL_SIZES[-1], **style)
+            chosen = label.get_window_extent(renderer)
+        placed.append(chosen)
+    return placed
+
+
+def _overlap_area(a, b) -> float:
+    return max(0.0, min(a.x1, b.x1) - max(a.x0, b.x0)) * max(0.0, min(a.y1, b.y1) - max(a.y0, b.y0))
+
+
+def label_points(ax, items, *, size=LABEL_SIZES[0], taken=()):
+    """Write each ``(text, x, z)`` beside its point, joined to it by a short line: right, left,
+    above, below or diagonally, the first spot that overlaps no label already written (else the
+    one that overlaps least). Call once the panel's limits are final. Returns the extents."""
+    from matplotlib.transforms import ScaledTranslation
+
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    placed = list(taken)
+    panel = ax.get_window_extent(renderer)
+    spots = [((6, 0), "left", "center"), ((-6, 0), "right", "center"), ((0, 7), "center", "bottom"),
+             ((0, -7), "center", "top"), ((12, 10), "left", "bottom"), ((-12, -10), "right", "top"),
+             ((12, -10), "left", "top"), ((-12, 10), "right", "bottom"), ((0, 20), "center", "bottom"),
+             ((0, -20), "center", "top")]
+    for text, x, z in items:
+        best = None
+        for (dx, dy), ha, va in spots:
+            shift = ax.transData + ScaledTranslation(dx / 72, dy / 72, fig.dpi_scale_trans)
+            label = ax.text(x, z, text, transform=shift, ha=ha, va=va, fontsize=size, clip_on=True, zorder=6,
+                            bbox=dict(facecolor="white", alpha=0.8, lw=0, pad=0.8))
+            ext = label.get_window_extent(renderer)
+            cost = sum(_overlap_area(ext, other) for other in placed if _overlaps(ext, other, pad=1.0))
+            if not _inside(ext, panel):  # cut off by the panel's edge
+                cost += ext.width * ext.height
+            if best is None or cost < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (cost, label, ext, (dx, dy))
+            else:
+                label.remove()
+            if cost == 0:
+                break
+        _, _, ext, (dx, dy) = best
+        if max(abs(dx), abs(dy)) > 7:  # a label set off diagonally or far: join it to its point
+            corner = ax.transData.inverted().transform([np.clip(ax.transData.transform([x, z])[0], ext.x0, ext.x1),
+                                                        np.clip(ax.transData.transform([x, z])[1], ext.y0, ext.y1)])
+            ax.plot([x, corner[0]], [z, corner[1]], "-", color="0.3", lw=0.6, zorder=5)
+        placed.append(ext)
+    return placed
+
+
+def draw_robot(ax, x, z, yaw=None, *, label="robot"):
+    """The robot as a green disc, with an arrow along its heading when ``yaw`` is known."""
+    handle = ax.plot(x, z, "o", color="tab:green", ms=9, mec="black", mew=0.8, zorder=5, label=label)[0]
+    if yaw is not None:
+        from navkit.geometry import heading_vector
+
+        dx, _, dz = 0.7 * heading_vector(yaw)
+        ax.annotate("", (x + dx, z + dz), (x, z), zorder=5,
+                    arrowprops=dict(arrowstyle="-|>", color="tab:green", lw=2, mutation_scale=14))
+    return handle
+
+
+# --------------------------------------------------------------------------- frontiers
+
+
+def frontier_overlay(id_map, colours: dict) -> np.ndarray:
+    """RGBA image with the cells of frontier ``i`` in ``colours[i]`` (any matplotlib colour), else clear."""
+    from matplotlib.colors import to_rgba
+
+    overlay = np.zeros(id_map.shape + (4,), float)
+    for frontier_id, colour in colours.items():
+        overlay[id_map == frontier_id] = to_rgba(colour)
+    return overlay
+
+
+def draw_frontiers(ax, id_map, grid, reachable_ids=None, values=None, cmap="coolwarm"):
+    """Overlay frontier cells; coloured by ``values`` (per id, 0..1) when given, else by
+    reachability (:data:`FRONTIER_COLOURS`)."""
+    import matplotlib
+
+    ids = [int(i) for i in np.unique(id_map) if i != 0]
+    if values is not None:
+        colormap = matplotlib.colormaps[cmap]
+        colours = {i: colormap(float(values[i])) for i in ids if i in values and np.isfinite(values[i])}
+    else:
+        reachable = set(ids) if reachable_ids is None else set(reachable_ids)
+        colours = {i: FRONTIER_COLOURS["reachable" if i in reachable else "unreachable"] for i in ids}
+    ax.imshow(frontier_overlay(id_map, colours), extent=grid_extent(grid), interpolation="nearest", zorder=2)
