@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit.closedloop import LoopOptions, run_episode
-from navkit.pointnav import sample_scene_episodes
+from navkit.episode_sampling import sample_scene_episodes
 from navkit.planners import LSPPlanner, OptimisticPlanner
 from navkit.raycast import Renderer
 from navkit.scene.generate import generate_scene_with_maps
@@ -263,7 +263,7 @@ def large_floors(args, folder: Path) -> list:
         if not plan.is_file():
             print(f"skipping floor plan {plan}: no such file")
             continue
-        from navkit.scene.floorplan import import_floorplan
+        from navkit.stages.scene import import_floorplan
 
         floors.append((f"real floor {plan.stem}", import_floorplan(plan, folder / f"plan-{plan.stem}")))
     for directory in args.scene:

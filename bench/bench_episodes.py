@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 
-from navkit.pointnav import sample_episodes
+from navkit.episode_sampling import sample_episodes
 from navkit.grid import GridSpec
 
 

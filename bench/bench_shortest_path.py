@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from navkit.grid import largest_component
-from navkit.pointnav import sample_episodes
+from navkit.episode_sampling import sample_episodes
 from navkit.geodesic import distance_field
 from navkit.grid import GridSpec
 from navkit.scene.generate import generate_scene_with_maps

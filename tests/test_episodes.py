@@ -7,8 +7,9 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from navkit.pointnav import (EPISODE_KEYS, difficulty, ratio_keep_probability, read_episodes, resolve_scene,
-                             sample_episodes, start_yaw, validate_episode, write_episodes)
+from navkit.episode_sampling import ratio_keep_probability, sample_episodes
+from navkit.pointnav import (EPISODE_KEYS, difficulty, read_episodes, resolve_scene, start_yaw, validate_episode,
+                             write_episodes)
 from navkit.errors import NavkitError
 from navkit.geodesic import geodesic_distance
 from navkit.grid import GridSpec

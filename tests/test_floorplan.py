@@ -18,14 +18,12 @@ import numpy as np
 import pytest
 
 from navkit.cli.main import main
-from navkit.pointnav import sample_scene_episodes
+from navkit.episode_sampling import sample_scene_episodes
 from navkit.errors import NavkitError
 from navkit.geometry import CameraIntrinsics
 from navkit.grid import FREE, OCCUPIED, UNKNOWN
 from navkit.raycast import Renderer
 from navkit.scene.floorplan import (
-    import_floorplan,
-    import_floorplan_suite,
     merge_rectangles,
     occupancy_from_image,
     read_floorplan,
@@ -33,6 +31,7 @@ from navkit.scene.floorplan import (
 )
 from navkit.scene.io import list_scenes, load_scene
 from navkit.semantics import CEILING, DOOR, FLOOR, WALL, category_index
+from navkit.stages.scene import import_floorplan
 
 BACKGROUND, CLUTTER, DOOR_LABEL, HALLWAY, ROOM, UNKNOWN_LABEL = range(6)
 ROWS, COLS = 30, 40

@@ -12,10 +12,11 @@ from scipy import ndimage
 
 from navkit.errors import NavkitError
 from navkit.scene.generate import (SUITE_MIXES, SUITE_STYLES, GeneratorOptions, _build, generate_scene,
-                                   generate_scene_with_maps, generate_suite, split_sizes, validate_scene)
+                                   generate_scene_with_maps, split_sizes, validate_scene)
 from navkit.scene.gtmaps import compute_gt_maps
 from navkit.scene.mesh import SceneMesh
 from navkit.semantics import CEILING, DOOR, FLOOR, INDEX, WALL
+from navkit.stages.scene import generate_suite
 
 SEEDS = range(6)
 CASES = [(style, seed) for style in ("apartment", "office") for seed in SEEDS]

@@ -7,7 +7,8 @@ import pytest
 
 from navkit.errors import NavkitError
 from navkit.scene.io import load_scene
-from navkit.scene.mp3d import import_mp3d, mp3d_to_habitat, parse_house
+from navkit.scene.mp3d import mp3d_to_habitat, parse_house
+from navkit.stages.scene import import_mp3d
 
 # object ids of the .house file below
 WALL, FLOOR, CEILING, CHAIR, NO_CATEGORY, UNLABELED, UPPER_FLOOR, NOT_IN_HOUSE = 0, 1, 2, 3, 4, 5, 6, 99

@@ -293,7 +293,7 @@ def scene_and_renderer(small_scene):
 
 def test_known_map_planner_spl_near_one(scene_and_renderer):
     from navkit.closedloop import LoopOptions, run_episode
-    from navkit.pointnav import sample_scene_episodes
+    from navkit.episode_sampling import sample_scene_episodes
 
     scene, renderer = scene_and_renderer
     episodes = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=3, seed=3,

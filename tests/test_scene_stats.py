@@ -12,8 +12,9 @@ from navkit.cli.main import main
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 from navkit.scene.io import save_scene
 from navkit.scene.mesh import GroundTruthMaps
-from navkit.scene.stats import (collect_stats, format_table, layout_stats, pair_distances, region_areas,
-                                sample_pairs, scene_stats, summarise)
+from navkit.scene.stats import (format_table, layout_stats, pair_distances, region_areas, sample_pairs, scene_stats,
+                                summarise)
+from navkit.stages.scene import collect_stats
 
 RES = 0.05
 CELL = RES * RES

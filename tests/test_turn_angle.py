@@ -44,7 +44,7 @@ def test_scan_turns_follow_the_turn_angle():
 @pytest.fixture(scope="module")
 def generated_scene(tmp_path_factory):
     """A small generated apartment and six of its episodes, 2 to 8 m apart."""
-    from navkit.pointnav import sample_episodes
+    from navkit.episode_sampling import sample_episodes
     from navkit.scene.generate import generate_scene_with_maps
     from navkit.scene.io import load_scene, save_scene
 

@@ -7,27 +7,6 @@ from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
 
-def _scene_paths(scenes, split):
-    from pathlib import Path
-
-    from navkit.scene.io import list_scenes
-
-    paths = []
-    for entry in scenes:
-        entry = Path(entry)
-        if (entry / "scene.json").exists():
-            if split:
-                raise click.BadParameter("--split selects scenes of a suite folder, not of a scene directory",
-                                         param_hint="'--split'")
-            paths.append(entry)
-        else:
-            paths.extend(list_scenes(entry, split))
-    if not paths:
-        raise click.BadParameter("no scene directories found; pass scene directories or a suite folder",
-                                 param_hint="SCENES")
-    return paths
-
-
 @click.command("episodes")
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
 @click.option("-n", "--num", "num", type=click.IntRange(min=1), default=10, show_default=True,
@@ -56,23 +35,12 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
     Example:
       navkit episodes scenes/ --split test -n 20 --seed 0 -o test.json.gz
     """
-    from navkit.pointnav import habitat_scene_id, sample_episodes, with_scene_ids, write_episodes
-    from navkit.scene.io import load_scene
+    from navkit.cli.options import run_stage
+    from navkit.stages.episodes import generate_episodes
 
-    if min_geodesic >= max_geodesic:
-        raise click.BadParameter("must be below --max-geodesic", param_hint="'--min-geodesic'")
-    entries, habitat_ids = [], {}
-    for path in _scene_paths(scenes, split):
-        scene = load_scene(path)
-        entries.append((scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y))
-        if scene_id_form == "habitat":
-            habitat_ids[scene.name] = habitat_scene_id(scene.path)
-    episodes = sample_episodes(entries, n_per_scene=num, seed=seed, min_geodesic=min_geodesic,
-                               max_geodesic=max_geodesic)
-    if scene_id_form == "habitat":
-        episodes = with_scene_ids(episodes, habitat_ids)
-    write_episodes(output, episodes, overwrite=overwrite)
-    click.echo(f"wrote {len(episodes)} episodes over {len(entries)} scenes to {output}")
+    written = run_stage(generate_episodes, scenes, output, num=num, split=split, min_geodesic=min_geodesic,
+                        max_geodesic=max_geodesic, scene_id_form=scene_id_form, seed=seed, overwrite=overwrite)
+    click.echo(f"wrote {written['episodes']} episodes over {written['scenes']} scenes to {output}")
 
 
 @click.command("eval")

@@ -1,9 +1,10 @@
-"""``navkit scene generate``, ``navkit scene import-mp3d`` and ``navkit scene import-floorplan``."""
+"""``navkit scene generate``, ``import-mp3d``, ``import-floorplan``, ``stats`` and ``export-glb``:
+each one call of :mod:`navkit.stages.scene`."""
 
 import click
 
-from navkit.cli.options import output_opt, overwrite_opt
-from navkit.scene.generate import STYLES, SUITE_MIXES, SUITE_STYLES
+from navkit.cli.options import output_opt, overwrite_opt, run_stage
+from navkit.scene.generate import SUITE_STYLES
 
 
 @click.group()
@@ -15,18 +16,6 @@ def scene():
       navkit scene generate --style office --seed 3 -o scenes/office3
       navkit scene generate --count 90 --split 61:11:18 -o scenes/
     """
-
-
-def _parse_split(value):
-    if value is None:
-        return None
-    try:
-        parts = tuple(int(v) for v in value.split(":"))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3 or min(parts) < 0 or sum(parts) == 0:
-        raise click.BadParameter(f"expected TRAIN:VAL:TEST counts such as 61:11:18, got {value!r}", param_hint="'--split'")
-    return parts
 
 
 @scene.command("generate")
@@ -47,24 +36,12 @@ def generate(style, seed, count, split, output, overwrite):
     Example:
       navkit scene generate --style apartment --seed 0 -o scenes/apt0
     """
-    split = _parse_split(split)
-    if count is None:
-        if split is not None:
-            raise click.BadParameter("--split needs --count", param_hint="'--split'")
-        if style in SUITE_MIXES:
-            raise click.BadParameter(f"'{style}' is for suites (--count); pick one of {', '.join(STYLES)}",
-                                     param_hint="'--style'")
-        from navkit.scene.generate import generate_scene_with_maps
-        from navkit.scene.io import save_scene
+    from navkit.stages.scene import generate_scenes
 
-        mesh, meta, gt = generate_scene_with_maps(style=style, seed=seed)
-        save_scene(output, mesh, meta, gt, overwrite=overwrite)
+    result = run_stage(generate_scenes, output, style=style, seed=seed, count=count, split=split, overwrite=overwrite)
+    if count is None:
         click.echo(f"wrote {output}")
     else:
-        from navkit.scene.generate import generate_suite
-
-        result = generate_suite(output, count=count, split=split or (61, 11, 18), seed=seed, style=style,
-                                overwrite=overwrite)
         kept = f" ({result['kept']} kept from an earlier run)" if result.get("kept") else ""
         click.echo(f"wrote {count} scenes{kept} and train/val/test lists to {output}")
 
@@ -81,9 +58,9 @@ def import_mp3d_command(scan_dir, level, output, overwrite):
     Example:
       navkit scene import-mp3d data/mp3d/17DRP5sb8fy -o scenes/17DRP5sb8fy --level 0
     """
-    from navkit.scene.mp3d import import_mp3d
+    from navkit.stages.scene import import_mp3d
 
-    import_mp3d(scan_dir, output, level=level, overwrite=overwrite)
+    run_stage(import_mp3d, scan_dir, output, level=level, overwrite=overwrite)
     click.echo(f"wrote {output}")
 
 
@@ -114,25 +91,14 @@ def import_floorplan_command(plans, labels, label_names, wall_height, split, see
       navkit scene import-floorplan plans/hall-1.yaml -o scenes/hall-1
       navkit scene import-floorplan plans/*.yaml --split-by-building 29:4:8 -o scenes/real/
     """
-    try:
-        split = _parse_split(split)
-    except click.BadParameter as exc:
-        raise click.BadParameter(exc.message, param_hint="'--split-by-building'") from None
-    if len(plans) == 1 and split is None:
-        from navkit.scene.floorplan import import_floorplan
+    from navkit.stages.scene import import_floorplans
 
-        import_floorplan(plans[0], output, labels=labels, label_names=label_names, wall_height=wall_height,
-                         seed=seed, source_note=source_note, overwrite=overwrite)
+    result = run_stage(import_floorplans, plans, output, labels=labels, label_names=label_names,
+                       wall_height=wall_height, split=split, seed=seed, source_note=source_note, overwrite=overwrite,
+                       progress=lambda name: click.echo(f"imported {name}"))
+    if not isinstance(result, dict):
         click.echo(f"wrote {output}")
         return
-    if labels is not None:
-        raise click.BadParameter("--labels names the label image of one plan; with several plans, put "
-                                 "NAME.labels.png beside each NAME.yaml", param_hint="'--labels'")
-    from navkit.scene.floorplan import import_floorplan_suite
-
-    result = import_floorplan_suite(plans, output, split=split or (61, 11, 18), label_names=label_names,
-                                    wall_height=wall_height, seed=seed, source_note=source_note,
-                                    overwrite=overwrite, progress=lambda name: click.echo(f"imported {name}"))
     counts = ", ".join(f"{len(result[k])} {k}" for k in ("train", "val", "test"))
     click.echo(f"wrote {len(plans)} scenes ({counts}) and train/val/test lists to {output}")
 
@@ -156,9 +122,10 @@ def stats_command(scenes, as_json, pairs, seed):
     """
     import json
 
-    from navkit.scene.stats import collect_stats, format_table
+    from navkit.scene.stats import format_table
+    from navkit.stages.scene import collect_stats
 
-    report = collect_stats(scenes, pairs=pairs, seed=seed, progress=True)
+    report = run_stage(collect_stats, scenes, pairs=pairs, seed=seed, progress=True)
     click.echo(json.dumps(report, indent=2) if as_json else format_table(report))
 
 
@@ -176,16 +143,6 @@ def export_glb_command(scenes, overwrite):
       navkit scene export-glb scenes/
       navkit episodes scenes/ --split test --scene-id-form habitat -o test.json.gz
     """
-    from pathlib import Path
+    from navkit.stages.scene import export_glb
 
-    from navkit.scene.gltf import export_scene_glb
-    from navkit.scene.io import SCENE_JSON, list_scenes
-
-    paths = []
-    for entry in map(Path, scenes):
-        paths.extend([entry] if (entry / SCENE_JSON).is_file() else list_scenes(entry))
-    if not paths:
-        raise click.BadParameter("no scene directories found; pass scene directories or a suite folder",
-                                 param_hint="SCENES")
-    for path in paths:
-        click.echo(f"wrote {export_scene_glb(path, overwrite=overwrite)}")
+    run_stage(export_glb, scenes, overwrite=overwrite, progress=lambda glb: click.echo(f"wrote {glb}"))

@@ -2,7 +2,7 @@
 
 import click
 
-from navkit.cli.options import XZ, output_opt, overwrite_opt
+from navkit.cli.options import XZ, output_opt, overwrite_opt, run_stage
 
 
 @click.command("render")
@@ -26,15 +26,11 @@ def render_command(scene_dir, poses_path, width, height, hfov, batch_size, outpu
     Example:
       navkit render scenes/apt0 --poses walk.json -o frames.zarr
     """
-    from navkit.stages.render import read_poses, render_poses
-    from navkit.geometry import CameraIntrinsics
-    from navkit.scene.io import load_scene
+    from navkit.stages.render import render_frames
 
-    scene = load_scene(scene_dir)
-    positions, rotations = read_poses(poses_path)
-    render_poses(scene, positions, rotations, output, intrinsics=CameraIntrinsics(width, height, hfov),
-                 batch_size=batch_size, overwrite=overwrite, poses_path=poses_path)
-    click.echo(f"wrote {len(positions)} frames to {output}")
+    count = run_stage(render_frames, scene_dir, poses_path, output, width=width, height=height, hfov=hfov,
+                      batch_size=batch_size, overwrite=overwrite)
+    click.echo(f"wrote {count} frames to {output}")
 
 
 @click.command("map")
@@ -54,21 +50,10 @@ def map_command(frames, oracle_scene, scene_dir, every_step, output, overwrite):
       navkit map frames.zarr -o maps.zarr
       navkit map frames.zarr --oracle scenes/apt0 -o oracle_maps.zarr
     """
-    from pathlib import Path
-
-    from navkit.artifacts import open_artifact
     from navkit.stages.map import build_maps
-    from navkit.scene.io import load_scene
 
-    scene_path = oracle_scene or scene_dir
-    if scene_path is None:
-        with open_artifact(frames, "frames") as artifact:
-            recorded = artifact.attrs.get("params", {}).get("scene")
-        if recorded and (Path(recorded) / "scene.json").exists():
-            scene_path = recorded
-    scene = load_scene(scene_path) if scene_path else None
-    state = build_maps(frames, output, scene=scene, oracle=oracle_scene is not None, every_step=every_step,
-                       overwrite=overwrite)
+    state = run_stage(build_maps, frames, output, oracle=oracle_scene, scene=scene_dir, every_step=every_step,
+                      overwrite=overwrite)
     click.echo(f"wrote {output} ({state.grid.rows} x {state.grid.cols} cells, "
                f"{100 * state.observed.mean():.1f}% observed)")
 
@@ -91,10 +76,10 @@ def frontiers_command(maps, robot, min_size, inflation, step, output, overwrite)
     Example:
       navkit frontiers maps.zarr --robot 1.5,-2.0 -o frontiers.zarr
     """
-    from navkit.stages.map import compute_frontiers
+    from navkit.stages.frontiers import compute_frontiers
 
-    frontier_set = compute_frontiers(maps, output, robot_xz=robot, min_size=min_size, inflation_cells=inflation,
-                                     step=step, overwrite=overwrite)
+    frontier_set = run_stage(compute_frontiers, maps, output, robot=robot, min_size=min_size,
+                             inflation_cells=inflation, step=step, overwrite=overwrite)
     reachable = sum(f.reachable for f in frontier_set.frontiers)
     click.echo(f"wrote {output}: {len(frontier_set.frontiers)} frontiers, {reachable} reachable")
 

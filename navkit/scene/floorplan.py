@@ -1,4 +1,6 @@
-"""Import 2D floor plans in the ROS ``map_server`` layout as navkit scene directories.
+"""Build navkit scenes from 2D floor plans in the ROS ``map_server`` layout (the stages that
+write them as scene directories and suites are :func:`navkit.stages.scene.import_floorplan` and
+:func:`navkit.stages.scene.import_floorplan_suite`).
 
 Input
 -----
@@ -288,11 +290,11 @@ def read_map_yaml(path) -> dict:
             "occupied_thresh": occupied, "free_thresh": free, "mode": mode}
 
 
-def _read_image(path: Path, what: str, hint: str) -> np.ndarray:
+def _read_image(path: Path, what: str, hint: str, options=()) -> np.ndarray:
     import cv2
 
     if not path.is_file():
-        raise NavkitError(f"{what} {path} does not exist; {hint}")
+        raise NavkitError(f"{what} {path} does not exist; {hint}", options=options)
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise NavkitError(f"{what} {path} is not a readable image; save it as an 8-bit PNG or PGM")
@@ -307,8 +309,8 @@ def read_label_names(path) -> dict:
 
     path = Path(path)
     if not path.is_file():
-        raise NavkitError(f"label names file {path} does not exist; pass --label-names labels.json "
-                          "({\"0\": \"background\", \"1\": \"clutter\", ...})")
+        raise NavkitError(f"label names file {path} does not exist; pass {{label_names}} labels.json "
+                          "({\"0\": \"background\", \"1\": \"clutter\", ...})", options=["label_names"])
     try:
         doc = json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError) as exc:
@@ -382,7 +384,8 @@ def read_floorplan(yaml_path, *, labels=None, label_names=None, find: bool = Tru
         names_path = beside if beside.is_file() else found_names
     label_array, names = None, None
     if labels_path is not None:
-        label_array = _read_image(labels_path, "label image", "pass --labels NAME.labels.png or leave it out")
+        label_array = _read_image(labels_path, "label image", "pass {labels} NAME.labels.png or leave it out",
+                                  options=["labels"])
         if label_array.ndim != 2:
             raise NavkitError(f"label image {labels_path} has {label_array.shape[2]} channels; it must be one "
                               "8-bit channel holding a label value per cell")
@@ -398,8 +401,9 @@ def read_floorplan(yaml_path, *, labels=None, label_names=None, find: bool = Tru
             raise NavkitError(f"label image {labels_path} holds value(s) {', '.join(map(str, unknown[:8]))} that "
                               f"{table} does not name; add them to labels.json or fix the image")
     elif names_path is not None:
-        raise NavkitError(f"--label-names {names_path} was given but there is no label image; pass --labels "
-                          f"or put {yaml_path.stem}.labels.png beside {yaml_path.name}")
+        raise NavkitError(f"{{label_names}} {names_path} was given but there is no label image; pass {{labels}} "
+                          f"or put {yaml_path.stem}.labels.png beside {yaml_path.name}",
+                          options=["label_names", "labels"])
     inputs = {"yaml": _describe(yaml_path), "image": _describe(image_path), "labels": _describe(labels_path),
               "label_names": _describe(names_path) if label_array is not None else None}
     map_params = {k: v for k, v in params.items() if k != "image"}  # the image is under inputs
@@ -616,7 +620,7 @@ def floorplan_mesh(plan: FloorPlan, *, wall_height: float = 2.5, door_height: fl
     """
     if not (math.isfinite(wall_height) and math.isfinite(door_height)) or not 0 < door_height < wall_height:
         raise NavkitError(f"need 0 < door height < wall height, got door height {door_height:g} m and wall height "
-                          f"{wall_height:g} m; pass a --wall-height above {door_height:g}")
+                          f"{wall_height:g} m; pass a {{wall_height}} above {door_height:g}", options=["wall_height"])
     kinds = cell_kinds(plan)
     if not ((kinds == FLOOR_CELL) | (kinds == DOOR_CELL)).any():
         raise NavkitError(f"plan {plan.name} has no free cells; check the image's values and the YAML's negate, "
@@ -764,41 +768,6 @@ def floorplan_scene(plan: FloorPlan, *, wall_height: float = 2.5, door_height: f
     return mesh, meta, gt
 
 
-def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_height: float = 2.5,
-                     door_height: float = 2.0, seed: int = 0, source_note: str | None = None,
-                     overwrite: bool = False) -> Path:
-    """Convert one map_server plan into a scene directory at ``out`` (written atomically).
-
-    Parameters
-    ----------
-    yaml_path : str or Path
-        ``NAME.yaml``; ``NAME.labels.png`` and ``labels.json`` beside it are used when found.
-    out : str or Path
-        The scene directory.
-    labels, label_names : str or Path, optional, keyword-only
-        See :func:`read_floorplan`.
-    wall_height, door_height, seed : keyword-only
-        See :func:`floorplan_mesh`.
-    source_note : str, optional, keyword-only
-        Free text (a licence, a citation) kept in scene.json's import section.
-    overwrite : bool, keyword-only
-        Replace ``out`` if it exists.
-
-    Returns
-    -------
-    Path
-        ``out``.
-    """
-    from navkit.scene.io import save_scene
-
-    if Path(out).exists() and not overwrite:
-        raise NavkitError(f"{out} already exists; pass --overwrite to replace it")
-    plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
-    mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
-                                     source_note=source_note)
-    return save_scene(out, mesh, meta, gt, overwrite=overwrite)
-
-
 def building_of(name: str) -> str:
     """The building of a floor named ``<building>-<floor>``: the name before its last '-'.
 
@@ -864,62 +833,3 @@ def split_by_building(names, split=(61, 11, 18), *, seed: int = 0) -> dict:
                 t, v = pt, pv
                 break
     return {k: sorted(v) for k, v in assigned.items()}
-
-
-def import_floorplan_suite(yaml_paths, out_dir, *, split=(61, 11, 18), label_names=None, wall_height: float = 2.5,
-                           door_height: float = 2.0, seed: int = 0, source_note: str | None = None,
-                           overwrite: bool = False, progress=None) -> dict:
-    """Import several plans into a suite folder: one scene per plan and train/val/test lists.
-
-    Every plan is read and checked before anything is written, and the folder is built
-    beside ``out_dir`` and renamed into place when complete, so a bad plan leaves nothing.
-    Scene names are the YAMLs' stems; the lists (one name per line, as
-    :func:`navkit.scene.io.list_scenes` reads them) come from :func:`split_by_building`.
-
-    Parameters
-    ----------
-    yaml_paths : list of str or Path
-    out_dir : str or Path
-        The suite folder; it must not exist unless ``overwrite`` (then it is replaced whole).
-    split : (int, int, int), keyword-only
-        Requested floors per split (see :func:`split_by_building`).
-    label_names, wall_height, door_height, seed, source_note : keyword-only
-        As for :func:`import_floorplan`; each plan's labels are found beside its YAML.
-    progress : callable, optional, keyword-only
-        Called with each scene's name once it is built.
-
-    Returns
-    -------
-    dict
-        ``{"train": [...], "val": [...], "test": [...], "seconds": {name: s}}``.
-    """
-    from navkit.artifacts import atomic_path
-    from navkit.scene.io import save_scene
-
-    paths = [Path(p) for p in yaml_paths]
-    if not paths:
-        raise NavkitError("no plans given; pass one or more map_server YAML files")
-    stems = [p.stem for p in paths]
-    duplicate = sorted({s for s in stems if stems.count(s) > 1})
-    if duplicate:
-        raise NavkitError(f"several plans are named {duplicate[0]!r}; scene names come from the YAML file names, "
-                          "so rename one")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not overwrite:
-        raise NavkitError(f"{out_dir} already exists; pass --overwrite to replace it")
-    plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
-    lists = split_by_building(stems, split, seed=seed)
-    seconds = {}
-    with atomic_path(out_dir, overwrite=overwrite) as tmp:
-        tmp.mkdir()
-        for plan in plans:
-            start = time.perf_counter()
-            mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
-                                             source_note=source_note)
-            save_scene(tmp / plan.name, mesh, meta, gt)
-            seconds[plan.name] = round(time.perf_counter() - start, 3)
-            if progress is not None:
-                progress(plan.name)
-        for split_name in ("train", "val", "test"):
-            (tmp / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in lists[split_name]))
-    return {**lists, "seconds": seconds}

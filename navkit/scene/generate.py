@@ -31,9 +31,7 @@ order until :func:`validate_scene` finds no problem, so a seed always gives the 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -180,79 +178,6 @@ def split_sizes(count: int, split=(61, 11, 18)) -> tuple[int, int, int]:
     for index in np.argsort(-remainder, kind="stable")[: count - sizes.sum()]:
         sizes[index] += 1
     return tuple(int(s) for s in sizes)
-
-
-def generate_suite(out_dir, *, count: int, split=(61, 11, 18), seed: int = 0, style: str = "mixed",
-                   overwrite: bool = False, options: GeneratorOptions | None = None) -> dict:
-    """Generate ``count`` scenes into ``out_dir`` with train.txt / val.txt / test.txt.
-
-    Scene ``i`` is named ``gen-<style>-<i:04d>``; with ``style="mixed"`` even indices are
-    apartments and odd ones offices, with ``"home-campus"`` homes and campus floors (the
-    benchmark's mix). Its seed is drawn from ``SeedSequence([seed, i])``, so a
-    scene does not depend on ``count``. Names are shuffled by ``seed`` and dealt into the
-    splits with sizes :func:`split_sizes` (``split`` scaled to ``count``).
-
-    A scene directory already there from a run of the same suite (same style and seed) is
-    kept, so a rerun of an interrupted suite resumes where it stopped; one holding another
-    scene is refused unless ``overwrite`` (which regenerates every scene).
-
-    Returns
-    -------
-    dict
-        ``{"train": [...], "val": [...], "test": [...], "seconds": [...], "kept": k}``: scene
-        names per split, the generation time of each scene (seconds, without writing; 0 for
-        the ``k`` scenes kept from an earlier run).
-    """
-    from navkit.scene.io import save_scene
-
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-        raise NavkitError(f"count must be a positive integer, got {count!r}")
-    if style not in SUITE_STYLES:
-        raise NavkitError(f"unknown suite style {style!r}; choose one of {', '.join(SUITE_STYLES)}")
-    sizes = split_sizes(int(count), split)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    names, seconds = [], []
-    for index in range(int(count)):
-        scene_style = SUITE_MIXES[style][index % 2] if style in SUITE_MIXES else style
-        scene_seed = int(np.random.SeedSequence([int(seed), index]).generate_state(1)[0])
-        name = f"gen-{scene_style}-{index:04d}"
-        names.append(name)
-        if not overwrite and _kept_scene(out_dir / name, scene_style, scene_seed):
-            seconds.append(0.0)  # written whole by an earlier, interrupted run: resume after it
-            continue
-        start = time.perf_counter()
-        mesh, meta, gt = generate_scene_with_maps(style=scene_style, seed=scene_seed, options=options)
-        seconds.append(time.perf_counter() - start)
-        save_scene(out_dir / name, mesh, {**meta, "name": name}, gt, overwrite=overwrite)
-    order = np.random.default_rng(int(seed)).permutation(len(names))
-    result, start = {}, 0
-    for split_name, size in zip(("train", "val", "test"), sizes):
-        chosen = [names[i] for i in order[start : start + size]]
-        start += size
-        (out_dir / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in chosen))
-        result[split_name] = chosen
-    result["seconds"] = seconds
-    result["kept"] = sum(1 for t in seconds if t == 0.0)
-    return result
-
-
-def _kept_scene(path: Path, style: str, seed: int) -> bool:
-    """Whether the suite scene at ``path`` was written by a run of the same suite (same style
-    and seed; save_scene writes a directory whole or not at all), so a rerun keeps it. False
-    when nothing is there; a directory holding another scene is refused."""
-    if not path.exists():
-        return False
-    from navkit.artifacts import read_json
-
-    try:
-        generator = read_json(path / "scene.json").get("generator") or {}
-    except NavkitError:
-        generator = {}
-    if generator.get("style") != style or generator.get("seed") != seed or not (path / "gt_maps.zarr").exists():
-        raise NavkitError(f"{path} holds a scene of another suite (other --seed or --style) or not a generated "
-                          "scene; pass --overwrite to replace the suite's scenes, or write the suite to another folder")
-    return True
 
 
 # --------------------------------------------------------------------------- validation helpers

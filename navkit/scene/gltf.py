@@ -271,18 +271,3 @@ def stage_config(glb_name: str, *, navmesh_name: str | None = None) -> dict:
     if navmesh_name is not None:
         config["nav_asset"] = navmesh_name
     return config
-
-
-def export_scene_glb(scene_dir, *, overwrite: bool = False) -> Path:
-    """Write ``mesh.glb`` and ``mesh.stage_config.json`` into an existing scene directory
-    (one written before navkit wrote them, or to rewrite them); return the glb's path.
-
-    Raises
-    ------
-    NavkitError
-        Not a scene directory, or the files exist and ``overwrite`` is false.
-    """
-    from navkit.scene.io import load_scene, write_habitat_stage
-
-    scene = load_scene(scene_dir)
-    return write_habitat_stage(scene.path, scene.mesh, scene.meta, overwrite=overwrite)

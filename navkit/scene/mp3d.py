@@ -1,4 +1,5 @@
-"""Import a Matterport3D scan in Habitat's layout as a navkit scene directory.
+"""Read a Matterport3D scan in Habitat's layout as a navkit scene: mesh, metadata, ground truth
+(the stage that writes it as a scene directory is :func:`navkit.stages.scene.import_mp3d`).
 
 Habitat's MP3D download holds, per scan ``<scan>/``:
 
@@ -177,28 +178,9 @@ def estimate_floor_y(mesh: SceneMesh, *, fallback: float) -> tuple[float, str]:
     return float(fallback), "fallback (no floor faces)"
 
 
-def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = False) -> Path:
-    """Convert a Habitat MP3D scan folder into a navkit scene directory at ``out``.
-
-    Parameters
-    ----------
-    scan_dir : str or Path
-        ``<scan>/`` holding ``<scan>_semantic.ply`` and ``<scan>.house``.
-    out : str or Path
-        Scene directory to write (see :func:`navkit.scene.io.save_scene`).
-    level : int, optional, keyword-only
-        Keep only the faces of this .house level (its ``level_index``).
-    overwrite : bool, keyword-only
-        Replace ``out`` if it exists.
-
-    Returns
-    -------
-    Path
-        ``out``.
-    """
-    from navkit.scene.gtmaps import compute_gt_maps
-    from navkit.scene.io import DEFAULT_AGENT, save_scene
-
+def scan_files(scan_dir) -> tuple[str, Path, Path]:
+    """The scan's name and its ``<scan>_semantic.ply`` and ``<scan>.house``, refusing a folder
+    without them."""
     scan_dir = Path(scan_dir)
     if not scan_dir.is_dir():
         raise NavkitError(f"MP3D scan folder {scan_dir} does not exist; pass the folder holding "
@@ -209,9 +191,32 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
         if not required.is_file():
             raise NavkitError(f"{scan_dir} has no {required.name}; Habitat's MP3D layout is "
                               f"<scan>/<scan>_semantic.ply and <scan>/<scan>.house")
-    if Path(out).exists() and not overwrite:
-        # fail before the (long) import rather than at the final rename
-        raise NavkitError(f"{out} already exists; pass --overwrite to replace it")
+    return scan, ply_path, house_path
+
+
+def mp3d_scene(scan_dir, *, level: int | None = None):
+    """Mesh, scene metadata and ground-truth maps of a Habitat MP3D scan folder, ready for
+    :func:`navkit.scene.io.save_scene` (the stage is :func:`navkit.stages.scene.import_mp3d`).
+
+    Parameters
+    ----------
+    scan_dir : str or Path
+        ``<scan>/`` holding ``<scan>_semantic.ply`` and ``<scan>.house``.
+    level : int, optional, keyword-only
+        Keep only the faces of this .house level (its ``level_index``).
+
+    Returns
+    -------
+    mesh : SceneMesh
+    meta : dict
+        ``name`` (``<scan>`` or ``<scan>_level<K>``), ``source`` "mp3d", ``floor_y`` and the
+        ``import`` section.
+    gt : GroundTruthMaps
+    """
+    from navkit.scene.gtmaps import compute_gt_maps
+    from navkit.scene.io import DEFAULT_AGENT
+
+    scan, ply_path, house_path = scan_files(scan_dir)
     house = parse_house(house_path)
     mesh = read_mp3d_mesh(ply_path, house)
     total_faces = len(mesh.faces)
@@ -242,7 +247,7 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
         "floor_y": floor_y,
         "import": {
             "scan": scan,
-            "scan_dir": str(scan_dir),
+            "scan_dir": str(Path(scan_dir)),
             "semantic_ply": ply_path.name,
             "house": house_path.name,
             "house_name": house["name"],
@@ -257,4 +262,4 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
             "face_category_counts": {str(i): int(c) for i, c in enumerate(counts) if c},
         },
     }
-    return save_scene(out, mesh, meta, gt, overwrite=overwrite)
+    return mesh, meta, gt

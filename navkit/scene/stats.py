@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
@@ -39,7 +38,7 @@ from navkit.errors import NavkitError
 from navkit.geodesic import FieldMarcher
 from navkit.grid import FREE, UNKNOWN, mask_window
 from navkit.scene.gtmaps import largest_island
-from navkit.scene.io import SCENE_JSON, Scene, list_scenes, load_scene
+from navkit.scene.io import Scene, load_scene
 
 #: Room types that count as hallway: the importer's "hallway", and the generator's corridors
 #: and hubs (an office's lobby); the other names cover what generators and plans call them.
@@ -429,56 +428,6 @@ def summarise(rows: list[dict]) -> dict:
     return summary
 
 
-def resolve_scenes(paths) -> list[Path]:
-    """Scene directories from paths that are scene directories or suite folders (folders of
-    scenes, :func:`navkit.scene.io.list_scenes`), in the order given, each once."""
-    found: list[Path] = []
-    for path in map(Path, paths):
-        if (path / SCENE_JSON).is_file():
-            scenes = [path]
-        elif path.is_dir():
-            scenes = list_scenes(path)
-            if not scenes:
-                raise NavkitError(f"{path} is neither a scene nor a folder of scenes (no {SCENE_JSON} in it or in "
-                                  "its subfolders); pass scene directories or suite folders")
-        else:
-            load_scene(path)  # raises the usual "does not exist" / "not a scene" error
-            scenes = [path]
-        found += [scene for scene in scenes if scene.resolve() not in {p.resolve() for p in found}]
-    if not found:
-        raise NavkitError("no scenes given; pass scene directories or suite folders")
-    return found
-
-
-def collect_stats(paths, *, pairs: int = DEFAULT_PAIRS, seed: int = 0, starts: int = DEFAULT_STARTS,
-                  min_euclidean: float = MIN_EUCLIDEAN, progress: bool = False) -> dict:
-    """Statistics of every scene under ``paths`` and of the set (what ``navkit scene stats`` prints).
-
-    Parameters
-    ----------
-    paths : iterable of str or Path
-        Scene directories and suite folders (:func:`resolve_scenes`).
-    pairs, seed, starts, min_euclidean
-        Pair sampling per scene (:func:`sample_pairs`); every scene uses the same seed.
-    progress : bool, keyword-only
-        Show a tqdm bar over the scenes (when there are several).
-
-    Returns
-    -------
-    dict
-        ``params`` (the sampling options), ``scenes`` (a :func:`scene_stats` dict per scene)
-        and ``summary`` (:func:`summarise`).
-    """
-    from tqdm import tqdm
-
-    scenes = resolve_scenes(paths)
-    rows = [scene_stats(path, pairs=pairs, seed=seed, starts=starts, min_euclidean=min_euclidean)
-            for path in tqdm(scenes, desc="scene stats", unit="scene", disable=not progress or len(scenes) < 2)]
-    return {"params": {"pairs": int(pairs), "seed": int(seed), "starts": int(starts),
-                       "min_euclidean_m": float(min_euclidean)},
-            "scenes": rows, "summary": summarise(rows)}
-
-
 # --------------------------------------------------------------------------- text table
 
 
@@ -517,7 +466,7 @@ def _cells(get) -> list[str]:
 
 
 def format_table(report: dict) -> str:
-    """An aligned text table of :func:`collect_stats`'s report: a row per scene, then the set's
+    """An aligned text table of :func:`navkit.stages.scene.collect_stats`'s report: a row per scene, then the set's
     median, min, max and mean; ``-`` where a value does not exist."""
     rows = [[row["name"], *_cells(row.get)] for row in report["scenes"]]
     summary = report["summary"]

@@ -84,7 +84,7 @@ _WORKER: dict = {}
 def trial_episode(scene, trial: int, seed: int) -> dict:
     """The start/goal pair of trial ``trial``: drawn on its own seed, so trials 0..N-1 are the
     same whatever N is (a dataset can be extended with more trials)."""
-    from navkit.pointnav import sample_scene_episodes
+    from navkit.episode_sampling import sample_scene_episodes
 
     gt = scene.gt
     return sample_scene_episodes(scene.name, gt.navigable, gt.grid, scene.floor_y, n=1,

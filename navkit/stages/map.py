@@ -1,4 +1,5 @@
-"""The map and frontiers stages: frames -> ``maps`` artifact -> ``frontiers`` artifact."""
+"""The map stage: a ``frames`` artifact in, a ``maps`` artifact out; and reading one step of a
+maps artifact back (:func:`load_map`), which the frontiers, plan and show stages share."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from navkit.artifacts import check_output, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
-from navkit.geometry import AGENT, MAX_DEPTH, AgentSpec
+from navkit.geometry import MAX_DEPTH, AgentSpec
 from navkit.grid import OCCUPIED, RESOLUTION, GridSpec
 
 
@@ -33,20 +34,46 @@ def grid_for_frames(positions, *, scene=None, max_depth=MAX_DEPTH, resolution=RE
     return GridSpec.from_bounds(lo[0], lo[1], hi[0], hi[1], resolution=resolution)
 
 
-def build_maps(frames_path, out, *, scene=None, oracle=False, every_step=False, overwrite=False,
+def _open_scene(scene):
+    """A loaded scene as it is; a scene directory loaded."""
+    from navkit.scene.io import Scene, load_scene
+
+    return scene if isinstance(scene, Scene) else load_scene(scene)
+
+
+def recorded_scene(frames_path) -> str | None:
+    """The scene directory the frames were rendered from, where it still holds a scene."""
+    with open_artifact(frames_path, "frames") as artifact:
+        recorded = artifact.attrs.get("params", {}).get("scene")
+    return recorded if recorded and (Path(recorded) / "scene.json").exists() else None
+
+
+def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, overwrite=False,
                progress=True) -> MapState:
     """Map every frame of ``frames_path`` in order; write the final map (or every step's).
 
-    With ``oracle``, ``scene`` supplies the ground truth and depth only decides which cells are
-    observed. Returns the final :class:`MapState`.
+    Parameters
+    ----------
+    oracle : scene directory or Scene, optional, keyword-only
+        Oracle mapping: this scene supplies the ground truth (and the grid), and depth only
+        decides which cells are observed.
+    scene : scene directory or Scene, optional, keyword-only
+        Map on this scene's grid, with its robot; default (without ``oracle``): the scene
+        recorded in the frames (:func:`recorded_scene`), else a grid around the poses.
+
+    Returns the final :class:`MapState`.
     """
     from tqdm import tqdm
 
-    from navkit.stages.render import frames_intrinsics, intrinsics_attrs, load_frames
     from navkit.mapping import Mapper, OracleMapper
+    from navkit.stages.render import frames_intrinsics, intrinsics_attrs, load_frames
 
-    if oracle and scene is None:
-        raise NavkitError("the oracle mapper needs the scene: pass --oracle SCENE")
+    if oracle is not None:
+        scene = oracle
+    elif scene is None:
+        scene = recorded_scene(frames_path)
+    scene = _open_scene(scene) if scene is not None else None
+    oracle = oracle is not None
     check_output(out, overwrite)  # refuse an existing output before mapping, not after
     frames = load_frames(frames_path)
     with frames:
@@ -101,7 +128,8 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
             array = artifact[name]
             if array.ndim == 3:
                 if not -array.shape[0] <= step < array.shape[0]:
-                    raise NavkitError(f"{path} has {array.shape[0]} steps; --step {step} is out of range")
+                    raise NavkitError(f"{path} has {array.shape[0]} steps; {{step}} {step} is out of range",
+                                      options=["step"])
                 arrays.append(artifact.read(name, step))
             else:
                 arrays.append(artifact.read(name))
@@ -113,53 +141,17 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
     return MapState(grid, occupancy, semantic, observed.astype(bool)), attrs
 
 
-def robot_cell_on_map(state: MapState, robot_xz, *, option="--robot") -> tuple[int, int]:
-    """The robot's cell, refusing positions off the map or inside an obstacle."""
+def robot_cell_on_map(state: MapState, robot_xz, *, argument="robot") -> tuple[int, int]:
+    """The robot's cell, refusing positions off the map or inside an obstacle (the error names
+    the parameter ``argument`` as its field)."""
     row, col = state.grid.world_to_cell(robot_xz[0], robot_xz[1])
+    where = f"{{{argument}}} {robot_xz[0]:.2f},{robot_xz[1]:.2f}"
     if not state.grid.contains(row, col):
-        raise NavkitError(f"{option} {robot_xz[0]:.2f},{robot_xz[1]:.2f} is off the map "
+        raise NavkitError(f"{where} is off the map "
                           f"(x from {state.grid.origin_x:.2f}, z from {state.grid.origin_z:.2f}, "
-                          f"{state.grid.cols} x {state.grid.rows} cells of {state.grid.resolution} m)")
+                          f"{state.grid.cols} x {state.grid.rows} cells of {state.grid.resolution} m)",
+                          options=[argument])
     if state.occupancy[row, col] == OCCUPIED:
-        raise NavkitError(f"{option} {robot_xz[0]:.2f},{robot_xz[1]:.2f} lies inside an obstacle on the map; "
-                          "give the robot's position on free space")
+        raise NavkitError(f"{where} lies inside an obstacle on the map; give the robot's position on free space",
+                          options=[argument])
     return int(row), int(col)
-
-
-def write_frontiers(out, frontier_set, grid: GridSpec, *, robot_xz, params=None, inputs=None, overwrite=False):
-    frontiers = frontier_set.frontiers
-    k = len(frontiers)
-    with write_artifact(out, "frontiers", params=params, inputs=inputs, overwrite=overwrite) as artifact:
-        artifact.create_array("id_map", frontier_set.id_map.astype(np.int32))
-        artifact.create_array("frontier_id", np.array([f.id for f in frontiers], np.int32))
-        artifact.create_array("size", np.array([f.size for f in frontiers], np.int32))
-        cells = np.array([f.subgoal_cell for f in frontiers], np.int32).reshape(k, 2)
-        artifact.create_array("subgoal_cell", cells)
-        x, z = grid.cell_centre(cells[:, 0], cells[:, 1])
-        artifact.create_array("subgoal_xz", np.stack([x, z], axis=1).astype(np.float32).reshape(k, 2))
-        artifact.create_array("reachable", np.array([f.reachable for f in frontiers], bool))
-        artifact.set_attrs(grid=grid.to_attrs(), robot_xz=list(robot_xz), num_frontiers=k,
-                           num_reachable=int(sum(f.reachable for f in frontiers)))
-
-
-def compute_frontiers(maps_path, out, *, robot_xz=None, min_size=1, inflation_cells=None, step=-1, overwrite=False):
-    """Extract the frontiers of one step of a maps artifact and write a frontiers artifact.
-
-    ``inflation_cells`` None: the agent's radius in cells of the map's grid (2 on 5 cm cells)."""
-    from navkit.frontiers import extract_frontiers
-
-    check_output(out, overwrite)
-    state, attrs = load_map(maps_path, step=step)
-    if robot_xz is None:
-        if attrs.get("last_pose") is None:
-            raise NavkitError(f"{maps_path} has no robot pose; pass --robot x,z")
-        robot_xz = (attrs["last_pose"][0], attrs["last_pose"][2])
-    cell = robot_cell_on_map(state, robot_xz)
-    if inflation_cells is None:
-        inflation_cells = AGENT.inflation_cells(state.grid.resolution)
-    frontier_set = extract_frontiers(state.occupancy, robot_cell=cell, inflation_cells=inflation_cells,
-                                     min_size=min_size)
-    write_frontiers(out, frontier_set, state.grid, robot_xz=robot_xz,
-                    params={"min_size": min_size, "inflation_cells": inflation_cells, "step": step},
-                    inputs=[describe_input(maps_path)], overwrite=overwrite)
-    return frontier_set

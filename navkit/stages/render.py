@@ -106,6 +106,19 @@ def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsic
                  overwrite=overwrite)
 
 
+def render_frames(scene_dir, poses_path, out, *, width: int = 256, height: int = 256, hfov: float = 90.0,
+                  batch_size: int = 64, overwrite: bool = False, progress: bool = True) -> int:
+    """``navkit render``: render the scene directory ``scene_dir`` at every pose of the poses file
+    ``poses_path`` (:func:`read_poses`) into the frames artifact ``out``; return the frame count."""
+    from navkit.scene.io import load_scene
+
+    scene = load_scene(scene_dir)
+    positions, rotations = read_poses(poses_path)
+    render_poses(scene, positions, rotations, out, intrinsics=CameraIntrinsics(width, height, hfov),
+                 batch_size=batch_size, overwrite=overwrite, poses_path=poses_path, progress=progress)
+    return len(positions)
+
+
 def load_frames(path):
     """Open a frames artifact, checking it has what the mapper needs."""
     artifact = open_artifact(path, "frames")

@@ -1,0 +1,388 @@
+"""The scene stages: write scene directories and suites (generate, import MP3D or floor plans, add
+mesh.glb) and measure them (``navkit scene generate|import-mp3d|import-floorplan|export-glb|stats``).
+
+The algorithms stay in :mod:`navkit.scene`: building a scene (:mod:`navkit.scene.generate`,
+:mod:`navkit.scene.floorplan`, :mod:`navkit.scene.mp3d`), writing a scene directory
+(:mod:`navkit.scene.io`) and computing statistics (:mod:`navkit.scene.stats`). The functions
+here read their inputs, check the outputs can be written, and write them.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from navkit.errors import BadArgument, NavkitError
+from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene
+from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
+
+#: The train:val:test split of a suite unless one is given.
+DEFAULT_SPLIT = (61, 11, 18)
+
+
+def parse_split(value) -> tuple[int, int, int] | None:
+    """Three scene counts from ``"TRAIN:VAL:TEST"`` text (or three counts); None stays None.
+
+    >>> parse_split("61:11:18"), parse_split((1, 0, 1)), parse_split(None)
+    ((61, 11, 18), (1, 0, 1), None)
+    """
+    if value is None:
+        return None
+    try:
+        parts = tuple(int(v) for v in (value.split(":") if isinstance(value, str) else value))
+    except (TypeError, ValueError):
+        parts = ()
+    if len(parts) != 3 or min(parts) < 0 or sum(parts) == 0:
+        raise BadArgument(f"expected TRAIN:VAL:TEST counts such as 61:11:18, got {value!r}", "split")
+    return parts
+
+
+def scene_dirs(entries, split: str | None = None) -> list[Path]:
+    """Scene directories from ``entries`` that are scene directories or suite folders (with
+    ``split``, the scenes a suite folder's ``<split>.txt`` lists), in the order given."""
+    paths = []
+    for entry in map(Path, entries):
+        if (entry / SCENE_JSON).is_file():
+            if split:
+                raise BadArgument("{split} selects scenes of a suite folder, not of a scene directory", "split",
+                                  options=["split"])
+            paths.append(entry)
+        else:
+            paths.extend(list_scenes(entry, split))
+    if not paths:
+        raise BadArgument("no scene directories found; pass scene directories or a suite folder", "scenes")
+    return paths
+
+
+# --------------------------------------------------------------------------- generate
+
+
+def generate_scenes(out, *, style: str = "apartment", seed: int = 0, count: int | None = None, split=None,
+                    overwrite: bool = False):
+    """``navkit scene generate``: one scene directory at ``out``, or with ``count`` a suite there.
+
+    ``split`` (``"TRAIN:VAL:TEST"`` or three counts, suites only; default 61:11:18, scaled)
+    deals the suite's scenes. Returns the scene's path, or :func:`generate_suite`'s result.
+    """
+    from navkit.scene.generate import STYLES, SUITE_MIXES, generate_scene_with_maps
+
+    split = parse_split(split)
+    if count is None:
+        if split is not None:
+            raise BadArgument("{split} needs {count}", "split", options=["split", "count"])
+        if style in SUITE_MIXES:
+            raise BadArgument(f"'{style}' is for suites ({{count}}); pick one of {', '.join(STYLES)}", "style",
+                              options=["count"])
+        mesh, meta, gt = generate_scene_with_maps(style=style, seed=seed)
+        return save_scene(out, mesh, meta, gt, overwrite=overwrite)
+    return generate_suite(out, count=count, split=split or DEFAULT_SPLIT, seed=seed, style=style, overwrite=overwrite)
+
+
+def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, style: str = "mixed",
+                   overwrite: bool = False, options=None) -> dict:
+    """Generate ``count`` scenes into ``out_dir`` with train.txt / val.txt / test.txt.
+
+    Scene ``i`` is named ``gen-<style>-<i:04d>``; with ``style="mixed"`` even indices are
+    apartments and odd ones offices, with ``"home-campus"`` homes and campus floors (the
+    benchmark's mix). Its seed is drawn from ``SeedSequence([seed, i])``, so a
+    scene does not depend on ``count``. Names are shuffled by ``seed`` and dealt into the
+    splits with sizes :func:`navkit.scene.generate.split_sizes` (``split`` scaled to ``count``).
+    ``options`` are the :class:`navkit.scene.generate.GeneratorOptions` of every scene.
+
+    A scene directory already there from a run of the same suite (same style and seed) is
+    kept, so a rerun of an interrupted suite resumes where it stopped; one holding another
+    scene is refused unless ``overwrite`` (which regenerates every scene).
+
+    Returns
+    -------
+    dict
+        ``{"train": [...], "val": [...], "test": [...], "seconds": [...], "kept": k}``: scene
+        names per split, the generation time of each scene (seconds, without writing; 0 for
+        the ``k`` scenes kept from an earlier run).
+    """
+    from navkit.scene.generate import SUITE_MIXES, SUITE_STYLES, generate_scene_with_maps, split_sizes
+
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise NavkitError(f"count must be a positive integer, got {count!r}")
+    if style not in SUITE_STYLES:
+        raise NavkitError(f"unknown suite style {style!r}; choose one of {', '.join(SUITE_STYLES)}")
+    sizes = split_sizes(int(count), split)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names, seconds = [], []
+    for index in range(int(count)):
+        scene_style = SUITE_MIXES[style][index % 2] if style in SUITE_MIXES else style
+        scene_seed = int(np.random.SeedSequence([int(seed), index]).generate_state(1)[0])
+        name = f"gen-{scene_style}-{index:04d}"
+        names.append(name)
+        if not overwrite and _kept_scene(out_dir / name, scene_style, scene_seed):
+            seconds.append(0.0)  # written whole by an earlier, interrupted run: resume after it
+            continue
+        start = time.perf_counter()
+        mesh, meta, gt = generate_scene_with_maps(style=scene_style, seed=scene_seed, options=options)
+        seconds.append(time.perf_counter() - start)
+        save_scene(out_dir / name, mesh, {**meta, "name": name}, gt, overwrite=overwrite)
+    order = np.random.default_rng(int(seed)).permutation(len(names))
+    result, start = {}, 0
+    for split_name, size in zip(("train", "val", "test"), sizes):
+        chosen = [names[i] for i in order[start : start + size]]
+        start += size
+        (out_dir / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in chosen))
+        result[split_name] = chosen
+    result["seconds"] = seconds
+    result["kept"] = sum(1 for t in seconds if t == 0.0)
+    return result
+
+
+def _kept_scene(path: Path, style: str, seed: int) -> bool:
+    """Whether the suite scene at ``path`` was written by a run of the same suite (same style
+    and seed; save_scene writes a directory whole or not at all), so a rerun keeps it. False
+    when nothing is there; a directory holding another scene is refused."""
+    if not path.exists():
+        return False
+    from navkit.artifacts import read_json
+
+    try:
+        generator = read_json(path / SCENE_JSON).get("generator") or {}
+    except NavkitError:
+        generator = {}
+    if generator.get("style") != style or generator.get("seed") != seed or not (path / "gt_maps.zarr").exists():
+        raise NavkitError(f"{path} holds a scene of another suite (other {{seed}} or {{style}}) or not a generated "
+                          "scene; pass {overwrite} to replace the suite's scenes, or write the suite to another "
+                          "folder", options=["seed", "style"], flags=["overwrite"])
+    return True
+
+
+# --------------------------------------------------------------------------- import
+
+
+def _refuse_existing(out, overwrite: bool) -> None:
+    if Path(out).exists() and not overwrite:
+        raise NavkitError(f"{out} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
+
+
+def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = False) -> Path:
+    """Convert a Habitat MP3D scan folder into a navkit scene directory at ``out``.
+
+    Parameters
+    ----------
+    scan_dir : str or Path
+        ``<scan>/`` holding ``<scan>_semantic.ply`` and ``<scan>.house``
+        (:func:`navkit.scene.mp3d.mp3d_scene`).
+    out : str or Path
+        Scene directory to write (see :func:`navkit.scene.io.save_scene`).
+    level : int, optional, keyword-only
+        Keep only the faces of this .house level (its ``level_index``).
+    overwrite : bool, keyword-only
+        Replace ``out`` if it exists.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    from navkit.scene.mp3d import mp3d_scene, scan_files
+
+    scan_files(scan_dir)
+    _refuse_existing(out, overwrite)  # fail before the (long) import rather than at the final rename
+    mesh, meta, gt = mp3d_scene(scan_dir, level=level)
+    return save_scene(out, mesh, meta, gt, overwrite=overwrite)
+
+
+def import_floorplans(plans, out, *, labels=None, label_names=None, wall_height: float = 2.5, split=None,
+                      seed: int = 0, source_note: str | None = None, overwrite: bool = False, progress=None):
+    """``navkit scene import-floorplan``: one plan into a scene directory at ``out``, or several
+    plans (or one with ``split``) into a suite folder there.
+
+    Returns the scene's path (:func:`import_floorplan`) or the suite's lists
+    (:func:`import_floorplan_suite`, which calls ``progress`` with each scene's name).
+    """
+    plans = list(plans)
+    split = parse_split(split)
+    if len(plans) == 1 and split is None:
+        return import_floorplan(plans[0], out, labels=labels, label_names=label_names, wall_height=wall_height,
+                                seed=seed, source_note=source_note, overwrite=overwrite)
+    if labels is not None:
+        raise BadArgument("{labels} names the label image of one plan; with several plans, put "
+                          "NAME.labels.png beside each NAME.yaml", "labels", options=["labels"])
+    return import_floorplan_suite(plans, out, split=split or DEFAULT_SPLIT, label_names=label_names,
+                                  wall_height=wall_height, seed=seed, source_note=source_note, overwrite=overwrite,
+                                  progress=progress)
+
+
+def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_height: float = 2.5,
+                     door_height: float = 2.0, seed: int = 0, source_note: str | None = None,
+                     overwrite: bool = False) -> Path:
+    """Convert one map_server plan into a scene directory at ``out`` (written atomically).
+
+    Parameters
+    ----------
+    yaml_path : str or Path
+        ``NAME.yaml``; ``NAME.labels.png`` and ``labels.json`` beside it are used when found.
+    out : str or Path
+        The scene directory.
+    labels, label_names : str or Path, optional, keyword-only
+        See :func:`navkit.scene.floorplan.read_floorplan`.
+    wall_height, door_height, seed : keyword-only
+        See :func:`navkit.scene.floorplan.floorplan_mesh`.
+    source_note : str, optional, keyword-only
+        Free text (a licence, a citation) kept in scene.json's import section.
+    overwrite : bool, keyword-only
+        Replace ``out`` if it exists.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    from navkit.scene.floorplan import floorplan_scene, read_floorplan
+
+    _refuse_existing(out, overwrite)
+    plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
+    mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
+                                     source_note=source_note)
+    return save_scene(out, mesh, meta, gt, overwrite=overwrite)
+
+
+def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_names=None, wall_height: float = 2.5,
+                           door_height: float = 2.0, seed: int = 0, source_note: str | None = None,
+                           overwrite: bool = False, progress=None) -> dict:
+    """Import several plans into a suite folder: one scene per plan and train/val/test lists.
+
+    Every plan is read and checked before anything is written, and the folder is built
+    beside ``out_dir`` and renamed into place when complete, so a bad plan leaves nothing.
+    Scene names are the YAMLs' stems; the lists (one name per line, as
+    :func:`navkit.scene.io.list_scenes` reads them) come from
+    :func:`navkit.scene.floorplan.split_by_building`.
+
+    Parameters
+    ----------
+    yaml_paths : list of str or Path
+    out_dir : str or Path
+        The suite folder; it must not exist unless ``overwrite`` (then it is replaced whole).
+    split : (int, int, int), keyword-only
+        Requested floors per split (see :func:`navkit.scene.floorplan.split_by_building`).
+    label_names, wall_height, door_height, seed, source_note : keyword-only
+        As for :func:`import_floorplan`; each plan's labels are found beside its YAML.
+    progress : callable, optional, keyword-only
+        Called with each scene's name once it is built.
+
+    Returns
+    -------
+    dict
+        ``{"train": [...], "val": [...], "test": [...], "seconds": {name: s}}``.
+    """
+    from navkit.artifacts import atomic_path
+    from navkit.scene.floorplan import floorplan_scene, read_floorplan, split_by_building
+
+    paths = [Path(p) for p in yaml_paths]
+    if not paths:
+        raise NavkitError("no plans given; pass one or more map_server YAML files")
+    stems = [p.stem for p in paths]
+    duplicate = sorted({s for s in stems if stems.count(s) > 1})
+    if duplicate:
+        raise NavkitError(f"several plans are named {duplicate[0]!r}; scene names come from the YAML file names, "
+                          "so rename one")
+    out_dir = Path(out_dir)
+    _refuse_existing(out_dir, overwrite)
+    plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
+    lists = split_by_building(stems, split, seed=seed)
+    seconds = {}
+    with atomic_path(out_dir, overwrite=overwrite) as tmp:
+        tmp.mkdir()
+        for plan in plans:
+            start = time.perf_counter()
+            mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
+                                             source_note=source_note)
+            save_scene(tmp / plan.name, mesh, meta, gt)
+            seconds[plan.name] = round(time.perf_counter() - start, 3)
+            if progress is not None:
+                progress(plan.name)
+        for split_name in ("train", "val", "test"):
+            (tmp / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in lists[split_name]))
+    return {**lists, "seconds": seconds}
+
+
+# --------------------------------------------------------------------------- mesh.glb
+
+
+def export_glb(scenes, *, overwrite: bool = False, progress=None) -> list[Path]:
+    """``navkit scene export-glb``: :func:`export_scene_glb` into every scene of ``scenes``
+    (scene directories or suite folders); ``progress`` is called with each glb's path."""
+    written = []
+    for path in scene_dirs(scenes):
+        written.append(export_scene_glb(path, overwrite=overwrite))
+        if progress is not None:
+            progress(written[-1])
+    return written
+
+
+def export_scene_glb(scene_dir, *, overwrite: bool = False) -> Path:
+    """Write ``mesh.glb`` and ``mesh.stage_config.json`` into an existing scene directory
+    (one written before navkit wrote them, or to rewrite them); return the glb's path.
+
+    Raises
+    ------
+    NavkitError
+        Not a scene directory, or the files exist and ``overwrite`` is false.
+    """
+    from navkit.scene.io import write_habitat_stage
+
+    scene = load_scene(scene_dir)
+    return write_habitat_stage(scene.path, scene.mesh, scene.meta, overwrite=overwrite)
+
+
+# --------------------------------------------------------------------------- stats
+
+
+def resolve_scenes(paths) -> list[Path]:
+    """Scene directories from paths that are scene directories or suite folders (folders of
+    scenes, :func:`navkit.scene.io.list_scenes`), in the order given, each once."""
+    found: list[Path] = []
+    for path in map(Path, paths):
+        if (path / SCENE_JSON).is_file():
+            scenes = [path]
+        elif path.is_dir():
+            scenes = list_scenes(path)
+            if not scenes:
+                raise NavkitError(f"{path} is neither a scene nor a folder of scenes (no {SCENE_JSON} in it or in "
+                                  "its subfolders); pass scene directories or suite folders")
+        else:
+            load_scene(path)  # raises the usual "does not exist" / "not a scene" error
+            scenes = [path]
+        found += [scene for scene in scenes if scene.resolve() not in {p.resolve() for p in found}]
+    if not found:
+        raise NavkitError("no scenes given; pass scene directories or suite folders")
+    return found
+
+
+def collect_stats(paths, *, pairs: int = DEFAULT_PAIRS, seed: int = 0, starts: int = DEFAULT_STARTS,
+                  min_euclidean: float = MIN_EUCLIDEAN, progress: bool = False) -> dict:
+    """Statistics of every scene under ``paths`` and of the set (what ``navkit scene stats`` prints).
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        Scene directories and suite folders (:func:`resolve_scenes`).
+    pairs, seed, starts, min_euclidean
+        Pair sampling per scene (:func:`navkit.scene.stats.sample_pairs`); every scene uses
+        the same seed.
+    progress : bool, keyword-only
+        Show a tqdm bar over the scenes (when there are several).
+
+    Returns
+    -------
+    dict
+        ``params`` (the sampling options), ``scenes`` (a :func:`navkit.scene.stats.scene_stats`
+        dict per scene) and ``summary`` (:func:`navkit.scene.stats.summarise`).
+    """
+    from tqdm import tqdm
+
+    scenes = resolve_scenes(paths)
+    rows = [scene_stats(path, pairs=pairs, seed=seed, starts=starts, min_euclidean=min_euclidean)
+            for path in tqdm(scenes, desc="scene stats", unit="scene", disable=not progress or len(scenes) < 2)]
+    return {"params": {"pairs": int(pairs), "seed": int(seed), "starts": int(starts),
+                       "min_euclidean_m": float(min_euclidean)},
+            "scenes": rows, "summary": summarise(rows)}
