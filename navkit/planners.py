@@ -14,7 +14,8 @@ head for, whether unknown space may be crossed on the way, and what was chosen a
   diagnostic of how much of LSP's cost is the network's.
 
 Planners are constructed with explicit parameters (never a CLI object) and chosen by name in
-:func:`make_planner`.
+:func:`make_planner`. LSP's known-space distances are :mod:`navkit.frontier_distances`'s, its
+network estimates on large maps :mod:`navkit.prediction_cache`'s.
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import cv2
 import numpy as np
-from scipy import ndimage
 
 from navkit.errors import NavkitError
+from navkit.frontier_distances import (FIELD_FACTOR, FrontierFieldCache, coarse_passable, frontier_distances,
+                                       near_value, robot_distances, window_connected)
 from navkit.geometry import AGENT, AgentSpec
-from navkit.grid import FREE, OCCUPIED, GridSpec, block_any, known_traversable, mask_window, nearest_cell
+from navkit.grid import FREE, OCCUPIED, GridSpec, known_traversable, nearest_cell
+from navkit.prediction_cache import CROP_CELLS, FrontierPredictionCache
 
 
 @dataclass
@@ -144,7 +146,7 @@ class LSPPlanner:
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.predictions = FrontierPredictionCache()
-        from navkit.model import IncrementalEncoder
+        from navkit.model_inputs import IncrementalEncoder
 
         self.encoder = IncrementalEncoder()
 
@@ -167,7 +169,7 @@ class LSPPlanner:
         network's estimates. On a map of more than :data:`CROP_CELLS` cells the network runs
         on a crop around the frontiers, and only for those whose input changed
         (:class:`FrontierPredictionCache`): the same estimates for a fraction of the work."""
-        from navkit.model import predict_frontiers
+        from navkit.model_inputs import predict_frontiers
 
         if context.occupancy.size > CROP_CELLS:
             return self.predictions.predict(self.model, context, frontiers, goal_map, frontier_set, ids,
@@ -175,8 +177,11 @@ class LSPPlanner:
         return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, frontier_set.id_map,
                                  ids, resolution=context.grid.resolution, encoder=self.encoder)
 
-    def evaluate(self, context: PlanningContext, *, report: bool = False) -> dict:
-        """Everything one high-level decision uses: frontiers, predictions, distances, ordering.
+    def estimate(self, context: PlanningContext, *, report: bool = False) -> dict:
+        """LSP's estimates of one state: its reachable frontiers, their P_S, R_S, R_E, the
+        known-space distances (:mod:`navkit.frontier_distances`) and the ordering of least
+        expected cost; everything one high-level decision uses (``mode`` says which kind:
+        ``goal``, ``frontier``, or ``none`` / ``nan`` for the optimistic fallback).
 
         ``report``: also what ``navkit plan`` shows and a decision does not need, each
         frontier's Q and, when the goal is reachable through known space, its distance."""
@@ -197,11 +202,11 @@ class LSPPlanner:
         # The goal is reachable when a cell near it is connected to the robot: exactly where the
         # robot's field would be finite there, so the field (a fine one, the dearest a step
         # could march) is marched only for a report of the distance.
-        if _window_connected(reach, start, goal_cell, radius=2):
+        if window_connected(reach, start, goal_cell, radius=2):
             if not report:
                 return {"mode": "goal"}
             robot_field = distance_field(reach, np.array([start]), resolution=res)
-            return {"mode": "goal", "goal_distance": _near_value(robot_field, goal_cell, radius=2)}
+            return {"mode": "goal", "goal_distance": near_value(robot_field, goal_cell, radius=2)}
         frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation,
                                          min_size=self.min_frontier_size)
         frontiers = [f for f in frontier_set.frontiers if f.reachable]
@@ -254,7 +259,7 @@ class LSPPlanner:
 
     def plan(self, context: PlanningContext) -> Decision:
         started = time.perf_counter()
-        result = self.evaluate(context)
+        result = self.estimate(context)
         ms = 1000 * (time.perf_counter() - started)
         mode = result["mode"]
         if mode == "goal":
@@ -275,7 +280,7 @@ class LSPPlanner:
                               "truncated": result["truncated"], "entry": tuple(cell) != tuple(chosen.subgoal_cell)})
 
     def target_cell(self, result: dict) -> tuple[tuple[int, int], bool]:
-        """Where to head for the chosen frontier of ``result`` (:meth:`evaluate`, mode
+        """Where to head for the chosen frontier of ``result`` (:meth:`estimate`, mode
         ``frontier``), and whether the local planner may cross unknown cells on the way.
 
         Its subgoal cell, through known free space; where no path over cell edges through known
@@ -306,7 +311,7 @@ def check_truth(truth, *, has_model: bool) -> tuple[str, ...]:
     truth = tuple(head for head in TRUTH_HEADS if head in truth)
     if not has_model and truth != TRUTH_HEADS:
         raise NavkitError(f"the lsp-truth planner takes {', '.join(h for h in TRUTH_HEADS if h not in truth)} "
-                          "from a model when not all are true: pass --model model.pt")
+                          "from a model when not all are true: pass {model} model.pt", options=["model"])
     return truth
 
 
@@ -368,348 +373,6 @@ def straight_line_to_goal(frontiers, goal_xz, grid: GridSpec) -> np.ndarray:
     return np.maximum(out - 0.5 * grid.resolution, 0.0)
 
 
-#: How many times coarser than the map the LSP planner's distance fields march (coarse_passable).
-FIELD_FACTOR = 2
-
-
-def coarse_passable(passable: np.ndarray, frontiers, factor: int) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The grid the frontier-to-frontier fields march on, ``factor`` times coarser, and each
-    frontier's coarse cells.
-
-    A coarse cell is passable when any of its fine cells is (and every frontier's coarse cells
-    are). So two fine cells that share an edge fall in coarse cells that are equal or share an
-    edge, and whatever is connected on the fine grid stays connected on the coarse one: a
-    one-cell-wide passage (a door seen through a gap, a frontier reached past a corner) keeps
-    its finite distance. Requiring all fine cells, the earlier rule, cut about one frontier pair
-    in seven of an office episode off (distance 1e6 in the planner's programme).
-
-    The price is the opposite error where the non-passable band between two passable cells is
-    thin. A straight axis-aligned wall holds: a band of at least ``2 factor - 1`` cells holds a
-    whole line of coarse cells, and the planner's inflation gives every occupied cell a band
-    of ``2 inflation + 1`` (5 by default). But the coarse grid can cross a gap that the
-    inflation seals with a thinner band (a hole narrower than the robot), a thin sloped wall,
-    or a one- or two-cell strip of unknown cells; a distance through one reads short. On the
-    frontier pairs of an office episode that cost at most 0.72 m (1st percentile 0.41 m short,
-    99th 0.08 m long, against fine fields). The robot is unaffected: the local planner moves
-    on the fine grid, so such an error can mislead a choice but never opens a path.
-    """
-    rows, cols = passable.shape
-    pad_r, pad_c = (-rows) % factor, (-cols) % factor
-    padded = np.pad(passable, ((0, pad_r), (0, pad_c)), constant_values=False)
-    # OR of the factor^2 strided views: a reduction over the reshaped block axes is ten
-    # times slower (numpy reduces non-contiguous axes element by element).
-    coarse = padded[::factor, ::factor].copy()
-    for dr in range(factor):
-        for dc in range(factor):
-            if dr or dc:
-                coarse |= padded[dr::factor, dc::factor]
-    width = coarse.shape[1]
-    coarse_cells = []
-    for f in frontiers:
-        cells = np.asarray(f.cells) // factor
-        # Distinct cells in row-major order (np.unique over flat indices: much faster than axis=0).
-        coarse_cells.append(np.stack(np.divmod(np.unique(cells[:, 0] * width + cells[:, 1]), width), axis=1))
-    for cells in coarse_cells:
-        coarse[cells[:, 0], cells[:, 1]] = True
-    return coarse, coarse_cells
-
-
-def robot_distances(frontiers, passable: np.ndarray, robot_cell, *, resolution: float, factor: int = FIELD_FACTOR,
-                    coarse: tuple | None = None) -> np.ndarray:
-    """(K,) known-space travel distances (metres) from the robot's cell to each frontier's
-    nearest cell: one field, marched on the same coarse grid as :func:`frontier_distances`
-    (the robot's coarse cell counts as passable), so both terms of the expected cost carry the
-    same error of about a coarse cell, for a quarter of the fine field's cost. ``coarse``:
-    :func:`coarse_passable`'s result for these arguments, when the caller has it already."""
-    from navkit.geodesic import distance_field
-
-    coarse, coarse_cells = coarse or coarse_passable(passable, frontiers, factor)
-    robot = (int(robot_cell[0]) // factor, int(robot_cell[1]) // factor)
-    if not coarse[robot]:
-        coarse = coarse.copy()  # the caller's grid stays as it is
-        coarse[robot] = True
-    field = distance_field(coarse, np.array([robot]), resolution=resolution * factor)
-    return _per_frontier_min(coarse_cells)(field)
-
-
-#: Maps of more cells than this (larger than any generated apartment or office) have their
-#: frontiers' estimates computed on crops and kept between steps (FrontierPredictionCache).
-CROP_CELLS = 400_000
-
-
-def receptive_radius(config) -> int:
-    """Coarse cells around a cell of :class:`navkit.model.FrontierUNet`'s output within which
-    its input can matter: each level ``l`` of the encoder (two 3 x 3 convolutions at stride
-    ``2 ** l``) and of the decoder adds ``2 ** (l + 1)``, and the pooling and up-sampling
-    steps less than ``2 ** depth`` in all: ``7 * 2 ** depth - 4`` (52 at depth 3, where a
-    gradient probe finds 51)."""
-    return 7 * 2 ** int(config.depth) - 4
-
-
-class FrontierPredictionCache:
-    """The network's estimates of frontiers, computed on a crop of the map and kept between
-    steps while still what a whole-map pass would give.
-
-    The U-Net is fully convolutional: its output at a coarse cell depends only on the input
-    within :func:`receptive_radius` of it, and only on the cell's position modulo the
-    network's total stride (``downsample * 2 ** depth`` map cells). So a crop holding every
-    cell of the wanted frontiers and that radius around them (the radius in map cells, the
-    crop's corners on multiples of the stride or on the map's own edge) gives the same
-    estimates as the whole map, and an estimate stays valid while no input within that radius
-    of its frontier changes: the occupancy, the semantics, the frontier cells and the goal
-    channels (a reachable frontier's cells carry goal minus its subgoal, so they change with
-    the frontier). Each step the network runs once, on the crop around the frontiers that are
-    new or near a change; on a large map that is a fraction of it. ``predicted`` and ``reused``
-    count estimates of each kind, ``cells`` the map cells the network saw.
-    """
-
-    def __init__(self):
-        self.clear()
-
-    def clear(self) -> None:
-        self.values: dict[bytes, tuple[float, float, float]] = {}
-        self.previous = None  # (occupancy, semantic, frontier mask, goal, {key: cells}) of the last call
-        self.predicted = 0
-        self.reused = 0
-        self.cells = 0
-
-    @staticmethod
-    def key(frontier) -> bytes:
-        return np.ascontiguousarray(frontier.cells, dtype=np.int32).tobytes()
-
-    def predict(self, model, context, frontiers, goal_map, frontier_set, ids, *, encoder=None):
-        """Estimates of ``frontiers`` as :func:`navkit.model.predict_frontiers` gives them on
-        the whole map. ``encoder``: an :class:`navkit.model.IncrementalEncoder` kept over the
-        episode, whose whole-map class fractions (recounted where the map changed) the crops
-        are cut from instead of being counted afresh."""
-        from navkit.model import predict_frontiers
-
-        config = model.config
-        occupancy, semantic = context.occupancy, context.semantic
-        mask = frontier_set.id_map > 0
-        goal = tuple(float(v) for v in context.goal_xz)
-        keys = [self.key(f) for f in frontiers]
-        cells_of = {key: np.asarray(f.cells) for key, f in zip(keys, frontiers)}
-        ds, stride = int(config.downsample), int(config.downsample) * 2 ** int(config.depth)
-        radius = receptive_radius(config)
-        previous = self.previous
-        if previous is None or previous[0].shape != occupancy.shape or previous[3] != goal:
-            self.values = {}
-            dirty = None
-        else:
-            changed = (occupancy != previous[0]) | (semantic != previous[1]) | (mask != previous[2])
-            # Goal channels appear, vanish or change with the reachable frontiers that do.
-            for key in set(keys).symmetric_difference(previous[4]):
-                cells = cells_of.get(key, previous[4].get(key))
-                changed[cells[:, 0], cells[:, 1]] = True
-            dirty = None
-            window = mask_window(changed)
-            if window is not None:
-                # Coarse cells whose output a change can reach: the changes' coarse cells grown
-                # by the receptive radius (on their bounding box, grown as far).
-                (r0, r1), (c0, c1) = (window[0].start // ds, -(-window[0].stop // ds)), \
-                    (window[1].start // ds, -(-window[1].stop // ds))
-                crows, ccols = -(-occupancy.shape[0] // ds), -(-occupancy.shape[1] // ds)
-                R0, C0 = max(r0 - radius, 0), max(c0 - radius, 0)
-                R1, C1 = min(r1 + radius, crows), min(c1 + radius, ccols)
-                block = changed[R0 * ds:R1 * ds, C0 * ds:C1 * ds]
-                coarse = block_any(block, ds)
-                side = 2 * radius + 1
-                grown = cv2.dilate(coarse.view(np.uint8), np.ones((side, side), np.uint8),
-                                   borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
-                dirty = (R0, C0, grown)
-        need = []
-        for i, key in enumerate(keys):
-            if key not in self.values:
-                need.append(i)
-                continue
-            if dirty is not None:
-                R0, C0, grown = dirty
-                rows = cells_of[key][:, 0] // ds - R0
-                cols = cells_of[key][:, 1] // ds - C0
-                inside = (rows >= 0) & (rows < grown.shape[0]) & (cols >= 0) & (cols < grown.shape[1])
-                if grown[rows[inside], cols[inside]].any():
-                    need.append(i)
-        if need:
-            cells = np.concatenate([cells_of[keys[i]] for i in need])
-            margin = radius * ds
-            rows, cols = occupancy.shape
-            r0 = max(int(cells[:, 0].min()) - margin, 0) // stride * stride
-            c0 = max(int(cells[:, 1].min()) - margin, 0) // stride * stride
-            r1 = min(-(-(int(cells[:, 0].max()) + 1 + margin) // stride) * stride, rows)
-            c1 = min(-(-(int(cells[:, 1].max()) + 1 + margin) // stride) * stride, cols)
-            crop = (slice(r0, r1), slice(c0, c1))
-            cut = None if encoder is None else _CroppedFractions(encoder, occupancy, semantic, crop)
-            ps, rs, re = predict_frontiers(model, occupancy[crop], semantic[crop], goal_map[:, crop[0], crop[1]],
-                                           frontier_set.id_map[crop], [ids[i] for i in need],
-                                           resolution=context.grid.resolution, encoder=cut)
-            for j, i in enumerate(need):
-                self.values[keys[i]] = (float(ps[j]), float(rs[j]), float(re[j]))
-            self.cells += (r1 - r0) * (c1 - c0)
-        self.predicted += len(need)
-        self.reused += len(keys) - len(need)
-        self.values = {key: self.values[key] for key in keys}
-        self.previous = (occupancy.copy(), semantic.copy(), mask, goal, cells_of)
-        out = np.array([self.values[key] for key in keys], dtype=np.float64).reshape(-1, 3)
-        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
-
-
-class _CroppedFractions:
-    """Stands in for an IncrementalEncoder in :func:`navkit.model.encode_inputs` of a crop: the
-    crop's class fractions cut from the whole map's, which ``encoder`` keeps up to date (a coarse
-    cell counts its own map cells only, and the crop's corners lie on coarse cells, or its end
-    on the map's, so the cut equals a count of the crop)."""
-
-    def __init__(self, encoder, occupancy, semantic, crop):
-        self.encoder, self.maps, self.crop = encoder, {"occupancy": occupancy, "semantic": semantic}, crop
-
-    def fractions(self, values, classes, factor, name):
-        whole = self.encoder.fractions(self.maps[name][None], classes, factor, name)
-        rows, cols = self.crop
-        return whole[:, rows.start // factor:-(-rows.stop // factor), cols.start // factor:-(-cols.stop // factor)]
-
-
-class FrontierFieldCache:
-    """Distance fields of frontiers, kept from step to step and reused where still exact.
-
-    Fast marching is causal: a cell's value depends only on cells of smaller value. So when the
-    grid changes between two steps, a field marched from frontier i keeps every value below
-    ``m_i``, the least old value within two cells of a changed cell (the reach of the
-    second-order stencil); and a new path that uses a changed cell is at least ``m_i`` long. A distance from i to frontier j read off the old
-    field is therefore exact whenever it is below ``m_i`` (and i's cells are the same). The
-    planner looks up each pair in either direction and marches a fresh field only for the
-    frontiers it still needs; fields of frontiers away from what the robot just saw survive.
-    """
-
-    def __init__(self):
-        self.entries: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # key -> (field, grid it was marched on)
-        self.marched = 0
-        self.reused = 0
-
-    def clear(self) -> None:
-        self.entries.clear()
-
-    @staticmethod
-    def key(cells: np.ndarray) -> bytes:
-        return np.ascontiguousarray(cells, dtype=np.int32).tobytes()
-
-
-def _near_changes(old: np.ndarray, new: np.ndarray) -> tuple | None:
-    """Cells within two of a cell that differs between grids ``old`` and ``new`` (the reach of
-    fast marching's second-order stencil), as (window, mask within it); None when none differs.
-    The dilation runs on the changes' bounding box only (two cells wider): changes are local."""
-    changed = old != new
-    window = mask_window(changed, margin=2)
-    if window is None:
-        return None
-    return window, ndimage.binary_dilation(changed[window], structure=np.ones((5, 5), bool))
-
-
-def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, factor: int = FIELD_FACTOR,
-                       cache: FrontierFieldCache | None = None, coarse: tuple | None = None) -> np.ndarray:
-    """(K, K) known-space travel distances (metres) between frontiers: from each frontier's cells
-    to the nearest cell of every other, one multi-source field per frontier.
-
-    The fields march on a grid ``factor`` times coarser (:func:`coarse_passable`: what is
-    connected stays connected; straight walls hold while obstacles are inflated by at least
-    ``factor - 1`` cells, but thin seals can be crossed); this costs about a coarse cell of
-    accuracy (on an office episode's pairs, 0.4 m shorter to 0.1 m longer than fine fields,
-    1st to 99th percentile, at most 0.72 m short) and is
-    ``factor ** 2`` times cheaper, which keeps an LSP step near twice an optimistic one. Travel distance between
-    two cell sets is symmetric, so K - 1 fields suffice. With a ``cache``
-    (:class:`FrontierFieldCache`) fields of earlier steps are reused where exact: every entry
-    then equals what a fresh field from one of the two frontiers gives (the fields agree with
-    each other to about a coarse cell, so the direction used may differ from the uncached call).
-    ``coarse``: :func:`coarse_passable`'s result for these arguments, when the caller has it.
-    """
-    from navkit.geodesic import FieldMarcher
-
-    k = len(frontiers)
-    out = np.zeros((k, k))
-    if k < 2:
-        return out
-    coarse, coarse_cells = coarse or coarse_passable(passable, frontiers, factor)
-    nearest = _per_frontier_min(coarse_cells)
-    done = np.eye(k, dtype=bool)
-    fields: dict[int, np.ndarray] = {}
-    if cache is not None:
-        keys = [cache.key(cells) for cells in coarse_cells]
-        limits: dict[int, tuple[np.ndarray, float]] = {}
-        near_changes: dict[int, tuple | None] = {}  # per grid (fields of one step share it)
-        for i, key in enumerate(keys):
-            entry = cache.entries.get(key)
-            if entry is None or entry[1].shape != coarse.shape:
-                continue
-            field, grid = entry
-            if id(grid) not in near_changes:
-                near_changes[id(grid)] = _near_changes(grid, coarse)
-            near = near_changes[id(grid)]
-            limits[i] = (field, np.inf if near is None else float(field[near[0]][near[1]].min()))
-        for i, (field, limit) in limits.items():
-            values = nearest(field)
-            for j in np.flatnonzero(~done[i] & (values < limit)):
-                out[i, j] = out[j, i] = values[j]
-                done[i, j] = done[j, i] = True
-    # March the frontier with the most missing pairs first (a greedy vertex cover of them):
-    # when the missing pairs all touch one frontier, that is one field, not one per partner.
-    marcher = None  # built on the first field this step needs: the grid's share of each field, once
-    while not done.all():
-        i = int(np.argmax((~done).sum(axis=1)))
-        if marcher is None:
-            marcher = FieldMarcher(coarse, resolution=resolution * factor)
-        field = marcher.field(coarse_cells[i])
-        fields[i] = field
-        values = nearest(field)
-        for j in np.flatnonzero(~done[i]):
-            out[i, j] = out[j, i] = values[j]
-        done[i, :] = done[:, i] = True
-    if cache is not None:
-        cache.marched += len(fields)
-        cache.reused += (k - 1) - min(len(fields), k - 1)
-        # Keep this step's fields (fresh ones, and reused ones for what they still hold exactly:
-        # a reused field stays valid against its own grid, so it is kept with that grid).
-        kept = {keys[i]: (field, coarse) for i, field in fields.items()}
-        for i, key in enumerate(keys):
-            if key not in kept and key in cache.entries:
-                kept[key] = cache.entries[key]
-        cache.entries = kept
-    return out
-
-
-def _per_frontier_min(cell_sets):
-    """A function of a field giving, in one pass, its least value over each of ``cell_sets``
-    ((n_i, 2) arrays of (row, col), none empty)."""
-    cells = np.concatenate(cell_sets)
-    starts = np.cumsum([0] + [len(c) for c in cell_sets[:-1]])
-    rows, cols = cells[:, 0], cells[:, 1]
-    return lambda field: np.minimum.reduceat(field[rows, cols], starts)
-
-
-def _near_value(field: np.ndarray, cell, *, radius: int) -> float:
-    """Smallest finite value of ``field`` within ``radius`` cells of ``cell`` (inf if none or off the grid)."""
-    window = field[_window(cell, radius)]
-    return float(window.min()) if window.size else float("inf")
-
-
-def _window(cell, radius: int) -> tuple[slice, slice]:
-    """The cells within ``radius`` of ``cell``, clipped to the grid (empty when all lie off it;
-    both ends are clipped at 0 so that a far off-grid cell never wraps round)."""
-    row, col = int(cell[0]), int(cell[1])
-    return (slice(max(0, row - radius), max(0, row + radius + 1)),
-            slice(max(0, col - radius), max(0, col + radius + 1)))
-
-
-def _window_connected(mask: np.ndarray, cell, target, *, radius: int) -> bool:
-    """Whether a cell of ``mask`` within ``radius`` cells of ``target`` is 4-connected to ``cell``
-    through ``mask``: exactly where :func:`navkit.geodesic.distance_field` from ``cell`` is finite
-    in that window, since fast marching passes the front through cell edges only."""
-    window = _window(target, radius)
-    if not mask[window].any():
-        return False
-    labels, _ = ndimage.label(mask)  # 4-connectivity
-    own = labels[int(cell[0]), int(cell[1])]
-    return bool(own) and bool(np.any(labels[window] == own))
-
 
 def _cell_mask(shape, cell) -> np.ndarray:
     mask = np.zeros(shape, bool)
@@ -728,7 +391,7 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
         return KnownMapPlanner()
     if name == "lsp":
         if model is None:
-            raise NavkitError("the lsp planner needs a model: pass --model model.pt")
+            raise NavkitError("the lsp planner needs a model: pass {model} model.pt", options=["model"])
         return LSPPlanner(model, **options)
     if name == "lsp-truth":
         return TruthLSPPlanner(model=model, **options)

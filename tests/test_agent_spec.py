@@ -148,7 +148,7 @@ def test_frontiers_and_planners_inflate_by_the_scene_radius(wide_scene):
     x, z = grid.cell_centre(*robot)
     context = PlanningContext(occupancy, np.zeros_like(occupancy), grid, np.array([x, 0.0, z]), 0.0,
                               (float(goal[0]), float(goal[1])), 0)
-    assert planner.evaluate(context)["mode"] == "none"
+    assert planner.estimate(context)["mode"] == "none"
     assert LSPPlanner(model=object(), inflation_cells=2).inflation_for(CELL) == 2  # given: kept
 
 

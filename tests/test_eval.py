@@ -8,7 +8,7 @@ import pytest
 
 from navkit.artifacts import read_json, write_json
 from navkit.errors import NavkitError
-from navkit.stages.eval import EvalConfig, evaluate, format_summary, read_rows
+from navkit.stages.eval import EvalConfig, evaluate_planner, format_summary, read_rows
 
 A = [1.5, 0.0, 1.5]
 B = [4.6, 0.0, 1.5]
@@ -47,7 +47,7 @@ def config(small_scene, tmp_path_factory):
 @pytest.fixture(scope="module")
 def first_run(config, tmp_path_factory):
     out = tmp_path_factory.mktemp("results") / "run"
-    summary = evaluate(config, out, workers=1, progress=False)
+    summary = evaluate_planner(config, out, workers=1, progress=False)
     return out, summary
 
 
@@ -106,7 +106,7 @@ def test_second_call_resumes_without_rerunning(first_run, config):
     out, summary = first_run
     before = (out / "episodes.jsonl").read_bytes()
     started = time.perf_counter()
-    again = evaluate(config, out, workers=1, progress=False)
+    again = evaluate_planner(config, out, workers=1, progress=False)
     assert time.perf_counter() - started < 3.0  # a run of the two episodes takes longer than this
     assert (out / "episodes.jsonl").read_bytes() == before  # nothing appended, nothing rerun
     assert again == summary
@@ -123,7 +123,7 @@ def test_resume_after_a_torn_line(first_run, config, tmp_path):
     kept = [line for line in lines if json.loads(line)["episode_id"] != "1"]
     torn = next(line for line in lines if json.loads(line)["episode_id"] == "1")[:40]
     (out / "episodes.jsonl").write_text("\n".join(kept) + "\n" + torn)
-    summary = evaluate(config, out, workers=1, progress=False)
+    summary = evaluate_planner(config, out, workers=1, progress=False)
     text = (out / "episodes.jsonl").read_text()
     rows = [json.loads(line) for line in text.splitlines()]  # raises on any torn line left
     assert sorted(r["episode_id"] for r in rows) == ["0", "1", "2", "3", "4"]
@@ -132,7 +132,7 @@ def test_resume_after_a_torn_line(first_run, config, tmp_path):
 
 
 def test_two_workers_give_the_same_rows(first_run, config, tmp_path):
-    summary = evaluate(config, tmp_path / "run2", workers=2, progress=False)
+    summary = evaluate_planner(config, tmp_path / "run2", workers=2, progress=False)
     rows2 = read_rows(tmp_path / "run2" / "episodes.jsonl")
     rows1 = read_rows(first_run[0] / "episodes.jsonl")
     assert len(rows2) == 5
@@ -144,9 +144,9 @@ def test_two_workers_give_the_same_rows(first_run, config, tmp_path):
 def test_other_configuration_in_the_same_folder_raises(first_run, config):
     out, _ = first_run
     with pytest.raises(NavkitError, match="another configuration"):
-        evaluate(replace(config, max_steps=59), out, progress=False)
+        evaluate_planner(replace(config, max_steps=59), out, progress=False)
     with pytest.raises(NavkitError, match="another configuration"):
-        evaluate(replace(config, oracle_map=True), out, progress=False)
+        evaluate_planner(replace(config, oracle_map=True), out, progress=False)
     # The refusal left the folder as it was.
     assert read_json(out / "run.json")["config"] == config.comparable()
 
@@ -157,7 +157,7 @@ def test_overwrite_replaces_the_run(first_run, config, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(first_run[0], out)
     other = replace(config, max_steps=59)
-    summary = evaluate(other, out, overwrite=True, limit=0, progress=False)
+    summary = evaluate_planner(other, out, overwrite=True, limit=0, progress=False)
     assert summary["num_episodes"] == 0
     assert read_json(out / "run.json")["config"] == other.comparable()
     assert read_rows(out / "episodes.jsonl") == []
@@ -168,7 +168,7 @@ def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):
     import cv2
 
     out = tmp_path / "video"
-    evaluate(replace(config, video=True), out, workers=1, limit=1, progress=False)
+    evaluate_planner(replace(config, video=True), out, workers=1, limit=1, progress=False)
     videos = sorted((out / "videos").iterdir())
     assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif")
     row = read_rows(out / "episodes.jsonl")[0]
@@ -189,26 +189,26 @@ def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tm
     write_json(episodes_path, {"episodes": episodes()[:2]})
     ours = replace(config, episodes=str(episodes_path))
     out = tmp_path / "run"
-    evaluate(ours, out, limit=1, progress=False)
+    evaluate_planner(ours, out, limit=1, progress=False)
     first_rows = read_rows(out / "episodes.jsonl")
     assert [r["episode_id"] for r in first_rows] == ["0"]
     # Same settings, same contents: replace_stale resumes (nothing rerun, the row kept as it was).
-    evaluate(ours, out, limit=1, replace_stale=True, progress=False)
+    evaluate_planner(ours, out, limit=1, replace_stale=True, progress=False)
     assert read_rows(out / "episodes.jsonl") == first_rows
     # Same path, other contents: the old rows would be stale, so the run is refused ...
     changed = episodes()[:2]
     changed[0]["goals"][0]["position"] = [1.6, 0.0, 1.5]
     write_json(episodes_path, {"episodes": changed}, overwrite=True)
     with pytest.raises(NavkitError, match="content has changed"):
-        evaluate(ours, out, limit=1, progress=False)
+        evaluate_planner(ours, out, limit=1, progress=False)
     assert read_rows(out / "episodes.jsonl") == first_rows  # untouched
     # ... or, with replace_stale, started over on the new contents.
-    summary = evaluate(ours, out, limit=1, replace_stale=True, progress=False)
+    summary = evaluate_planner(ours, out, limit=1, replace_stale=True, progress=False)
     rows = read_rows(out / "episodes.jsonl")
     assert len(rows) == 1 and rows[0]["d0"] != first_rows[0]["d0"]
     assert summary["num_episodes"] == 1
     # Another configuration is replaced too.
-    evaluate(replace(ours, max_steps=59), out, limit=1, replace_stale=True, progress=False)
+    evaluate_planner(replace(ours, max_steps=59), out, limit=1, replace_stale=True, progress=False)
     assert read_json(out / "run.json")["config"]["max_steps"] == 59
 
 
@@ -223,7 +223,7 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     model = save_checkpoint(tmp_path / "model.pt", FrontierUNet(ModelConfig(base_channels=4, depth=2)))
     partial = replace(config, planner="lsp-truth", truth=("ps",), model=str(model))
     out = tmp_path / "run"
-    summary = evaluate(partial, out, progress=False)
+    summary = evaluate_planner(partial, out, progress=False)
     assert summary["truth"] == ["ps"] and summary["planner"] == "lsp-truth"
     assert summary["num_valid"] == len(VALID)
     assert read_json(out / "run.json")["config"]["truth"] == ["ps"]
@@ -232,11 +232,11 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     assert all(r.get("planning_ms") for r in rows if r.get("valid"))
     # The same run with all three true is another configuration.
     with pytest.raises(NavkitError, match="another configuration"):
-        evaluate(replace(partial, truth=None, model=None), out, progress=False)
+        evaluate_planner(replace(partial, truth=None, model=None), out, progress=False)
     with pytest.raises(NavkitError, match="only the lsp-truth planner takes true estimates"):
-        evaluate(replace(config, truth=("ps",)), tmp_path / "x", progress=False)
+        evaluate_planner(replace(config, truth=("ps",)), tmp_path / "x", progress=False)
     with pytest.raises(NavkitError, match="from a model"):
-        evaluate(replace(partial, model=None), tmp_path / "y", progress=False)
+        evaluate_planner(replace(partial, model=None), tmp_path / "y", progress=False)
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
     result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--true", "ps", "--scenes-dir",
                                       config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])

@@ -138,7 +138,7 @@ def test_lsp_chooses_the_corridor_frontier(stub):
     occupancy = world()
     planner = LSPPlanner(model=object())
     ctx = context(occupancy)
-    result = planner.evaluate(ctx, report=True)
+    result = planner.estimate(ctx, report=True)
     assert result["mode"] == "frontier"
     frontiers = result["frontiers"]
     assert len(frontiers) == 2
@@ -189,7 +189,7 @@ def test_lsp_raises_r_s_to_the_straight_line_to_the_goal(monkeypatch):
     monkeypatch.setitem(globals(), "ROOM", dict(ROOM, rs=0.5))
     monkeypatch.setitem(globals(), "CORRIDOR", dict(CORRIDOR, rs=0.5))
     monkeypatch.setattr(model_module, "predict_frontiers", StubPredictor())
-    result = LSPPlanner(model=object()).evaluate(context(world()))
+    result = LSPPlanner(model=object()).estimate(context(world()))
     gx, gz = centre(GOAL_CELL)
     for f, rs in zip(result["frontiers"], result["rs"]):
         x, z = GRID.cell_centre(f.cells[:, 0], f.cells[:, 1])
@@ -235,7 +235,7 @@ def test_lsp_falls_back_when_frontiers_are_out_of_reach(stub):
     occupancy = world(east_open=False, north_open=False)
     occupancy[19, 22] = FREE  # a one-cell gap in the north wall
     planner = LSPPlanner(model=object())
-    assert planner.evaluate(context(occupancy))["mode"] == "none"
+    assert planner.estimate(context(occupancy))["mode"] == "none"
     assert planner.plan(context(occupancy)).info["fallback"] == "none"
 
 
@@ -330,7 +330,7 @@ def test_lsp_planner_reaches_goal_in_small_scene(scene_and_renderer, monkeypatch
 
 def _fresh_both_ways(frontiers, passable, resolution):
     """Every frontier's own field, read at every other frontier: M[i, j] from i's field."""
-    from navkit.planners import coarse_passable
+    from navkit.frontier_distances import coarse_passable
 
     coarse, cells = coarse_passable(passable, frontiers, 2)
     out = np.zeros((len(frontiers), len(frontiers)))
@@ -346,7 +346,7 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
     shorten A-B; a change far from every path (an isolated patch) must march nothing."""
     from types import SimpleNamespace
 
-    from navkit.planners import FrontierFieldCache, frontier_distances
+    from navkit.frontier_distances import FrontierFieldCache, frontier_distances
 
     res = 0.05
     passable = np.zeros((64, 64), bool)
@@ -385,7 +385,7 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
 
 def _fine_distances(frontiers, passable, resolution):
     """Frontier-to-frontier distances with fields marched on the fine grid itself."""
-    from navkit.planners import frontier_distances
+    from navkit.frontier_distances import frontier_distances
 
     return frontier_distances(frontiers, passable, resolution=resolution, factor=1)
 
@@ -396,7 +396,7 @@ def test_coarse_fields_keep_a_one_cell_passage_open():
     the coarse distance must be finite and within a few coarse cells of the fine one."""
     from types import SimpleNamespace
 
-    from navkit.planners import frontier_distances
+    from navkit.frontier_distances import frontier_distances
 
     res = 0.05
     passable = np.zeros((40, 40), bool)
@@ -419,7 +419,7 @@ def test_coarse_fields_do_not_open_an_inflated_wall(wall_col):
     from types import SimpleNamespace
 
     from navkit.grid import known_traversable
-    from navkit.planners import frontier_distances
+    from navkit.frontier_distances import frontier_distances
 
     res = 0.05
     occupancy = np.full((44, 44), OCCUPIED, np.uint8)
@@ -440,7 +440,7 @@ def test_coarse_grid_keeps_every_fine_connection():
     component of the coarse grid (brute force by component labelling)."""
     from scipy import ndimage
 
-    from navkit.planners import coarse_passable
+    from navkit.frontier_distances import coarse_passable
 
     rng = np.random.default_rng(4)
     for _ in range(30):
@@ -460,7 +460,7 @@ def test_robot_distances_agree_with_a_fine_field():
     robot-to-frontier distances match a fine field's to within a coarse cell or two."""
     from types import SimpleNamespace
 
-    from navkit.planners import robot_distances
+    from navkit.frontier_distances import robot_distances
 
     res = 0.05
     passable = np.zeros((50, 50), bool)
@@ -482,7 +482,7 @@ def test_near_changes_equal_a_whole_grid_dilation():
     must mark exactly the cells a 5 x 5 dilation of the whole grid marks."""
     from scipy import ndimage
 
-    from navkit.planners import _near_changes
+    from navkit.frontier_distances import _near_changes
 
     rng = np.random.default_rng(1)
     for _ in range(100):
@@ -531,7 +531,7 @@ def test_goal_window_connectivity_agrees_with_the_robot_field():
     # The planner decides "goal reachable" by this test alone (the field is marched only for a report);
     # on random grids this must say exactly where the field would be finite near the goal.
     from navkit.geodesic import distance_field
-    from navkit.planners import _near_value, _window_connected
+    from navkit.frontier_distances import near_value, window_connected
 
     rng = np.random.default_rng(4)
     agree = {True: 0, False: 0}
@@ -541,16 +541,16 @@ def test_goal_window_connectivity_agrees_with_the_robot_field():
         mask[start] = True
         target = (int(rng.integers(-8, 30)), int(rng.integers(-8, 36)))  # sometimes far off the grid
         field = distance_field(mask, np.array([start]), resolution=0.05)
-        expected = bool(np.isfinite(_near_value(field, target, radius=2)))
-        assert _window_connected(mask, start, target, radius=2) == expected, (trial, start, target)
+        expected = bool(np.isfinite(near_value(field, target, radius=2)))
+        assert window_connected(mask, start, target, radius=2) == expected, (trial, start, target)
         agree[expected] += 1
     assert min(agree.values()) > 30  # both outcomes occur often
     # A goal far off the grid is never near any cell (a window must not wrap round).
     open_grid = np.ones((10, 10), bool)
     field = distance_field(open_grid, np.array([(5, 5)]), resolution=0.05)
     for far in [(-4, 5), (-10, 5), (5, -6), (14, 5)]:
-        assert not _window_connected(open_grid, (5, 5), far, radius=2)
-        assert _near_value(field, far, radius=2) == float("inf")
+        assert not window_connected(open_grid, (5, 5), far, radius=2)
+        assert near_value(field, far, radius=2) == float("inf")
 
 
 def _reaches(occupancy, target_xz, *, unknown_is_free=False):
@@ -573,7 +573,7 @@ def test_lsp_heads_for_the_reached_end_of_a_frontier_whose_subgoal_it_cannot_rea
         occupancy[18 - k, 17 - k] = FREE
     planner = LSPPlanner(model=object())
     ctx = context(occupancy)
-    result = planner.evaluate(ctx)
+    result = planner.estimate(ctx)
     (chosen,) = result["frontiers"]
     cells = set(map(tuple, chosen.cells))
     assert {(18 - k, 17 - k) for k in range(15)} <= cells
@@ -609,7 +609,7 @@ def test_lsp_crosses_unknown_cells_to_a_frontier_reached_only_over_them(monkeypa
 
     monkeypatch.setattr(model_module, "predict_frontiers", predictor)
     planner = LSPPlanner(model=object())
-    result = planner.evaluate(context(occupancy))
+    result = planner.estimate(context(occupancy))
     far = [f for f in result["frontiers"] if (np.asarray(f.cells)[:, 0] == 18).all()]
     assert len(far) == 1 and len(result["frontiers"]) > 1
     decision = planner.plan(context(occupancy))
@@ -668,7 +668,7 @@ def test_lsp_truth_with_some_estimates_from_the_model(scene_and_renderer, monkey
 
 
 def test_lsp_truth_needs_a_model_for_the_estimates_it_does_not_take_true():
-    with pytest.raises(NavkitError, match="pass --model"):
+    with pytest.raises(NavkitError, match="pass model model.pt"):
         make_planner("lsp-truth", truth=("ps",))
     with pytest.raises(NavkitError, match="truth must name some of ps, rs, re"):
         make_planner("lsp-truth", model=object(), truth=("pq",))
@@ -691,7 +691,7 @@ def test_lsp_truth_counts_floor_seen_beyond_unknown_cells_as_a_way_to_the_goal()
     gt_free[19, NORTH_COLS] = True
     planner = TruthLSPPlanner()
     planner.reset(gt=SimpleNamespace(navigable=gt_free, occupancy=np.where(gt_free, FREE, OCCUPIED), grid=GRID))
-    result = planner.evaluate(context(occupancy))
+    result = planner.estimate(context(occupancy))
     assert result["mode"] == "frontier"
     east = [k for k, f in enumerate(result["frontiers"]) if any(in_east_opening(c) for c in f.cells)]
     north = [k for k, f in enumerate(result["frontiers"]) if any(in_north_opening(c) for c in f.cells)]
@@ -711,8 +711,9 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
 
     from navkit.frontiers import extract_frontiers
     from navkit.model_inputs import goal_offset_map
-    from navkit.model import FrontierUNet, ModelConfig, predict_frontiers
-    from navkit.planners import CROP_CELLS, receptive_radius
+    from navkit.model import FrontierUNet, ModelConfig
+    from navkit.model_inputs import predict_frontiers
+    from navkit.prediction_cache import CROP_CELLS, receptive_radius
 
     torch.manual_seed(0)
     model = FrontierUNet(ModelConfig()).eval()

@@ -13,7 +13,7 @@ from navkit.simulator import Agent
 from navkit.artifacts import write_json
 from navkit.closedloop import LoopOptions, run_episode, scan_turns
 from navkit.errors import NavkitError
-from navkit.stages.eval import EvalConfig, evaluate
+from navkit.stages.eval import EvalConfig, evaluate_planner
 from navkit.geometry import CameraIntrinsics
 from navkit.grid import GridSpec
 from navkit.planners import KnownMapPlanner
@@ -80,21 +80,21 @@ def test_eval_records_the_turn_angle_and_resumes_only_the_same(small_scene, tmp_
     config = EvalConfig(planner="known", scenes_dir=str(small_scene.parent), episodes=str(episodes), max_steps=80,
                         turn_angle=10.0)
     out = tmp_path / "run"
-    summary = evaluate(config, out, progress=False)
+    summary = evaluate_planner(config, out, progress=False)
     assert summary["turn_angle"] == 10.0 and summary["success"]["mean"] == 100.0
     run = json.loads((out / "run.json").read_text())
     assert run["config"]["turn_angle"] == 10.0
     assert json.loads((out / "summary.json").read_text())["turn_angle"] == 10.0
-    evaluate(config, out, progress=False)  # the same angle resumes
+    evaluate_planner(config, out, progress=False)  # the same angle resumes
     with pytest.raises(NavkitError, match="turn_angle"):
-        evaluate(EvalConfig(**{**config.__dict__, "turn_angle": 30.0}), out, progress=False)
+        evaluate_planner(EvalConfig(**{**config.__dict__, "turn_angle": 30.0}), out, progress=False)
     # A run.json from before the option (no turn_angle) was a 30 degree run and resumes as one.
     default = EvalConfig(**{**config.__dict__, "turn_angle": 30.0})
-    evaluate(default, out, overwrite=True, progress=False)
+    evaluate_planner(default, out, overwrite=True, progress=False)
     recorded = json.loads((out / "run.json").read_text())
     del recorded["config"]["turn_angle"]
     write_json(out / "run.json", recorded, overwrite=True)
-    assert evaluate(default, out, progress=False)["num_episodes"] == 1
+    assert evaluate_planner(default, out, progress=False)["num_episodes"] == 1
 
 
 def test_cli_takes_turn_angle(small_scene, tmp_path):

@@ -88,31 +88,16 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
     """
     from pathlib import Path
 
+    from navkit.cli.options import run_stage
     from navkit.errors import NavkitError
-    from navkit.stages.eval import EvalConfig, evaluate, format_invalid, format_summary
+    from navkit.stages.eval import format_invalid, format_summary, run_eval
 
-    from navkit.planners import TRUTH_HEADS
-
-    truth = tuple(head for head in TRUTH_HEADS if head in truth) or None
-    if truth is not None and planner != "lsp-truth":
-        raise click.BadParameter("only the lsp-truth planner takes true estimates", param_hint="'--true'")
-    if truth == TRUTH_HEADS:
-        truth = None  # all three: the plain lsp-truth run
-    partial = planner == "lsp-truth" and truth is not None
-    if (planner == "lsp" or partial) and model is None:
-        from navkit.model import shipped_model_path
-
-        model = shipped_model_path()
-    if not (planner == "lsp" or partial) and model is not None:
-        raise click.BadParameter("only the lsp planner (and lsp-truth with --true) uses a model",
-                                 param_hint="'--model'")
-    config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes_path)),
-                        oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
-                        depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle)
-    summary = evaluate(config, output, workers=workers, limit=limit, overwrite=overwrite, replace_stale=replace_stale,
-                       name=name)
+    summary = run_stage(run_eval, planner, scenes_dir=scenes_dir, episodes=episodes_path, output=output, model=model,
+                        truth=truth, oracle_map=oracle_map, limit=limit, max_steps=max_steps, depth_noise=depth_noise,
+                        initial_scan=initial_scan, turn_angle=turn_angle, video=video, name=name, workers=workers,
+                        overwrite=overwrite, replace_stale=replace_stale)
     click.echo(format_summary(summary))
-    for line in format_invalid(summary, scenes_dir):
+    for line in format_invalid(summary, scenes_dir, cli=True):
         click.echo(f"navkit: warning: {line}", err=True)
     if summary["num_invalid"] and not summary["num_valid"]:
         raise NavkitError(f"no episode was valid ({summary['num_invalid']} invalid, reasons above and in "
@@ -137,16 +122,11 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
     Example:
       navkit plan maps.zarr --goal 3.0,-4.5 --model model.pt -o plan.json --png plan.png
     """
+    from navkit.cli.options import run_stage
     from navkit.stages.plan import plan_on_maps
 
-    if output is None and png is None:
-        raise click.BadParameter("give -o plan.json and/or --png plan.png", param_hint="'-o'")
-    if model is None:
-        from navkit.model import shipped_model_path
-
-        model = shipped_model_path()
-    plan = plan_on_maps(maps, goal_xz=goal, robot_xz=robot, model_path=model, step=step, out=output, png=png,
-                        overwrite=overwrite)
+    plan = run_stage(plan_on_maps, maps, goal=goal, robot=robot, model=model, step=step, output=output, png=png,
+                     overwrite=overwrite)
     click.echo(plan["summary"])
 
 
@@ -162,10 +142,8 @@ def report_command(summaries, model, output, overwrite):
     Example:
       navkit report results/*/summary.json -o results/
     """
-    from pathlib import Path
-
+    from navkit.cli.options import run_stage
     from navkit.stages.report import markdown, write_report
 
-    paths = [Path(s) / "summary.json" if Path(s).is_dir() else Path(s) for s in summaries]
-    rows = write_report(paths, output, model=model, overwrite=overwrite)
+    rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite)
     click.echo(markdown(rows))

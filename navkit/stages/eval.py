@@ -8,6 +8,9 @@ Output folder ``results/RUN``:
 - ``summary.json``: Success / SPL / SoftSPL in percent with 95 % bootstrap intervals;
 - ``episodes/<scene>__<id>.png``: the final map with the path, the subgoals chosen, start and goal;
 - ``videos/<scene>__<id>.mp4`` (or ``.gif``) with ``--video``.
+
+:func:`run_eval` takes a command's values (which planners take a model or true estimates, the
+shipped model by default) and runs :func:`evaluate_planner` on the :class:`EvalConfig` they make.
 """
 
 from __future__ import annotations
@@ -254,20 +257,57 @@ def check_scenes(episodes: list, scenes_dir) -> None:
         n = len(scene_ids)
         names = ", ".join(repr(name) for name in scene_ids[:3]) + (", ..." if n > 3 else "")
         raise NavkitError(f"none of the {n} scene{'s' if n != 1 else ''} the episodes name ({names}) is under "
-                          f"{scenes_dir}; pass the folder holding the scene directories{scenes_dir_hint(scenes_dir)}")
+                          f"{scenes_dir}; pass the folder holding the scene directories{scenes_dir_hint(scenes_dir)}",
+                          options=["scenes_dir"])
 
 
 def scenes_dir_hint(scenes_dir) -> str:
-    """`` (did you mean --scenes-dir scenes/? ...)`` when ``scenes_dir`` is a scene directory."""
+    """`` (did you mean {scenes_dir} scenes/? ...)`` when ``scenes_dir`` is a scene directory (the
+    ``{scenes_dir}`` field names the argument, as :class:`navkit.errors.NavkitError` shows it)."""
     scenes_dir = Path(scenes_dir)
     if (scenes_dir / "scene.json").exists():
         parent = scenes_dir.resolve().parent if str(scenes_dir.parent) in ("", ".") else scenes_dir.parent
-        return f" (did you mean --scenes-dir {parent}/? {scenes_dir} is a scene directory itself)"
+        return f" (did you mean {{scenes_dir}} {parent}/? {scenes_dir} is a scene directory itself)"
     return ""
 
 
-def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, replace_stale=False,
-             progress=True, name: str | None = None) -> dict:
+def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
+             max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
+             name=None, workers=1, overwrite=False, replace_stale=False, progress=True) -> dict:
+    """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
+
+    ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
+    come from the labeller and the others from ``model``; all three is the plain lsp-truth run.
+    ``model`` is for the lsp planner, and lsp-truth with some ``truth``; they default to the
+    model shipped with navkit, and the other planners refuse one."""
+    from navkit.errors import BadArgument
+    from navkit.planners import TRUTH_HEADS
+
+    unknown = [head for head in truth if head not in TRUTH_HEADS]
+    if unknown:
+        raise BadArgument(f"{', '.join(unknown)} is not an estimate; name some of {', '.join(TRUTH_HEADS)}", "truth")
+    truth = tuple(head for head in TRUTH_HEADS if head in truth) or None
+    if truth is not None and planner != "lsp-truth":
+        raise BadArgument("only the lsp-truth planner takes true estimates", "truth")
+    if truth == TRUTH_HEADS:
+        truth = None  # all three: the plain lsp-truth run
+    partial = planner == "lsp-truth" and truth is not None
+    if (planner == "lsp" or partial) and model is None:
+        from navkit.model import shipped_model_path
+
+        model = shipped_model_path()
+    if not (planner == "lsp" or partial) and model is not None:
+        raise BadArgument("only the lsp planner (and lsp-truth with {truth}) uses a model", "model",
+                          options=["truth"])
+    config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
+                        oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
+                        depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle)
+    return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
+                            replace_stale=replace_stale, progress=progress, name=name)
+
+
+def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, replace_stale=False,
+                     progress=True, name: str | None = None) -> dict:
     """Run (or resume) an evaluation; return the summary.
 
     ``name``, when given, is the row's name in :mod:`navkit.stages.report`'s table (a label, not part
@@ -300,7 +340,7 @@ def evaluate(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=Fa
     stale = _stale_reason(read_json(run_path), config, inputs) if run_path.exists() and not overwrite else None
     if stale is not None and not replace_stale:
         raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
-                          "or pass --overwrite (or --replace-stale) to start over")
+                          "or pass {overwrite} (or {replace_stale}) to start over", flags=["overwrite", "replace_stale"])
     if out_dir.exists() and (overwrite or stale is not None):
         import shutil
 
@@ -369,11 +409,12 @@ def format_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def format_invalid(summary: dict, scenes_dir=None) -> list[str]:
+def format_invalid(summary: dict, scenes_dir=None, *, cli: bool = False) -> list[str]:
     """One line per kind of reason the summary's invalid episodes were left out, most common
     first: ``"3 episodes invalid: scene 'x' not found under ..."``. Reasons that differ only in
     coordinates (``start [1.0, 0.0, 2.0] is not navigable ...``) are one kind, shown by its
-    first reason and the number of episodes. A missing scene adds the --scenes-dir hint."""
+    first reason and the number of episodes. A missing scene adds the hint of :func:`scenes_dir_hint`,
+    naming the argument for the CLI when ``cli``."""
     import re
 
     kinds: dict[str, list[str]] = {}
@@ -384,6 +425,7 @@ def format_invalid(summary: dict, scenes_dir=None) -> list[str]:
     for kind, reasons in sorted(kinds.items(), key=lambda item: -len(item[1])):
         n = len(reasons)
         hint = scenes_dir_hint(scenes_dir) if scenes_dir is not None and "not found under" in kind else ""
+        hint = NavkitError(hint, options=["scenes_dir"]).render(cli=cli)
         lines.append(f"{n} episode{'s' if n != 1 else ''} invalid: {reasons[0]}"
                      f"{' (and alike)' if len(set(reasons)) > 1 else ''}{hint}")
     return lines

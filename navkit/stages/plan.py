@@ -1,46 +1,56 @@
-"""``navkit plan``: one LSP decision on a saved map, written as JSON (and drawn as PNG)."""
+"""The plan stage: one LSP decision on a saved map, written as JSON (and drawn as PNG)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from navkit.artifacts import atomic_path, write_json
-from navkit.errors import NavkitError
+from navkit.errors import BadArgument, NavkitError
 
 
-def goal_on_map(state, goal_xz, *, option="--goal") -> None:
+def goal_on_map(state, goal_xz, *, argument="goal") -> None:
     """Refuse a goal off the map's grid. The grid is the scene's (the whole building and a margin)
     or, without a scene, every pose plus the sensor range: a goal off it lies where the map, and
-    the network's goal channels, cannot hold it, so no plan on this map can mean anything."""
+    the network's goal channels, cannot hold it, so no plan on this map can mean anything.
+    The error names the parameter ``argument`` as its field."""
     grid = state.grid
     x0, z0 = grid.origin_x, grid.origin_z
     x1, z1 = x0 + grid.cols * grid.resolution, z0 + grid.rows * grid.resolution
     gx, gz = goal_xz
     beyond = float(np.hypot(max(x0 - gx, 0.0, gx - x1), max(z0 - gz, 0.0, gz - z1)))
     if beyond > 0:
-        raise NavkitError(f"{option} {gx:.2f},{gz:.2f} is off the map, {beyond:.1f} m beyond its edge (the map "
-                          f"covers x {x0:.2f} to {x1:.2f}, z {z0:.2f} to {z1:.2f} m); give a goal on the map")
+        raise NavkitError(f"{{{argument}}} {gx:.2f},{gz:.2f} is off the map, {beyond:.1f} m beyond its edge (the map "
+                          f"covers x {x0:.2f} to {x1:.2f}, z {z0:.2f} to {z1:.2f} m); give a goal on the map",
+                          options=[argument])
 
 
-def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=None, png=None, overwrite=False):
-    from navkit.stages.map import load_map, robot_cell_on_map
-    from navkit.model import load_checkpoint
+def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, png=None, overwrite=False) -> dict:
+    """One LSP decision at step ``step`` of the maps artifact ``maps``: the robot at ``robot``
+    (x, z; default the artifact's last pose) heading for ``goal`` (x, z), with the model
+    checkpoint ``model`` (default: the model shipped with navkit). Writes the plan as JSON to
+    ``output`` and draws it to ``png``, at least one of which is needed; returns the plan."""
+    from navkit.model import load_checkpoint, shipped_model_path
     from navkit.planners import LSPPlanner, PlanningContext
+    from navkit.stages.map import load_map, robot_cell_on_map
 
-    state, attrs = load_map(maps_path, step=step)
-    if robot_xz is None:
+    if output is None and png is None:
+        raise BadArgument("give {output} plan.json and/or {png} plan.png", "output", options=["output", "png"])
+    if model is None:
+        model = shipped_model_path()
+    state, attrs = load_map(maps, step=step)
+    if robot is None:
         if attrs.get("last_pose") is None:
-            raise NavkitError(f"{maps_path} has no robot pose; pass --robot x,z")
-        robot_xz = (attrs["last_pose"][0], attrs["last_pose"][2])
-    robot_cell_on_map(state, robot_xz)
-    goal_on_map(state, goal_xz)
-    model, info = load_checkpoint(model_path)
-    planner = LSPPlanner(model)
-    position = np.array([robot_xz[0], attrs.get("floor_y", 0.0), robot_xz[1]])
-    context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal_xz))
-    result = planner.evaluate(context, report=True)
-    plan = {"kind": "plan", "maps": str(maps_path), "model": str(model_path), "robot_xz": list(robot_xz),
-            "goal_xz": list(goal_xz), "mode": result["mode"], "frontiers": []}
+            raise NavkitError(f"{maps} has no robot pose; pass {{robot}} x,z", options=["robot"])
+        robot = (attrs["last_pose"][0], attrs["last_pose"][2])
+    robot_cell_on_map(state, robot)
+    goal_on_map(state, goal)
+    network, _ = load_checkpoint(model)
+    planner = LSPPlanner(network)
+    position = np.array([robot[0], attrs.get("floor_y", 0.0), robot[1]])
+    context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal))
+    result = planner.estimate(context, report=True)
+    plan = {"kind": "plan", "maps": str(maps), "model": str(model), "robot_xz": list(robot),
+            "goal_xz": list(goal), "mode": result["mode"], "frontiers": []}
     if result["mode"] == "goal":
         plan["summary"] = f"goal reachable through known space ({result['goal_distance']:.2f} m): go to the goal"
     elif result["mode"] in ("none", "nan"):
@@ -65,8 +75,8 @@ def plan_on_maps(maps_path, *, goal_xz, robot_xz=None, model_path, step=-1, out=
         note = f" (kept {len(result['kept'])} of {len(result['frontiers'])} frontiers)" if result["truncated"] else ""
         plan["summary"] = (f"{len(result['frontiers'])} frontiers; chosen frontier {ordering[0]}, expected cost "
                            f"{result['cost']:.2f} m{note}")
-    if out is not None:
-        write_json(out, plan, overwrite=overwrite)
+    if output is not None:
+        write_json(output, plan, overwrite=overwrite)
     if png is not None:
         draw_plan(state, plan, png, overwrite=overwrite)
     return plan

@@ -1,4 +1,4 @@
-"""The results table of the benchmark (the paper's Table 1) from eval summaries."""
+"""The report stage: the results table of the benchmark (the paper's Table 1) from eval summaries."""
 
 from __future__ import annotations
 
@@ -144,7 +144,10 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
 
 
 def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list[dict]:
-    summaries = [read_json(p) for p in summary_paths]
+    """Write table1.json, table1.md and table1.png to ``out_dir`` from the eval summaries at
+    ``summary_paths`` (each a summary.json, or a results folder holding one); return the rows.
+    ``model``: the checkpoint the LSP rows used, described in the table's note."""
+    summaries = [read_json(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)) for p in summary_paths]
     rows = table_rows(summaries)
     out_dir = Path(out_dir)
     note = ""
