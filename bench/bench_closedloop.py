@@ -97,7 +97,7 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
             print(f"{'':>10}  frontier fields marched {fields.marched // repeats}, "
                   f"reused from earlier steps {fields.reused // repeats} (per run)")
     occupancy = np.zeros(grid.shape, np.uint8)
-    from navkit.model import predict_frontiers
+    from navkit.model_inputs import predict_frontiers
 
     ids = np.zeros(grid.shape, np.int32)
     ids[grid.rows // 2, grid.cols // 2] = 1

@@ -27,9 +27,11 @@ from scipy import ndimage
 
 from navkit.artifacts import write_artifact
 from navkit.grid import GridSpec
-from navkit.model import FrontierUNet, ModelConfig, predict_frontiers, select_device
+from navkit.model import FrontierUNet, ModelConfig, select_device
+from navkit.model_inputs import predict_frontiers
 from navkit.semantics import NUM_CLASSES
-from navkit.stages.train import SAMPLE_ARRAYS, FrontierDataset, _loader, masked_loss
+from navkit.dataset import SAMPLE_ARRAYS, FrontierDataset
+from navkit.training import data_loader, masked_loss
 
 
 def synthetic_map(rng, rows, cols):
@@ -102,7 +104,7 @@ def main():
         torch.manual_seed(0)
         model = FrontierUNet(config).to(device, memory_format=torch.channels_last)  # as navkit train runs it
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-        loader = _loader(dataset, batch_size=args.batch_size, workers=args.workers, config=config, shuffle=True,
+        loader = data_loader(dataset, batch_size=args.batch_size, workers=args.workers, config=config, shuffle=True,
                          generator=torch.Generator().manual_seed(0))
         model.train()
         seen, start, cpu_start = 0, None, None

@@ -10,7 +10,8 @@ from scipy import ndimage
 from navkit.artifacts import open_artifact
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.stages.label import MAP_ARRAYS, VECTOR_ARRAYS, LabelOptions, label_scene
+from navkit.dataset import MAP_ARRAYS, VECTOR_ARRAYS
+from navkit.stages.label import LabelOptions, label_scene
 from navkit.scene.io import load_scene
 
 #: Short trials, most steps saved: enough samples to check, little rendering.

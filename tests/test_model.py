@@ -3,18 +3,14 @@ import pytest
 import torch
 
 from navkit.errors import NavkitError
-from navkit.model import (
+from navkit.calibration import Calibration, fit_calibration
+from navkit.model import FrontierUNet, ModelConfig, load_checkpoint, save_checkpoint
+from navkit.model_inputs import (
     INPUT_CHANNELS,
-    Calibration,
-    FrontierUNet,
-    ModelConfig,
     downsample_labels,
     encode_inputs,
-    fit_calibration,
     frontier_means,
-    load_checkpoint,
     predict_frontiers,
-    save_checkpoint,
 )
 from navkit.semantics import NUM_CLASSES
 
@@ -68,7 +64,7 @@ def test_encode_inputs_fractions_and_goal_means():
 
 
 def test_class_fractions_of_a_batch_match_a_dense_one_hot():
-    from navkit.model import _class_fractions
+    from navkit.model_inputs import _class_fractions
 
     rng = np.random.default_rng(0)
     for b, rows, cols, factor, classes in [(3, 7, 11, 3, 41), (2, 8, 8, 4, 3), (1, 5, 2, 2, 5), (4, 1, 9, 5, 7)]:
@@ -340,7 +336,7 @@ def test_inference_model_draws_no_random_numbers():
 
 
 def test_incremental_encoder_matches_a_fresh_encoding_step_after_step():
-    from navkit.model import IncrementalEncoder
+    from navkit.model_inputs import IncrementalEncoder
 
     rng = np.random.default_rng(3)
     config = ModelConfig(downsample=4)
@@ -400,7 +396,7 @@ def _goal_sample(rng, rows, cols):
 @pytest.mark.parametrize("k", range(8))
 def test_transform_input_moves_the_encoding_as_dihedral_moves_the_maps(k):
     from navkit.model import transform_input
-    from navkit.stages.train import dihedral
+    from navkit.training import dihedral
 
     rng = np.random.default_rng(k)
     sample = _goal_sample(rng, 16, 24)  # multiples of downsample: coarse cells map to coarse cells
@@ -436,7 +432,7 @@ def test_symmetric_forward_is_the_plain_network_at_one_and_equivariant_at_eight(
 
 
 def test_predictions_over_eight_symmetries_do_not_depend_on_the_maps_orientation(tmp_path):
-    from navkit.stages.train import dihedral
+    from navkit.training import dihedral
 
     rng = np.random.default_rng(9)
     sample = _goal_sample(rng, 16, 24)  # coarse 8 x 12: no padding to break the symmetry

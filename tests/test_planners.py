@@ -19,7 +19,7 @@ leads into a dead end (P_S 0.05, R_E 2 m) and the north one into a corridor to t
 import numpy as np
 import pytest
 
-from navkit import model as model_module
+from navkit import model_inputs as model_module
 from navkit.closedloop import first_frontier_on_path
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
@@ -68,7 +68,7 @@ def in_north_opening(cell):
 
 
 class StubPredictor:
-    """Stands in for navkit.model.predict_frontiers: fixed properties by where a frontier lies."""
+    """Stands in for navkit.model_inputs.predict_frontiers: fixed properties by where a frontier lies."""
 
     def __init__(self, *, nan=False):
         self.calls = []

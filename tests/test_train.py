@@ -10,20 +10,19 @@ from navkit.errors import NavkitError
 from navkit.grid import GridSpec
 from torch.utils.data import DataLoader
 
-from navkit.model import Calibration, FrontierUNet, ModelConfig, fit_calibration, load_checkpoint, save_checkpoint
-from navkit.stages.train import (
-    FrontierDataset,
+from navkit.calibration import Calibration, fit_calibration
+from navkit.dataset import FrontierDataset
+from navkit.model import FrontierUNet, ModelConfig, load_checkpoint, save_checkpoint
+from navkit.stages.calibrate import calibrate_checkpoint
+from navkit.stages.train import curves_path, metrics_path, train
+from navkit.training import (
     batch_frontier_predictions,
     binary_accuracy,
-    calibrate_checkpoint,
     collate_samples,
-    curves_path,
-    evaluate,
     masked_loss,
     mean_absolute_error,
-    metrics_path,
     roc_auc,
-    train,
+    validate,
 )
 
 # Base width 8: at 4 the tiny net loses too many units to dead ReLUs to overfit quickly.
@@ -262,7 +261,7 @@ def test_training_ends_with_a_calibration_fitted_on_the_validation_frontiers(tmp
     # Independently: the validation frontiers' raw P_S and labels refit to the same numbers.
     frontiers = {}
     model.calibration = Calibration()
-    evaluate(model, DataLoader(FrontierDataset([val_data]), batch_size=3,
+    validate(model, DataLoader(FrontierDataset([val_data]), batch_size=3,
                                collate_fn=lambda s: collate_samples(s, config=TINY)), frontiers=frontiers)
     refit = fit_calibration(frontiers["ps"], frontiers["ps_label"])
     assert refit.scale == pytest.approx(report["scale"], rel=1e-4)
@@ -332,7 +331,7 @@ def test_dihedral_matches_the_goal_map_rebuilt_in_the_transformed_world():
     from navkit.frontiers import Frontier
     from navkit.grid import GridSpec
     from navkit.model_inputs import goal_offset_map
-    from navkit.stages.train import dihedral
+    from navkit.training import dihedral
 
     rows, cols = 7, 10
     grid = GridSpec(0.0, 0.0, 0.5, rows, cols)
@@ -375,7 +374,7 @@ def test_dihedral_matches_the_goal_map_rebuilt_in_the_transformed_world():
 
 
 def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
-    from navkit.stages.train import AugmentedDataset, dihedral
+    from navkit.training import AugmentedDataset, dihedral
 
     base = [{"label_rs": np.arange(12, dtype=np.float32).reshape(3, 4)} for _ in range(64)]
     a, b = AugmentedDataset(base, seed=3), AugmentedDataset(base, seed=3)
@@ -388,7 +387,7 @@ def test_augmented_dataset_draws_per_epoch_and_repeats_for_a_seed():
 
 
 def test_augmentation_accepts_any_seed_and_resume_keeps_the_setting(tmp_path):
-    from navkit.stages.train import AugmentedDataset
+    from navkit.training import AugmentedDataset
 
     assert 0 <= AugmentedDataset([None], seed=-1).symmetry(0) < 8
     data = tiny_dataset(tmp_path / "d.zarr", 4)
@@ -541,7 +540,7 @@ def test_training_with_symmetries_calibrates_on_the_averaged_predictions(tmp_pat
     for symmetries in (8, 1):
         frontiers = {}
         model.symmetries = symmetries
-        evaluate(model, loader, frontiers=frontiers)
+        validate(model, loader, frontiers=frontiers)
         fits[symmetries] = fit_calibration(frontiers["ps"], frontiers["ps_label"])
     assert fits[8].scale == pytest.approx(report["scale"], rel=1e-4)
     assert fits[8].bias == pytest.approx(report["bias"], rel=1e-4, abs=1e-6)

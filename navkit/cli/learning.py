@@ -1,8 +1,8 @@
-"""Commands over learning: label and train."""
+"""Commands over learning: label, train and calibrate, one stage call each."""
 
 import click
 
-from navkit.cli.options import check_model, output_opt, overwrite_opt, seed_opt, workers_opt
+from navkit.cli.options import output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
 from navkit.metrics import MAX_STEPS
 
 
@@ -17,7 +17,7 @@ from navkit.metrics import MAX_STEPS
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Steps per trial.")
 @click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
               help="Planner that drives the trials; lsp (with --model) labels the states LSP itself reaches.")
-@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None, callback=check_model,
+@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Checkpoint of the lsp planner that drives the trials.")
 @seed_opt
 @workers_opt
@@ -35,7 +35,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 
     options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps,
                            planner=planner, model=model)
-    result = label_scene(scene_dir, output, options, workers=workers, overwrite=overwrite)
+    result = run_stage(label_scene, scene_dir, output, options, workers=workers, overwrite=overwrite)
     click.echo(f"{output}: {result['samples']} samples after {result['trials_done']} trials "
                f"({result['new_samples']} new)")
 
@@ -50,7 +50,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True,
               help="Adam's initial learning rate.")
 @click.option("--resume", is_flag=True, help="Continue the run saved in the output checkpoint.")
-@click.option("--init", "init", type=click.Path(exists=True, dir_okay=False), default=None, callback=check_model,
+@click.option("--init", "init", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Start from this checkpoint's weights (fine-tune) with a fresh optimizer and schedule.")
 @click.option("--threads", type=click.IntRange(min=1), default=None,
               help="Torch CPU threads (default: torch's choice; 1 when the cores are shared).")
@@ -78,20 +78,12 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
       navkit train data/*.zarr --val data/val.zarr -o model.pt
       navkit train data/*.zarr data-lsp/*.zarr --val data/val.zarr --init model.pt --epochs 1 --lr 1e-4 -o model-r1.pt
     """
-    from pathlib import Path
-
-    from navkit.errors import NavkitError
     from navkit.stages.train import train
 
-    if Path(output).exists() and not (overwrite or resume):
-        raise NavkitError(f"{output} already exists; pass --resume to continue it or --overwrite to replace it")
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(threads)
-    metrics = train(list(datasets), out=output, val=list(val) or None, epochs=epochs, batch_size=batch_size, lr=lr,
-                    workers=workers, resume=resume, seed=seed, overwrite=overwrite and not resume,
-                    augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries))
+    metrics = run_stage(train, list(datasets), out=output, val=list(val) or None, epochs=epochs,
+                        batch_size=batch_size, lr=lr, workers=workers, resume=resume, seed=seed, overwrite=overwrite,
+                        augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries),
+                        threads=threads)
     click.echo(f"wrote {output}")
     if (metrics or {}).get("skipped_no_success") is not None:
         click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")
@@ -107,7 +99,7 @@ FEW_CALIBRATION_FRONTIERS = 100
 
 
 @click.command("calibrate")
-@click.argument("model", type=click.Path(exists=True, dir_okay=False), callback=check_model)
+@click.argument("model", type=click.Path(exists=True, dir_okay=False))
 @click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
 @output_opt("Calibrated checkpoint to write; without it, --overwrite rewrites MODEL in place.", required=False)
 @click.option("--skip-no-success", is_flag=True,
@@ -130,18 +122,15 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
       navkit calibrate model.pt data/val/*.zarr -o model-cal.pt
       navkit calibrate model.pt data/val/*.zarr --overwrite
     """
-    from pathlib import Path
+    from navkit.stages.calibrate import calibrate_checkpoint
 
-    from navkit.errors import NavkitError
-    from navkit.stages.train import calibrate_checkpoint
-
+    # The command's own rule, not the library's: in Python ``out=None`` means in place, but
+    # MODEL, an input, is rewritten only when --overwrite asks for it.
     if output is None and not overwrite:
         raise click.BadParameter(f"give the calibrated checkpoint to write (-o calibrated.pt), or pass --overwrite "
                                  f"to rewrite {model} in place", param_hint="'-o'")
-    if output is not None and Path(output).exists() and not overwrite:
-        raise NavkitError(f"{output} already exists; pass --overwrite to replace it")
-    report = calibrate_checkpoint(model, list(val), out=output, overwrite=overwrite, skip_no_success=skip_no_success,
-                                  symmetries=None if symmetries is None else int(symmetries))
+    report = run_stage(calibrate_checkpoint, model, list(val), out=output, overwrite=overwrite,
+                       skip_no_success=skip_no_success, symmetries=None if symmetries is None else int(symmetries))
     if report["frontiers"] < FEW_CALIBRATION_FRONTIERS:
         click.echo(f"navkit: warning: the calibration was fitted on {report['frontiers']} frontiers, fewer than "
                    f"{FEW_CALIBRATION_FRONTIERS}; its two parameters are uncertain, calibrate on more validation "

@@ -20,18 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import describe_differences, describe_input, open_artifact, write_artifact
+from navkit.artifacts import describe_differences, describe_input, open_artifact
+from navkit.dataset import append_sample, create_dataset, make_sample, pack_sample, truncate_dataset, unpack_sample
 from navkit.errors import NavkitError
 from navkit.workers import task_results
 from navkit.geometry import AgentSpec
 from navkit.metrics import MAX_STEPS
-
-#: Dataset arrays with one (row, col) map per sample, and their dtypes.
-MAP_ARRAYS = {"occupancy": np.uint8, "semantic": np.uint8, "label_ps": np.float32, "label_rs": np.float32,
-              "label_re": np.float32, "mask_ps": bool, "mask_rs": bool, "mask_re": bool}
-#: Per-sample vectors.
-VECTOR_ARRAYS = {"robot": ((3,), np.float32), "goal": ((3,), np.float32), "episode": ((), np.int32),
-                 "step": ((), np.int32), "frontier_count": ((), np.int32), "frontier_positive": ((), np.int32)}
 
 
 @dataclass(frozen=True)
@@ -52,9 +46,10 @@ class LabelOptions:
         if self.planner not in ("optimistic", "lsp"):
             raise NavkitError(f"label trials run the optimistic or the lsp planner, not {self.planner!r}")
         if self.planner == "lsp" and self.model is None:
-            raise NavkitError("lsp trials need a model: pass --model model.pt")
+            raise NavkitError("lsp trials need a model: pass {model} model.pt", options=["model"])
         if self.planner == "optimistic" and self.model is not None:
-            raise NavkitError("--model drives lsp trials only; pass --planner lsp or drop --model")
+            raise NavkitError("{model} drives lsp trials only; pass {planner} lsp or drop {model}",
+                              options=["model", "planner"])
         if self.model is not None and not Path(self.model).is_file():
             raise NavkitError(f"model {self.model} does not exist; pass a checkpoint written by navkit train")
 
@@ -117,37 +112,9 @@ def _trial_planner(options: LabelOptions):
     return make_planner("optimistic")
 
 
-def _pack(sample: dict) -> dict:
-    """Keep label maps sparse (values on frontier cells only) for the trip between processes."""
-    mask = sample["mask_ps"]
-    packed = {"occupancy": sample["occupancy"], "semantic": sample["semantic"], "cells": np.argwhere(mask)}
-    for name in ("label_ps", "label_rs", "label_re", "mask_rs", "mask_re"):
-        packed[name] = sample[name][mask]
-    packed["goal_map"] = sample["goal_map"][:, mask]
-    return packed
-
-
-def _unpack(packed: dict) -> dict:
-    shape = packed["occupancy"].shape
-    rows, cols = packed["cells"].T
-    sample = {"occupancy": packed["occupancy"], "semantic": packed["semantic"]}
-    mask = np.zeros(shape, bool)
-    mask[rows, cols] = True
-    sample["mask_ps"] = mask
-    for name in ("label_ps", "label_rs", "label_re", "mask_rs", "mask_re"):
-        dense = np.zeros(shape, MAP_ARRAYS[name])
-        dense[rows, cols] = packed[name]
-        sample[name] = dense
-    goal_map = np.zeros((2,) + shape, np.float32)
-    goal_map[:, rows, cols] = packed["goal_map"]
-    sample["goal_map"] = goal_map
-    return sample
-
-
 def _run_trial(trial: int) -> list[dict]:
     from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
     from navkit.frontiers import extract_frontiers
-    from navkit.dataset import make_sample
     from navkit.labels import beyond_known
     from navkit.grid import known_traversable, nearest_cell
 
@@ -173,7 +140,7 @@ def _run_trial(trial: int) -> list[dict]:
                                            beyond=beyond_known(occupancy, frontier_set.reach_mask))
         sample = make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
                              labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
-        packed = _pack(sample)
+        packed = pack_sample(sample)
         packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
                       episode=trial, step=step, frontier_count=len(reachable),
                       frontier_positive=int(np.nansum(labels.ps)))
@@ -190,35 +157,30 @@ def _run_trial(trial: int) -> list[dict]:
 def _create_dataset(out, scene, options: LabelOptions, *, overwrite: bool):
     from navkit.labels import SceneLabeller
 
-    r, c = scene.gt.grid.shape
     labeller = SceneLabeller(scene.gt.navigable, resolution=scene.gt.grid.resolution, seed=options.seed)
-    with write_artifact(out, "dataset", params={**options.identity(), "labeller": labeller.attrs()},
-                        inputs=[describe_input(Path(scene.path) / "scene.json")]
-                        + ([describe_input(options.model)] if options.model else []),
-                        overwrite=overwrite) as artifact:
-        for name, dtype in MAP_ARRAYS.items():
-            artifact.create_array(name, shape=(0, r, c), dtype=dtype, chunks=(1, r, c))
-        artifact.create_array("goal_map", shape=(0, 2, r, c), dtype=np.float32, chunks=(1, 2, r, c))
-        for name, (shape, dtype) in VECTOR_ARRAYS.items():
-            artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(4096,) + shape)
-        artifact.set_attrs(grid=scene.gt.grid.to_attrs(), scene=scene.name, scene_path=str(scene.path),
-                           num_samples=0, trials_done=0)
-
-
-def _truncate(artifact, n: int):
-    for name in list(MAP_ARRAYS) + ["goal_map"] + list(VECTOR_ARRAYS):
-        array = artifact[name]
-        if array.shape[0] != n:
-            array.resize((n,) + tuple(array.shape[1:]))
+    create_dataset(out, scene.gt.grid, scene=scene.name, scene_path=str(scene.path),
+                   params={**options.identity(), "labeller": labeller.attrs()},
+                   inputs=[describe_input(Path(scene.path) / "scene.json")]
+                   + ([describe_input(options.model)] if options.model else []),
+                   overwrite=overwrite)
 
 
 def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, overwrite: bool = False,
                 progress: bool = True) -> dict:
-    """Label ``options.trials`` trials of one scene (driven by ``options.planner``) into the dataset at ``out``."""
+    """Label ``options.trials`` trials of one scene (driven by ``options.planner``) into the dataset at ``out``.
+
+    An lsp driver's ``options.model`` is checked to be a model checkpoint before anything else.
+    An existing ``out`` is resumed or extended when it was labelled with the same options
+    (:meth:`LabelOptions.identity`) on the same scene, and replaced with ``overwrite``.
+    """
     from tqdm import tqdm
 
     from navkit.scene.io import load_scene
 
+    if options.model is not None:
+        from navkit.model import require_checkpoint
+
+        require_checkpoint(options.model, "model", device="cpu")
     scene = load_scene(scene_path)
     gt = scene.gt
     options = options.for_scene(scene)
@@ -234,14 +196,15 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
         differences = describe_differences({"scene": attrs.get("scene"), **params},
                                            {"scene": scene.name, **options.identity()})
         raise NavkitError(f"{out} was labelled with other settings ({differences}); "
-                          "use the same --seed/--save-prob/--map/--planner/--model, another output, or --overwrite")
+                          "use the same {seed}/{save_prob}/{map}/{planner}/{model}, another output, or {overwrite}",
+                          options=["seed", "save_prob", "map", "planner", "model"], flags=["overwrite"])
     done = int(attrs["trials_done"])
     if done >= options.trials:
         return {"samples": int(attrs["num_samples"]), "trials_done": done, "new_samples": 0}
     trials = range(done, options.trials)
     artifact = open_artifact(out, "dataset", mode="a")
     n = int(attrs["num_samples"])
-    _truncate(artifact, n)
+    truncate_dataset(artifact, n)
     new = 0
     bar = tqdm(total=options.trials, initial=done, desc=f"label {scene.name}", unit="trial", disable=not progress)
     try:
@@ -249,12 +212,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
                           initargs=(str(scene.path), options)) as results:
             for trial, samples in zip(trials, results):
                 for packed in samples:
-                    sample = _unpack(packed)
-                    for name in MAP_ARRAYS:
-                        artifact.append(name, sample[name][None])
-                    artifact.append("goal_map", sample["goal_map"][None])
-                    for name, (shape, dtype) in VECTOR_ARRAYS.items():
-                        artifact.append(name, np.asarray(packed[name], dtype).reshape((1,) + shape))
+                    append_sample(artifact, unpack_sample(packed))
                 n += len(samples)
                 new += len(samples)
                 # Commit point: everything up to this trial is now part of the dataset.

@@ -1,0 +1,56 @@
+"""The calibrate stage: refit a model checkpoint's P_S calibration on dataset artifacts and write
+the checkpoint, everything else unchanged (``navkit calibrate``; docs/design.md section 4).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from navkit.artifacts import atomic_path
+from navkit.calibration import calibrate
+from navkit.dataset import FrontierDataset
+from navkit.errors import NavkitError
+from navkit.model import check_symmetries, require_checkpoint
+from navkit.training import data_loader, json_safe
+
+
+def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite: bool = False,
+                         device=None, skip_no_success: bool = False, symmetries: int | None = None) -> dict:
+    """Fit the P_S calibration of the checkpoint at ``model`` on the dataset artifacts ``val``
+    (with ``skip_no_success``, only on their samples in which a frontier leads to the goal, see
+    :class:`~navkit.dataset.FrontierDataset`) and write the checkpoint (everything else
+    unchanged) to ``out`` (default: in place; an ``out`` that exists needs ``overwrite``).
+    ``symmetries`` (1, 4 or 8; default: the checkpoint's) sets how many grid symmetries the
+    model averages its predictions over, and the calibration is fitted on those averaged
+    predictions. Returns :func:`~navkit.calibration.calibration_report`, with ``val``,
+    ``skip_no_success`` and ``symmetries``."""
+    path = Path(model)
+    network, _ = require_checkpoint(path, "model", device=device)
+    if out is not None and Path(out).exists() and not overwrite:
+        raise NavkitError(f"{out} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
+    out = Path(out) if out is not None else path
+    val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
+    if not val_paths:
+        raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
+    if symmetries is not None:
+        network.symmetries = check_symmetries(symmetries)
+    val_set = FrontierDataset(val_paths, resolution=network.config.resolution, skip_no_success=skip_no_success)
+    if len(val_set) == 0:
+        if val_set.skipped:
+            raise NavkitError(f"none of the {val_set.skipped} validation samples has a frontier that leads to the goal; "
+                              "calibrate on more samples or without skip_no_success")
+        raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
+    report = calibrate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
+                                            shuffle=False), device=device)
+    report["val"] = [str(p) for p in val_paths]
+    report["skip_no_success"] = bool(skip_no_success)
+    report["symmetries"] = int(network.symmetries)
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    payload["calibration"] = network.calibration.to_dict()
+    payload["symmetries"] = int(network.symmetries)
+    payload.setdefault("metrics", {})["calibration"] = json_safe(report)
+    with atomic_path(out, overwrite=True) as tmp:
+        torch.save(payload, tmp)
+    return json_safe(report)

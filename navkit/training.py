@@ -1,0 +1,318 @@
+"""Training algorithms of the frontier-property U-Net (docs/design.md section 4): batches, grid
+augmentation, the loss, the validation pass and its per-frontier metrics, and the curves.
+
+The train stage (:mod:`navkit.stages.train`) runs the epochs with these; the calibrate stage
+validates with them.
+
+Batches. Samples (:class:`navkit.dataset.FrontierDataset`) from different scenes differ in
+(R, C): :func:`collate_samples` pads a batch to its largest map, with unknown / void cells,
+zero goal offsets and false masks, and encodes it (:func:`navkit.model_inputs.encode_inputs`).
+
+Resolution. The network works on coarse cells (``ModelConfig.downsample``). Labels are
+brought there by :func:`navkit.model_inputs.downsample_labels`: a coarse cell's label is the
+mean of the labels of its masked fine cells, its mask is true where any fine cell is masked.
+Coarse P_S targets may thus be fractional where frontiers of both outcomes share a 20 cm
+cell; binary cross-entropy accepts soft targets.
+
+Loss. ``BCE(P_S) + 0.01 * (L1(R_S) + L1(R_E))``, each a mean over the coarse cells of its own
+mask (P_S on every labelled frontier cell, R_S where P_S = 1, R_E where P_S = 0); the L1 terms
+are in metres (the network's output times ``distance_scale``), which is the scale the 0.01
+weight of the LSP paper assumes.
+
+Validation (:func:`validate`). Metrics are per frontier, the way the planner uses the network:
+a frontier is an 8-connected component of ``mask_ps`` (frontiers are 8-connected groups of
+cells, docs/design.md section 4; two frontiers that touch count as one), its prediction the
+mean of the per-cell predictions over its fine cells, its P_S label the rounded mean of its
+cells' labels. Reported: P_S accuracy (threshold 0.5) and ROC AUC, mean absolute error in
+metres of R_S (over frontiers with R_S labels) and R_E (with R_E labels), and the loss.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import torch
+from scipy import ndimage, stats
+from torch.nn import functional as F
+from torch.utils.data import DataLoader, Dataset
+
+from navkit.artifacts import atomic_path
+from navkit.dataset import SAMPLE_ARRAYS
+from navkit.errors import NavkitError
+from navkit.model import FrontierUNet, ModelConfig, symmetric_forward
+from navkit.model_inputs import downsample_labels, encode_inputs, frontier_means
+
+#: Weight of the L1 distance terms (metres) against the P_S cross-entropy.
+DISTANCE_LOSS_WEIGHT = 0.01
+#: Share of the training samples held out for validation when no ``val`` is given.
+VAL_FRACTION = 0.1
+
+
+# --------------------------------------------------------------------------- batches
+
+
+def dihedral(sample: dict, k: int) -> dict:
+    """``sample`` under symmetry ``k`` (0..7) of the square grid, applied in this order: bit 4
+    transposes (swaps x and z), bit 2 flips the rows (z -> -z), bit 1 flips the columns
+    (x -> -x); 0 is the identity. Maps, labels and masks move with their cells; the goal
+    channels hold a world offset (x, z) and are swapped and negated to match. Distances (R_S,
+    R_E) are unchanged, since every symmetry is an isometry of the grid.
+    """
+    if not 0 <= int(k) < 8:
+        raise NavkitError(f"dihedral symmetry index must lie in 0..7, got {k}")
+    out = {}
+    for name, array in sample.items():
+        array = np.asarray(array)
+        if k & 4:
+            array = np.swapaxes(array, -1, -2)
+        if k & 2:
+            array = array[..., ::-1, :]
+        if k & 1:
+            array = array[..., :, ::-1]
+        out[name] = np.ascontiguousarray(array)
+    if "goal_map" in out:
+        goal = out["goal_map"].copy()
+        if k & 4:
+            goal = goal[::-1].copy()  # (dx, dz) -> (dz, dx)
+        if k & 2:
+            goal[1] = -goal[1]
+        if k & 1:
+            goal[0] = -goal[0]
+        out["goal_map"] = goal + np.float32(0.0)  # no negative zeros off the frontiers
+    return out
+
+
+class AugmentedDataset(Dataset):
+    """A training set seen under a random grid symmetry (:func:`dihedral`) per sample and epoch.
+
+    The symmetry of sample ``i`` in epoch ``e`` is drawn from ``(seed, e, i)``, so a resumed run
+    sees what an uninterrupted one would; set :attr:`epoch` before each epoch.
+    """
+
+    def __init__(self, base, *, seed: int = 0):
+        self.base = base
+        self.seed = int(seed)
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def symmetry(self, item: int) -> int:
+        # Seed words must be non-negative: a negative seed maps to its 64-bit two's complement.
+        return int(np.random.default_rng([self.seed % (1 << 64), self.epoch, int(item)]).integers(8))
+
+    def __getitem__(self, item: int) -> dict:
+        return dihedral(self.base[item], self.symmetry(item))
+
+
+def _stack_padded(arrays: list, rows: int, cols: int) -> np.ndarray:
+    """Stack arrays of shape (..., r, c) into (B, ..., rows, cols), padded with zeros (unknown
+    occupancy, void, no goal offset, false masks) at the bottom and right, in one copy."""
+    out = np.zeros((len(arrays),) + arrays[0].shape[:-2] + (rows, cols), np.result_type(*arrays))
+    for slot, array in zip(out, arrays):
+        slot[..., :array.shape[-2], :array.shape[-1]] = array
+    return out
+
+
+def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
+    """Pad a list of samples to the batch's largest map and encode them for the network.
+
+    Returns a dict with ``inputs`` (B, 46, h, w), ``targets`` (B, 3, h, w) (P_S, R_S m, R_E m)
+    and ``masks`` (B, 3, h, w) bool at the coarse resolution, plus the padded fine-resolution
+    numpy label and mask arrays (``label_ps``, ..., ``mask_re``) for per-frontier metrics.
+    """
+    rows = max(s["occupancy"].shape[0] for s in samples)
+    cols = max(s["occupancy"].shape[1] for s in samples)
+    batch = {name: _stack_padded([s[name] for s in samples], rows, cols) for name in SAMPLE_ARRAYS}
+    # Stored channels last, as the encoder writes it and the trainer's model runs.
+    inputs = encode_inputs(batch["occupancy"], batch["semantic"], batch["goal_map"], config=config,
+                           frontier_mask=batch["mask_ps"])
+    targets, masks = [], []
+    for channel in ("ps", "rs", "re"):
+        label, mask = downsample_labels(batch[f"label_{channel}"], batch[f"mask_{channel}"], config.downsample)
+        targets.append(label)
+        masks.append(mask)
+    out = {name: batch[name] for name in SAMPLE_ARRAYS if name.startswith(("label_", "mask_"))}
+    out.update(inputs=inputs, targets=torch.stack(targets, 1), masks=torch.stack(masks, 1))
+    return out
+
+
+def holdout_split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """Training and validation indices when no validation set is given: a held-out
+    :data:`VAL_FRACTION` of ``n`` samples drawn with ``seed`` (at least one; a single sample is
+    both), and where the validation samples came from, in words."""
+    if n < 2:
+        return np.arange(n), np.arange(n), "training samples (too few to hold any out)"
+    order = np.random.default_rng(seed).permutation(n)
+    n_val = max(1, int(round(VAL_FRACTION * n)))
+    return np.sort(order[n_val:]), np.sort(order[:n_val]), f"held-out {n_val} of {n} training samples (seed {seed})"
+
+
+def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
+    """A DataLoader of ``dataset``'s samples in batches made by :func:`collate_samples` for ``config``."""
+    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, num_workers=workers,
+                      collate_fn=functools.partial(collate_samples, config=config), generator=generator,
+                      drop_last=False)
+
+
+# --------------------------------------------------------------------------- loss and validation
+
+
+def masked_loss(output: torch.Tensor, targets: torch.Tensor, masks: torch.Tensor, *, distance_scale: float,
+                distance_weight: float = DISTANCE_LOSS_WEIGHT) -> tuple[torch.Tensor, dict]:
+    """``BCE(P_S) + distance_weight * (L1(R_S) + L1(R_E))`` over each term's masked cells only.
+
+    ``output`` is the network's (B, 3, h, w) (logit, R_S / scale, R_E / scale); ``targets``
+    (B, 3, h, w) holds P_S in [0, 1] and distances in metres; ``masks`` (B, 3, h, w) bool.
+    A term whose mask is empty contributes 0. Returns the loss and its parts as floats.
+    """
+    def masked_mean(values, mask):
+        mask = mask.to(values.dtype)
+        return (values * mask).sum() / mask.sum().clamp(min=1.0)
+
+    bce = masked_mean(F.binary_cross_entropy_with_logits(output[:, 0], targets[:, 0], reduction="none"), masks[:, 0])
+    l1_rs = masked_mean((output[:, 1] * distance_scale - targets[:, 1]).abs(), masks[:, 1])
+    l1_re = masked_mean((output[:, 2] * distance_scale - targets[:, 2]).abs(), masks[:, 2])
+    loss = bce + distance_weight * (l1_rs + l1_re)
+    return loss, {"bce": float(bce.detach()), "l1_rs_m": float(l1_rs.detach()), "l1_re_m": float(l1_re.detach())}
+
+
+def binary_accuracy(scores, labels, *, threshold: float = 0.5) -> float:
+    """Share of ``scores >= threshold`` that agree with the 0/1 ``labels`` (NaN when empty)."""
+    scores, labels = np.asarray(scores, dtype=float), np.asarray(labels) > 0.5
+    return float(np.mean((scores >= threshold) == labels)) if scores.size else math.nan
+
+
+def roc_auc(scores, labels) -> float:
+    """ROC AUC by the Mann-Whitney statistic with tied scores counting half (NaN if one class)."""
+    scores, labels = np.asarray(scores, dtype=float), np.asarray(labels) > 0.5
+    positives, negatives = int(labels.sum()), int((~labels).sum())
+    if positives == 0 or negatives == 0:
+        return math.nan
+    ranks = stats.rankdata(scores)  # average ranks for ties
+    return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
+
+
+def mean_absolute_error(predicted, target) -> float:
+    predicted, target = np.asarray(predicted, dtype=float), np.asarray(target, dtype=float)
+    return float(np.mean(np.abs(predicted - target))) if predicted.size else math.nan
+
+
+def batch_frontier_predictions(output: torch.Tensor, batch: dict, config: ModelConfig) -> dict:
+    """Per-frontier predictions and labels of a batch (frontiers = components of ``mask_ps``).
+
+    Returns a dict of 1-D arrays: ``ps``, ``ps_label`` for every frontier; ``rs``,
+    ``rs_label`` for frontiers with R_S labels; ``re``, ``re_label`` for those with R_E labels.
+    """
+    output = output.detach().float().cpu()
+    per_cell = torch.stack([torch.sigmoid(output[:, 0]), output[:, 1].clamp(min=0) * config.distance_scale,
+                            output[:, 2].clamp(min=0) * config.distance_scale], 1).numpy()
+    result = {key: [] for key in ("ps", "ps_label", "rs", "rs_label", "re", "re_label")}
+    eight = np.ones((3, 3), dtype=bool)
+    for b in range(per_cell.shape[0]):
+        components, count = ndimage.label(batch["mask_ps"][b], structure=eight)
+        if count == 0:
+            continue
+        ids = np.arange(1, count + 1)
+        predicted = frontier_means(per_cell[b], components, ids, config.downsample)
+        result["ps"].append(predicted[0])
+        result["ps_label"].append(np.round(ndimage.mean(batch["label_ps"][b], components, ids)))
+        for channel, row in (("rs", 1), ("re", 2)):
+            mask = batch[f"mask_{channel}"][b].astype(float)
+            labelled = ndimage.sum(mask, components, ids)
+            label_sum = ndimage.sum(batch[f"label_{channel}"][b] * mask, components, ids)
+            has = labelled > 0
+            result[channel].append(predicted[row][has])
+            result[f"{channel}_label"].append(label_sum[has] / labelled[has])
+    return {key: np.concatenate(values) if values else np.zeros(0) for key, values in result.items()}
+
+
+def frontier_metrics(frontiers: dict) -> dict:
+    """Accuracy, AUC and MAEs from :func:`batch_frontier_predictions` output (concatenated)."""
+    return {
+        "ps_accuracy": binary_accuracy(frontiers["ps"], frontiers["ps_label"]),
+        "ps_auc": roc_auc(frontiers["ps"], frontiers["ps_label"]),
+        "rs_mae_m": mean_absolute_error(frontiers["rs"], frontiers["rs_label"]),
+        "re_mae_m": mean_absolute_error(frontiers["re"], frontiers["re_label"]),
+        "frontiers": int(len(frontiers["ps"])),
+    }
+
+
+def validate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None = None) -> dict:
+    """Validation loss and per-frontier metrics of ``model`` over ``loader``'s batches.
+
+    The metrics are of the raw network (no :class:`~navkit.calibration.Calibration`), averaged over
+    ``model.symmetries`` grid symmetries (:func:`~navkit.model.symmetric_forward`). When
+    ``frontiers`` is a dict it receives the per-frontier arrays of
+    :func:`batch_frontier_predictions`, concatenated.
+    """
+    device = device or next(model.parameters()).device
+    config = model.config
+    was_training = model.training
+    model.eval()
+    losses, weights, parts = [], [], []
+    with torch.no_grad():
+        for batch in loader:
+            output = symmetric_forward(model, batch["inputs"].to(device), model.symmetries)
+            loss, _ = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
+                                  distance_scale=config.distance_scale)
+            losses.append(float(loss))
+            weights.append(len(batch["inputs"]))
+            parts.append(batch_frontier_predictions(output, batch, config))
+    model.train(was_training)
+    merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else \
+        {key: np.zeros(0) for key in ("ps", "ps_label", "rs", "rs_label", "re", "re_label")}
+    if frontiers is not None:
+        frontiers.update(merged)
+    metrics = {"loss": float(np.average(losses, weights=weights)) if losses else math.nan}
+    metrics.update(frontier_metrics(merged))
+    return metrics
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def json_safe(value):
+    """NaN / inf -> None so the metrics file is strict JSON."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def plot_curves(history: list[dict], path) -> None:
+    """Loss, P_S accuracy and AUC, and R MAE against epoch, in one PNG (written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    def series(key):
+        return [np.nan if h.get(key) is None else h[key] for h in history]
+
+    epochs = [h["epoch"] for h in history]
+    figure, axes = plt.subplots(1, 4, figsize=(16, 3.5))
+    axes[0].plot(epochs, series("train_loss"), "o-", label="train")
+    axes[0].plot(epochs, series("val_loss"), "o-", label="validation")
+    axes[0].set_title("loss")
+    axes[1].plot(epochs, series("val_ps_accuracy"), "o-")
+    axes[1].set_title("P_S accuracy (validation)")
+    axes[2].plot(epochs, series("val_ps_auc"), "o-")
+    axes[2].set_title("P_S AUC (validation)")
+    axes[3].plot(epochs, series("val_rs_mae_m"), "o-", label="R_S")
+    axes[3].plot(epochs, series("val_re_mae_m"), "o-", label="R_E")
+    axes[3].set_title("MAE (m, validation)")
+    for axis in axes:
+        axis.set_xlabel("epoch")
+        axis.grid(alpha=0.3)
+    axes[0].legend()
+    axes[3].legend()
+    figure.tight_layout()
+    with atomic_path(path, overwrite=True) as tmp:
+        figure.savefig(tmp, format="png", dpi=80)
+    plt.close(figure)
