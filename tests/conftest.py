@@ -49,6 +49,17 @@ SMALL_SCENE_BOXES = [
 #: Agent positions (on the floor) that stand well inside each room.
 ROOM_CENTRES = {"A": (1.5, 0.0, 1.5), "B": (4.6, 0.0, 1.5), "C": (4.6, 0.0, 4.0)}
 
+#: Four views all round: -z, -x (left), +z, +x (from the middle of A: through the door into B).
+FOUR_YAWS = [0.0, np.pi / 2, np.pi, -np.pi / 2]
+
+#: Habitat start rotations [x, y, z, w] written out by hand (not through yaw_to_quat).
+FACING_MINUS_Z = [0.0, 0.0, 0.0, 1.0]  # yaw 0
+FACING_MINUS_X = [0.0, 0.7071068, 0.0, 0.7071068]  # yaw +90 deg (turned left)
+FACING_PLUS_X = [0.0, -0.7071068, 0.0, 0.7071068]  # yaw -90 deg
+FACING_PLUS_Z = [0.0, 1.0, 0.0, 0.0]  # yaw 180 deg
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
 # The 12 triangles of a unit box over corners 0..7 (bit 0 = x, bit 1 = y, bit 2 = z), each
 # wound so that its normal points out of the box.
 _BOX_FACES = np.array([
@@ -126,3 +137,80 @@ def untrained_model_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("model") / "model.pt"
     save_checkpoint(path, FrontierUNet(ModelConfig()).eval())
     return path
+
+
+# --------------------------------------------------------------------------- episodes and poses
+
+
+def pointnav_episode(episode_id, start, goal, rotation, scene_id="small"):
+    """A raw PointNav episode dict (habitat-lab's fields) with one goal of radius 0.2 m."""
+    return {"episode_id": episode_id, "scene_id": scene_id, "start_position": list(start),
+            "start_rotation": list(rotation), "goals": [{"position": list(goal), "radius": 0.2}],
+            "info": {}, "shortest_paths": None, "start_room": None}
+
+
+def write_poses(path, poses):
+    """Write ``poses`` (a list of ``{"position": [x, y, z], "yaw": radians}``) as JSON; return ``path``."""
+    import json
+
+    path.write_text(json.dumps(poses))
+    return path
+
+
+@pytest.fixture(scope="session")
+def room_a_views(small_scene, tmp_path_factory):
+    """A folder with frames.zarr (four 64 x 64 views from the middle of room A, FOUR_YAWS),
+    maps.zarr (mapped from them) and frontiers.zarr (found on that map), built through ``main``."""
+    from navkit.cli.main import main
+
+    out = tmp_path_factory.mktemp("room_a_views")
+    poses = write_poses(out / "poses.json", [{"position": ROOM_CENTRES["A"], "yaw": yaw} for yaw in FOUR_YAWS])
+    assert main(["render", str(small_scene), "--poses", str(poses), "--width", "64", "--height", "64",
+                 "-o", str(out / "frames.zarr")]) == 0
+    assert main(["map", str(out / "frames.zarr"), "-o", str(out / "maps.zarr")]) == 0
+    assert main(["frontiers", str(out / "maps.zarr"), "-o", str(out / "frontiers.zarr")]) == 0
+    return out
+
+
+# --------------------------------------------------------------------------- the command line
+
+
+def run_cli(runner, *args):
+    """``runner.invoke(cli, args)`` (args made strings); assert it exited 0; return the result."""
+    from navkit.cli.main import cli
+
+    result = runner.invoke(cli, [str(a) for a in args], catch_exceptions=True)
+    assert result.exit_code == 0, (result.output, result.exception)
+    return result
+
+
+def run_main(capsys, *args):
+    """``main(args)`` in-process (args made strings): (exit code, stdout, stderr)."""
+    from navkit.cli.main import main
+
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def cli_error(capsys, *args, code=1, prefix="navkit: error: "):
+    """Run ``main(args)`` and assert it failed with exit ``code`` and no traceback.
+
+    ``code=1`` (a NavkitError): stderr holds one non-blank line, starting with ``prefix`` unless
+    that is None, and no traceback is on stdout or stderr; returns that line.
+    ``code=2`` (a click usage error): stderr has no traceback and no ``navkit: error``; returns
+    all of stderr.
+    """
+    got, out, err = run_main(capsys, *args)
+    assert got == code, (out, err)
+    if code == 2:
+        assert "Traceback" not in err
+        assert "navkit: error" not in err
+        return err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    if prefix is not None:
+        assert lines[0].startswith(prefix), err
+    assert "Traceback" not in err + out
+    return lines[0]

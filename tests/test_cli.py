@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 from scipy import ndimage
 
+from conftest import FOUR_YAWS, PNG_MAGIC, ROOM_CENTRES, cli_error, run_cli, write_poses
 from navkit import __version__
 from navkit.artifacts import open_artifact
 from navkit.cli.main import cli, main
@@ -23,43 +24,8 @@ from navkit.scene.io import load_scene
 
 SIZE = 64
 #: Four views from the middle of room A: -z, -x (left), +z, +x (through the door into B).
-YAWS = [0.0, np.pi / 2, np.pi, -np.pi / 2]
-ROBOT = (1.5, 0.0, 1.5)
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def run(runner, *args):
-    result = runner.invoke(cli, [str(a) for a in args], catch_exceptions=True)
-    assert result.exit_code == 0, (result.output, result.exception)
-    return result
-
-
-def user_error(capsys, *args):
-    """Run ``main(args)``; assert it failed with one ``navkit: error:`` line; return that line."""
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    captured = capsys.readouterr()
-    lines = [line for line in captured.err.splitlines() if line.strip()]
-    assert code == 1, captured
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("navkit: error: ")
-    assert "Traceback" not in captured.err + captured.out
-    return lines[0]
-
-
-def usage_error(capsys, *args):
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    captured = capsys.readouterr()
-    assert code == 2, captured
-    assert "Traceback" not in captured.err
-    assert "navkit: error" not in captured.err
-    return captured.err
-
-
-def write_poses(path, poses):
-    path.write_text(json.dumps(poses))
-    return path
+YAWS = FOUR_YAWS
+ROBOT = ROOM_CENTRES["A"]
 
 
 def assert_png(path):
@@ -83,10 +49,10 @@ def pipeline(small_scene, tmp_path_factory, runner):
     poses = write_poses(out / "poses.json", [{"position": list(ROBOT), "yaw": yaw} for yaw in YAWS])
     paths = {"scene": small_scene, "poses": poses, "frames": out / "frames.zarr", "maps": out / "maps.zarr",
              "oracle": out / "oracle.zarr", "frontiers": out / "frontiers.zarr", "dir": out}
-    run(runner, "render", small_scene, "--poses", poses, "--width", SIZE, "--height", SIZE, "-o", paths["frames"])
-    run(runner, "map", paths["frames"], "-o", paths["maps"])
-    run(runner, "map", paths["frames"], "--oracle", small_scene, "-o", paths["oracle"])
-    run(runner, "frontiers", paths["maps"], "-o", paths["frontiers"])
+    run_cli(runner, "render", small_scene, "--poses", poses, "--width", SIZE, "--height", SIZE, "-o", paths["frames"])
+    run_cli(runner, "map", paths["frames"], "-o", paths["maps"])
+    run_cli(runner, "map", paths["frames"], "--oracle", small_scene, "-o", paths["oracle"])
+    run_cli(runner, "frontiers", paths["maps"], "-o", paths["frontiers"])
     return paths
 
 
@@ -153,9 +119,9 @@ def test_scene_generate_then_show_and_inspect(runner, tmp_path):
     gt = scene.gt
     assert gt.navigable.any() and (gt.occupancy == OCCUPIED).any()
     png = tmp_path / "apt0.png"
-    run(runner, "show", scene_dir, "-o", png)
+    run_cli(runner, "show", scene_dir, "-o", png)
     assert_png(png)
-    described = json.loads(run(runner, "inspect", scene_dir, "--json").output)
+    described = json.loads(run_cli(runner, "inspect", scene_dir, "--json").output)
     assert described["kind"] == "scene"
     assert described["gt_maps"]["kind"] == "scene_maps"
     assert described["gt_maps"]["arrays"]["occupancy"]["shape"] == [gt.grid.rows, gt.grid.cols]
@@ -264,19 +230,19 @@ def test_frontiers_match_brute_force(pipeline):
 
 def test_show_frames_and_maps_with_frontiers(pipeline, runner):
     sheet = pipeline["dir"] / "frames.png"
-    run(runner, "show", pipeline["frames"], "-o", sheet)
+    run_cli(runner, "show", pipeline["frames"], "-o", sheet)
     assert_png(sheet)
     picture = pipeline["dir"] / "map.png"
-    run(runner, "show", pipeline["maps"], "--frontiers", pipeline["frontiers"], "-o", picture)
+    run_cli(runner, "show", pipeline["maps"], "--frontiers", pipeline["frontiers"], "-o", picture)
     assert_png(picture)
 
 
 def test_inspect_text_and_json(pipeline, runner):
-    text = run(runner, "inspect", pipeline["frames"]).output
+    text = run_cli(runner, "inspect", pipeline["frames"]).output
     assert "kind: frames" in text and "format: zarr" in text
     for name in ("depth", "pose", "rgb", "semantic"):
         assert f"  {name} " in text
-    description = json.loads(run(runner, "inspect", pipeline["maps"], "--json").output)
+    description = json.loads(run_cli(runner, "inspect", pipeline["maps"], "--json").output)
     assert description["kind"] == "maps" and description["format"] == "zarr"
     with open_artifact(pipeline["maps"]) as maps:
         for name in maps.array_names():
@@ -289,9 +255,9 @@ def test_inspect_text_and_json(pipeline, runner):
 
 def test_render_to_hdf5_then_map(pipeline, runner, tmp_path):
     frames = tmp_path / "frames.h5"
-    run(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
-        "-o", frames)
-    run(runner, "map", frames, "--scene", pipeline["scene"], "-o", tmp_path / "maps.h5")
+    run_cli(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
+            "-o", frames)
+    run_cli(runner, "map", frames, "--scene", pipeline["scene"], "-o", tmp_path / "maps.h5")
     with open_artifact(frames, "frames") as artifact:
         assert artifact.hdf5 and artifact["depth"].shape == (4, 16, 16)
     with open_artifact(tmp_path / "maps.h5", "maps") as artifact:
@@ -304,7 +270,7 @@ def test_render_to_hdf5_then_map(pipeline, runner, tmp_path):
 def test_poses_with_nan_are_refused(pipeline, capsys, tmp_path):
     poses = tmp_path / "nan.json"
     poses.write_text('[{"position": [1.5, 0.0, NaN], "yaw": 0.0}]')
-    line = user_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
     assert "pose 0 contains NaN or infinite values" in line
     assert not (tmp_path / "f.zarr").exists()
 
@@ -312,7 +278,7 @@ def test_poses_with_nan_are_refused(pipeline, capsys, tmp_path):
 def test_pose_outside_the_scene_is_refused(pipeline, capsys, tmp_path):
     poses = write_poses(tmp_path / "out.json", [{"position": list(ROBOT), "yaw": 0.0},
                                                 {"position": [50.0, 0.0, 1.5], "yaw": 0.0}])
-    line = user_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", pipeline["scene"], "--poses", poses, "-o", tmp_path / "f.zarr")
     assert "pose 1 at x=50.00, z=1.50 is outside the scene small" in line
     assert not (tmp_path / "f.zarr").exists()
 
@@ -327,7 +293,7 @@ def test_bad_poses_files(pipeline, capsys, tmp_path):
     }
     for name, (text, message) in cases.items():
         (tmp_path / name).write_text(text)
-        line = user_error(capsys, "render", pipeline["scene"], "--poses", tmp_path / name, "-o", tmp_path / "f.zarr")
+        line = cli_error(capsys, "render", pipeline["scene"], "--poses", tmp_path / name, "-o", tmp_path / "f.zarr")
         assert message in line, line
 
 
@@ -342,13 +308,13 @@ def test_truncated_mesh_is_refused(pipeline, capsys, tmp_path):
     mesh = scene / "mesh.ply"
     data = mesh.read_bytes()
     mesh.write_bytes(data[: len(data) // 2])
-    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
     assert "mesh.ply" in line and "truncated" in line
     mesh.write_bytes(b"")
-    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
     assert "mesh.ply" in line
     mesh.unlink()
-    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
     assert "has no mesh.ply" in line
     assert not (tmp_path / "f.zarr").exists()
 
@@ -359,71 +325,71 @@ def test_ply_without_face_properties_is_refused(pipeline, capsys, tmp_path):
               "property float z", "element face 1", "property list uchar int vertex_indices", "end_header"]
     body = ["0 0 0", "1 0 0", "0 0 1", "3 0 2 1"]
     (scene / "mesh.ply").write_text("\n".join(header + body) + "\n")
-    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
     assert "no face property 'category'" in line
     # and a PLY with no faces at all
     (scene / "mesh.ply").write_text("\n".join(header[:6] + ["end_header"] + body[:3]) + "\n")
-    line = user_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "render", scene, "--poses", pipeline["poses"], "-o", tmp_path / "f.zarr")
     assert "no 'face' element" in line
 
 
 def test_existing_output_needs_overwrite(pipeline, capsys, runner):
     frames = pipeline["dir"] / "frames.zarr"
     before = (frames / "zarr.json").read_bytes()
-    line = user_error(capsys, "render", pipeline["scene"], "--poses", pipeline["poses"], "-o", frames)
+    line = cli_error(capsys, "render", pipeline["scene"], "--poses", pipeline["poses"], "-o", frames)
     assert line == f"navkit: error: {frames} already exists; pass --overwrite to replace it"
     assert (frames / "zarr.json").read_bytes() == before
     for args in (["map", pipeline["frames"], "-o", pipeline["maps"]],
                  ["frontiers", pipeline["maps"], "-o", pipeline["frontiers"]],
                  ["show", pipeline["maps"], "-o", pipeline["maps"]]):
-        assert "already exists; pass --overwrite" in user_error(capsys, *args)
+        assert "already exists; pass --overwrite" in cli_error(capsys, *args)
     # --overwrite replaces the output (16 px frames now)
     copy = pipeline["dir"] / "frames_again.zarr"
     shutil.copytree(frames, copy)
-    run(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
-        "-o", copy, "--overwrite")
+    run_cli(runner, "render", pipeline["scene"], "--poses", pipeline["poses"], "--width", 16, "--height", 16,
+            "-o", copy, "--overwrite")
     with open_artifact(copy, "frames") as artifact:
         assert artifact["depth"].shape == (4, 16, 16)
 
 
 def test_inspect_of_a_non_artifact(capsys, tmp_path):
     (tmp_path / "notes.txt").write_text("hello")
-    line = user_error(capsys, "inspect", tmp_path / "notes.txt")
+    line = cli_error(capsys, "inspect", tmp_path / "notes.txt")
     assert "is not a navkit artifact" in line
     (tmp_path / "folder").mkdir()
-    line = user_error(capsys, "inspect", tmp_path / "folder")
+    line = cli_error(capsys, "inspect", tmp_path / "folder")
     assert "cannot be read as Zarr" in line
     (tmp_path / "junk.h5").write_bytes(b"\0" * 100)
-    assert "cannot be read as HDF5" in user_error(capsys, "inspect", tmp_path / "junk.h5")
+    assert "cannot be read as HDF5" in cli_error(capsys, "inspect", tmp_path / "junk.h5")
 
 
 def test_damaged_artifact_is_a_user_error(pipeline, capsys, tmp_path):
     maps = tmp_path / "maps.zarr"
     shutil.copytree(pipeline["maps"], maps)
     (maps / "occupancy" / "zarr.json").write_text("garbage")
-    assert "damaged" in user_error(capsys, "inspect", maps)
-    assert "damaged" in user_error(capsys, "frontiers", maps, "-o", tmp_path / "f.zarr")
+    assert "damaged" in cli_error(capsys, "inspect", maps)
+    assert "damaged" in cli_error(capsys, "frontiers", maps, "-o", tmp_path / "f.zarr")
 
 
 def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):
-    line = user_error(capsys, "map", pipeline["maps"], "-o", tmp_path / "m.zarr")
+    line = cli_error(capsys, "map", pipeline["maps"], "-o", tmp_path / "m.zarr")
     assert "is a 'maps' artifact, expected 'frames'" in line
-    line = user_error(capsys, "frontiers", pipeline["frames"], "-o", tmp_path / "f.zarr")
+    line = cli_error(capsys, "frontiers", pipeline["frames"], "-o", tmp_path / "f.zarr")
     assert "is a 'frames' artifact, expected 'maps'" in line
-    line = user_error(capsys, "show", pipeline["frontiers"], "-o", tmp_path / "f.png")
+    line = cli_error(capsys, "show", pipeline["frontiers"], "-o", tmp_path / "f.png")
     assert "'frontiers' artifact" in line
     assert not any(tmp_path.iterdir())
 
 
 def test_frontiers_robot_off_the_map_or_in_an_obstacle(pipeline, capsys, tmp_path):
     out = tmp_path / "f.zarr"
-    line = user_error(capsys, "frontiers", pipeline["maps"], "--robot", "100,100", "-o", out)
+    line = cli_error(capsys, "frontiers", pipeline["maps"], "--robot", "100,100", "-o", out)
     assert "--robot 100.00,100.00 is off the map" in line
     # the face of the north wall straight ahead of the first view is occupied on the map
     with open_artifact(pipeline["maps"], "maps") as maps:
         grid = GridSpec.from_attrs(maps.attrs["grid"])
         assert maps.read("occupancy")[grid.world_to_cell(1.5, 0.02)] == OCCUPIED
-    line = user_error(capsys, "frontiers", pipeline["maps"], "--robot", "1.5,0.02", "-o", out)
+    line = cli_error(capsys, "frontiers", pipeline["maps"], "--robot", "1.5,0.02", "-o", out)
     assert "lies inside an obstacle" in line
     assert not out.exists()
     # from a free cell the same command works
@@ -444,25 +410,26 @@ def test_user_errors_through_cli_runner_raise_navkit_error(pipeline, runner, tmp
 
 @pytest.mark.parametrize("split", ["1:2", "a:b:c", "0:0:0", "1:-1:2"])
 def test_bad_split_is_a_usage_error(capsys, tmp_path, split):
-    err = usage_error(capsys, "scene", "generate", "--count", "3", "--split", split, "-o", tmp_path / "s")
+    err = cli_error(capsys, "scene", "generate", "--count", "3", "--split", split, "-o", tmp_path / "s", code=2)
     assert "Invalid value for '--split'" in err and "TRAIN:VAL:TEST" in err
     assert not (tmp_path / "s").exists()
 
 
 def test_split_without_count_is_a_usage_error(capsys, tmp_path):
-    err = usage_error(capsys, "scene", "generate", "--split", "1:1:1", "-o", tmp_path / "s")
+    err = cli_error(capsys, "scene", "generate", "--split", "1:1:1", "-o", tmp_path / "s", code=2)
     assert "--split needs --count" in err
 
 
 @pytest.mark.parametrize("robot", ["1,2,3", "abc", "1;2", "nan,1", "1,inf"])
 def test_bad_robot_is_a_usage_error(pipeline, capsys, tmp_path, robot):
-    err = usage_error(capsys, "frontiers", pipeline["maps"], "--robot", robot, "-o", tmp_path / "f.zarr")
+    err = cli_error(capsys, "frontiers", pipeline["maps"], "--robot", robot, "-o", tmp_path / "f.zarr", code=2)
     assert "Invalid value for '--robot'" in err
     assert not (tmp_path / "f.zarr").exists()
 
 
 def test_missing_inputs_are_usage_errors(capsys, tmp_path):
-    err = usage_error(capsys, "render", tmp_path / "nowhere", "--poses", tmp_path / "p.json", "-o", tmp_path / "f")
+    err = cli_error(capsys, "render", tmp_path / "nowhere", "--poses", tmp_path / "p.json", "-o", tmp_path / "f",
+                    code=2)
     assert "does not exist" in err
-    err = usage_error(capsys, "frobnicate")
+    err = cli_error(capsys, "frobnicate", code=2)
     assert "No such command 'frobnicate'" in err

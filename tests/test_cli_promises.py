@@ -14,18 +14,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from conftest import FACING_PLUS_X, ROOM_CENTRES, cli_error, pointnav_episode, run_main
 from navkit.artifacts import write_json
 from navkit.cli.main import cli, main
 
-A = [1.5, 0.0, 1.5]
-B = [4.6, 0.0, 1.5]
+A = ROOM_CENTRES["A"]
+B = ROOM_CENTRES["B"]
 IN_THE_WALL = [3.05, 0.0, 0.5]
-FACING_PLUS_X = [0.0, -0.7071068, 0.0, 0.7071068]
-
-
-def episode(episode_id, start, goal, scene_id="small"):
-    return {"episode_id": episode_id, "scene_id": scene_id, "start_position": start, "start_rotation": FACING_PLUS_X,
-            "goals": [{"position": goal, "radius": 0.2}], "info": {}, "shortest_paths": None, "start_room": None}
 
 
 def episodes_file(path, episodes):
@@ -33,33 +28,10 @@ def episodes_file(path, episodes):
     return path
 
 
-def run_main(capsys, *args):
-    """``main(args)``: (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
-def one_error_line(capsys, *args, code=1):
-    """Run ``main(args)``, assert it failed with exit ``code`` and one line on stderr; return it."""
-    got, out, err = run_main(capsys, *args)
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert got == code, (out, err)
-    assert len(lines) == 1 and "Traceback" not in err + out, err
-    return lines[0]
-
-
 @pytest.fixture(scope="module")
-def maps(small_scene, tmp_path_factory):
+def maps(room_a_views):
     """A built map of four views from the middle of room A."""
-    out = tmp_path_factory.mktemp("maps")
-    poses = out / "poses.json"
-    poses.write_text(json.dumps([{"position": A, "yaw": yaw} for yaw in (0.0, np.pi / 2, np.pi, -np.pi / 2)]))
-    assert main(["render", str(small_scene), "--poses", str(poses), "--width", "64", "--height", "64",
-                 "-o", str(out / "frames.zarr")]) == 0
-    assert main(["map", str(out / "frames.zarr"), "-o", str(out / "maps.zarr")]) == 0
-    return out / "maps.zarr"
+    return room_a_views / "maps.zarr"
 
 
 @pytest.fixture
@@ -73,21 +45,23 @@ def not_a_model(tmp_path):
 
 
 def test_eval_with_scenes_dir_one_folder_too_deep_is_refused_before_any_output(small_scene, tmp_path, capsys):
-    episodes = episodes_file(tmp_path / "e.json", [episode("0", B, A), episode("1", A, B)])
+    episodes = episodes_file(tmp_path / "e.json", [pointnav_episode("0", B, A, FACING_PLUS_X),
+                                                   pointnav_episode("1", A, B, FACING_PLUS_X)])
     out = tmp_path / "results"
-    line = one_error_line(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene,
-                          "--episodes", episodes, "-o", out)
+    line = cli_error(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene,
+                     "--episodes", episodes, "-o", out, prefix=None)
     assert f"none of the 1 scene the episodes name ('small') is under {small_scene};" in line
     assert f"(did you mean --scenes-dir {small_scene.parent}/? {small_scene} is a scene directory itself)" in line
     assert not out.exists()
 
 
 def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path, capsys):
-    malformed = episode("4", A, B)
+    malformed = pointnav_episode("4", A, B, FACING_PLUS_X)
     del malformed["goals"]
     episodes = episodes_file(tmp_path / "e.json", [
-        episode("0", B, A), episode("1", [3.05, 0.0, 0.6], B), episode("2", IN_THE_WALL, B),
-        episode("3", A, B, scene_id="no_such_scene"), malformed])
+        pointnav_episode("0", B, A, FACING_PLUS_X), pointnav_episode("1", [3.05, 0.0, 0.6], B, FACING_PLUS_X),
+        pointnav_episode("2", IN_THE_WALL, B, FACING_PLUS_X),
+        pointnav_episode("3", A, B, FACING_PLUS_X, scene_id="no_such_scene"), malformed])
     code, out, err = run_main(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent,
                               "--episodes", episodes, "--max-steps", 60, "-o", tmp_path / "results")
     assert code == 0, err
@@ -104,7 +78,8 @@ def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path,
 
 
 def test_eval_with_no_valid_episode_exits_non_zero(small_scene, tmp_path, capsys):
-    episodes = episodes_file(tmp_path / "e.json", [episode("0", IN_THE_WALL, B), episode("1", IN_THE_WALL, A)])
+    episodes = episodes_file(tmp_path / "e.json", [pointnav_episode("0", IN_THE_WALL, B, FACING_PLUS_X),
+                                                   pointnav_episode("1", IN_THE_WALL, A, FACING_PLUS_X)])
     code, out, err = run_main(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent,
                               "--episodes", episodes, "-o", tmp_path / "results")
     assert code == 1
@@ -114,11 +89,11 @@ def test_eval_with_no_valid_episode_exits_non_zero(small_scene, tmp_path, capsys
 
 
 def test_eval_rerun_with_other_settings_names_the_keys_that_differ(small_scene, tmp_path, capsys):
-    episodes = episodes_file(tmp_path / "e.json", [episode("0", B, A)])
+    episodes = episodes_file(tmp_path / "e.json", [pointnav_episode("0", B, A, FACING_PLUS_X)])
     args = ["eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent, "--episodes", episodes,
             "-o", tmp_path / "results"]
     assert run_main(capsys, *args, "--max-steps", 60)[0] == 0
-    line = one_error_line(capsys, *args, "--max-steps", 59, "--oracle-map")
+    line = cli_error(capsys, *args, "--max-steps", 59, "--oracle-map", prefix=None)
     assert "another configuration (oracle_map False (recorded) vs True (now); max_steps 60 (recorded) vs 59 (now))" \
         in line
     assert "planner" not in line.split("another configuration")[1]  # not the whole configuration
@@ -129,7 +104,7 @@ def test_eval_rerun_with_other_settings_names_the_keys_that_differ(small_scene, 
 def test_label_rerun_with_other_settings_names_the_keys_that_differ(small_scene, tmp_path, capsys):
     args = ["label", small_scene, "--trials", 1, "--max-steps", 5, "-o", tmp_path / "d.zarr"]
     assert run_main(capsys, *args)[0] == 0
-    line = one_error_line(capsys, *args, "--save-prob", 0.5, "--map", "oracle")
+    line = cli_error(capsys, *args, "--save-prob", 0.5, "--map", "oracle", prefix=None)
     assert "other settings (save_prob 0.2 (recorded) vs 0.5 (now); map 'built' (recorded) vs 'oracle' (now))" in line
 
 
@@ -137,8 +112,8 @@ def test_label_rerun_with_other_settings_names_the_keys_that_differ(small_scene,
 
 
 def test_plan_with_a_goal_off_the_map_is_refused(maps, untrained_model_path, tmp_path, capsys):
-    line = one_error_line(capsys, "plan", maps, "--goal", "30,40", "--model", untrained_model_path,
-                          "-o", tmp_path / "plan.json")
+    line = cli_error(capsys, "plan", maps, "--goal", "30,40", "--model", untrained_model_path,
+                     "-o", tmp_path / "plan.json", prefix=None)
     assert line.startswith("navkit: error: --goal 30.00,40.00 is off the map, ")
     assert "m beyond its edge (the map covers x " in line and line.endswith("give a goal on the map")
     assert not (tmp_path / "plan.json").exists()
@@ -167,7 +142,7 @@ def test_calibrate_never_rewrites_the_model_without_overwrite(tmp_path, capsys):
     assert f"wrote {tmp_path / 'cal.pt'}" in out
     assert "navkit: warning: the calibration was fitted on 6 frontiers, fewer than 100" in err
     # An existing -o needs --overwrite too; --overwrite alone rewrites MODEL in place.
-    line = one_error_line(capsys, "calibrate", model, data, "-o", tmp_path / "cal.pt")
+    line = cli_error(capsys, "calibrate", model, data, "-o", tmp_path / "cal.pt", prefix=None)
     assert "already exists; pass --overwrite" in line
     code, out, err = run_main(capsys, "calibrate", model, data, "--overwrite")
     assert code == 0 and model.read_bytes() != before, err
@@ -177,7 +152,7 @@ def test_calibrate_never_rewrites_the_model_without_overwrite(tmp_path, capsys):
 
 
 def test_a_non_checkpoint_model_is_refused_before_any_output(small_scene, maps, not_a_model, tmp_path, capsys):
-    episodes = episodes_file(tmp_path / "e.json", [episode("0", B, A)])
+    episodes = episodes_file(tmp_path / "e.json", [pointnav_episode("0", B, A, FACING_PLUS_X)])
     runs = {
         "eval": ["eval", "--planner", "lsp", "--model", not_a_model, "--scenes-dir", small_scene.parent,
                  "--episodes", episodes, "-o", tmp_path / "out-eval"],
@@ -187,7 +162,7 @@ def test_a_non_checkpoint_model_is_refused_before_any_output(small_scene, maps, 
         "calibrate": ["calibrate", not_a_model, maps, "-o", tmp_path / "out-calibrate.pt"],
     }
     for name, args in runs.items():
-        line = one_error_line(capsys, *args)
+        line = cli_error(capsys, *args, prefix=None)
         option = {"train": "--init", "calibrate": "MODEL"}.get(name, "--model")
         assert line.startswith(f"navkit: error: {option} {not_a_model} is not a navkit model checkpoint"), line
         assert "pass a .pt file written by navkit train" in line and "retrain" not in line
@@ -227,7 +202,7 @@ def test_interrupted_suite_resumes_keeping_the_scenes_written(tmp_path, capsys, 
     assert sorted((out / "train.txt").read_text().split() + (out / "test.txt").read_text().split()) == \
         ["gen-office-0000", "gen-office-0001"]
     # Another seed does not mix its scenes into this suite.
-    line = one_error_line(capsys, *args[:-2], "--seed", 1, "-o", out)
+    line = cli_error(capsys, *args[:-2], "--seed", 1, "-o", out, prefix=None)
     assert "gen-office-0000 holds a scene of another suite (other --seed or --style)" in line
 
 

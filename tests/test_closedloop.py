@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from conftest import FACING_MINUS_X, FACING_MINUS_Z, FACING_PLUS_X, FACING_PLUS_Z, ROOM_CENTRES, pointnav_episode
 from navkit import simulator as actions
 from navkit.simulator import Agent
 from navkit.closedloop import InvalidEpisode, LoopOptions, prepare_episode, run_episode, scan_turns
@@ -21,24 +22,11 @@ from navkit.raycast import Renderer
 from navkit.scene.io import load_scene
 from navkit.scene.mesh import GroundTruthMaps
 
-A = (1.5, 0.0, 1.5)
-B = (4.6, 0.0, 1.5)
-C = (4.6, 0.0, 4.0)
-#: Habitat start rotations [x, y, z, w] written out by hand (not through yaw_to_quat).
-FACING_MINUS_Z = [0.0, 0.0, 0.0, 1.0]  # yaw 0
-FACING_MINUS_X = [0.0, 0.7071068, 0.0, 0.7071068]  # yaw +90 deg (turned left)
-FACING_PLUS_X = [0.0, -0.7071068, 0.0, 0.7071068]  # yaw -90 deg
-FACING_PLUS_Z = [0.0, 1.0, 0.0, 0.0]  # yaw 180 deg
+A, B, C = ROOM_CENTRES["A"], ROOM_CENTRES["B"], ROOM_CENTRES["C"]
 
 #: Every field the per-episode metrics row must carry.
 ROW_FIELDS = ("episode_id", "scene_id", "success", "spl", "softspl", "steps", "path_length", "d0", "d_final",
               "collisions", "end_reason", "wall_time_s")
-
-
-def episode(start, goal, rotation, episode_id="0"):
-    return {"episode_id": episode_id, "scene_id": "small", "start_position": list(start),
-            "start_rotation": list(rotation), "goals": [{"position": list(goal), "radius": 0.2}],
-            "info": {}, "shortest_paths": None, "start_room": None}
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +82,7 @@ def assert_row_consistent(row, record):
     (True, A, C),  # the other way, on the oracle map
 ])
 def test_optimistic_reaches_goal(scene, renderer, oracle_map, start, goal):
-    ep = episode(start, goal, FACING_MINUS_Z)
+    ep = pointnav_episode("0", start, goal, FACING_MINUS_Z)
     row, record = run_episode(scene, renderer, ep, OptimisticPlanner(),
                               LoopOptions(max_steps=150, oracle_map=oracle_map))
     assert row["valid"] is True
@@ -118,7 +106,7 @@ def test_optimistic_reaches_goal(scene, renderer, oracle_map, start, goal):
 def test_heading_convention_in_the_loop(scene, renderer):
     """yaw +90 deg ([0, .7071068, 0, .7071068]) faces -x: from B the goal A lies straight ahead
     through the door, so the agent walks 12 steps of -0.25 m in x without a turn and stops."""
-    ep = episode(B, A, FACING_MINUS_X)
+    ep = pointnav_episode("0", B, A, FACING_MINUS_X)
     assert prepare_episode(scene, ep).yaw == pytest.approx(np.pi / 2)
     first_map = {}
 
@@ -157,7 +145,7 @@ def test_scan_turns_cover_the_circle():
 def test_initial_scan_turns_in_place_then_walks_the_same_straight_path(scene, renderer):
     """The B -> A episode above, with the scan: 9 left turns (no path length, seeing behind the
     agent too), then the same 3 m walk; SPL is unchanged because turns cost no distance."""
-    ep = episode(B, A, FACING_MINUS_X)
+    ep = pointnav_episode("0", B, A, FACING_MINUS_X)
     first_map = {}
 
     def on_step(step, mapper, agent, setup):
@@ -227,7 +215,7 @@ def test_collisions_never_cross_a_wall(scene, monkeypatch):
     monkeypatch.setattr(localnav.LocalPlanner, "act", lambda self, *a, **k: actions.MOVE_FORWARD)
     small = Renderer(scene.mesh, CameraIntrinsics(width=64, height=64))  # the map is not what is tested
     start = (1.5, 0.0, 0.5)
-    row, record = run_episode(scene, small, episode(start, C, FACING_PLUS_X), OptimisticPlanner(),
+    row, record = run_episode(scene, small, pointnav_episode("0", start, C, FACING_PLUS_X), OptimisticPlanner(),
                               LoopOptions(max_steps=12))
     positions = np.asarray(record.positions)
     moves = np.hypot(*np.diff(positions, axis=0).T)
@@ -262,8 +250,8 @@ def test_a_collision_is_remembered_where_the_step_stopped(scene, monkeypatch):
 
     monkeypatch.setattr(localnav.LocalPlanner, "record_collision", spy)
     small = Renderer(scene.mesh, CameraIntrinsics(width=64, height=64))
-    row, record = run_episode(scene, small, episode((1.5, 0.0, 0.5), C, FACING_PLUS_X), OptimisticPlanner(),
-                              LoopOptions(max_steps=8))
+    row, record = run_episode(scene, small, pointnav_episode("0", (1.5, 0.0, 0.5), C, FACING_PLUS_X),
+                              OptimisticPlanner(), LoopOptions(max_steps=8))
     assert row["collisions"] == len(marks) == 3
     for position in marks:
         assert position[0] == pytest.approx(2.85, abs=1e-3)  # where the body touches the wall
@@ -311,7 +299,7 @@ def test_the_high_level_planner_sees_remembered_collisions_as_obstacles(scene, m
 
     planner = Recording()
     small = Renderer(scene.mesh, CameraIntrinsics(width=64, height=64))
-    row, record = run_episode(scene, small, episode((1.5, 0.0, 0.5), C, FACING_PLUS_X), planner,
+    row, record = run_episode(scene, small, pointnav_episode("0", (1.5, 0.0, 0.5), C, FACING_PLUS_X), planner,
                               LoopOptions(max_steps=8))
     cell = scene.gt.grid.world_to_cell(1.5, 2.5)
     assert record.final_occupancy[cell] != OCCUPIED  # the built map does not hold it
@@ -332,7 +320,7 @@ def test_the_high_level_planner_sees_remembered_collisions_as_obstacles(scene, m
 ])
 def test_start_not_navigable_is_invalid(scene, start, match):
     with pytest.raises(InvalidEpisode, match=match):
-        run_episode(scene, None, episode(start, A, FACING_MINUS_Z), OptimisticPlanner())
+        run_episode(scene, None, pointnav_episode("0", start, A, FACING_MINUS_Z), OptimisticPlanner())
 
 
 @pytest.mark.parametrize("goal, match", [
@@ -342,7 +330,7 @@ def test_start_not_navigable_is_invalid(scene, start, match):
 ])
 def test_unreachable_goal_is_invalid(scene, goal, match):
     with pytest.raises(InvalidEpisode, match=match):
-        run_episode(scene, None, episode(B, goal, FACING_MINUS_Z), OptimisticPlanner())
+        run_episode(scene, None, pointnav_episode("0", B, goal, FACING_MINUS_Z), OptimisticPlanner())
 
 
 def test_goal_on_another_island_is_invalid():
@@ -354,16 +342,17 @@ def test_goal_on_another_island_is_invalid():
     occupancy = np.where(navigable, FREE, OCCUPIED).astype(np.uint8)
     gt = GroundTruthMaps(grid, occupancy, np.zeros(grid.shape, np.uint8), navigable)
     fake = SimpleNamespace(gt=gt, name="islands", floor_y=0.0)
-    near = episode((0.5, 0.0, 0.5), (0.7, 0.0, 0.5), FACING_MINUS_Z)
+    near = pointnav_episode("0", (0.5, 0.0, 0.5), (0.7, 0.0, 0.5), FACING_MINUS_Z)
     setup = prepare_episode(fake, near)  # same island: fine, and d0 is the straight segment
     assert setup.d0 == pytest.approx(0.2, abs=1e-9)
     with pytest.raises(InvalidEpisode, match="not reachable"):
-        run_episode(fake, None, episode((0.5, 0.0, 0.5), (1.5, 0.0, 0.5), FACING_MINUS_Z), OptimisticPlanner())
+        run_episode(fake, None, pointnav_episode("0", (0.5, 0.0, 0.5), (1.5, 0.0, 0.5), FACING_MINUS_Z),
+                    OptimisticPlanner())
 
 
 def test_start_equal_to_goal_is_invalid(scene):
     with pytest.raises(InvalidEpisode, match="coincide"):
-        prepare_episode(scene, episode(A, A, FACING_MINUS_Z))
+        prepare_episode(scene, pointnav_episode("0", A, A, FACING_MINUS_Z))
 
 
 def test_known_map_planner_needs_ground_truth():

@@ -7,30 +7,23 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from conftest import ROOM_CENTRES, run_cli, write_poses
 from navkit.artifacts import open_artifact
-from navkit.cli.main import cli
 from navkit.stages.label import LabelOptions, label_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(runner, *args):
-    result = runner.invoke(cli, [str(a) for a in args], catch_exceptions=True)
-    assert result.exit_code == 0, (result.output, result.exception)
-
-
 @pytest.fixture(scope="module")
 def written(small_scene, tmp_path_factory):
     """Every artifact kind, written by its stage on the small scene: {kind: path}."""
-    import json
-
     out, runner = tmp_path_factory.mktemp("docs"), CliRunner()
-    (out / "poses.json").write_text(json.dumps([{"position": [1.5, 0.0, 1.5], "yaw": 0.0},
-                                                {"position": [1.5, 0.0, 1.5], "yaw": 3.14}]))
-    run(runner, "render", small_scene, "--poses", out / "poses.json", "--width", 32, "--height", 32,
-        "-o", out / "frames.zarr")
-    run(runner, "map", out / "frames.zarr", "-o", out / "maps.zarr")
-    run(runner, "frontiers", out / "maps.zarr", "-o", out / "frontiers.zarr")
+    write_poses(out / "poses.json", [{"position": ROOM_CENTRES["A"], "yaw": 0.0},
+                                     {"position": ROOM_CENTRES["A"], "yaw": 3.14}])
+    run_cli(runner, "render", small_scene, "--poses", out / "poses.json", "--width", 32, "--height", 32,
+            "-o", out / "frames.zarr")
+    run_cli(runner, "map", out / "frames.zarr", "-o", out / "maps.zarr")
+    run_cli(runner, "frontiers", out / "maps.zarr", "-o", out / "frontiers.zarr")
     label_scene(small_scene, out / "dataset.zarr", LabelOptions(trials=1, save_prob=1.0, max_steps=6, seed=0),
                 progress=False)
     return {"scene_maps": small_scene / "gt_maps.zarr", "frames": out / "frames.zarr", "maps": out / "maps.zarr",

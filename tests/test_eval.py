@@ -6,30 +6,23 @@ from dataclasses import replace
 
 import pytest
 
+from conftest import FACING_MINUS_X, FACING_PLUS_X, PNG_MAGIC, ROOM_CENTRES, pointnav_episode
 from navkit.artifacts import read_json, write_json
 from navkit.errors import NavkitError
 from navkit.stages.eval import EvalConfig, evaluate_planner, format_summary, read_rows
 
-A = [1.5, 0.0, 1.5]
-B = [4.6, 0.0, 1.5]
-FACING_MINUS_X = [0.0, 0.7071068, 0.0, 0.7071068]
-FACING_PLUS_X = [0.0, -0.7071068, 0.0, 0.7071068]
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def episode(episode_id, start, goal, rotation, scene_id="small"):
-    return {"episode_id": episode_id, "scene_id": scene_id, "start_position": start, "start_rotation": rotation,
-            "goals": [{"position": goal, "radius": 0.2}], "info": {}, "shortest_paths": None, "start_room": None}
+A = ROOM_CENTRES["A"]
+B = ROOM_CENTRES["B"]
 
 
 def episodes():
-    malformed = episode("4", A, B, FACING_PLUS_X)
+    malformed = pointnav_episode("4", A, B, FACING_PLUS_X)
     del malformed["goals"]
     return [
-        episode("0", B, A, FACING_MINUS_X),  # straight through the door, 12 steps
-        episode("1", A, B, FACING_PLUS_X),
-        episode("2", A, B, FACING_PLUS_X, scene_id="no_such_scene"),
-        episode("3", [3.05, 0.0, 0.5], B, FACING_PLUS_X),  # starts inside the A-B wall
+        pointnav_episode("0", B, A, FACING_MINUS_X),  # straight through the door, 12 steps
+        pointnav_episode("1", A, B, FACING_PLUS_X),
+        pointnav_episode("2", A, B, FACING_PLUS_X, scene_id="no_such_scene"),
+        pointnav_episode("3", [3.05, 0.0, 0.5], B, FACING_PLUS_X),  # starts inside the A-B wall
         malformed,
     ]
 

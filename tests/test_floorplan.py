@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
+from conftest import cli_error
 from navkit.cli.main import main
 from navkit.episode_sampling import sample_scene_episodes
 from navkit.errors import NavkitError
@@ -331,17 +332,6 @@ def test_cli_suite_writes_scenes_and_split_lists(tmp_path):
 # --------------------------------------------------------------------------- bad input
 
 
-def user_error(capsys, *args):
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    captured = capsys.readouterr()
-    lines = [line for line in captured.err.splitlines() if line.strip()]
-    assert code == 1, captured
-    assert len(lines) == 1 and lines[0].startswith("navkit: error: "), captured.err
-    assert "Traceback" not in captured.err + captured.out
-    return lines[0]
-
-
 def _bad_plans(folder):
     image, labels = hand_plan()
     bad = {}
@@ -370,22 +360,22 @@ def _bad_plans(folder):
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, case, words):
     bad = _bad_plans(tmp_path / "plans")
     out = tmp_path / "out"
-    line = user_error(capsys, "scene", "import-floorplan", bad[case], "-o", out)
+    line = cli_error(capsys, "scene", "import-floorplan", bad[case], "-o", out)
     for word in words:
         assert word in line, line
     assert not out.exists()
     # in a suite, one bad plan among good ones leaves nothing either
     good = write_hand_plan(tmp_path / "good", "g-0")
-    user_error(capsys, "scene", "import-floorplan", good, bad[case], "-o", out)
+    cli_error(capsys, "scene", "import-floorplan", good, bad[case], "-o", out)
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["good", "plans"]
 
 
 def test_wall_height_below_the_doors_and_existing_output_are_refused(tmp_path, capsys):
     plan = write_hand_plan(tmp_path)
-    line = user_error(capsys, "scene", "import-floorplan", plan, "--wall-height", "1.8", "-o", tmp_path / "x")
+    line = cli_error(capsys, "scene", "import-floorplan", plan, "--wall-height", "1.8", "-o", tmp_path / "x")
     assert "wall height" in line and not (tmp_path / "x").exists()
     (tmp_path / "taken").mkdir()
-    assert "--overwrite" in user_error(capsys, "scene", "import-floorplan", plan, "-o", tmp_path / "taken")
+    assert "--overwrite" in cli_error(capsys, "scene", "import-floorplan", plan, "-o", tmp_path / "taken")
     with pytest.raises(NavkitError, match="no free cells"):
         import_floorplan(write_plan(tmp_path / "solid", "s", np.zeros((4, 4), np.uint8)), tmp_path / "s")
 
@@ -413,7 +403,7 @@ def test_without_labels_every_occupied_cell_is_wall(tmp_path, capsys):
 
     kinds = cell_kinds(plan)
     np.testing.assert_array_equal(kinds == WALL_CELL, image == 0)
-    line = user_error(capsys, "scene", "import-floorplan", tmp_path / "bare.yaml", "--label-names",
+    line = cli_error(capsys, "scene", "import-floorplan", tmp_path / "bare.yaml", "--label-names",
                       tmp_path / "none.json", "-o", tmp_path / "out")
     assert "label" in line and not (tmp_path / "out").exists()
 

@@ -17,7 +17,6 @@ from navkit import semantics
 from navkit.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
-A = [1.5, 0.0, 1.5]
 
 
 @pytest.fixture
@@ -36,15 +35,9 @@ def figures(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def artifacts(small_scene, tmp_path_factory):
-    out = tmp_path_factory.mktemp("show")
-    poses = out / "poses.json"
-    poses.write_text(json.dumps([{"position": A, "yaw": yaw} for yaw in (0.0, np.pi / 2, np.pi, -np.pi / 2)]))
-    assert main(["render", str(small_scene), "--poses", str(poses), "--width", "64", "--height", "64",
-                 "-o", str(out / "frames.zarr")]) == 0
-    assert main(["map", str(out / "frames.zarr"), "-o", str(out / "maps.zarr")]) == 0
-    assert main(["frontiers", str(out / "maps.zarr"), "-o", str(out / "frontiers.zarr")]) == 0
-    return out
+def artifacts(room_a_views):
+    """frames.zarr, maps.zarr and frontiers.zarr of four views from the middle of room A."""
+    return room_a_views
 
 
 def texts_of(ax):
