@@ -224,3 +224,25 @@ def test_the_closed_loop_runs_the_scene_robot(wide_scene, monkeypatch):
                 OptimisticPlanner(), LoopOptions(max_steps=2, turn_angle_deg=10.0), on_step=on_step)
     assert seen["agent"].turn_angle == pytest.approx(np.deg2rad(10.0))
     assert built[0].turn_angle == pytest.approx(np.deg2rad(10.0)) and built[0].recovery_turns == 9
+
+
+def test_maps_carry_the_scene_robot_to_frontiers_and_plan(wide_scene, tmp_path):
+    """A map built from the scene's frames records its robot; the frontiers stage then inflates
+    by 0.25 m on 10 cm cells (3 cells), not Habitat's 2, unless told otherwise."""
+    from navkit.artifacts import open_artifact
+    from navkit.geometry import CameraIntrinsics
+    from navkit.stages.frontiers import compute_frontiers
+    from navkit.stages.map import build_maps, load_map
+    from navkit.stages.render import render_poses
+
+    positions = np.array([[1.5, 0.0, 1.5]] * 4)
+    rotations = np.stack([yaw_to_quat(a) for a in (0.0, np.pi / 2, np.pi, -np.pi / 2)])
+    render_poses(wide_scene, positions, rotations, tmp_path / "frames.zarr", intrinsics=CameraIntrinsics(32, 32),
+                 progress=False)
+    build_maps(tmp_path / "frames.zarr", tmp_path / "maps.zarr", scene=wide_scene, progress=False)
+    state, _ = load_map(tmp_path / "maps.zarr")
+    assert state.agent == wide_scene.agent_spec and state.agent.radius == 0.25
+    compute_frontiers(tmp_path / "maps.zarr", tmp_path / "f.zarr", robot=(1.5, 1.5))
+    compute_frontiers(tmp_path / "maps.zarr", tmp_path / "g.zarr", robot=(1.5, 1.5), inflation_cells=1)
+    with open_artifact(tmp_path / "f.zarr", "frontiers") as f, open_artifact(tmp_path / "g.zarr", "frontiers") as g:
+        assert (f.attrs["params"]["inflation_cells"], g.attrs["params"]["inflation_cells"]) == (3, 1)

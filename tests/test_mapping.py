@@ -14,7 +14,7 @@ from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec
 from navkit.mapping import Mapper, OracleMapper, topmost_categories
 from navkit.raycast import Renderer
-from navkit.scene.mesh import GroundTruthMaps, SceneMesh
+from navkit.scene.mesh import GroundTruthMaps
 from navkit.semantics import FLOOR, WALL
 from meshes import box_room_quads, quads_mesh
 

@@ -6,7 +6,6 @@ import pytest
 from navkit.errors import NavkitError
 from navkit.geometry import CameraIntrinsics, yaw_to_quat
 from navkit.raycast import AMBIENT, LIGHT_DIRECTION, Renderer
-from navkit.scene.mesh import SceneMesh
 from navkit.semantics import CEILING, FLOOR, VOID, WALL
 from meshes import box_room_quads, quads_mesh
 

@@ -5,9 +5,10 @@
 - ``output_opt``: the output path, ``-o/--output``, same commands.
 - ``workers_opt``: commands that fan out over processes (eval, label, train).
 - ``seed_opt``: commands that sample (scene generate, episodes, label, train).
-- ``check_model``: the callback of every option or argument naming a model checkpoint
-  (eval, plan, label ``--model``; train ``--init``; calibrate MODEL), so a file that is not
-  one is refused while the arguments are parsed, before any output exists.
+- ``check_model``: the callback of eval's and plan's ``--model``, so a file that is not a
+  checkpoint is refused while the arguments are parsed, before any output exists (label,
+  train and calibrate check theirs in the stage, before they write anything).
+- ``run_stage``: how a command makes its one library call.
 """
 
 import click
@@ -70,7 +71,7 @@ def run_stage(function, /, *args, **kwargs):
     from navkit.errors import BadArgument, NavkitError
 
     ctx = click.get_current_context()
-    names = {p.name: (max(p.opts, key=len) if isinstance(p, click.Option) else p.human_readable_name)
+    names = {p.name: (p.opts[0] if isinstance(p, click.Option) else p.human_readable_name)
              for p in ctx.command.params}
     try:
         return function(*args, **kwargs)

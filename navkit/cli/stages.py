@@ -99,7 +99,6 @@ def show_command(path, index, frontiers, step, output, overwrite):
       navkit show scenes/apt0 -o apt0.png
       navkit show maps.zarr --frontiers frontiers.zarr -o map.png
     """
-    from navkit.cli.options import run_stage
     from navkit.stages.show import show
 
     run_stage(show, path, output, index=index, frontiers=frontiers, step=step, overwrite=overwrite)

@@ -7,7 +7,6 @@ import numpy as np
 
 from navkit.artifacts import check_output, describe_input, write_artifact
 from navkit.errors import NavkitError
-from navkit.geometry import AGENT
 from navkit.grid import GridSpec
 from navkit.stages.map import load_map, robot_cell_on_map
 
@@ -33,7 +32,7 @@ def compute_frontiers(maps_path, out, *, robot=None, min_size=1, inflation_cells
     """Extract the frontiers of one step of a maps artifact and write a frontiers artifact.
 
     ``robot`` is the robot's position x, z (default: the last pose in the maps);
-    ``inflation_cells`` None: the agent's radius in cells of the map's grid (2 on 5 cm cells)."""
+    ``inflation_cells`` None: the map's robot's radius in cells of its grid (2 on 5 cm cells)."""
     from navkit.frontiers import extract_frontiers
 
     check_output(out, overwrite)
@@ -45,7 +44,7 @@ def compute_frontiers(maps_path, out, *, robot=None, min_size=1, inflation_cells
         robot_xz = (attrs["last_pose"][0], attrs["last_pose"][2])
     cell = robot_cell_on_map(state, robot_xz, argument="robot")
     if inflation_cells is None:
-        inflation_cells = AGENT.inflation_cells(state.grid.resolution)
+        inflation_cells = state.agent.inflation_cells(state.grid.resolution)
     frontier_set = extract_frontiers(state.occupancy, robot_cell=cell, inflation_cells=inflation_cells,
                                      min_size=min_size)
     write_frontiers(out, frontier_set, state.grid, robot_xz=robot_xz,

@@ -22,6 +22,9 @@ class MapState:
     occupancy: np.ndarray
     semantic: np.ndarray
     observed: np.ndarray
+    #: The robot the map was built for (its scene's; the defaults for maps without a scene), which
+    #: the frontiers and plan stages inflate obstacles by.
+    agent: AgentSpec = AgentSpec()
 
 
 def grid_for_frames(positions, *, scene=None, max_depth=MAX_DEPTH, resolution=RESOLUTION) -> GridSpec:
@@ -102,7 +105,8 @@ def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, o
     inputs = [describe_input(frames_path)]
     if scene is not None:
         inputs.append(describe_input(Path(scene.path) / "scene.json"))
-    params = {"oracle": bool(oracle), "every_step": bool(every_step), "scene": str(scene.path) if scene else None}
+    params = {"oracle": bool(oracle), "every_step": bool(every_step), "scene": str(scene.path) if scene else None,
+              "agent": spec.to_dict()}
     with write_artifact(out, "maps", params=params, inputs=inputs, overwrite=overwrite) as artifact:
         r, c = grid.shape
         if every_step:
@@ -138,7 +142,8 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
     if occupancy.shape != grid.shape:
         raise NavkitError(f"{path}: occupancy {occupancy.shape} does not match its grid {grid.shape}; regenerate it")
     attrs["last_pose"] = pose[step].tolist() if len(pose) else None
-    return MapState(grid, occupancy, semantic, observed.astype(bool)), attrs
+    agent = AgentSpec.from_dict(attrs.get("params", {}).get("agent"))  # maps written before it: defaults
+    return MapState(grid, occupancy, semantic, observed.astype(bool), agent), attrs
 
 
 def robot_cell_on_map(state: MapState, robot_xz, *, argument="robot") -> tuple[int, int]:

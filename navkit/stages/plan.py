@@ -46,6 +46,7 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
     goal_on_map(state, goal)
     network, _ = load_checkpoint(model)
     planner = LSPPlanner(network)
+    planner.reset(agent=state.agent)  # inflate by the map's robot, as eval does by the scene's
     position = np.array([robot[0], attrs.get("floor_y", 0.0), robot[1]])
     context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal))
     result = planner.estimate(context, report=True)
