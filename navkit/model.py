@@ -34,7 +34,7 @@ from torch.nn import functional as F
 from navkit import __version__
 from navkit.artifacts import atomic_path
 from navkit.calibration import Calibration
-from navkit.errors import NavkitError
+from navkit.errors import BadArgument, NavkitError
 from navkit.grid import RESOLUTION
 from navkit.model_inputs import GOAL_CHANNELS, INPUT_CHANNELS
 from navkit.semantics import NUM_CLASSES
@@ -261,11 +261,26 @@ def inference_model(model: FrontierUNet) -> FrontierUNet:
     return fused
 
 
-def select_device(preferred: str | None = None) -> torch.device:
-    """``preferred`` if given, else CUDA when available, else the CPU."""
-    if preferred:
-        return torch.device(preferred)
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+def select_device(preferred=None) -> torch.device:
+    """``preferred`` (a torch device or its name: ``cpu``, ``cuda``, ``cuda:1``) if given and not
+    ``auto``, else CUDA when available, else the CPU. A CUDA device this machine lacks is refused.
+
+    >>> select_device("cpu"), select_device("auto").type in ("cpu", "cuda")
+    (device(type='cpu'), True)
+    """
+    if preferred is None or (isinstance(preferred, str) and preferred == "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(preferred)
+    except (RuntimeError, TypeError):
+        raise BadArgument(f"{{device}} {preferred!r} is not a torch device; use auto, cpu, cuda or cuda:N",
+                          "device", options=["device"]) from None
+    if device.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if (device.index or 0) >= count:
+            raise BadArgument(f"{{device}} {preferred} is not available here (torch sees {count} CUDA "
+                              f"GPU{'s' if count != 1 else ''}); use {{device}} auto or cpu", "device", options=["device"])
+    return device
 
 
 

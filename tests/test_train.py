@@ -553,3 +553,25 @@ def test_training_with_symmetries_calibrates_on_the_averaged_predictions(tmp_pat
     assert four["symmetries"] == 4 and load_checkpoint(tmp_path / "four.pt", device="cpu")[0].symmetries == 4
     with pytest.raises(NavkitError, match="symmetries must be one of"):
         train([train_data], out=tmp_path / "x.pt", epochs=1, config=TINY, progress=False, symmetries=2)
+
+
+def test_train_device_is_chosen_checked_and_recorded(tmp_path, capsys):
+    """--device picks the torch device (auto: CUDA when torch sees it); one this machine lacks, or
+    a name that is no device, is a usage error before anything is written."""
+    from navkit.cli.main import main
+
+    data = tiny_dataset(tmp_path / "d.zarr", 4)
+    out = tmp_path / "m.pt"
+    train([data], out=out, epochs=1, config=TINY, progress=False, device="cpu")
+    _, checkpoint = load_checkpoint(out)
+    assert checkpoint["training"]["device"] == "cpu"
+    for bad, says in (("cuda:99", "is not available here"), ("banana", "is not a torch device")):
+        capsys.readouterr()
+        assert main(["train", str(data), "--device", bad, "-o", str(tmp_path / "x.pt")]) == 2
+        err = capsys.readouterr().err
+        assert "Invalid value for '--device'" in err and says in err
+        assert not (tmp_path / "x.pt").exists()
+    auto = train([data], out=tmp_path / "a.pt", epochs=1, config=TINY, progress=False, device="auto")
+    assert auto is not None
+    _, checkpoint = load_checkpoint(tmp_path / "a.pt")
+    assert checkpoint["training"]["device"] == ("cuda" if torch.cuda.is_available() else "cpu")

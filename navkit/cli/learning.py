@@ -65,10 +65,12 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 @click.option("--symmetries", type=click.Choice(["1", "4", "8"]), default="1", show_default=True,
               help="Grid symmetries (rotations / reflections) the model averages each prediction over, "
                    "saved with it (8: 8 forward passes a step); the calibration is fitted on the averaged predictions.")
+@click.option("--device", default="auto", show_default=True, metavar="DEVICE",
+              help="Torch device to train on: auto (a CUDA GPU when torch sees one, else the CPU), cpu, cuda or cuda:N.")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
 def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment,
-                  skip_no_success, symmetries, output, overwrite):
+                  skip_no_success, symmetries, device, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -83,7 +85,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     metrics = run_stage(train, list(datasets), out=output, val=list(val) or None, epochs=epochs,
                         batch_size=batch_size, lr=lr, workers=workers, resume=resume, seed=seed, overwrite=overwrite,
                         augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries),
-                        threads=threads)
+                        threads=threads, device=device)
     click.echo(f"wrote {output}")
     if (metrics or {}).get("skipped_no_success") is not None:
         click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")

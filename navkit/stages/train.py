@@ -220,7 +220,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
-                "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries)}
+                "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries), "device": str(device)}
     if init is not None:
         training["init"] = describe_input(init)
     elif previous is not None and (previous.get("training") or {}).get("init"):
