@@ -139,7 +139,9 @@ class FieldMarcher:
             if speed.shape != traversable.shape:
                 raise NavkitError(f"speed has shape {speed.shape} but the grid is {traversable.shape}")
             if self.box is not None:
-                local_speed = speed[self.box]
+                # A copy, not a view: skfmm.travel_time reads the speed buffer as if C-contiguous,
+                # so a crop of a larger grid gave travel times of the wrong cells' speeds.
+                local_speed = np.ascontiguousarray(speed[self.box])
                 if not np.all(local_speed[self.free] > 0):
                     raise NavkitError("speed must be positive on every traversable cell; clip it above 0")
                 self.speed = np.ma.MaskedArray(local_speed, mask=self.blocked)

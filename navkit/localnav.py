@@ -203,6 +203,7 @@ class LocalPlanner:
         self._last_action = None
         self._dodge = None
         self._collided_since_last = False
+        self._map_changed = False
         self._target_key = None
         self._best = np.inf
         self._previous = np.inf
@@ -251,8 +252,8 @@ class LocalPlanner:
             Plan through unknown cells too (optimistic exploration).
         static_map : bool
             The map does not change from call to call (the known-map planner's ground truth):
-            on a large map the whole map's field to the target is then marched once and
-            planned on exactly, rather than through the guide.
+            the whole map's field to the target is then marched once and planned on exactly,
+            rather than on a window around robot and target (or, on a large map, through the guide).
         """
         occupancy = np.asarray(occupancy)
         if occupancy.shape != grid.shape:
@@ -285,7 +286,7 @@ class LocalPlanner:
         if self._recovery:
             return self._emit(self._recovery.pop(0), _Plan(status="recovery"))
 
-        self._refresh_cache(occupancy, grid, target, unknown_is_free)
+        self._map_changed = self._refresh_cache(occupancy, grid, target, unknown_is_free)
         plan = self._plan(grid, robot, robot_xz, target, target_xz, static_map=static_map)
         if plan.status == "path":
             aim = plan.aim_xz
@@ -359,8 +360,9 @@ class LocalPlanner:
     def _stuck(self, distance: float) -> bool:
         """Update progress bookkeeping with this call's field distance; True when stuck."""
         if np.isfinite(distance):
-            if distance > self._previous + 0.5:
-                # The map changed and the path with it: measure progress afresh.
+            if distance > self._previous + 0.5 and self._map_changed:
+                # The map changed and the path with it: measure progress afresh (a jump on an
+                # unchanged map is the robot's own doing, say stepping into a pocket: no excuse).
                 self._best, self._since_progress = distance, 0
             elif distance < self._best - self.progress:
                 self._best, self._since_progress = distance, 0
@@ -374,11 +376,12 @@ class LocalPlanner:
 
     # ------------------------------------------------------------------ planning
 
-    def _refresh_cache(self, occupancy, grid, target, unknown_is_free):
+    def _refresh_cache(self, occupancy, grid, target, unknown_is_free) -> bool:
+        """Drop the fields when the map, the collision memory or the target changed; True then."""
         key = (grid, target, bool(unknown_is_free), len(self._collision_xz))
         if (self._cache_key is not None and self._cache_key[0] == key
                 and np.array_equal(self._cache_key[1], occupancy)):
-            return
+            return False
         self._cache_key = (key, occupancy.copy())
         self._fields = {}
         self._inflated = {}
@@ -389,6 +392,7 @@ class LocalPlanner:
         if unknown_is_free:
             base = base | (occupancy == UNKNOWN)
         self._base = base & ~self._obstacles
+        return True
 
     def _speed(self, window) -> np.ndarray:
         """Relative speed per cell of ``window``: min_speed at the body's edge, 1 past the clearance."""
@@ -492,12 +496,14 @@ class LocalPlanner:
     def _plan(self, grid, robot, robot_xz, target, target_xz, *, static_map=False) -> _Plan:
         window = self._window(grid, robot, target)
         full = (0, grid.rows, 0, grid.cols)
-        if not self.guide_cells or grid.rows * grid.cols <= self.guide_cells:
-            return self._ladder(grid, robot, robot_xz, target, target_xz, window, full)
         if static_map:
             # A map that never changes: the whole map's fields are marched once (kept while the
-            # map and target stay) and give the exact shortest way at every step.
+            # map and target stay) and give the exact shortest way at every step. A window's
+            # field would not: where one window holds a longer way round and the next step's
+            # holds none, the two plans point back at each other and the robot shuttles.
             return self._ladder(grid, robot, robot_xz, target, target_xz, full, full)
+        if not self.guide_cells or grid.rows * grid.cols <= self.guide_cells:
+            return self._ladder(grid, robot, robot_xz, target, target_xz, window, full)
         # A large map: a large window is not marched, nor the whole map while the guide's
         # window holds a path (_guide); the order of the ladder is kept.
         small = (window[1] - window[0]) * (window[3] - window[2]) <= self.guide_window_cells

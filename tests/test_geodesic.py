@@ -180,3 +180,20 @@ def test_a_bad_speed_is_refused_even_with_nothing_to_march():
         distance_field(free, np.zeros((0, 2), int), resolution=1.0, speed=np.zeros((6, 6)))
     with pytest.raises(NavkitError, match="shape"):
         distance_field(free, np.array([(0, 0)]), resolution=1.0, speed=np.ones((5, 6)))
+
+
+def test_travel_time_on_a_crop_reads_the_crops_own_speeds():
+    """A uniform speed of 0.5 on the traversable cells doubles every distance, whatever the
+    speed is on the cells around them: the marcher crops to the traversable cells' box, and
+    skfmm must see that crop's speeds (it read a view of the whole grid as if contiguous, and
+    so took other cells' speeds: travel times off by metres on real floors)."""
+    traversable = np.zeros((12, 14), bool)
+    traversable[2:10, 3:12] = True
+    traversable[5, 5:9] = False  # an obstacle inside, so the field is not a plain cone
+    speed = np.full((12, 14), 1.0)
+    speed[traversable] = 0.5
+    sources = np.array([[2, 3]])
+    timed = distance_field(traversable, sources, resolution=0.1, speed=speed)
+    plain = distance_field(traversable, sources, resolution=0.1)
+    assert np.isfinite(timed[traversable]).all()
+    np.testing.assert_allclose(timed[traversable], 2.0 * plain[traversable], rtol=1e-9)

@@ -449,3 +449,39 @@ def test_guide_off_plans_as_before_on_a_large_map():
     assert "guide" not in guided.last_plan.extra
     assert np.array_equal(plain.last_plan.path, guided.last_plan.path)
     assert plain.last_plan.distance == guided.last_plan.distance
+
+
+def test_a_static_map_is_planned_on_the_whole_map():
+    """The known-map planner's map never changes: its field is the whole map's, marched once,
+    never a window's (a window holding only a longer way round, and the next step's window
+    none, sent a robot on a real floor back and forth for 500 steps)."""
+    occupancy = np.full((120, 90), F, np.uint8)
+    occupancy[:, 45] = O
+    occupancy[100:108, 45] = F  # the one door, outside the window around robot and target
+    grid = GridSpec(0.0, 0.0, RES, *occupancy.shape)
+    robot, target = grid.cell_centre(40, 20), grid.cell_centre(40, 70)
+    static = LocalPlanner()
+    static.act(occupancy, grid, [robot[0], 0.0, robot[1]], 0.0, target, static_map=True)
+    changing = LocalPlanner()
+    changing.act(occupancy, grid, [robot[0], 0.0, robot[1]], 0.0, target)
+    assert static.last_plan.window == (0, 120, 0, 90)
+    assert changing.last_plan.window == (0, 120, 0, 90)  # its window has no way: the whole map
+    occupancy[30:38, 45] = F  # a second door, inside the window
+    static.reset(), changing.reset()
+    static.act(occupancy, grid, [robot[0], 0.0, robot[1]], 0.0, target, static_map=True)
+    changing.act(occupancy, grid, [robot[0], 0.0, robot[1]], 0.0, target)
+    assert static.last_plan.window == (0, 120, 0, 90)
+    assert changing.last_plan.window != (0, 120, 0, 90)
+    assert static.last_plan.distance == pytest.approx(changing.last_plan.distance, abs=1e-9)
+
+
+def test_a_jump_on_an_unchanged_map_does_not_excuse_a_lack_of_progress():
+    """Distances that jump by metres while the map stays the same (the robot shuttling between
+    two plans) still count as no progress, so the recovery starts after ``stuck_steps``."""
+    planner = LocalPlanner(stuck_steps=10)
+    planner._map_changed = False
+    stuck = [planner._stuck(d) for d in [14.9, 19.9] * 10]
+    assert not any(stuck[:10]) and stuck[10]
+    planner = LocalPlanner(stuck_steps=10)
+    planner._map_changed = True  # a map that changes: a longer way is news, counted afresh
+    assert not any(planner._stuck(d) for d in [14.9, 19.9] * 10)
