@@ -203,7 +203,6 @@ class LocalPlanner:
         self._last_action = None
         self._dodge = None
         self._collided_since_last = False
-        self._map_changed = False
         self._target_key = None
         self._best = np.inf
         self._previous = np.inf
@@ -286,7 +285,7 @@ class LocalPlanner:
         if self._recovery:
             return self._emit(self._recovery.pop(0), _Plan(status="recovery"))
 
-        self._map_changed = self._refresh_cache(occupancy, grid, target, unknown_is_free)
+        map_changed = self._refresh_cache(occupancy, grid, target, unknown_is_free)
         plan = self._plan(grid, robot, robot_xz, target, target_xz, static_map=static_map)
         if plan.status == "path":
             aim = plan.aim_xz
@@ -294,7 +293,7 @@ class LocalPlanner:
             aim = target_xz  # no path known: head straight for it and let collisions teach us
             plan.aim_xz = aim
 
-        if self._stuck(plan.distance):
+        if self._stuck(plan.distance, map_changed=map_changed):
             side = TURN_LEFT if self._recoveries % 2 == 0 else TURN_RIGHT
             self._recoveries += 1
             self._recovery = [side] * self.recovery_turns + [MOVE_FORWARD] * self.recovery_forward
@@ -357,10 +356,11 @@ class LocalPlanner:
         self.last_plan = plan
         return action
 
-    def _stuck(self, distance: float) -> bool:
-        """Update progress bookkeeping with this call's field distance; True when stuck."""
+    def _stuck(self, distance: float, *, map_changed: bool) -> bool:
+        """Update progress bookkeeping with this call's field distance (``map_changed``: the
+        map, collisions or target changed since the last call); True when stuck."""
         if np.isfinite(distance):
-            if distance > self._previous + 0.5 and self._map_changed:
+            if distance > self._previous + 0.5 and map_changed:
                 # The map changed and the path with it: measure progress afresh (a jump on an
                 # unchanged map is the robot's own doing, say stepping into a pocket: no excuse).
                 self._best, self._since_progress = distance, 0

@@ -479,9 +479,7 @@ def test_a_jump_on_an_unchanged_map_does_not_excuse_a_lack_of_progress():
     """Distances that jump by metres while the map stays the same (the robot shuttling between
     two plans) still count as no progress, so the recovery starts after ``stuck_steps``."""
     planner = LocalPlanner(stuck_steps=10)
-    planner._map_changed = False
-    stuck = [planner._stuck(d) for d in [14.9, 19.9] * 10]
+    stuck = [planner._stuck(d, map_changed=False) for d in [14.9, 19.9] * 10]
     assert not any(stuck[:10]) and stuck[10]
-    planner = LocalPlanner(stuck_steps=10)
-    planner._map_changed = True  # a map that changes: a longer way is news, counted afresh
-    assert not any(planner._stuck(d) for d in [14.9, 19.9] * 10)
+    planner = LocalPlanner(stuck_steps=10)  # a map that changes: a longer way is news, counted afresh
+    assert not any(planner._stuck(d, map_changed=True) for d in [14.9, 19.9] * 10)

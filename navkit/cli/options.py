@@ -25,13 +25,13 @@ def check_model(ctx, param, value):
     if value is None:
         return value
     from navkit.errors import NavkitError
-    from navkit.model import load_checkpoint
+    from navkit.model import require_checkpoint
 
-    try:
-        load_checkpoint(value, device="cpu")
-    except NavkitError as exc:  # a file of the wrong content, like an artifact of the wrong kind: exit 1
-        name = param.opts[0] if isinstance(param, click.Option) else param.human_readable_name
-        raise NavkitError(f"{name} {exc.render(cli=True)}") from None
+    try:  # a file of the wrong content, like an artifact of the wrong kind: exit 1
+        require_checkpoint(value, param.name, device="cpu")
+    except NavkitError as exc:
+        exc.cli_names = {param.name: param.opts[0] if isinstance(param, click.Option) else param.human_readable_name}
+        raise
     return value
 
 
@@ -68,7 +68,7 @@ def run_stage(function, /, *args, **kwargs):
     (exit 2); any other :class:`~navkit.errors.NavkitError` goes on, knowing the command's
     option names, so the CLI prints ``--true`` where the library's parameter is ``truth``.
     """
-    from navkit.errors import BadArgument, NavkitError
+    from navkit.errors import BadArgument, NavkitError, option_name
 
     ctx = click.get_current_context()
     names = {p.name: (p.opts[0] if isinstance(p, click.Option) else p.human_readable_name)
@@ -77,15 +77,10 @@ def run_stage(function, /, *args, **kwargs):
         return function(*args, **kwargs)
     except BadArgument as exc:
         exc.cli_names = names
-        hint = names.get(exc.argument, option_name_of(exc.argument))
+        hint = names.get(exc.argument, option_name(exc.argument))
         raise click.BadParameter(exc.render(cli=True), ctx=ctx,
                                  param_hint=hint if not hint.startswith("-") else f"'{hint}'") from None
     except NavkitError as exc:
         exc.cli_names = names
         raise
 
-
-def option_name_of(parameter: str) -> str:
-    from navkit.errors import option_name
-
-    return option_name(parameter)

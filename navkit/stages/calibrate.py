@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import atomic_path
+from navkit.artifacts import atomic_path, check_output
 from navkit.calibration import calibrate
 from navkit.dataset import FrontierDataset
 from navkit.errors import NavkitError
@@ -28,8 +28,8 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     ``skip_no_success`` and ``symmetries``."""
     path = Path(model)
     network, _ = require_checkpoint(path, "model", device=device)
-    if out is not None and Path(out).exists() and not overwrite:
-        raise NavkitError(f"{out} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
+    if out is not None:
+        check_output(out, overwrite)
     out = Path(out) if out is not None else path
     val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
     if not val_paths:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from navkit.artifacts import check_output
 from navkit.errors import BadArgument, NavkitError
 from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
@@ -158,11 +159,6 @@ def _kept_scene(path: Path, style: str, seed: int) -> bool:
 # --------------------------------------------------------------------------- import
 
 
-def _refuse_existing(out, overwrite: bool) -> None:
-    if Path(out).exists() and not overwrite:
-        raise NavkitError(f"{out} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
-
-
 def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = False) -> Path:
     """Convert a Habitat MP3D scan folder into a navkit scene directory at ``out``.
 
@@ -186,7 +182,7 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
     from navkit.scene.mp3d import mp3d_scene, scan_files
 
     scan_files(scan_dir)
-    _refuse_existing(out, overwrite)  # fail before the (long) import rather than at the final rename
+    check_output(out, overwrite)  # fail before the (long) import rather than at the final rename
     mesh, meta, gt = mp3d_scene(scan_dir, level=level)
     return save_scene(out, mesh, meta, gt, overwrite=overwrite)
 
@@ -239,7 +235,7 @@ def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_heig
     """
     from navkit.scene.floorplan import floorplan_scene, read_floorplan
 
-    _refuse_existing(out, overwrite)
+    check_output(out, overwrite)
     plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
     mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
                                      source_note=source_note)
@@ -286,7 +282,7 @@ def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_na
         raise NavkitError(f"several plans are named {duplicate[0]!r}; scene names come from the YAML file names, "
                           "so rename one")
     out_dir = Path(out_dir)
-    _refuse_existing(out_dir, overwrite)
+    check_output(out_dir, overwrite)
     plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
     lists = split_by_building(stems, split, seed=seed)
     seconds = {}
