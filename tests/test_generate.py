@@ -476,3 +476,38 @@ def test_validate_checks_the_footprint_per_style(large_scenes):
     mesh, meta, gt, _ = large_scenes["campus", 8]
     assert validate_scene(mesh, gt, meta) == []
     assert any("outside 15-125 m" in p for p in validate_scene(mesh, gt, {**meta, "size": [130.0, 40.0]}))
+
+
+def footprint_shape(meta, cell=0.25):
+    """"U", "T" or "L" from the rooms alone: a line across the footprint that crosses two
+    separate runs of rooms (the two wings) makes a U; otherwise the parts of the bounding box
+    no room covers are one notch (L) or two (T, one either side of the wing)."""
+    b = np.array([r["bounds"] for r in meta["rooms"]]) + [-0.2, -0.2, 0.2, 0.2]  # close the wall gaps
+    lo = b[:, :2].min(axis=0)
+    covered = np.zeros(np.round((b[:, 2:].max(axis=0) - lo) / cell).astype(int), bool)
+    for x0, z0, x1, z1 in b:
+        i0, j0 = np.round((np.array([x0, z0]) - lo) / cell).astype(int)
+        i1, j1 = np.round((np.array([x1, z1]) - lo) / cell).astype(int)
+        covered[i0:i1, j0:j1] = True
+    # Runs of rooms along every row and column: starts of a covered stretch.
+    runs = max((np.diff(covered.astype(int), axis=axis, prepend=0) == 1).sum(axis=axis).max() for axis in (0, 1))
+    if runs >= 2:
+        return "U"
+    labels, n = ndimage.label(~covered)
+    notches = sum((labels == k).sum() * cell ** 2 >= 4.0 for k in range(1, n + 1))
+    return {1: "L", 2: "T"}.get(int(notches), f"other ({notches} notches)")
+
+
+def test_home_footprints_come_in_their_proportions():
+    """L, T and U footprints, read from the rooms, come about as often as SHAPES draws them
+    (a U's two wings rarely fitted the area limit when every draw was a fresh shape)."""
+    from navkit.scene.generate_home import SHAPES
+
+    seeds = range(60)
+    shapes = [footprint_shape(first_layout("home", seed)[1]) for seed in seeds]
+    counts = {shape: shapes.count(shape) for shape in set(shapes)}
+    assert set(counts) == set(SHAPES), counts
+    for shape, p in SHAPES.items():
+        # Binomial(60, p): 3 standard deviations either side (the old draw gave 7 U in 60 for p = 0.35).
+        sd = (len(seeds) * p * (1 - p)) ** 0.5
+        assert abs(counts[shape] - len(seeds) * p) <= 3 * sd, counts

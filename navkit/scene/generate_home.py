@@ -10,7 +10,11 @@ before :func:`navkit.scene.generate._transform` turns and mirrors it):
   the hall is no wider than a wing's corridor it runs through to the front as an entry hall;
 - each wing is a corridor leaving the hall, lined by bedrooms, bathrooms and closets and
   maybe closed by a room across its end: a dead-end branch. One wing at an end of the bar
-  makes an L, one in the middle a T, one at each end a U (with a courtyard between).
+  makes an L, one in the middle a T, one at each end a U (with a courtyard between). A U's
+  wings may have rooms on their outer side only, so that two wings fit the area limit; the
+  shape is drawn first (:data:`SHAPES`) and kept while sizes are redrawn, so homes come in
+  those proportions (before, a U was redrawn as a fresh shape whenever it did not fit, and
+  only about one home in eight was a U).
 
 Bedrooms, bathrooms and closets have one door. The room graph is a tree plus at most one
 loop: an open-plan kitchen (no wall between it and the living room) that keeps its own door
@@ -44,22 +48,30 @@ _PUBLIC = ("living_room", "kitchen", "dining", "office", "utility")
 _HALL = 0  # the hallways' wall group: a hall and its wings' corridors open into each other
 _WING_ROOMS = [("bedroom", 2.9, 4.2, 0.55), ("bathroom", 1.9, 2.6, 0.25), ("closet", 1.3, 1.8, 0.2)]
 _FRONT_ROOMS = [("big", 3.8, 6.0, 0.5), ("mid", 2.6, 3.8, 0.3), ("small", 1.4, 2.2, 0.2)]
+#: Footprint shapes and how often each is drawn.
+SHAPES = {"L": 0.3, "T": 0.2, "U": 0.5}
+#: Length of a wing's corridor (m).
+WING_LENGTH = (8.0, 16.0)
 
 
 def home_layout(rng, o: GeneratorOptions) -> _Layout:
     """A home's rooms, hallways and doors (in its own frame); raises _NoFit when no draw of
     the plan fits the area, room and loop limits."""
-    for _ in range(80):
-        lay = _try_home(rng, o)
-        if lay is not None:
-            return lay
+    for _ in range(4):
+        # The shape is drawn first and kept while its sizes are redrawn, so that shapes come
+        # in the proportions of SHAPES and not in those of how easily each fits the limits.
+        shape = tuple(SHAPES)[int(rng.choice(len(SHAPES), p=list(SHAPES.values())))]
+        for _ in range(60):
+            lay = _try_home(rng, o, shape)
+            if lay is not None:
+                return lay
     raise _NoFit
 
 
 def _wing_shape(rng, x0: float, c: float, *, single: bool) -> dict:
     depth_a = _snap(rng.uniform(3.2, 4.6))
     depth_b = 0.0 if single else _snap(rng.uniform(3.2, 4.6))
-    return {"x0": x0, "a": depth_a, "b": depth_b, "c": c, "length": _snap(rng.uniform(6.0, 14.0)),
+    return {"x0": x0, "a": depth_a, "b": depth_b, "c": c, "length": _snap(rng.uniform(*WING_LENGTH)),
             "end": _snap(rng.uniform(3.0, 4.2)) if rng.random() < 0.6 else 0.0}
 
 
@@ -67,8 +79,7 @@ def _width(w: dict) -> float:
     return w["a"] + w["c"] + w["b"]
 
 
-def _try_home(rng, o: GeneratorOptions) -> _Layout | None:
-    shape = ("L", "T", "U")[int(rng.choice(3, p=[0.35, 0.3, 0.35]))]
+def _try_home(rng, o: GeneratorOptions, shape: str) -> _Layout | None:
     c = _snap(rng.uniform(1.3, 1.6))
     depth = _snap(rng.uniform(7.0, 10.0))
     if shape == "L":
@@ -92,8 +103,11 @@ def _try_home(rng, o: GeneratorOptions) -> _Layout | None:
         hb = _snap(corridor_x0 + c + (0.0 if rng.random() < 0.5 else rng.uniform(2.6, 5.0)))
         length = _snap(max(hb + rng.uniform(3.0, 6.5), wing["x0"] + _width(wing) + rng.uniform(2.0, 4.0)))
     else:
-        first = _wing_shape(rng, 0.0, c, single=False)
-        second = _wing_shape(rng, 0.0, c, single=False)
+        # A wing may have rooms on its outer side only (the corridor runs along the courtyard).
+        first = _wing_shape(rng, 0.0, c, single=rng.random() < 0.5)
+        second = _wing_shape(rng, 0.0, c, single=rng.random() < 0.5)
+        if second["b"] == 0.0:
+            second["a"], second["b"] = 0.0, second["a"]
         second["x0"] = _snap(_width(first) + rng.uniform(3.0, 7.0))  # the courtyard between them
         wings = [first, second]
         ha, hb = first["a"], second["x0"] + second["a"] + c
