@@ -107,6 +107,68 @@ def _check_lsp_inflation(inflation_cells: int) -> int:
     return int(inflation_cells)
 
 
+class PSNoise:
+    """A wrong P_S, for robustness studies: each frontier's P_S is moved in logit space by
+    ``sigma`` times a smooth unit-variance Gaussian field over the floor, read at the
+    frontier's subgoal cell. The field (correlation length ``length`` m) is drawn once an
+    episode, seeded by the goal and where the robot first weighs frontiers, so the same
+    episode gets the same field and a region is consistently over- or under-rated, as
+    a network's errors are, instead of flickering from one step to the next. P_S is clipped
+    to [0.01, 0.99] before the shift: a true P_S of 0 or 1 can then be made wrong.
+
+    A true P_S of 1 (0.99, logit 4.6) reads below one half where the field is below -4.6 /
+    ``sigma``: almost nowhere for ``sigma`` 1, on 1 % of the floor for 2, on 6 % for 3.
+    """
+
+    CLIP = 0.01
+
+    def __init__(self, sigma: float, *, length: float = 5.0, seed: int = 0):
+        if not sigma >= 0 or not length > 0:
+            raise NavkitError(f"P_S noise needs sigma >= 0 and length > 0, got {sigma} and {length}")
+        self.sigma, self.length, self.seed = float(sigma), float(length), int(seed)
+        self._lattice = None
+
+    def reset(self) -> None:
+        self._lattice = None
+
+    def _draw(self, context: "PlanningContext") -> None:
+        import zlib
+
+        grid = context.grid
+        key = f"{self.seed} {context.position[0]:.2f} {context.position[2]:.2f} {context.goal_xz[0]:.2f} " \
+              f"{context.goal_xz[1]:.2f}"
+        rng = np.random.default_rng(zlib.crc32(key.encode()))
+        x0, z0 = grid.cell_centre(0, 0)
+        x1, z1 = grid.cell_centre(grid.shape[0] - 1, grid.shape[1] - 1)
+        self._origin = np.array([min(x0, x1), min(z0, z1)]) - 2 * self.length
+        n = np.ceil((np.abs([x1 - x0, z1 - z0]) + 4 * self.length) / self.length).astype(int) + 1
+        self._lattice = rng.standard_normal(n)
+        # Cubic-spline interpolation of white noise has less than unit variance: measure it on
+        # a fine sample of the lattice's interior and scale to one.
+        from scipy import ndimage
+
+        self._coefficients = ndimage.spline_filter(self._lattice, order=3)
+        u = np.stack(np.meshgrid(*(np.linspace(2, m - 3, 8 * (m - 5) + 1) for m in n), indexing="ij")).reshape(2, -1)
+        self._scale = 1.0 / float(np.std(ndimage.map_coordinates(self._coefficients, u, order=3, prefilter=False)))
+
+    def field(self, context: "PlanningContext", xz) -> np.ndarray:
+        """The field's values at world points ``xz`` (K, 2) of this episode."""
+        from scipy import ndimage
+
+        if self._lattice is None:
+            self._draw(context)
+        u = ((np.asarray(xz, float) - self._origin) / self.length).T
+        return self._scale * ndimage.map_coordinates(self._coefficients, u, order=3, prefilter=False, mode="nearest")
+
+    def apply(self, ps, frontiers, context: "PlanningContext") -> np.ndarray:
+        """``ps`` of ``frontiers`` with the noise added."""
+        cells = np.array([f.subgoal_cell for f in frontiers])
+        xz = np.stack(context.grid.cell_centre(cells[:, 0], cells[:, 1]), axis=1)
+        p = np.clip(np.asarray(ps, float), self.CLIP, 1 - self.CLIP)
+        logit = np.log(p / (1 - p)) + self.sigma * self.field(context, xz)
+        return 1.0 / (1.0 + np.exp(-logit))
+
+
 class LSPPlanner:
     """Learning over Subgoals with the frontier-property U-Net.
 
@@ -121,6 +183,9 @@ class LSPPlanner:
     says so (``truncated``). 14 keeps the exact programme at about 5.5 ms a step; up to 16 is
     allowed.
 
+    ``ps_noise`` > 0 makes the P_S estimates wrong on purpose (:class:`PSNoise`, correlation
+    length ``ps_noise_length`` m): how much a miscalibrated P_S costs.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -129,7 +194,7 @@ class LSPPlanner:
     name = "lsp"
 
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
-                 max_frontiers: int = 14):
+                 max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -143,6 +208,7 @@ class LSPPlanner:
         self.agent = AGENT
         self.min_frontier_size = min_frontier_size
         self.max_frontiers = max_frontiers
+        self.noise = PSNoise(ps_noise, length=ps_noise_length) if ps_noise > 0 else None
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.predictions = FrontierPredictionCache()
@@ -163,6 +229,8 @@ class LSPPlanner:
         self.fields.clear()
         self.encoder.clear()
         self.predictions.clear()
+        if self.noise is not None:
+            self.noise.reset()
 
     def predict(self, context: PlanningContext, frontiers, goal_map, frontier_set, ids):
         """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``frontier_set.id_map``): the
@@ -224,6 +292,8 @@ class LSPPlanner:
         ps, rs, re = self.predict(context, frontiers, goal_map, frontier_set, ids)
         if not (np.all(np.isfinite(ps)) and np.all(np.isfinite(rs)) and np.all(np.isfinite(re))):
             return {"mode": "nan", "frontier_set": frontier_set}
+        if self.noise is not None:
+            ps = self.noise.apply(ps, frontiers, context)
         # No path from a frontier to the goal is shorter than the straight line: the network's
         # R_S is raised to that bound where it reads less (it often does close to the goal).
         rs = np.maximum(rs, straight_line_to_goal(frontiers, context.goal_xz, grid))
@@ -399,5 +469,6 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
 
 
 __all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "TruthLSPPlanner", "TRUTH_HEADS",
+           "PSNoise",
            "KnownMapPlanner",
            "make_planner", "PLANNERS"]

@@ -234,3 +234,27 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--true", "ps", "--scenes-dir",
                                       config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
     assert result.exit_code == 2 and "only the lsp-truth planner takes true estimates" in result.output
+
+
+def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, tmp_path):
+    from click.testing import CliRunner
+
+    import navkit.stages.eval as stage
+    from navkit.cli.main import cli
+    from navkit.stages.eval import format_summary
+
+    assert "ps_noise" not in config.comparable()  # runs recorded before the option still resume
+    noisy = replace(config, planner="lsp-truth", ps_noise=2.0)
+    out = tmp_path / "run"
+    summary = evaluate_planner(noisy, out, progress=False)
+    assert summary["ps_noise"] == 2.0 and summary["num_valid"] == len(VALID)
+    assert stage._WORKER["planner"].noise.sigma == 2.0  # one worker: the planner ran in this process
+    assert read_json(out / "run.json")["config"]["ps_noise"] == 2.0
+    assert "lsp-truth (built map)" not in format_summary(summary)
+    assert "lsp-truth, P_S noise 2 (built map)" in format_summary(summary)
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate_planner(replace(noisy, ps_noise=0.0), out, progress=False)
+    result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--ps-noise", "1", "--scenes-dir",
+                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and "only the lsp and lsp-truth planners estimate P_S" in result.output
+    assert "--ps-noise" in result.output and not (tmp_path / "z").exists()

@@ -113,6 +113,14 @@ def test_removing_one_eval_output_reruns_only_that_job(smoke):
     assert "lsp-oracle" in result.stdout
 
 
+def test_a_run_with_ps_noise_passes_it_to_eval(smoke):
+    result = snakemake(smoke, "--dry-run", "--printshellcmds", "--config", f"out={smoke}",
+                       "runs={noisy: {planner: lsp-truth, oracle_map: true, ps_noise: 2.5}}")
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    command = next(line for line in result.stdout.splitlines() if "eval --planner lsp-truth" in line)
+    assert "--ps-noise 2.5" in command and "--oracle-map" in command and "results/noisy" in command
+
+
 def test_an_interrupted_training_job_resumes_its_checkpoint(smoke):
     # Last in the file: it retrains the first model, which leaves the jobs below it out of date.
     import re

@@ -758,3 +758,93 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
     step(planner, seen)
     assert planner.predictions.reused >= 1
     assert planner.predictions.predicted > before
+
+
+# --------------------------------------------------------------------------- P_S noise
+
+
+def _noise_context(goal_xz=(3.0, -4.0), position=(0.0, 0.0, 0.0), size=200.0, resolution=0.5):
+    from navkit.grid import GridSpec
+    from navkit.planners import PlanningContext
+
+    grid = GridSpec.from_bounds(-size / 2, -size / 2, size / 2, size / 2, resolution=resolution)
+    empty = np.zeros(grid.shape, np.uint8)
+    return PlanningContext(occupancy=empty, semantic=empty, grid=grid, position=np.array(position, float), yaw=0.0,
+                           goal_xz=goal_xz)
+
+
+def test_ps_noise_field_has_unit_variance_and_its_correlation_length():
+    """Over a 200 m floor, the field's values have mean about 0 and spread about 1; points 0.25 m
+    apart agree (correlation above 0.95), points 30 m apart do not (below 0.15 in size)."""
+    from navkit.planners import PSNoise
+
+    rng = np.random.default_rng(0)
+    values, near, far = [], [], []
+    for k in range(4):
+        noise = PSNoise(2.0, length=5.0)
+        context = _noise_context(goal_xz=(float(k), 1.0))
+        points = rng.uniform(-80, 80, size=(4000, 2))
+        base = noise.field(context, points)
+        values.append(base)
+        angle = rng.uniform(0, 2 * np.pi, size=len(points))
+        step = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        near.append(np.stack([base, noise.field(context, points + 0.25 * step)]))
+        far.append(np.stack([base, noise.field(context, np.clip(points + 30 * step, -99, 99))]))
+    values = np.concatenate(values)
+    assert abs(values.mean()) < 0.15 and 0.85 < values.std() < 1.15
+    assert np.corrcoef(np.concatenate(near, axis=1))[0, 1] > 0.95
+    assert abs(np.corrcoef(np.concatenate(far, axis=1))[0, 1]) < 0.15
+
+
+def test_ps_noise_shifts_the_logit_by_sigma_times_the_field_and_is_fixed_per_episode():
+    from navkit.frontiers import Frontier
+    from navkit.planners import PSNoise
+
+    context = _noise_context()
+    cells = [(10, 20), (200, 210), (390, 5)]
+    frontiers = [Frontier(id=k + 1, cells=np.array([c]), size=1, subgoal_cell=c, reachable=True)
+                 for k, c in enumerate(cells)]
+    noise = PSNoise(3.0)
+    ps = np.array([1.0, 0.0, 0.5])
+    got = noise.apply(ps, frontiers, context)
+    xz = np.array([context.grid.cell_centre(*c) for c in cells])
+    f = noise.field(context, xz)
+    clipped = np.array([0.99, 0.01, 0.5])
+    expected = 1 / (1 + np.exp(-(np.log(clipped / (1 - clipped)) + 3.0 * f)))
+    np.testing.assert_allclose(got, expected)
+    assert np.all(np.abs(f) > 0)
+    # The same episode gets the same field, step after step (the robot has moved, the field stays) ...
+    moved = _noise_context(position=(5.0, 0.0, 5.0))
+    np.testing.assert_allclose(noise.apply(ps, frontiers, moved), got)
+    # ... and a new episode (after reset) another one.
+    noise.reset()
+    assert not np.allclose(noise.apply(ps, frontiers, _noise_context(goal_xz=(-7.0, 2.0))), got)
+
+
+def test_ps_noise_makes_a_true_one_wrong_as_often_as_the_normal_tail_says():
+    """sigma 3: a true P_S of 1 reads below 1/2 where the field is below -logit(0.99) / 3, on
+    Phi(-1.53) = 6.3 % of the floor (averaged over eight episodes' fields)."""
+    from scipy.stats import norm
+
+    from navkit.planners import PSNoise
+
+    rng = np.random.default_rng(1)
+    wrong = []
+    for k in range(8):
+        noise = PSNoise(3.0)
+        context = _noise_context(goal_xz=(float(k), -2.0))
+        f = noise.field(context, rng.uniform(-90, 90, size=(5000, 2)))
+        p = 1 / (1 + np.exp(-(np.log(0.99 / 0.01) + 3.0 * f)))
+        wrong.append((p < 0.5).mean())
+    assert abs(np.mean(wrong) - norm.cdf(-np.log(99) / 3)) < 0.025
+
+
+def test_ps_noise_bad_values_are_refused():
+    from navkit.planners import PSNoise
+
+    with pytest.raises(NavkitError, match="sigma >= 0 and length > 0"):
+        PSNoise(-1.0)
+    with pytest.raises(NavkitError, match="sigma >= 0 and length > 0"):
+        PSNoise(1.0, length=0.0)
+    assert LSPPlanner(model=object()).noise is None
+    assert LSPPlanner(model=object(), ps_noise=1.5).noise.sigma == 1.5

@@ -30,10 +30,11 @@ HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 def _row_name(summary: dict) -> str:
     if summary.get("name"):  # eval --name
         return summary["name"]
+    noise = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
     if summary.get("truth"):  # lsp-truth with some estimates from the model: "LSP, true P_S"
         star = "*" if summary["map"] == "oracle" else ""
-        return f"LSP{star}, true {'/'.join(HEAD_NAMES.get(h, h) for h in summary['truth'])}"
-    return ROW_NAMES.get((summary["planner"], summary["map"]), summary["planner"])
+        return f"LSP{star}, true {'/'.join(HEAD_NAMES.get(h, h) for h in summary['truth'])}{noise}"
+    return ROW_NAMES.get((summary["planner"], summary["map"]), summary["planner"]) + noise
 
 
 def table_rows(summaries: list[dict]) -> list[dict]:
@@ -43,6 +44,8 @@ def table_rows(summaries: list[dict]) -> list[dict]:
                "episodes": summary["num_valid"], "invalid": summary["num_invalid"]}
         if summary.get("truth"):
             row["truth"] = list(summary["truth"])
+        if summary.get("ps_noise"):
+            row["ps_noise"] = summary["ps_noise"]
         for metric in ("success", "spl", "softspl"):
             entry = summary.get(metric) or {}
             row[metric] = entry.get("mean")
