@@ -113,6 +113,14 @@ def test_removing_one_eval_output_reruns_only_that_job(smoke):
     assert "lsp-oracle" in result.stdout
 
 
+def test_a_dry_run_before_anything_exists_plans_the_evals(tmp_path):
+    """A user's first `snakemake -n`: the evals wait on the scenes checkpoint yet still print."""
+    result = snakemake(tmp_path / "fresh", "--dry-run", "--printshellcmds")
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "navkit eval --planner optimistic" in result.stdout
+    assert not (tmp_path / "fresh").exists()
+
+
 def test_a_run_with_ps_noise_passes_it_to_eval(smoke):
     result = snakemake(smoke, "--dry-run", "--printshellcmds", "--config", f"out={smoke}",
                        "runs={noisy: {planner: lsp-truth, oracle_map: true, ps_noise: 2.5}}")
