@@ -107,6 +107,11 @@ def _check_lsp_inflation(inflation_cells: int) -> int:
     return int(inflation_cells)
 
 
+#: Metres added to the detour bound of :class:`LSPPlanner` (``max_detour``), so that near
+#: the goal, where every route is short, frontiers a few cells apart are not told apart.
+DETOUR_SLACK_M = 1.0
+
+
 class PSNoise:
     """A wrong P_S, for robustness studies: each frontier's P_S is moved in logit space by
     ``sigma`` times a smooth unit-variance Gaussian field over the floor, read at the
@@ -186,6 +191,14 @@ class LSPPlanner:
     ``ps_noise`` > 0 makes the P_S estimates wrong on purpose (:class:`PSNoise`, correlation
     length ``ps_noise_length`` m): how much a miscalibrated P_S costs.
 
+    ``max_detour`` (None: off) bounds what a wrong estimate can cost one decision: LSP heads
+    only for a frontier whose optimistic route, the known-space distance to it plus the
+    straight line on to the goal, is at most ``1 + max_detour`` times the shortest such route
+    over the frontiers (plus :data:`DETOUR_SLACK_M`). The best ordering is searched among
+    those that start with such a frontier (the others may still come later in it), so with
+    right estimates LSP keeps any choice within the bound, and with wrong ones it cannot
+    head off further than that from where optimism would go.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -194,7 +207,8 @@ class LSPPlanner:
     name = "lsp"
 
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
-                 max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0):
+                 max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
+                 max_detour: float | None = None):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -209,6 +223,9 @@ class LSPPlanner:
         self.min_frontier_size = min_frontier_size
         self.max_frontiers = max_frontiers
         self.noise = PSNoise(ps_noise, length=ps_noise_length) if ps_noise > 0 else None
+        if max_detour is not None and not max_detour >= 0:
+            raise NavkitError(f"max_detour must be >= 0 (or None: no bound), got {max_detour}")
+        self.max_detour = max_detour
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.predictions = FrontierPredictionCache()
@@ -296,7 +313,8 @@ class LSPPlanner:
             ps = self.noise.apply(ps, frontiers, context)
         # No path from a frontier to the goal is shorter than the straight line: the network's
         # R_S is raised to that bound where it reads less (it often does close to the goal).
-        rs = np.maximum(rs, straight_line_to_goal(frontiers, context.goal_xz, grid))
+        straight = straight_line_to_goal(frontiers, context.goal_xz, grid)
+        rs = np.maximum(rs, straight)
         # Unreachable-in-known-space pairs (should not happen for reachable frontiers) get a large finite cost.
         big = 1e6
         robot_to = np.where(np.isfinite(robot_to), robot_to, big)
@@ -310,7 +328,15 @@ class LSPPlanner:
         kept_between = frontier_distances([frontiers[i] for i in keep], passable, resolution=res, factor=FIELD_FACTOR,
                                           cache=self.fields, coarse=(coarse, [coarse_cells[i] for i in keep]))
         between[np.ix_(keep, keep)] = np.where(np.isfinite(kept_between), kept_between, big)
-        cost, order = best_ordering(robot_to[keep], between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
+        first = robot_to[keep]
+        if self.max_detour is not None:
+            # The robot's distance enters the expected cost only for the first frontier of an
+            # ordering, so making it prohibitive outside the bound searches exactly the
+            # orderings that start inside it.
+            route = robot_to[keep] + straight[keep]
+            inside = route <= (1.0 + self.max_detour) * route.min() + DETOUR_SLACK_M
+            first = np.where(inside, first, first + big)
+        cost, order = best_ordering(first, between[np.ix_(keep, keep)], ps[keep], rs[keep], re[keep])
         ordering = [int(keep[i]) for i in order]
         # Q of each frontier: the best expected cost among orderings that start with it.
         q = np.full(len(frontiers), np.nan)

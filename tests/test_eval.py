@@ -258,3 +258,26 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
                                       config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
     assert result.exit_code == 2 and "only the lsp and lsp-truth planners estimate P_S" in result.output
     assert "--ps-noise" in result.output and not (tmp_path / "z").exists()
+
+
+def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(config, tmp_path):
+    from click.testing import CliRunner
+
+    import navkit.stages.eval as stage
+    from navkit.cli.main import cli
+    from navkit.stages.eval import format_summary
+
+    assert "max_detour" not in config.comparable()
+    bounded = replace(config, planner="lsp-truth", max_detour=0.0)  # 0 is a bound, not "none"
+    out = tmp_path / "run"
+    summary = evaluate_planner(bounded, out, progress=False)
+    assert summary["max_detour"] == 0.0 and summary["num_valid"] == len(VALID)
+    assert stage._WORKER["planner"].max_detour == 0.0
+    assert read_json(out / "run.json")["config"]["max_detour"] == 0.0
+    assert "lsp-truth, detour bound 0 (built map)" in format_summary(summary)
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate_planner(replace(bounded, max_detour=None), out, progress=False)
+    result = CliRunner().invoke(cli, ["eval", "--planner", "known", "--max-detour", "1", "--scenes-dir",
+                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and "only the lsp and lsp-truth planners weigh frontiers" in result.output
+    assert "--max-detour" in result.output and not (tmp_path / "z").exists()

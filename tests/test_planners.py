@@ -848,3 +848,41 @@ def test_ps_noise_bad_values_are_refused():
         PSNoise(1.0, length=0.0)
     assert LSPPlanner(model=object()).noise is None
     assert LSPPlanner(model=object(), ps_noise=1.5).noise.sigma == 1.5
+
+
+# --------------------------------------------------------------------------- the detour bound
+
+
+def test_max_detour_keeps_lsp_near_the_optimistic_route(stub, monkeypatch):
+    """In the two-frontier world LSP takes the north corridor, whose optimistic route (known
+    distance to the frontier plus straight line to the goal, computed here from the cells) is
+    10 to 40 % longer than the east room's. A bound below that ratio sends it east, the way
+    optimism goes; one above it leaves its choice alone."""
+    import navkit.planners as planners
+
+    monkeypatch.setattr(planners, "DETOUR_SLACK_M", 0.0)
+    occupancy = world()
+    passable = occupancy == FREE
+    from_robot = distance_field(passable | (occupancy == UNKNOWN), np.array([ROBOT_CELL]),
+                                resolution=GRID.resolution)
+    gx, gz = centre(GOAL_CELL)
+
+    def route(in_opening, cells):
+        cells = np.array([c for c in cells if in_opening(c)])
+        x, z = GRID.cell_centre(cells[:, 0], cells[:, 1])
+        return (from_robot[tuple(cells.T)] + np.hypot(x - gx, z - gz)).min()
+
+    east = route(in_east_opening, [(r, c) for r in range(60) for c in range(40, 43)])
+    north = route(in_north_opening, [(r, c) for r in range(18, 21) for c in range(100)])
+    assert 1.1 < north / east < 1.4, (north, east)
+    for bound, goes_north in ((0.05, False), (0.6, True), (None, True)):
+        decision = LSPPlanner(model=object(), max_detour=bound).plan(context(occupancy))
+        chosen = GRID.world_to_cell(*decision.subgoal_xz)
+        assert (in_north_opening(chosen) if goes_north else in_east_opening(chosen)), (bound, chosen)
+    # The bounded search is still the expected-cost one: its cost is the east-first ordering's.
+    bounded = LSPPlanner(model=object(), max_detour=0.05).estimate(context(occupancy), report=True)
+    first = bounded["ordering"][0]
+    assert in_east_opening(bounded["frontiers"][first].subgoal_cell)
+    assert bounded["cost"] == pytest.approx(bounded["q"][first])
+    with pytest.raises(NavkitError, match="max_detour must be >= 0"):
+        LSPPlanner(model=object(), max_detour=-0.5)

@@ -64,6 +64,10 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
 @click.option("--ps-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True, metavar="SIGMA",
               help="lsp and lsp-truth only: shift each frontier's P_S in logit space by SIGMA times a smooth "
                    "random field (5 m correlation, one per episode), to see what a miscalibrated P_S costs.")
+@click.option("--max-detour", type=click.FloatRange(min=0.0), default=None, metavar="ALPHA",
+              help="lsp and lsp-truth only: head only for frontiers whose optimistic route (known distance plus "
+                   "straight line to the goal) is within 1 + ALPHA of the shortest one, bounding what a wrong "
+                   "estimate costs a decision. [default: no bound]")
 @click.option("--initial-scan/--no-initial-scan", default=True, show_default=True,
               help="Turn in place through a full circle before planning (turns add steps, not path length).")
 @click.option("--turn-angle", type=click.FloatRange(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
@@ -79,7 +83,7 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
-                 ps_noise, initial_scan, turn_angle, video, name, workers, output, overwrite, replace_stale):
+                 ps_noise, max_detour, initial_scan, turn_angle, video, name, workers, output, overwrite, replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b
@@ -98,7 +102,8 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
     summary = run_stage(run_eval, planner, scenes_dir=scenes_dir, episodes=episodes_path, output=output, model=model,
                         truth=truth, oracle_map=oracle_map, limit=limit, max_steps=max_steps, depth_noise=depth_noise,
                         initial_scan=initial_scan, turn_angle=turn_angle, video=video, name=name, workers=workers,
-                        overwrite=overwrite, replace_stale=replace_stale, ps_noise=ps_noise)
+                        overwrite=overwrite, replace_stale=replace_stale, ps_noise=ps_noise,
+                        max_detour=max_detour)
     click.echo(format_summary(summary))
     for line in format_invalid(summary, scenes_dir, cli=True):
         click.echo(f"navkit: warning: {line}", err=True)

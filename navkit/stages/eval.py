@@ -48,6 +48,8 @@ class EvalConfig:
     turn_angle: float = AGENT.turn_angle_deg
     #: lsp and lsp-truth only: P_S made wrong on purpose (:class:`navkit.planners.PSNoise` sigma).
     ps_noise: float = 0.0
+    #: lsp and lsp-truth only: the detour bound of :class:`navkit.planners.LSPPlanner` (None: none).
+    max_detour: float | None = None
 
     def comparable(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
@@ -59,6 +61,8 @@ class EvalConfig:
             data["truth"] = list(self.truth)
         if not self.ps_noise:
             data.pop("ps_noise")  # as runs recorded it before the option existed
+        if self.max_detour is None:
+            data.pop("max_detour")
         return data
 
 
@@ -88,6 +92,8 @@ def _init_worker(config: EvalConfig):
     options = {"truth": config.truth} if config.truth is not None else {}
     if config.ps_noise:
         options["ps_noise"] = config.ps_noise
+    if config.max_detour is not None:
+        options["max_detour"] = config.max_detour
     _WORKER["planner"] = make_planner(config.planner, model=model, **options)
 
 
@@ -279,14 +285,17 @@ def scenes_dir_hint(scenes_dir) -> str:
 
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
-             name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0) -> dict:
+             name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
+             max_detour=None) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
     come from the labeller and the others from ``model``; all three is the plain lsp-truth run.
     ``model`` is for the lsp planner, and lsp-truth with some ``truth``; they default to the
     model shipped with navkit, and the other planners refuse one. ``ps_noise`` (lsp and
-    lsp-truth only) makes their P_S wrong on purpose (:class:`navkit.planners.PSNoise`)."""
+    lsp-truth only) makes their P_S wrong on purpose (:class:`navkit.planners.PSNoise`);
+    ``max_detour`` (the same two) bounds how far from the optimistic route a decision may head
+    (:class:`navkit.planners.LSPPlanner`)."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
 
@@ -300,6 +309,9 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
         truth = None  # all three: the plain lsp-truth run
     if ps_noise and planner not in ("lsp", "lsp-truth"):
         raise BadArgument("only the lsp and lsp-truth planners estimate P_S, so only they take P_S noise", "ps_noise")
+    if max_detour is not None and planner not in ("lsp", "lsp-truth"):
+        raise BadArgument("only the lsp and lsp-truth planners weigh frontiers, so only they take a detour bound",
+                          "max_detour")
     partial = planner == "lsp-truth" and truth is not None
     if (planner == "lsp" or partial) and model is None:
         from navkit.model import shipped_model_path
@@ -311,7 +323,7 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
-                        ps_noise=float(ps_noise))
+                        ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour))
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -390,6 +402,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         summary["truth"] = list(config.truth)
     if config.ps_noise:
         summary["ps_noise"] = config.ps_noise
+    if config.max_detour is not None:
+        summary["max_detour"] = config.max_detour
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,
@@ -410,6 +424,8 @@ def format_summary(summary: dict) -> str:
         truth += f", {summary['turn_angle']:g} degree turns"
     if summary.get("ps_noise"):
         truth += f", P_S noise {summary['ps_noise']:g}"
+    if summary.get("max_detour") is not None:
+        truth += f", detour bound {summary['max_detour']:g}"
     lines = [f"{summary['planner']}{truth} ({summary['map']} map): {summary['num_valid']} valid episodes, "
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]

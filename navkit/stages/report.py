@@ -31,6 +31,8 @@ def _row_name(summary: dict) -> str:
     if summary.get("name"):  # eval --name
         return summary["name"]
     noise = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
+    if summary.get("max_detour") is not None:
+        noise += f", detour bound {summary['max_detour']:g}"
     if summary.get("truth"):  # lsp-truth with some estimates from the model: "LSP, true P_S"
         star = "*" if summary["map"] == "oracle" else ""
         return f"LSP{star}, true {'/'.join(HEAD_NAMES.get(h, h) for h in summary['truth'])}{noise}"
@@ -46,6 +48,8 @@ def table_rows(summaries: list[dict]) -> list[dict]:
             row["truth"] = list(summary["truth"])
         if summary.get("ps_noise"):
             row["ps_noise"] = summary["ps_noise"]
+        if summary.get("max_detour") is not None:
+            row["max_detour"] = summary["max_detour"]
         for metric in ("success", "spl", "softspl"):
             entry = summary.get(metric) or {}
             row[metric] = entry.get("mean")
