@@ -131,10 +131,10 @@ class PSNoise:
         if not sigma >= 0 or not length > 0:
             raise NavkitError(f"P_S noise needs sigma >= 0 and length > 0, got {sigma} and {length}")
         self.sigma, self.length, self.seed = float(sigma), float(length), int(seed)
-        self._lattice = None
+        self._coefficients = None  # the episode's field (spline coefficients), drawn when first read
 
     def reset(self) -> None:
-        self._lattice = None
+        self._coefficients = None
 
     def _draw(self, context: "PlanningContext") -> None:
         import zlib
@@ -147,12 +147,11 @@ class PSNoise:
         x1, z1 = grid.cell_centre(grid.shape[0] - 1, grid.shape[1] - 1)
         self._origin = np.array([min(x0, x1), min(z0, z1)]) - 2 * self.length
         n = np.ceil((np.abs([x1 - x0, z1 - z0]) + 4 * self.length) / self.length).astype(int) + 1
-        self._lattice = rng.standard_normal(n)
         # Cubic-spline interpolation of white noise has less than unit variance: measure it on
         # a fine sample of the lattice's interior and scale to one.
         from scipy import ndimage
 
-        self._coefficients = ndimage.spline_filter(self._lattice, order=3)
+        self._coefficients = ndimage.spline_filter(rng.standard_normal(n), order=3)
         u = np.stack(np.meshgrid(*(np.linspace(2, m - 3, 8 * (m - 5) + 1) for m in n), indexing="ij")).reshape(2, -1)
         self._scale = 1.0 / float(np.std(ndimage.map_coordinates(self._coefficients, u, order=3, prefilter=False)))
 
@@ -160,7 +159,7 @@ class PSNoise:
         """The field's values at world points ``xz`` (K, 2) of this episode."""
         from scipy import ndimage
 
-        if self._lattice is None:
+        if self._coefficients is None:
             self._draw(context)
         u = ((np.asarray(xz, float) - self._origin) / self.length).T
         return self._scale * ndimage.map_coordinates(self._coefficients, u, order=3, prefilter=False, mode="nearest")

@@ -258,6 +258,10 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
                                       config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
     assert result.exit_code == 2 and "only the lsp and lsp-truth planners estimate P_S" in result.output
     assert "--ps-noise" in result.output and not (tmp_path / "z").exists()
+    # The same rule for a configuration built in Python: refused before anything is written.
+    with pytest.raises(NavkitError, match="only the lsp and lsp-truth planners estimate P_S"):
+        evaluate_planner(replace(config, ps_noise=1.0), tmp_path / "w", progress=False)
+    assert not (tmp_path / "w").exists()
 
 
 def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(config, tmp_path):
@@ -281,3 +285,6 @@ def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(con
                                       config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
     assert result.exit_code == 2 and "only the lsp and lsp-truth planners weigh frontiers" in result.output
     assert "--max-detour" in result.output and not (tmp_path / "z").exists()
+    with pytest.raises(NavkitError, match="only the lsp and lsp-truth planners weigh frontiers"):
+        evaluate_planner(replace(config, max_detour=1.0), tmp_path / "w", progress=False)
+    assert not (tmp_path / "w").exists()

@@ -307,11 +307,6 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
         raise BadArgument("only the lsp-truth planner takes true estimates", "truth")
     if truth == TRUTH_HEADS:
         truth = None  # all three: the plain lsp-truth run
-    if ps_noise and planner not in ("lsp", "lsp-truth"):
-        raise BadArgument("only the lsp and lsp-truth planners estimate P_S, so only they take P_S noise", "ps_noise")
-    if max_detour is not None and planner not in ("lsp", "lsp-truth"):
-        raise BadArgument("only the lsp and lsp-truth planners weigh frontiers, so only they take a detour bound",
-                          "max_detour")
     partial = planner == "lsp-truth" and truth is not None
     if (planner == "lsp" or partial) and model is None:
         from navkit.model import shipped_model_path
@@ -345,6 +340,17 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     from navkit.metrics import summarize
 
     out_dir = Path(out_dir)
+    if config.planner not in ("lsp", "lsp-truth"):
+        # Checked here, for the CLI and for an EvalConfig alike: the other planners would
+        # ignore these options and the run would still record them.
+        from navkit.errors import BadArgument
+
+        if config.ps_noise:
+            raise BadArgument("only the lsp and lsp-truth planners estimate P_S, so only they take P_S noise",
+                              "ps_noise")
+        if config.max_detour is not None:
+            raise BadArgument("only the lsp and lsp-truth planners weigh frontiers, so only they take a detour "
+                              "bound", "max_detour")
     if config.truth is not None:
         # Checked here, not first in the workers that build the planner.
         from navkit.planners import check_truth
