@@ -246,6 +246,11 @@ class FrontierDataset:
         arrays = self._shard_arrays(shard)
         return {name: np.asarray(arrays[name][i]) for name in SAMPLE_ARRAYS}
 
+    def mask_ps(self, item: int) -> np.ndarray:
+        """Sample ``item``'s frontier mask alone (bool (R, C)), without reading its maps."""
+        shard, i = self.index[item]
+        return np.asarray(self._shard_arrays(shard)["mask_ps"][i])
+
     def __getstate__(self):
         state = dict(self.__dict__)
         state["_open"], state["_arrays"], state["_pid"] = {}, {}, None

@@ -24,6 +24,23 @@ def receptive_radius(config) -> int:
     return 7 * 2 ** int(config.depth) - 4
 
 
+def receptive_crop(cells, shape, config) -> tuple[slice, slice]:
+    """The window of a map of ``shape`` on which :class:`navkit.model.FrontierUNet` gives at
+    ``cells`` (int (N, 2) rows and columns, N >= 1) what a whole-map pass gives: their bounding
+    box grown by :func:`receptive_radius` in map cells, its corners on multiples of the network's
+    total stride (``downsample * 2 ** depth`` map cells, so the pooling grid stays the same) or
+    on the map's own edge."""
+    cells = np.asarray(cells)
+    margin = receptive_radius(config) * int(config.downsample)
+    stride = int(config.downsample) * 2 ** int(config.depth)
+    rows, cols = int(shape[0]), int(shape[1])
+    r0 = max(int(cells[:, 0].min()) - margin, 0) // stride * stride
+    c0 = max(int(cells[:, 1].min()) - margin, 0) // stride * stride
+    r1 = min(-(-(int(cells[:, 0].max()) + 1 + margin) // stride) * stride, rows)
+    c1 = min(-(-(int(cells[:, 1].max()) + 1 + margin) // stride) * stride, cols)
+    return slice(r0, r1), slice(c0, c1)
+
+
 class FrontierPredictionCache:
     """The network's estimates of frontiers, computed on a crop of the map and kept between
     steps while still what a whole-map pass would give.
@@ -68,7 +85,7 @@ class FrontierPredictionCache:
         goal = tuple(float(v) for v in context.goal_xz)
         keys = [self.key(f) for f in frontiers]
         cells_of = {key: np.asarray(f.cells) for key, f in zip(keys, frontiers)}
-        ds, stride = int(config.downsample), int(config.downsample) * 2 ** int(config.depth)
+        ds = int(config.downsample)
         radius = receptive_radius(config)
         previous = self.previous
         if previous is None or previous[0].shape != occupancy.shape or previous[3] != goal:
@@ -110,13 +127,8 @@ class FrontierPredictionCache:
                     need.append(i)
         if need:
             cells = np.concatenate([cells_of[keys[i]] for i in need])
-            margin = radius * ds
-            rows, cols = occupancy.shape
-            r0 = max(int(cells[:, 0].min()) - margin, 0) // stride * stride
-            c0 = max(int(cells[:, 1].min()) - margin, 0) // stride * stride
-            r1 = min(-(-(int(cells[:, 0].max()) + 1 + margin) // stride) * stride, rows)
-            c1 = min(-(-(int(cells[:, 1].max()) + 1 + margin) // stride) * stride, cols)
-            crop = (slice(r0, r1), slice(c0, c1))
+            crop = receptive_crop(cells, occupancy.shape, config)
+            (r0, r1), (c0, c1) = (crop[0].start, crop[0].stop), (crop[1].start, crop[1].stop)
             cut = None if encoder is None else _CroppedFractions(encoder, occupancy, semantic, crop)
             ps, rs, re = predict_frontiers(model, occupancy[crop], semantic[crop], goal_map[:, crop[0], crop[1]],
                                            frontier_set.id_map[crop], [ids[i] for i in need],

@@ -5,7 +5,9 @@ The train stage (:mod:`navkit.stages.train`) runs the epochs with these; the cal
 validates with them.
 
 Batches. Samples (:class:`navkit.dataset.FrontierDataset`) from different scenes differ in
-(R, C): :func:`collate_samples` pads a batch to its largest map, with unknown / void cells,
+(R, C): :func:`collate_samples` cuts each to the window around its labelled frontiers that the
+network's output there depends on (:func:`crop_to_frontiers`),
+pads the batch to its largest window, with unknown / void cells,
 zero goal offsets and false masks, and encodes it (:func:`navkit.model_inputs.encode_inputs`).
 
 Resolution. The network works on coarse cells (``ModelConfig.downsample``). Labels are
@@ -43,6 +45,7 @@ from navkit.dataset import SAMPLE_ARRAYS
 from navkit.errors import NavkitError
 from navkit.model import FrontierUNet, ModelConfig, symmetric_forward
 from navkit.model_inputs import downsample_labels, encode_inputs, frontier_means
+from navkit.prediction_cache import receptive_crop
 
 #: Weight of the L1 distance terms (metres) against the P_S cross-entropy.
 DISTANCE_LOSS_WEIGHT = 0.01
@@ -116,13 +119,34 @@ def _stack_padded(arrays: list, rows: int, cols: int) -> np.ndarray:
     return out
 
 
-def collate_samples(samples: list[dict], *, config: ModelConfig) -> dict:
+def crop_to_frontiers(sample: dict, config: ModelConfig) -> dict:
+    """``sample`` cut to the window around its labelled frontier cells on which the network
+    gives what it gives on the whole map (:func:`navkit.prediction_cache.receptive_crop`): in
+    evaluation mode its outputs there, so its validation loss and frontier metrics, are the
+    whole map's, and a pass costs the window's area, not the map's (the frontiers of a 30 m
+    episode on a 58 x 58 m floor need about 30 % of it). In training mode the batch-norm
+    statistics come from the windows: cells near frontiers rather than the far unknown. A
+    sample without frontier cells, which adds nothing to the loss, keeps one stride block."""
+    shape = sample["mask_ps"].shape
+    cells = np.argwhere(sample["mask_ps"])
+    if len(cells):
+        rows, cols = receptive_crop(cells, shape, config)
+    else:
+        stride = int(config.downsample) * 2 ** int(config.depth)
+        rows, cols = slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
+    return {name: value[..., rows, cols] if name in SAMPLE_ARRAYS else value for name, value in sample.items()}
+
+
+def collate_samples(samples: list[dict], *, config: ModelConfig, crop: bool = True) -> dict:
     """Pad a list of samples to the batch's largest map and encode them for the network.
+    ``crop``: first cut each to its frontiers' window (:func:`crop_to_frontiers`).
 
     Returns a dict with ``inputs`` (B, 46, h, w), ``targets`` (B, 3, h, w) (P_S, R_S m, R_E m)
     and ``masks`` (B, 3, h, w) bool at the coarse resolution, plus the padded fine-resolution
     numpy label and mask arrays (``label_ps``, ..., ``mask_re``) for per-frontier metrics.
     """
+    if crop:
+        samples = [crop_to_frontiers(sample, config) for sample in samples]
     rows = max(s["occupancy"].shape[0] for s in samples)
     cols = max(s["occupancy"].shape[1] for s in samples)
     batch = {name: _stack_padded([s[name] for s in samples], rows, cols) for name in SAMPLE_ARRAYS}
@@ -150,11 +174,72 @@ def holdout_split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, str]:
     return np.sort(order[n_val:]), np.sort(order[:n_val]), f"held-out {n_val} of {n} training samples (seed {seed})"
 
 
-def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None):
-    """A DataLoader of ``dataset``'s samples in batches made by :func:`collate_samples` for ``config``."""
+def window_areas(dataset, config: ModelConfig) -> np.ndarray:
+    """Map cells of each sample's frontier window (:func:`crop_to_frontiers`), read from its
+    ``mask_ps`` alone; ``dataset`` a :class:`navkit.dataset.FrontierDataset`, or a ``Subset`` or
+    :class:`AugmentedDataset` of one (a symmetry moves the window with the map, same area)."""
+    indices = None
+    while not hasattr(dataset, "mask_ps"):
+        if isinstance(dataset, AugmentedDataset):
+            dataset = dataset.base
+        else:  # torch.utils.data.Subset
+            indices = [dataset.indices[i] for i in indices] if indices is not None else list(dataset.indices)
+            dataset = dataset.dataset
+    if indices is None:
+        indices = range(len(dataset))
+    areas = []
+    for item in indices:
+        mask = dataset.mask_ps(item)
+        cells = np.argwhere(mask)
+        if len(cells):
+            rows, cols = receptive_crop(cells, mask.shape, config)
+            areas.append((rows.stop - rows.start) * (cols.stop - cols.start))
+        else:
+            areas.append(0)
+    return np.asarray(areas, dtype=np.int64)
+
+
+class SizeGroupedBatches:
+    """Shuffled batches of samples of similar window size, so a batch is not padded to a far
+    larger map than most of its samples (a home's window beside a campus floor's).
+
+    Each pass draws a random order of the samples (from ``generator``), sorts each run of
+    ``group * batch_size`` of them by ``areas``, cuts the runs into batches and shuffles the
+    batches. Every sample comes once a pass; the last batch of a run may be short.
+    """
+
+    def __init__(self, areas, batch_size: int, *, generator=None, group: int = 32):
+        self.areas = np.asarray(areas)
+        self.batch_size = int(batch_size)
+        self.generator = generator
+        self.group = int(group)
+
+    def __len__(self) -> int:
+        run = self.group * self.batch_size
+        full, rest = divmod(len(self.areas), run)
+        return full * self.group + -(-rest // self.batch_size)
+
+    def __iter__(self):
+        order = torch.randperm(len(self.areas), generator=self.generator).numpy()
+        run = self.group * self.batch_size
+        batches = []
+        for start in range(0, len(order), run):
+            chunk = order[start:start + run]
+            chunk = chunk[np.argsort(self.areas[chunk], kind="stable")]
+            batches += [chunk[i:i + self.batch_size].tolist() for i in range(0, len(chunk), self.batch_size)]
+        for b in torch.randperm(len(batches), generator=self.generator).tolist():
+            yield batches[b]
+
+
+def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None, areas=None):
+    """A DataLoader of ``dataset``'s samples in batches made by :func:`collate_samples` for
+    ``config``; shuffled with ``areas`` (:func:`window_areas`), in :class:`SizeGroupedBatches`."""
+    collate = functools.partial(collate_samples, config=config)
+    if shuffle and areas is not None:
+        return DataLoader(dataset, batch_sampler=SizeGroupedBatches(areas, batch_size, generator=generator),
+                          num_workers=workers, collate_fn=collate)
     return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, num_workers=workers,
-                      collate_fn=functools.partial(collate_samples, config=config), generator=generator,
-                      drop_last=False)
+                      collate_fn=collate, generator=generator, drop_last=False)
 
 
 # --------------------------------------------------------------------------- loss and validation

@@ -575,3 +575,95 @@ def test_train_device_is_chosen_checked_and_recorded(tmp_path, capsys):
     assert auto is not None
     _, checkpoint = load_checkpoint(tmp_path / "a.pt")
     assert checkpoint["training"]["device"] == ("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def test_a_sample_cut_to_its_frontiers_window_gives_the_whole_maps_outputs_there():
+    """The trainer cuts each sample to its frontiers' receptive window: the network in
+    evaluation mode must give on every labelled cell what it gives on the whole map, and the
+    loss and frontier metrics must be the same, on a far smaller input."""
+    torch.manual_seed(0)
+    config = ModelConfig(base_channels=4, depth=2, downsample=2)  # radius 24 coarse cells, stride 8
+    model = FrontierUNet(config).eval()
+    rng = np.random.default_rng(3)
+    rows, cols = 260, 300
+    occupancy = rng.choice(np.array([0, 1, 2], np.uint8), size=(rows, cols), p=[0.4, 0.2, 0.4])
+    semantic = rng.integers(0, 41, (rows, cols)).astype(np.uint8)
+    mask = np.zeros((rows, cols), bool)
+    mask[101:109, 141:143] = True  # frontier A
+    mask[120, 150:161] = True  # frontier B
+    goal_map = np.zeros((2, rows, cols), np.float32)
+    goal_map[:, mask] = rng.normal(size=(2, int(mask.sum())))
+    success = np.zeros((rows, cols), bool)
+    success[101:109, 141:143] = True
+    sample = {"occupancy": occupancy, "semantic": semantic, "goal_map": goal_map,
+              "label_ps": success.astype(np.float32), "label_rs": np.where(success, 5.0, 0).astype(np.float32),
+              "label_re": np.where(mask & ~success, 2.0, 0).astype(np.float32), "mask_ps": mask,
+              "mask_rs": success, "mask_re": mask & ~success}
+    whole = collate_samples([sample], config=config, crop=False)
+    cut = collate_samples([sample], config=config)
+    # Frontier cells span rows 101..120 and columns 141..160; 48 map cells of margin, corners
+    # on multiples of 8: rows 48..176, columns 88..216.
+    assert cut["mask_ps"].shape == (1, 128, 128) and whole["mask_ps"].shape == (1, rows, cols)
+    np.testing.assert_array_equal(cut["mask_ps"][0], mask[48:176, 88:216])
+    with torch.no_grad():
+        out_whole, out_cut = model(whole["inputs"]), model(cut["inputs"])
+    coarse = whole["masks"][0, 0].numpy()
+    np.testing.assert_array_equal(cut["masks"][0, 0].numpy(), coarse[24:88, 44:108])
+    np.testing.assert_allclose(out_cut[0][:, cut["masks"][0, 0]].numpy(), out_whole[0][:, whole["masks"][0, 0]].numpy(),
+                               rtol=1e-5, atol=1e-6)
+    loss_whole = masked_loss(out_whole, whole["targets"], whole["masks"], distance_scale=config.distance_scale)
+    loss_cut = masked_loss(out_cut, cut["targets"], cut["masks"], distance_scale=config.distance_scale)
+    np.testing.assert_allclose(float(loss_cut[0]), float(loss_whole[0]), rtol=1e-5)
+    for key, value in loss_whole[1].items():
+        np.testing.assert_allclose(loss_cut[1][key], value, rtol=1e-5)
+    got, want = batch_frontier_predictions(out_cut, cut, config), batch_frontier_predictions(out_whole, whole, config)
+    for key in want:
+        np.testing.assert_allclose(got[key], want[key], rtol=1e-5)
+    # A window cut off the stride grid would not give the same outputs: the pooling grid moves.
+    shifted = collate_samples([{k: v[..., 4:, :] for k, v in sample.items()}], config=config, crop=False)
+    with torch.no_grad():
+        out_shifted = model(shifted["inputs"])
+    assert not np.allclose(out_shifted[0][:, shifted["masks"][0, 0]].numpy(), out_whole[0][:, whole["masks"][0, 0]].numpy(),
+                           rtol=1e-5, atol=1e-6)
+    # Without frontier cells a sample keeps one stride block.
+    empty = {k: (np.zeros_like(v) if k.startswith(("mask", "label")) else v) for k, v in sample.items()}
+    assert collate_samples([empty], config=config)["mask_ps"].shape == (1, 8, 8)
+
+
+def test_size_grouped_batches_cover_every_sample_once_and_keep_sizes_together():
+    from navkit.training import SizeGroupedBatches
+
+    # 60 small windows and 20 large ones; batches of 4 sorted within runs of 2 x 4 samples.
+    areas = np.array([100] * 60 + [10_000] * 20)
+    sampler = SizeGroupedBatches(areas, 4, generator=torch.Generator().manual_seed(0), group=2)
+    batches = list(sampler)
+    assert len(batches) == len(sampler) == 20
+    assert sorted(i for b in batches for i in b) == list(range(80))
+    # Within a run of 8 the 4 smallest share a batch, so at most one batch a run mixes sizes:
+    # with random runs, brute force over the order says how many mixed batches there are.
+    order = torch.randperm(80, generator=torch.Generator().manual_seed(0)).numpy()
+    mixed = sum(len({areas[i] for i in sorted(run, key=lambda i: areas[i])[k:k + 4]}) > 1
+                for run in (order[s:s + 8] for s in range(0, 80, 8)) for k in (0, 4))
+    plain = sum(len(set(areas[order[s:s + 4]])) > 1 for s in range(0, 80, 4))  # unsorted batches of 4
+    assert sum(len({areas[i] for i in b}) > 1 for b in batches) == mixed < plain
+    # Same generator seed, same batches; another seed, another order.
+    again = list(SizeGroupedBatches(areas, 4, generator=torch.Generator().manual_seed(0), group=2))
+    other = list(SizeGroupedBatches(areas, 4, generator=torch.Generator().manual_seed(1), group=2))
+    assert again == batches and other != batches
+    # A short last run: 10 samples in runs of 8 make batches of 4, 4 and 2.
+    assert sorted(map(len, SizeGroupedBatches(np.arange(10), 4, group=2))) == [2, 4, 4]
+
+
+def test_window_areas_read_through_subsets_and_augmentation(tmp_path):
+    from navkit.training import AugmentedDataset, window_areas
+
+    rng = np.random.default_rng(0)
+    samples = [make_sample(rng, 12, 14, True), make_sample(rng, 10, 12, False)]
+    samples[1] = {k: (np.zeros_like(v) if k.startswith(("mask", "label")) else v) for k, v in samples[1].items()}
+    path = write_dataset(tmp_path / "d.zarr", samples[:1] + [{k: np.pad(v, [(0, 0)] * (v.ndim - 2) + [(0, 2), (0, 2)])
+                                                              for k, v in samples[1].items()}])
+    dataset = FrontierDataset([path])
+    # TINY's window (radius 10 coarse = 20 map cells) covers the 12 x 14 map; no frontier: 0.
+    np.testing.assert_array_equal(window_areas(dataset, TINY), [12 * 14, 0])
+    subset = torch.utils.data.Subset(AugmentedDataset(dataset), [1, 0])
+    np.testing.assert_array_equal(window_areas(AugmentedDataset(subset), TINY), [0, 12 * 14])

@@ -54,6 +54,7 @@ from navkit.training import (
     masked_loss,
     plot_curves,
     validate,
+    window_areas,
 )
 
 
@@ -81,7 +82,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         history) up to ``epochs``; a missing ``out`` starts afresh.
     seed : int
         Seeds the initial weights, the validation split and each epoch's shuffle (seeded by
-        (seed, epoch), so a resumed run sees the same order as an uninterrupted one).
+        (seed, epoch), so a resumed run sees the same order as an uninterrupted one) into
+        batches of similar frontier-window size (:class:`~navkit.training.SizeGroupedBatches`).
     config : ModelConfig, optional
         Architecture for a new run (default ``ModelConfig()``); ignored when resuming.
     progress : bool
@@ -226,6 +228,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     elif previous is not None and (previous.get("training") or {}).get("init"):
         training["init"] = previous["training"]["init"]
     fit_set = AugmentedDataset(train_set, seed=seed) if augment else train_set
+    areas = window_areas(train_set, config)
     val_loader = data_loader(val_set, batch_size=batch_size, workers=workers, config=config, shuffle=False)
 
     calibration = None  # the P_S calibration report, once the last epoch has fitted it
@@ -245,7 +248,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         if augment:
             fit_set.epoch = epoch
         loader = data_loader(fit_set, batch_size=batch_size, workers=workers, config=config, shuffle=True,
-                         generator=generator)
+                             generator=generator, areas=areas)
         model.train()
         total, count = 0.0, 0
         part_sums = {"bce": 0.0, "l1_rs_m": 0.0, "l1_re_m": 0.0}
