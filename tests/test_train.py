@@ -667,3 +667,20 @@ def test_window_areas_read_through_subsets_and_augmentation(tmp_path):
     np.testing.assert_array_equal(window_areas(dataset, TINY), [12 * 14, 0])
     subset = torch.utils.data.Subset(AugmentedDataset(dataset), [1, 0])
     np.testing.assert_array_equal(window_areas(AugmentedDataset(subset), TINY), [0, 12 * 14])
+
+
+def test_train_command_depth_and_width_shape_a_new_model_only(tmp_path, capsys):
+    from conftest import run_main
+
+    data = tiny_dataset(tmp_path / "d.zarr", 4, seed=2)
+    out = tmp_path / "deep.pt"
+    code, _, err = run_main(capsys, "train", data, "--depth", 2, "--width", 4, "--epochs", 1, "--batch-size", 4,
+                            "-o", out)
+    assert code == 0, err
+    model, info = load_checkpoint(out, device="cpu")
+    assert (info["config"].depth, info["config"].base_channels) == (2, 4)
+    # Level widths 4, 8, 16: the deepest block's last convolution has 16 x 16 x 3 x 3 weights.
+    assert model.down[1][3].weight.shape == (16, 16, 3, 3)
+    code, _, err = run_main(capsys, "train", data, "--init", out, "--depth", 4, "-o", tmp_path / "tuned.pt")
+    assert code == 2 and "keeps its checkpoint's architecture" in err
+    assert not (tmp_path / "tuned.pt").exists()

@@ -67,10 +67,15 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
                    "saved with it (8: 8 forward passes a step); the calibration is fitted on the averaged predictions.")
 @click.option("--device", default="auto", show_default=True, metavar="DEVICE",
               help="Torch device to train on: auto (a CUDA GPU when torch sees one, else the CPU), cpu, cuda or cuda:N.")
+@click.option("--depth", type=click.IntRange(min=0), default=None,
+              help="U-Net levels of a new model [default: 3]; each one more doubles the view "
+                   "(about 10 m at 3, 21 m at 4) for about 40 % more time.")
+@click.option("--width", type=click.IntRange(min=1), default=None,
+              help="Channels of a new model's first level, doubled at each level below [default: 16].")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
 def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment,
-                  skip_no_success, symmetries, device, output, overwrite):
+                  skip_no_success, symmetries, device, depth, width, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -80,12 +85,21 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
       navkit train data/*.zarr --val data/val.zarr -o model.pt
       navkit train data/*.zarr data-lsp/*.zarr --val data/val.zarr --init model.pt --epochs 1 --lr 1e-4 -o model-r1.pt
     """
+    from navkit.model import ModelConfig
     from navkit.stages.train import train
 
+    config = None
+    if (depth is not None or width is not None) and (init or resume):
+        raise click.UsageError("--depth and --width shape a new model; a fine-tuned (--init) or resumed (--resume) "
+                               "one keeps its checkpoint's architecture, so leave them out")
+    if depth is not None or width is not None:
+        defaults = ModelConfig()
+        config = ModelConfig(depth=defaults.depth if depth is None else depth,
+                             base_channels=defaults.base_channels if width is None else width)
     metrics = run_stage(train, list(datasets), out=output, val=list(val) or None, epochs=epochs,
                         batch_size=batch_size, lr=lr, workers=workers, resume=resume, seed=seed, overwrite=overwrite,
                         augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries),
-                        threads=threads, device=device)
+                        threads=threads, device=device, config=config)
     click.echo(f"wrote {output}")
     if (metrics or {}).get("skipped_no_success") is not None:
         click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")
