@@ -314,13 +314,34 @@ def batch_frontier_predictions(output: torch.Tensor, batch: dict, config: ModelC
     return {key: np.concatenate(values) if values else np.zeros(0) for key, values in result.items()}
 
 
+#: Upper edges (metres) of the label bands :func:`band_errors` splits the R_S / R_E error into.
+DISTANCE_BANDS_M = (5.0, 10.0, 20.0, 40.0)
+
+
+def band_errors(predicted, target, edges=DISTANCE_BANDS_M) -> dict:
+    """Mean absolute error and frontier count per band of the *label* (``"0-5"``, ``"5-10"``,
+    ..., ``"40+"`` for the default edges, a band holding ``edges[i-1] <= label < edges[i]``):
+    whether a model's distances are wrong near or far. A band without frontiers has MAE nan."""
+    predicted, target = np.asarray(predicted, float), np.asarray(target, float)
+    bounds = [0.0, *map(float, edges), math.inf]
+    out = {}
+    for low, high in zip(bounds[:-1], bounds[1:]):
+        name = f"{low:g}-{high:g}" if math.isfinite(high) else f"{low:g}+"
+        inside = (target >= low) & (target < high)
+        out[name] = {"frontiers": int(inside.sum()), "mae_m": mean_absolute_error(predicted[inside], target[inside])}
+    return out
+
+
 def frontier_metrics(frontiers: dict) -> dict:
-    """Accuracy, AUC and MAEs from :func:`batch_frontier_predictions` output (concatenated)."""
+    """Accuracy, AUC and MAEs (overall and per label band, :func:`band_errors`) from
+    :func:`batch_frontier_predictions` output (concatenated)."""
     return {
         "ps_accuracy": binary_accuracy(frontiers["ps"], frontiers["ps_label"]),
         "ps_auc": roc_auc(frontiers["ps"], frontiers["ps_label"]),
         "rs_mae_m": mean_absolute_error(frontiers["rs"], frontiers["rs_label"]),
         "re_mae_m": mean_absolute_error(frontiers["re"], frontiers["re_label"]),
+        "rs_mae_by_band": band_errors(frontiers["rs"], frontiers["rs_label"]),
+        "re_mae_by_band": band_errors(frontiers["re"], frontiers["re_label"]),
         "frontiers": int(len(frontiers["ps"])),
     }
 

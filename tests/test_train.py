@@ -684,3 +684,18 @@ def test_train_command_depth_and_width_shape_a_new_model_only(tmp_path, capsys):
     code, _, err = run_main(capsys, "train", data, "--init", out, "--depth", 4, "-o", tmp_path / "tuned.pt")
     assert code == 2 and "keeps its checkpoint's architecture" in err
     assert not (tmp_path / "tuned.pt").exists()
+
+
+def test_band_errors_split_the_distance_error_by_the_labels_band():
+    from navkit.training import band_errors
+
+    # Labels 1, 4 (band 0-5), 7 (5-10), 50 (40+); predictions off by 1, 3, 2, 10.
+    got = band_errors([2.0, 1.0, 9.0, 40.0], [1.0, 4.0, 7.0, 50.0])
+    assert list(got) == ["0-5", "5-10", "10-20", "20-40", "40+"]
+    assert got["0-5"] == {"frontiers": 2, "mae_m": 2.0}
+    assert got["5-10"] == {"frontiers": 1, "mae_m": 2.0}
+    assert got["40+"] == {"frontiers": 1, "mae_m": 10.0}
+    assert got["10-20"]["frontiers"] == 0 and np.isnan(got["10-20"]["mae_m"])
+    # A label on an edge belongs to the band above it.
+    edge = band_errors([6.0], [5.0], edges=(5.0,))
+    assert edge["0-5"]["frontiers"] == 0 and edge["5+"] == {"frontiers": 1, "mae_m": 1.0}

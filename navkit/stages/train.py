@@ -124,7 +124,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     dict
         ``history`` (one dict per epoch: ``epoch``, ``lr``, ``train_loss``, ``train_bce``,
         ``train_l1_rs_m``, ``train_l1_re_m``, ``val_loss``, ``val_ps_accuracy``, ``val_ps_auc``,
-        ``val_rs_mae_m``, ``val_re_mae_m``, ``val_frontiers``), ``final`` (the last of them),
+        ``val_rs_mae_m``, ``val_re_mae_m``, ``val_rs_mae_by_band``, ``val_re_mae_by_band``
+        (:func:`~navkit.training.band_errors`), ``val_frontiers``), ``final`` (the last of them),
         ``validation`` (where validation samples came from), ``train_samples``,
         ``val_samples``, ``checkpoint``, and with ``skip_no_success`` the samples left out
         (``skipped_no_success``).
