@@ -42,7 +42,9 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 
 @click.command("train")
 @click.argument("datasets", nargs=-1, required=True, type=click.Path(exists=True))
-@click.option("--val", "val", multiple=True, type=click.Path(exists=True), help="Validation dataset(s).")
+@click.option("--val", "val", multiple=True, type=click.Path(exists=True),
+              help="Validation dataset; repeat it for each (after `--val val/*.zarr` the shell's second and "
+                   "later matches become training datasets).")
 @click.option("--epochs", type=click.IntRange(min=1), default=6, show_default=True,
               help="Passes over the training samples (the learning rate drops x0.1 every 2).")
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True,
