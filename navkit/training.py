@@ -127,14 +127,20 @@ def crop_to_frontiers(sample: dict, config: ModelConfig) -> dict:
     episode on a 58 x 58 m floor need about 30 % of it). In training mode the batch-norm
     statistics come from the windows: cells near frontiers rather than the far unknown. A
     sample without frontier cells, which adds nothing to the loss, keeps one stride block."""
-    shape = sample["mask_ps"].shape
-    cells = np.argwhere(sample["mask_ps"])
-    if len(cells):
-        rows, cols = receptive_crop(cells, shape, config)
-    else:
+    window = frontier_window(sample["mask_ps"], config)
+    if window is None:
+        shape = sample["mask_ps"].shape
         stride = int(config.downsample) * 2 ** int(config.depth)
-        rows, cols = slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
+        window = slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
+    rows, cols = window
     return {name: value[..., rows, cols] if name in SAMPLE_ARRAYS else value for name, value in sample.items()}
+
+
+def frontier_window(mask_ps, config: ModelConfig) -> tuple[slice, slice] | None:
+    """The receptive window (:func:`navkit.prediction_cache.receptive_crop`) of a sample's
+    frontier mask, or None when it has no frontier cell."""
+    cells = np.argwhere(mask_ps)
+    return receptive_crop(cells, mask_ps.shape, config) if len(cells) else None
 
 
 def collate_samples(samples: list[dict], *, config: ModelConfig, crop: bool = True) -> dict:
@@ -189,13 +195,8 @@ def window_areas(dataset, config: ModelConfig) -> np.ndarray:
         indices = range(len(dataset))
     areas = []
     for item in indices:
-        mask = dataset.mask_ps(item)
-        cells = np.argwhere(mask)
-        if len(cells):
-            rows, cols = receptive_crop(cells, mask.shape, config)
-            areas.append((rows.stop - rows.start) * (cols.stop - cols.start))
-        else:
-            areas.append(0)
+        window = frontier_window(dataset.mask_ps(item), config)
+        areas.append(0 if window is None else (window[0].stop - window[0].start) * (window[1].stop - window[1].start))
     return np.asarray(areas, dtype=np.int64)
 
 

@@ -236,11 +236,26 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     assert result.exit_code == 2 and "only the lsp-truth planner takes true estimates" in result.output
 
 
-def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, tmp_path):
+def _assert_refused_for_other_planners(config, tmp_path, planner, field, message):
+    """``planner`` with the lsp-only option ``field`` set to 1: a usage error (exit 2) naming
+    the option from the CLI, and the same rule for a configuration built in Python, both
+    refused before anything is written."""
     from click.testing import CliRunner
 
-    import navkit.stages.eval as stage
     from navkit.cli.main import cli
+
+    flag = "--" + field.replace("_", "-")
+    result = CliRunner().invoke(cli, ["eval", "--planner", planner, flag, "1", "--scenes-dir", config.scenes_dir,
+                                      "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and message in result.output
+    assert flag in result.output and not (tmp_path / "z").exists()
+    with pytest.raises(NavkitError, match=message):
+        evaluate_planner(replace(config, **{field: 1.0}), tmp_path / "w", progress=False)
+    assert not (tmp_path / "w").exists()
+
+
+def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, tmp_path):
+    import navkit.stages.eval as stage
     from navkit.stages.eval import format_summary
 
     assert "ps_noise" not in config.comparable()  # runs recorded before the option still resume
@@ -254,21 +269,12 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
     assert "lsp-truth, P_S noise 2 (built map)" in format_summary(summary)
     with pytest.raises(NavkitError, match="another configuration"):
         evaluate_planner(replace(noisy, ps_noise=0.0), out, progress=False)
-    result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--ps-noise", "1", "--scenes-dir",
-                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
-    assert result.exit_code == 2 and "only the lsp and lsp-truth planners estimate P_S" in result.output
-    assert "--ps-noise" in result.output and not (tmp_path / "z").exists()
-    # The same rule for a configuration built in Python: refused before anything is written.
-    with pytest.raises(NavkitError, match="only the lsp and lsp-truth planners estimate P_S"):
-        evaluate_planner(replace(config, ps_noise=1.0), tmp_path / "w", progress=False)
-    assert not (tmp_path / "w").exists()
+    _assert_refused_for_other_planners(config, tmp_path, "optimistic", "ps_noise",
+                                       "only the lsp and lsp-truth planners estimate P_S")
 
 
 def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(config, tmp_path):
-    from click.testing import CliRunner
-
     import navkit.stages.eval as stage
-    from navkit.cli.main import cli
     from navkit.stages.eval import format_summary
 
     assert "max_detour" not in config.comparable()
@@ -281,10 +287,5 @@ def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(con
     assert "lsp-truth, detour bound 0 (built map)" in format_summary(summary)
     with pytest.raises(NavkitError, match="another configuration"):
         evaluate_planner(replace(bounded, max_detour=None), out, progress=False)
-    result = CliRunner().invoke(cli, ["eval", "--planner", "known", "--max-detour", "1", "--scenes-dir",
-                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
-    assert result.exit_code == 2 and "only the lsp and lsp-truth planners weigh frontiers" in result.output
-    assert "--max-detour" in result.output and not (tmp_path / "z").exists()
-    with pytest.raises(NavkitError, match="only the lsp and lsp-truth planners weigh frontiers"):
-        evaluate_planner(replace(config, max_detour=1.0), tmp_path / "w", progress=False)
-    assert not (tmp_path / "w").exists()
+    _assert_refused_for_other_planners(config, tmp_path, "known", "max_detour",
+                                       "only the lsp and lsp-truth planners weigh frontiers")

@@ -91,10 +91,10 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     from navkit.stages.train import train
 
     config = None
-    if (depth is not None or width is not None) and (init or resume):
-        raise click.UsageError("--depth and --width shape a new model; a fine-tuned (--init) or resumed (--resume) "
-                               "one keeps its checkpoint's architecture, so leave them out")
     if depth is not None or width is not None:
+        if init or resume:
+            raise click.UsageError("--depth and --width shape a new model; a fine-tuned (--init) or resumed "
+                                   "(--resume) one keeps its checkpoint's architecture, so leave them out")
         defaults = ModelConfig()
         config = ModelConfig(depth=defaults.depth if depth is None else depth,
                              base_channels=defaults.base_channels if width is None else width)

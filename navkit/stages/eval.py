@@ -27,6 +27,7 @@ from navkit.artifacts import atomic_path, describe_differences, describe_input, 
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
+from navkit.stages.report import robustness_suffix
 from navkit.workers import task_results
 
 
@@ -428,10 +429,7 @@ def format_summary(summary: dict) -> str:
     truth = f" with true {', '.join(summary['truth'])}" if summary.get("truth") else ""
     if summary.get("turn_angle", 30.0) != AGENT.turn_angle_deg:
         truth += f", {summary['turn_angle']:g} degree turns"
-    if summary.get("ps_noise"):
-        truth += f", P_S noise {summary['ps_noise']:g}"
-    if summary.get("max_detour") is not None:
-        truth += f", detour bound {summary['max_detour']:g}"
+    truth += robustness_suffix(summary)
     lines = [f"{summary['planner']}{truth} ({summary['map']} map): {summary['num_valid']} valid episodes, "
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]

@@ -27,12 +27,19 @@ ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet"
 HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
 
+def robustness_suffix(summary: dict) -> str:
+    """``", P_S noise SIGMA, detour bound ALPHA"`` for the robustness options a run had (eval
+    --ps-noise, --max-detour), "" for none: the printed summary and the table's rows name runs so."""
+    suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
+    if summary.get("max_detour") is not None:
+        suffix += f", detour bound {summary['max_detour']:g}"
+    return suffix
+
+
 def _row_name(summary: dict) -> str:
     if summary.get("name"):  # eval --name
         return summary["name"]
-    noise = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
-    if summary.get("max_detour") is not None:
-        noise += f", detour bound {summary['max_detour']:g}"
+    noise = robustness_suffix(summary)
     if summary.get("truth"):  # lsp-truth with some estimates from the model: "LSP, true P_S"
         star = "*" if summary["map"] == "oracle" else ""
         return f"LSP{star}, true {'/'.join(HEAD_NAMES.get(h, h) for h in summary['truth'])}{noise}"
