@@ -575,3 +575,40 @@ def test_large_map_rs_from_a_coarse_field_is_within_a_coarse_cell(monkeypatch):
     np.testing.assert_array_equal(coarse.re, fine.re)
     ok = fine.ps == 1
     assert np.all(np.abs(coarse.rs[ok] - fine.rs[ok]) <= 0.15), (coarse.rs[ok], fine.rs[ok])
+
+
+def test_unknown_components_match_a_flood_fill_with_sizes_and_boxes():
+    # _components against an independent 4-connected flood fill on random grids (with touching
+    # diagonal cells, which must stay apart, and cells on the border).
+    from collections import deque
+
+    from navkit.labels import _components
+
+    rng = np.random.default_rng(3)
+    for trial in range(6):
+        region = rng.random((17 + trial, 23)) < 0.45
+        components, sizes, boxes = _components(region)
+        seen = np.zeros(region.shape, bool)
+        found = 0
+        for start in zip(*np.nonzero(region)):
+            if seen[start]:
+                continue
+            queue, cells = deque([start]), []
+            seen[start] = True
+            while queue:
+                r, c = queue.popleft()
+                cells.append((r, c))
+                for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                    if 0 <= nr < region.shape[0] and 0 <= nc < region.shape[1] and region[nr, nc] and not seen[nr, nc]:
+                        seen[nr, nc] = True
+                        queue.append((nr, nc))
+            cells = np.array(cells)
+            label = components[tuple(cells[0])]
+            found += 1
+            assert label > 0 and (components[tuple(cells.T)] == label).all()
+            assert (components == label).sum() == len(cells) == sizes[label]
+            rows, cols = boxes[label - 1]
+            assert (rows.start, rows.stop) == (cells[:, 0].min(), cells[:, 0].max() + 1)
+            assert (cols.start, cols.stop) == (cells[:, 1].min(), cells[:, 1].max() + 1)
+        assert (components[~region] == 0).all() and sizes[0] == (~region).sum()
+        assert len(boxes) == found == components.max()
