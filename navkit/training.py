@@ -286,16 +286,21 @@ def mean_absolute_error(predicted, target) -> float:
     return float(np.mean(np.abs(predicted - target))) if predicted.size else math.nan
 
 
+#: The per-frontier arrays of :func:`batch_frontier_predictions`.
+FRONTIER_KEYS = ("ps", "ps_label", "sample", "rs", "rs_label", "re", "re_label")
+
+
 def batch_frontier_predictions(output: torch.Tensor, batch: dict, config: ModelConfig) -> dict:
     """Per-frontier predictions and labels of a batch (frontiers = components of ``mask_ps``).
 
-    Returns a dict of 1-D arrays: ``ps``, ``ps_label`` for every frontier; ``rs``,
-    ``rs_label`` for frontiers with R_S labels; ``re``, ``re_label`` for those with R_E labels.
+    Returns a dict of 1-D arrays: ``ps``, ``ps_label`` and ``sample`` (the index of its sample
+    in the batch) for every frontier; ``rs``, ``rs_label`` for frontiers with R_S labels;
+    ``re``, ``re_label`` for those with R_E labels.
     """
     output = output.detach().float().cpu()
     per_cell = torch.stack([torch.sigmoid(output[:, 0]), output[:, 1].clamp(min=0) * config.distance_scale,
                             output[:, 2].clamp(min=0) * config.distance_scale], 1).numpy()
-    result = {key: [] for key in ("ps", "ps_label", "rs", "rs_label", "re", "re_label")}
+    result = {key: [] for key in FRONTIER_KEYS}
     eight = np.ones((3, 3), dtype=bool)
     for b in range(per_cell.shape[0]):
         components, count = ndimage.label(batch["mask_ps"][b], structure=eight)
@@ -305,6 +310,7 @@ def batch_frontier_predictions(output: torch.Tensor, batch: dict, config: ModelC
         predicted = frontier_means(per_cell[b], components, ids, config.downsample)
         result["ps"].append(predicted[0])
         result["ps_label"].append(np.round(ndimage.mean(batch["label_ps"][b], components, ids)))
+        result["sample"].append(np.full(count, b, dtype=np.int64))
         for channel, row in (("rs", 1), ("re", 2)):
             mask = batch[f"mask_{channel}"][b].astype(float)
             labelled = ndimage.sum(mask, components, ids)
@@ -333,12 +339,40 @@ def band_errors(predicted, target, edges=DISTANCE_BANDS_M) -> dict:
     return out
 
 
+def decision_metrics(scores, labels, samples) -> dict:
+    """How well P_S ranks the frontiers of one map against each other, as a planner compares
+    them: over the samples with frontiers of both outcomes (``decisions``), the share whose
+    highest-scored frontier leads to the goal (``ps_top1``; a tie for the highest counts as the
+    share of tied frontiers that do) and the mean within-sample ROC AUC (``ps_auc_within``).
+
+    The pooled AUC also ranks frontiers of different maps against each other, where the many
+    rooms off a campus corridor are easy negatives; these two ask what a decision asks.
+    """
+    scores, labels = np.asarray(scores, float), np.asarray(labels) > 0.5
+    samples = np.asarray(samples)
+    top1, aucs = [], []
+    for sample in np.unique(samples):
+        mine = samples == sample
+        s, y = scores[mine], labels[mine]
+        if y.all() or not y.any():
+            continue
+        best = s == s.max()
+        top1.append(float(y[best].mean()))
+        aucs.append(roc_auc(s, y))
+    return {"ps_top1": float(np.mean(top1)) if top1 else math.nan,
+            "ps_auc_within": float(np.mean(aucs)) if aucs else math.nan, "decisions": len(top1)}
+
+
 def frontier_metrics(frontiers: dict) -> dict:
-    """Accuracy, AUC and MAEs (overall and per label band, :func:`band_errors`) from
-    :func:`batch_frontier_predictions` output (concatenated)."""
+    """Accuracy, AUC, the per-decision ranking (:func:`decision_metrics`, when the arrays carry
+    ``sample``) and MAEs (overall and per label band, :func:`band_errors`) from
+    :func:`batch_frontier_predictions` output (concatenated, sample indices made unique)."""
+    ranking = (decision_metrics(frontiers["ps"], frontiers["ps_label"], frontiers["sample"])
+               if "sample" in frontiers else {})
     return {
         "ps_accuracy": binary_accuracy(frontiers["ps"], frontiers["ps_label"]),
         "ps_auc": roc_auc(frontiers["ps"], frontiers["ps_label"]),
+        **ranking,
         "rs_mae_m": mean_absolute_error(frontiers["rs"], frontiers["rs_label"]),
         "re_mae_m": mean_absolute_error(frontiers["re"], frontiers["re_label"]),
         "rs_mae_by_band": band_errors(frontiers["rs"], frontiers["rs_label"]),
@@ -366,11 +400,13 @@ def validate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None
             loss, _ = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
                                   distance_scale=config.distance_scale)
             losses.append(float(loss))
+            part = batch_frontier_predictions(output, batch, config)
+            part["sample"] = part["sample"] + sum(weights)  # unique over the whole pass
             weights.append(len(batch["inputs"]))
-            parts.append(batch_frontier_predictions(output, batch, config))
+            parts.append(part)
     model.train(was_training)
     merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else \
-        {key: np.zeros(0) for key in ("ps", "ps_label", "rs", "rs_label", "re", "re_label")}
+        {key: np.zeros(0) for key in FRONTIER_KEYS}
     if frontiers is not None:
         frontiers.update(merged)
     metrics = {"loss": float(np.average(losses, weights=weights)) if losses else math.nan}

@@ -699,3 +699,61 @@ def test_band_errors_split_the_distance_error_by_the_labels_band():
     # A label on an edge belongs to the band above it.
     edge = band_errors([6.0], [5.0], edges=(5.0,))
     assert edge["0-5"]["frontiers"] == 0 and edge["5+"] == {"frontiers": 1, "mae_m": 1.0}
+
+
+def test_decision_metrics_rank_frontiers_within_each_sample():
+    from navkit.training import decision_metrics, frontier_metrics
+
+    # Sample 0: the top frontier is a dead end (top-1 0), the one way to the goal scores lowest
+    # (AUC 0). Sample 1: a tie for the top between a success and a failure (top-1 1/2); the
+    # success beats one failure and ties the other (AUC 3/4). Sample 2 has no success and does
+    # not count. Sample 3 is ranked right (1 and 1).
+    scores = [0.9, 0.2, 0.5, 0.7, 0.7, 0.1, 0.4, 0.6, 0.3, 0.8]
+    labels = [0, 1, 0, 1, 0, 0, 0, 0, 0, 1]
+    samples = [0, 0, 0, 1, 1, 1, 2, 2, 3, 3]
+    got = decision_metrics(scores, labels, samples)
+    assert got["decisions"] == 3
+    assert got["ps_top1"] == pytest.approx((0 + 0.5 + 1) / 3)
+    assert got["ps_auc_within"] == pytest.approx((0 + 0.75 + 1) / 3)
+    # Pooled over samples the same scores rank otherwise: the within-sample figures are not the AUC.
+    pooled = frontier_metrics({"ps": np.array(scores), "ps_label": np.array(labels), "sample": np.array(samples),
+                               **{k: np.zeros(0) for k in ("rs", "rs_label", "re", "re_label")}})
+    assert pooled["ps_top1"] == got["ps_top1"] and pooled["decisions"] == 3
+    assert pooled["ps_auc"] == pytest.approx(roc_auc(scores, labels))
+    assert np.isnan(decision_metrics([0.5], [1], [0])["ps_top1"])
+
+
+def test_validation_numbers_each_sample_once_whatever_the_batch_size(tmp_path):
+    rng = np.random.default_rng(31)
+    samples = []
+    for i in range(7):
+        # One frontier (a success in even samples) plus, in all but the last, a dead end on the
+        # bottom row, apart from it: decisions in six samples, of three kinds of outcome mix.
+        sample = make_sample(rng, 12, 14, success=i % 2 == 0)
+        if i < 6:
+            dead = np.zeros((12, 14), bool)
+            dead[11, 0:3] = True
+            sample["mask_ps"] = sample["mask_ps"] | dead
+            sample["mask_re"] = sample["mask_re"] | dead
+            sample["label_re"] = np.where(dead, 3.0, sample["label_re"]).astype(np.float32)
+            sample["goal_map"][0, dead] = -4.0
+        samples.append(sample)
+    data = write_dataset(tmp_path / "v.zarr", samples)
+    model = FrontierUNet(TINY)
+    found = {}
+    for batch_size in (1, 3):
+        frontiers = {}
+        loader = DataLoader(FrontierDataset([data]), batch_size=batch_size,
+                            collate_fn=lambda s: collate_samples(s, config=TINY))
+        found[batch_size] = (validate(model, loader, frontiers=frontiers), frontiers)
+    (one, per_one), (three, per_three) = found[1], found[3]
+    np.testing.assert_array_equal(per_one["sample"], per_three["sample"])
+    assert per_one["sample"].max() <= 6 and len(np.unique(per_one["sample"])) > 1
+    for key in ("ps_top1", "ps_auc_within", "decisions"):
+        assert one[key] == pytest.approx(three[key], nan_ok=True)
+    # Independently: the top-1 from the per-frontier arrays, sample by sample.
+    wins = [per_one["ps_label"][per_one["sample"] == s][np.argmax(per_one["ps"][per_one["sample"] == s])]
+            for s in np.unique(per_one["sample"])
+            if 0 < per_one["ps_label"][per_one["sample"] == s].sum() < (per_one["sample"] == s).sum()]
+    assert one["decisions"] == len(wins) > 0
+    assert one["ps_top1"] == pytest.approx(np.mean(wins))

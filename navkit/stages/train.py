@@ -123,7 +123,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     -------
     dict
         ``history`` (one dict per epoch: ``epoch``, ``lr``, ``train_loss``, ``train_bce``,
-        ``train_l1_rs_m``, ``train_l1_re_m``, ``val_loss``, ``val_ps_accuracy``, ``val_ps_auc``,
+        ``train_l1_rs_m``, ``train_l1_re_m``, ``val_loss``, ``val_ps_accuracy``, ``val_ps_auc``, ``val_ps_top1``,
+        ``val_ps_auc_within``, ``val_decisions``,
         ``val_rs_mae_m``, ``val_re_mae_m``, ``val_rs_mae_by_band``, ``val_re_mae_by_band``
         (:func:`~navkit.training.band_errors`), ``val_frontiers``), ``final`` (the last of them),
         ``validation`` (where validation samples came from), ``train_samples``,
