@@ -84,8 +84,8 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
+from scipy import ndimage
 from scipy.sparse import csgraph
 
 from navkit.errors import NavkitError
@@ -107,6 +107,7 @@ ATTACH_SEARCH_RADIUS = 2.0
 #: Bounded attachment passes, each three times farther (2, 6, 18 m), before an unbounded one.
 ATTACH_PASSES = 3
 
+_FOUR = ndimage.generate_binary_structure(2, 1)
 _EDGE_OFFSETS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
 
 
@@ -248,7 +249,9 @@ class SceneLabeller:
                 raise NavkitError(f"beyond must be a bool grid of the scene's shape {self.shape}, got "
                                   f"{beyond.dtype} of shape {beyond.shape}")
             unknown |= self.gt_free & beyond
-        components, sizes, boxes = _components(unknown)
+        components, count = ndimage.label(unknown, structure=_FOUR)
+        sizes = np.bincount(components.ravel(), minlength=count + 1)
+        boxes = ndimage.find_objects(components)
         goal_components = set(_touching(components, np.array([goal])).tolist())
         if components[goal[0], goal[1]]:
             goal_components.add(int(components[goal[0], goal[1]]))
@@ -485,21 +488,6 @@ class _Scratch:
             self.digests[label] = hashlib.blake2b(np.asarray(shape, np.int64).tobytes() + cells.tobytes(),
                                                   digest_size=16).digest()
         return self.digests[label]
-
-
-def _components(region) -> tuple[np.ndarray, np.ndarray, list]:
-    """4-connected components of ``region``: labels (int32, 0 outside), sizes by label (index 0:
-    cells outside) and each label's bounding box as slices (``boxes[label - 1]``).
-
-    One pass of OpenCV's labelling with statistics; on a 1,200 x 2,400 map about twice as fast as
-    ``ndimage.label`` followed by ``bincount`` and ``find_objects``, which give the same.
-    """
-    _, components, stats, _ = cv2.connectedComponentsWithStats(
-        np.ascontiguousarray(region, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
-    sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
-    boxes = [(slice(int(top), int(top + height)), slice(int(left), int(left + width)))
-             for left, top, width, height in stats[1:, :4].tolist()]
-    return components, sizes, boxes
 
 
 def _member(labels, wanted) -> np.ndarray:
