@@ -20,6 +20,7 @@ Loss. ``BCE(P_S) + 0.01 * (L1(R_S) + L1(R_E))``, each a mean over the coarse cel
 mask (P_S on every labelled frontier cell, R_S where P_S = 1, R_E where P_S = 0); the L1 terms
 are in metres (the network's output times ``distance_scale``), which is the scale the 0.01
 weight of the LSP paper assumes.
+``train --rank-weight`` adds a listwise ranking term of P_S (:func:`rank_loss`).
 
 Validation (:func:`validate`). Metrics are per frontier, the way the planner uses the network:
 a frontier is an 8-connected component of ``mask_ps`` (frontiers are 8-connected groups of
@@ -247,8 +248,10 @@ def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None
 
 
 def masked_loss(output: torch.Tensor, targets: torch.Tensor, masks: torch.Tensor, *, distance_scale: float,
-                distance_weight: float = DISTANCE_LOSS_WEIGHT) -> tuple[torch.Tensor, dict]:
-    """``BCE(P_S) + distance_weight * (L1(R_S) + L1(R_E))`` over each term's masked cells only.
+                distance_weight: float = DISTANCE_LOSS_WEIGHT, rank_weight: float = 0.0) -> tuple[torch.Tensor, dict]:
+    """``BCE(P_S) + distance_weight * (L1(R_S) + L1(R_E)) + rank_weight * rank`` over each
+    term's masked cells only (:func:`rank_loss`; the part is reported as ``rank``, 0 when the
+    weight is).
 
     ``output`` is the network's (B, 3, h, w) (logit, R_S / scale, R_E / scale); ``targets``
     (B, 3, h, w) holds P_S in [0, 1] and distances in metres; ``masks`` (B, 3, h, w) bool.
@@ -262,7 +265,32 @@ def masked_loss(output: torch.Tensor, targets: torch.Tensor, masks: torch.Tensor
     l1_rs = masked_mean((output[:, 1] * distance_scale - targets[:, 1]).abs(), masks[:, 1])
     l1_re = masked_mean((output[:, 2] * distance_scale - targets[:, 2]).abs(), masks[:, 2])
     loss = bce + distance_weight * (l1_rs + l1_re)
-    return loss, {"bce": float(bce.detach()), "l1_rs_m": float(l1_rs.detach()), "l1_re_m": float(l1_re.detach())}
+    rank = rank_loss(output[:, 0], targets[:, 0], masks[:, 0]) if rank_weight else torch.zeros(())
+    if rank_weight:
+        loss = loss + rank_weight * rank
+    return loss, {"bce": float(bce.detach()), "l1_rs_m": float(l1_rs.detach()), "l1_re_m": float(l1_re.detach()),
+                  "rank": float(rank.detach())}
+
+
+def rank_loss(logits: torch.Tensor, ps: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Listwise ranking term of the P_S logits: per sample, ``-log`` of the softmax mass (over its
+    labelled frontier cells) on the cells that lead to the goal (``ps >= 0.5``), averaged over the
+    samples with cells of both outcomes (0 when none has).
+
+    Cross-entropy on each cell alone learns each frontier's odds; a decision needs the frontier
+    that leads to the goal ranked above the others of the same map, which this asks for directly
+    (the softmax compares the cells of one map only).
+    """
+    flat_logits, flat_mask = logits.flatten(1), mask.flatten(1)
+    positive = flat_mask & (ps.flatten(1) >= 0.5)
+    both = positive.any(1) & (flat_mask & ~positive).any(1)
+    if not both.any():
+        return logits.sum() * 0.0
+    flat_logits, flat_mask, positive = flat_logits[both], flat_mask[both], positive[both]
+    low = torch.finfo(flat_logits.dtype).min
+    everything = torch.logsumexp(flat_logits.masked_fill(~flat_mask, low), dim=1)
+    success = torch.logsumexp(flat_logits.masked_fill(~positive, low), dim=1)
+    return (everything - success).mean()
 
 
 def binary_accuracy(scores, labels, *, threshold: float = 0.5) -> float:

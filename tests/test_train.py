@@ -757,3 +757,60 @@ def test_validation_numbers_each_sample_once_whatever_the_batch_size(tmp_path):
             if 0 < per_one["ps_label"][per_one["sample"] == s].sum() < (per_one["sample"] == s).sum()]
     assert one["decisions"] == len(wins) > 0
     assert one["ps_top1"] == pytest.approx(np.mean(wins))
+
+
+def test_rank_loss_is_minus_log_the_softmax_mass_on_the_cells_that_lead_to_the_goal():
+    from navkit.training import rank_loss
+
+    logits = torch.tensor([[[2.0, -1.0], [0.5, 9.0]],  # sample 0: d is not a frontier cell
+                           [[1.0, 3.0], [0.0, 0.0]],  # sample 1: successes only, left out
+                           [[0.0, 1.0], [2.0, 4.0]]])  # sample 2: two successes of four
+    mask = torch.tensor([[[True, True], [True, False]], [[True, True], [False, False]],
+                         [[True, True], [True, True]]])
+    ps = torch.tensor([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0], [0.0, 0.0]], [[0.0, 1.0], [0.0, 1.0]]])
+    # By hand: log(sum exp over frontier cells) - log(sum exp over the successful ones).
+    first = np.log(np.exp(2.0) + np.exp(-1.0) + np.exp(0.5)) - 2.0
+    third = np.log(np.exp(0.0) + np.exp(1.0) + np.exp(2.0) + np.exp(4.0)) - np.log(np.exp(1.0) + np.exp(4.0))
+    assert float(rank_loss(logits, ps, mask)) == pytest.approx((first + third) / 2, rel=1e-6)
+    # Raising a success's logit lowers it, raising a failure's raises it.
+    up = logits.clone()
+    up[0, 0, 0] += 1.0
+    assert float(rank_loss(up, ps, mask)) < float(rank_loss(logits, ps, mask))
+    up = logits.clone()
+    up[0, 1, 0] += 1.0
+    assert float(rank_loss(up, ps, mask)) > float(rank_loss(logits, ps, mask))
+    # No sample of both outcomes: 0, with a gradient of zeros.
+    only = logits[1:2].clone().requires_grad_(True)
+    value = rank_loss(only, ps[1:2], mask[1:2])
+    value.backward()
+    assert float(value.detach()) == 0.0 and torch.count_nonzero(only.grad) == 0
+
+
+def test_masked_loss_adds_the_weighted_rank_term():
+    output = torch.randn(2, 3, 4, 5, generator=torch.Generator().manual_seed(0))
+    masks = torch.zeros(2, 3, 4, 5, dtype=torch.bool)
+    masks[:, 0, 1:3, 1:4] = True
+    targets = torch.zeros(2, 3, 4, 5)
+    targets[:, 0, 1, 1:4] = 1.0
+    masks[:, 1] = masks[:, 0] & (targets[:, 0] > 0)
+    masks[:, 2] = masks[:, 0] & ~masks[:, 1]
+    targets[:, 1], targets[:, 2] = 4.0 * masks[:, 1], 2.0 * masks[:, 2]
+    plain, parts = masked_loss(output, targets, masks, distance_scale=10.0)
+    ranked, ranked_parts = masked_loss(output, targets, masks, distance_scale=10.0, rank_weight=0.5)
+    from navkit.training import rank_loss
+
+    assert parts["rank"] == 0.0
+    assert ranked_parts["rank"] == pytest.approx(float(rank_loss(output[:, 0], targets[:, 0], masks[:, 0])))
+    assert float(ranked - plain) == pytest.approx(0.5 * ranked_parts["rank"], rel=1e-5)
+
+
+def test_training_records_the_rank_weight_and_a_resumed_run_keeps_it(tmp_path):
+    data = tiny_dataset(tmp_path / "d.zarr", 6, seed=41)
+    out = tmp_path / "m.pt"
+    metrics = train([data], out=out, epochs=1, batch_size=3, config=TINY, progress=False, rank_weight=0.5)
+    assert "train_rank" in metrics["history"][0]
+    resumed = train([data], out=out, epochs=2, batch_size=3, config=TINY, progress=False, resume=True)
+    _, info = load_checkpoint(out, device="cpu")
+    assert info["training"]["rank_weight"] == 0.5 and "train_rank" in resumed["history"][1]
+    plain = train([data], out=tmp_path / "p.pt", epochs=1, batch_size=3, config=TINY, progress=False)
+    assert "train_rank" not in plain["history"][0]

@@ -74,10 +74,14 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
                    "(about 10 m at 3, 21 m at 4) for about 40 % more time.")
 @click.option("--width", type=click.IntRange(min=1), default=None,
               help="Channels of a new model's first level, doubled at each level below [default: 16].")
+@click.option("--rank-weight", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="Weight of a ranking term of P_S: per sample, -log of the softmax mass on the frontier "
+                   "cells that lead to the goal, so that they rank above the others of the same map "
+                   "(0: the paper's loss).")
 @output_opt("Model checkpoint (.pt).")
 @overwrite_opt
 def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, seed, workers, augment,
-                  skip_no_success, symmetries, device, depth, width, output, overwrite):
+                  skip_no_success, symmetries, device, depth, width, rank_weight, output, overwrite):
     """Train the frontier-property U-Net on label datasets.
 
     Loss BCE(P_S) + 0.01 L1(R_S, R_E) on labelled frontier cells; Adam, lr x0.1 every 2 epochs.
@@ -101,7 +105,7 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     metrics = run_stage(train, list(datasets), out=output, val=list(val) or None, epochs=epochs,
                         batch_size=batch_size, lr=lr, workers=workers, resume=resume, seed=seed, overwrite=overwrite,
                         augment=augment, init=init, skip_no_success=skip_no_success, symmetries=int(symmetries),
-                        threads=threads, device=device, config=config)
+                        threads=threads, device=device, config=config, rank_weight=rank_weight)
     click.echo(f"wrote {output}")
     if (metrics or {}).get("skipped_no_success") is not None:
         click.echo(f"left out {metrics['skipped_no_success']} samples in which no frontier leads to the goal")

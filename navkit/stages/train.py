@@ -62,7 +62,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
           device=None, augment: bool = True, init=None, skip_no_success: bool = False,
-          symmetries: int = 1, threads: int | None = None) -> dict:
+          symmetries: int = 1, threads: int | None = None, rank_weight: float = 0.0) -> dict:
     """Train a :class:`FrontierUNet` and write its checkpoint to ``out``.
 
     Parameters
@@ -104,6 +104,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         Train, validate and calibrate only on samples in which some frontier leads to the goal
         (:class:`~navkit.dataset.FrontierDataset`); the states where LSP asks the network. Recorded in
         ``training.skip_no_success``; a resumed run keeps the setting it started with.
+    rank_weight : float
+        Weight of the listwise ranking term of P_S (:func:`~navkit.training.rank_loss`: the
+        frontier that leads to the goal above the others of its map); 0, the paper's loss, leaves
+        it out. Recorded in ``training.rank_weight``; a resumed run keeps the weight it began with.
     symmetries : int
         The grid symmetries (1, 4 or 8) the finished model averages its predictions over
         (:func:`navkit.model.symmetric_forward`), saved with it. The per-epoch validation is of
@@ -171,6 +175,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         augment = bool(began.get("augment", False))
         skip_no_success = bool(began.get("skip_no_success", False))
         symmetries = int(began.get("symmetries", 1))
+        rank_weight = float(began.get("rank_weight", 0.0))
     else:
         if init is not None:
             model, started_from = started
@@ -224,7 +229,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
-                "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries), "device": str(device)}
+                "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries), "device": str(device),
+                "rank_weight": float(rank_weight)}
     if init is not None:
         training["init"] = describe_input(init)
     elif previous is not None and (previous.get("training") or {}).get("init"):
@@ -253,13 +259,13 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
                              generator=generator, areas=areas)
         model.train()
         total, count = 0.0, 0
-        part_sums = {"bce": 0.0, "l1_rs_m": 0.0, "l1_re_m": 0.0}
+        part_sums = {"bce": 0.0, "l1_rs_m": 0.0, "l1_re_m": 0.0, **({"rank": 0.0} if rank_weight else {})}
         current_lr = optimizer.param_groups[0]["lr"]
         bar = tqdm(loader, desc=f"epoch {epoch + 1}/{epochs}", unit="batch", disable=not progress, leave=False)
         for batch in bar:
             output = model(batch["inputs"].to(device))
             loss, parts = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
-                                      distance_scale=config.distance_scale)
+                                      distance_scale=config.distance_scale, rank_weight=rank_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
