@@ -173,6 +173,31 @@ class PSNoise:
         return 1.0 / (1.0 + np.exp(-logit))
 
 
+class TravelBudget:
+    """How far the robot has gone, against ``factor`` times the straight line from where it
+    first planned to the goal (:class:`LSPPlanner`'s ``fallback_after``). :meth:`spent` is
+    called once a decision with that decision's context; positions between two calls add their
+    straight-line step, so the distance is the path's when called every step."""
+
+    def __init__(self, factor: float):
+        self.factor = float(factor)
+        self.reset()
+
+    def reset(self) -> None:
+        self.budget = None
+        self.travelled = 0.0
+        self._last = None
+
+    def spent(self, context: PlanningContext) -> bool:
+        here = np.array([context.position[0], context.position[2]], float)
+        if self._last is None:
+            self.budget = self.factor * float(np.hypot(*(here - np.asarray(context.goal_xz, float))))
+        else:
+            self.travelled += float(np.hypot(*(here - self._last)))
+        self._last = here
+        return self.travelled > self.budget
+
+
 class LSPPlanner:
     """Learning over Subgoals with the frontier-property U-Net.
 
@@ -198,6 +223,14 @@ class LSPPlanner:
     right estimates LSP keeps any choice within the bound, and with wrong ones it cannot
     head off further than that from where optimism would go.
 
+    ``fallback_after`` (None: off) bounds a run of wrong decisions, which a bound per decision
+    cannot: once the robot has travelled ``fallback_after`` times the straight-line distance
+    from where it first planned to the goal, LSP plans as :class:`OptimisticPlanner` does for
+    the rest of the episode (each such decision's ``info["fallback"]`` is ``"budget"``, so an
+    episode's ``fallbacks`` count them). Optimism explores until it gets there; by then the
+    episode's SPL is at most the straight line over the budget, so a budget costs little
+    where LSP is right and turns a wandering run into a late success.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -207,7 +240,7 @@ class LSPPlanner:
 
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
                  max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
-                 max_detour: float | None = None):
+                 max_detour: float | None = None, fallback_after: float | None = None):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -225,6 +258,11 @@ class LSPPlanner:
         if max_detour is not None and not max_detour >= 0:
             raise NavkitError(f"max_detour must be >= 0 (or None: no bound), got {max_detour}")
         self.max_detour = max_detour
+        if fallback_after is not None and not fallback_after >= 1:
+            raise NavkitError(f"fallback_after must be >= 1 (no path is shorter than the straight line), "
+                              f"got {fallback_after}")
+        self.fallback_after = fallback_after
+        self._travel = TravelBudget(fallback_after) if fallback_after is not None else None
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.predictions = FrontierPredictionCache()
@@ -247,6 +285,8 @@ class LSPPlanner:
         self.predictions.clear()
         if self.noise is not None:
             self.noise.reset()
+        if self._travel is not None:
+            self._travel.reset()
 
     def predict(self, context: PlanningContext, frontiers, goal_map, frontier_set, ids):
         """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``frontier_set.id_map``): the
@@ -354,6 +394,9 @@ class LSPPlanner:
 
     def plan(self, context: PlanningContext) -> Decision:
         started = time.perf_counter()
+        if self._travel is not None and self._travel.spent(context):
+            return Decision(tuple(context.goal_xz), unknown_is_free=True, reason="travel budget spent; optimistic",
+                            info={"planning_ms": 1000 * (time.perf_counter() - started), "fallback": "budget"})
         result = self.estimate(context)
         ms = 1000 * (time.perf_counter() - started)
         mode = result["mode"]
@@ -494,6 +537,6 @@ def make_planner(name: str, *, model=None, **options) -> Planner:
 
 
 __all__ = ["PlanningContext", "Decision", "Planner", "OptimisticPlanner", "LSPPlanner", "TruthLSPPlanner", "TRUTH_HEADS",
-           "PSNoise",
+           "PSNoise", "TravelBudget",
            "KnownMapPlanner",
            "make_planner", "PLANNERS"]

@@ -289,3 +289,23 @@ def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(con
         evaluate_planner(replace(bounded, max_detour=None), out, progress=False)
     _assert_refused_for_other_planners(config, tmp_path, "known", "max_detour",
                                        "only the lsp and lsp-truth planners weigh frontiers")
+
+
+def test_lsp_truth_with_a_travel_budget_runs_records_and_is_refused_elsewhere(config, tmp_path):
+    """The budget reaches the planner and the run's records (what it does is tested on the
+    planner: these episodes are straight runs through a door, which never spend it)."""
+    import navkit.stages.eval as stage
+    from navkit.stages.eval import format_summary
+
+    assert "fallback_after" not in config.comparable()
+    budget = replace(config, planner="lsp-truth", fallback_after=1.0)
+    out = tmp_path / "run"
+    summary = evaluate_planner(budget, out, progress=False)
+    assert summary["fallback_after"] == 1.0 and summary["num_valid"] == len(VALID)
+    assert stage._WORKER["planner"]._travel.factor == 1.0
+    assert read_json(out / "run.json")["config"]["fallback_after"] == 1.0
+    assert "lsp-truth, optimistic after 1x (built map)" in format_summary(summary)
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate_planner(replace(budget, fallback_after=None), out, progress=False)
+    _assert_refused_for_other_planners(config, tmp_path, "optimistic", "fallback_after",
+                                       "only the lsp and lsp-truth planners can fall back")

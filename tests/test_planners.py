@@ -886,3 +886,38 @@ def test_max_detour_keeps_lsp_near_the_optimistic_route(stub, monkeypatch):
     assert bounded["cost"] == pytest.approx(bounded["q"][first])
     with pytest.raises(NavkitError, match="max_detour must be >= 0"):
         LSPPlanner(model=object(), max_detour=-0.5)
+
+
+# --------------------------------------------------------------------------- the travel budget
+
+
+def test_travel_budget_turns_lsp_optimistic_for_the_rest_of_the_episode(stub):
+    """Goal 65 cells (3.25 m) from the robot, budget 1.5 times that (4.875 m). The robot shuttles
+    0.5 m between two cells of the room: nine legs (4.5 m) leave LSP heading for the north
+    corridor, the tenth (5.0 m) spends the budget and from then on LSP heads for the goal over
+    unknown space as optimism does, even standing still; a new episode starts a new budget."""
+    occupancy = world()
+    here, there = centre(ROBOT_CELL), centre((30, 35))
+    assert np.hypot(here[0] - there[0], here[1] - there[1]) == pytest.approx(0.5)
+
+    def at(xz):
+        return PlanningContext(occupancy=occupancy, semantic=np.zeros(GRID.shape, np.uint8), grid=GRID,
+                               position=np.array([xz[0], 0.0, xz[1]]), yaw=0.0, goal_xz=centre(GOAL_CELL))
+
+    planner = LSPPlanner(model=object(), fallback_after=1.5)
+    planner.reset()
+    goal = centre(GOAL_CELL)
+    for leg in range(10):
+        decision = planner.plan(at(here if leg % 2 == 0 else there))
+        assert "fallback" not in decision.info and decision.subgoal_xz is not None, leg
+        assert in_north_opening(GRID.world_to_cell(*decision.subgoal_xz)), leg
+    assert planner._travel.travelled == pytest.approx(4.5) and planner._travel.budget == pytest.approx(4.875)
+    for xz in (here, here):  # the tenth leg, then standing still: the budget stays spent
+        decision = planner.plan(at(xz))
+        assert decision.info["fallback"] == "budget" and decision.unknown_is_free
+        assert decision.target_xz == pytest.approx(goal) and decision.subgoal_xz is None
+    planner.reset()
+    assert "fallback" not in planner.plan(at(here)).info
+    assert LSPPlanner(model=object())._travel is None
+    with pytest.raises(NavkitError, match="fallback_after must be >= 1"):
+        LSPPlanner(model=object(), fallback_after=0.5)

@@ -51,6 +51,8 @@ class EvalConfig:
     ps_noise: float = 0.0
     #: lsp and lsp-truth only: the detour bound of :class:`navkit.planners.LSPPlanner` (None: none).
     max_detour: float | None = None
+    #: lsp and lsp-truth only: the travel budget of :class:`navkit.planners.LSPPlanner` (None: none).
+    fallback_after: float | None = None
 
     def comparable(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
@@ -64,6 +66,8 @@ class EvalConfig:
             data.pop("ps_noise")  # as runs recorded it before the option existed
         if self.max_detour is None:
             data.pop("max_detour")
+        if self.fallback_after is None:
+            data.pop("fallback_after")
         return data
 
 
@@ -95,6 +99,8 @@ def _init_worker(config: EvalConfig):
         options["ps_noise"] = config.ps_noise
     if config.max_detour is not None:
         options["max_detour"] = config.max_detour
+    if config.fallback_after is not None:
+        options["fallback_after"] = config.fallback_after
     _WORKER["planner"] = make_planner(config.planner, model=model, **options)
 
 
@@ -287,7 +293,7 @@ def scenes_dir_hint(scenes_dir) -> str:
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
              name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
-             max_detour=None) -> dict:
+             max_detour=None, fallback_after=None) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
@@ -296,7 +302,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     model shipped with navkit, and the other planners refuse one. ``ps_noise`` (lsp and
     lsp-truth only) makes their P_S wrong on purpose (:class:`navkit.planners.PSNoise`);
     ``max_detour`` (the same two) bounds how far from the optimistic route a decision may head
-    (:class:`navkit.planners.LSPPlanner`)."""
+    (:class:`navkit.planners.LSPPlanner`), and ``fallback_after`` makes them plan optimistically
+    once the robot has travelled that many times the straight line to the goal."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
 
@@ -319,7 +326,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
-                        ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour))
+                        ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour),
+                        fallback_after=None if fallback_after is None else float(fallback_after))
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -352,6 +360,9 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         if config.max_detour is not None:
             raise BadArgument("only the lsp and lsp-truth planners weigh frontiers, so only they take a detour "
                               "bound", "max_detour")
+        if config.fallback_after is not None:
+            raise BadArgument("only the lsp and lsp-truth planners can fall back on optimism, so only they take a "
+                              "travel budget", "fallback_after")
     if config.truth is not None:
         # Checked here, not first in the workers that build the planner.
         from navkit.planners import check_truth
@@ -411,6 +422,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         summary["ps_noise"] = config.ps_noise
     if config.max_detour is not None:
         summary["max_detour"] = config.max_detour
+    if config.fallback_after is not None:
+        summary["fallback_after"] = config.fallback_after
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,
