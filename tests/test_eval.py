@@ -273,39 +273,28 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
                                        "only the lsp and lsp-truth planners estimate P_S")
 
 
-def test_lsp_truth_with_a_detour_bound_runs_records_and_is_refused_elsewhere(config, tmp_path):
+@pytest.mark.parametrize("field, value, in_planner, named, other, refusal", [
+    # 0 is a bound, not "none"
+    ("max_detour", 0.0, lambda p: p.max_detour, "detour bound 0", "known",
+     "only the lsp and lsp-truth planners weigh frontiers"),
+    # What the budget does is tested on the planner: these episodes are straight runs through
+    # a door, which never spend it.
+    ("fallback_after", 1.0, lambda p: p._travel.factor, "optimistic after 1x", "optimistic",
+     "only the lsp and lsp-truth planners can fall back"),
+])
+def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tmp_path, field, value, in_planner,
+                                                                     named, other, refusal):
     import navkit.stages.eval as stage
     from navkit.stages.eval import format_summary
 
-    assert "max_detour" not in config.comparable()
-    bounded = replace(config, planner="lsp-truth", max_detour=0.0)  # 0 is a bound, not "none"
+    assert field not in config.comparable()
+    bounded = replace(config, planner="lsp-truth", **{field: value})
     out = tmp_path / "run"
     summary = evaluate_planner(bounded, out, progress=False)
-    assert summary["max_detour"] == 0.0 and summary["num_valid"] == len(VALID)
-    assert stage._WORKER["planner"].max_detour == 0.0
-    assert read_json(out / "run.json")["config"]["max_detour"] == 0.0
-    assert "lsp-truth, detour bound 0 (built map)" in format_summary(summary)
+    assert summary[field] == value and summary["num_valid"] == len(VALID)
+    assert in_planner(stage._WORKER["planner"]) == value
+    assert read_json(out / "run.json")["config"][field] == value
+    assert f"lsp-truth, {named} (built map)" in format_summary(summary)
     with pytest.raises(NavkitError, match="another configuration"):
-        evaluate_planner(replace(bounded, max_detour=None), out, progress=False)
-    _assert_refused_for_other_planners(config, tmp_path, "known", "max_detour",
-                                       "only the lsp and lsp-truth planners weigh frontiers")
-
-
-def test_lsp_truth_with_a_travel_budget_runs_records_and_is_refused_elsewhere(config, tmp_path):
-    """The budget reaches the planner and the run's records (what it does is tested on the
-    planner: these episodes are straight runs through a door, which never spend it)."""
-    import navkit.stages.eval as stage
-    from navkit.stages.eval import format_summary
-
-    assert "fallback_after" not in config.comparable()
-    budget = replace(config, planner="lsp-truth", fallback_after=1.0)
-    out = tmp_path / "run"
-    summary = evaluate_planner(budget, out, progress=False)
-    assert summary["fallback_after"] == 1.0 and summary["num_valid"] == len(VALID)
-    assert stage._WORKER["planner"]._travel.factor == 1.0
-    assert read_json(out / "run.json")["config"]["fallback_after"] == 1.0
-    assert "lsp-truth, optimistic after 1x (built map)" in format_summary(summary)
-    with pytest.raises(NavkitError, match="another configuration"):
-        evaluate_planner(replace(budget, fallback_after=None), out, progress=False)
-    _assert_refused_for_other_planners(config, tmp_path, "optimistic", "fallback_after",
-                                       "only the lsp and lsp-truth planners can fall back")
+        evaluate_planner(replace(bounded, **{field: None}), out, progress=False)
+    _assert_refused_for_other_planners(config, tmp_path, other, field, refusal)
