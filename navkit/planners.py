@@ -228,8 +228,8 @@ class LSPPlanner:
     from where it first planned to the goal, LSP plans as :class:`OptimisticPlanner` does for
     the rest of the episode (each such decision's ``info["fallback"]`` is ``"budget"``, so an
     episode's ``fallbacks`` count them). Optimism explores until it gets there; by then the
-    episode's SPL is at most the straight line over the budget, so a budget costs little
-    where LSP is right and turns a wandering run into a late success.
+    episode's SPL is at most d0 over the budget, so a budget costs little where LSP is right
+    and turns a wandering run into a late success.
 
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
