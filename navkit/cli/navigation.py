@@ -87,7 +87,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
-                 ps_noise, max_detour, fallback_after, initial_scan, turn_angle, video, name, workers, output, overwrite, replace_stale):
+                 ps_noise, max_detour, fallback_after, initial_scan, turn_angle, video, name, workers, output, overwrite,
+                 replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b

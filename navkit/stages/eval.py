@@ -54,6 +54,13 @@ class EvalConfig:
     #: lsp and lsp-truth only: the travel budget of :class:`navkit.planners.LSPPlanner` (None: none).
     fallback_after: float | None = None
 
+    #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
+    BOUNDS = ("max_detour", "fallback_after")
+
+    def bounds(self) -> dict:
+        """The :attr:`BOUNDS` this run was given, by name."""
+        return {key: getattr(self, key) for key in self.BOUNDS if getattr(self, key) is not None}
+
     def comparable(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
         data = asdict(self)
@@ -64,10 +71,9 @@ class EvalConfig:
             data["truth"] = list(self.truth)
         if not self.ps_noise:
             data.pop("ps_noise")  # as runs recorded it before the option existed
-        if self.max_detour is None:
-            data.pop("max_detour")
-        if self.fallback_after is None:
-            data.pop("fallback_after")
+        for key in self.BOUNDS:
+            if getattr(self, key) is None:
+                data.pop(key)  # as runs recorded it before the option existed
         return data
 
 
@@ -97,10 +103,7 @@ def _init_worker(config: EvalConfig):
     options = {"truth": config.truth} if config.truth is not None else {}
     if config.ps_noise:
         options["ps_noise"] = config.ps_noise
-    if config.max_detour is not None:
-        options["max_detour"] = config.max_detour
-    if config.fallback_after is not None:
-        options["fallback_after"] = config.fallback_after
+    options.update(config.bounds())
     _WORKER["planner"] = make_planner(config.planner, model=model, **options)
 
 
@@ -420,10 +423,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         summary["truth"] = list(config.truth)
     if config.ps_noise:
         summary["ps_noise"] = config.ps_noise
-    if config.max_detour is not None:
-        summary["max_detour"] = config.max_detour
-    if config.fallback_after is not None:
-        summary["fallback_after"] = config.fallback_after
+    summary.update(config.bounds())
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,

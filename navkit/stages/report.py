@@ -29,7 +29,8 @@ HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
 def robustness_suffix(summary: dict) -> str:
     """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx"`` for the robustness options a
-    run had (eval --ps-noise, --max-detour, --fallback-after), "" for none: the printed summary and the table's rows name runs so."""
+    run had (eval --ps-noise, --max-detour, --fallback-after), "" for none: the printed summary and
+    the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
     if summary.get("max_detour") is not None:
         suffix += f", detour bound {summary['max_detour']:g}"
