@@ -231,6 +231,15 @@ class LSPPlanner:
     episode's SPL is at most d0 over the budget, so a budget costs little where LSP is right
     and turns a wandering run into a late success.
 
+    ``max_re`` (None: off) caps each frontier's R_E at that many metres. R_E is the cost of a
+    frontier that fails: a tour of every room beyond it and back. On large floors a dead-end
+    wing's tour runs to hundreds of metres and the network misses it by as much, and in
+    (1 - P_S) R_E such an estimate turns a small P_S error into a frontier ruled out (a good one
+    read at P_S 0.2) or a detour kept (a bad one read at 0.5). The robot replans every step and
+    turns back long before it has toured a wing, so a cap bounds what one wrong estimate
+    weighs. With true estimates (P_S 0 or 1) a cap changes nothing while some frontier leads to
+    the goal: that frontier comes first in the best ordering whatever the others' R_E.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -240,7 +249,8 @@ class LSPPlanner:
 
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
                  max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
-                 max_detour: float | None = None, fallback_after: float | None = None):
+                 max_detour: float | None = None, fallback_after: float | None = None,
+                 max_re: float | None = None):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -263,6 +273,9 @@ class LSPPlanner:
                               f"got {fallback_after}")
         self.fallback_after = fallback_after
         self._travel = TravelBudget(fallback_after) if fallback_after is not None else None
+        if max_re is not None and not max_re >= 0:
+            raise NavkitError(f"max_re must be >= 0 metres (or None: no cap), got {max_re}")
+        self.max_re = max_re
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.predictions = FrontierPredictionCache()
@@ -350,6 +363,8 @@ class LSPPlanner:
             return {"mode": "nan", "frontier_set": frontier_set}
         if self.noise is not None:
             ps = self.noise.apply(ps, frontiers, context)
+        if self.max_re is not None:
+            re = np.minimum(re, self.max_re)
         # No path from a frontier to the goal is shorter than the straight line: the network's
         # R_S is raised to that bound where it reads less (it often does close to the goal).
         straight = straight_line_to_goal(frontiers, context.goal_xz, grid)

@@ -281,6 +281,8 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
     # a door, which never spend it.
     ("fallback_after", 1.0, lambda p: p._travel.factor, "optimistic after 1x", "optimistic",
      "only the lsp and lsp-truth planners can fall back"),
+    ("max_re", 0.0, lambda p: p.max_re, "R_E capped at 0 m", "known",
+     "only the lsp and lsp-truth planners estimate R_E"),
 ])
 def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tmp_path, field, value, in_planner,
                                                                      named, other, refusal):

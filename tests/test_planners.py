@@ -921,3 +921,31 @@ def test_travel_budget_turns_lsp_optimistic_for_the_rest_of_the_episode(stub):
     assert LSPPlanner(model=object())._travel is None
     with pytest.raises(NavkitError, match="fallback_after must be >= 1"):
         LSPPlanner(model=object(), fallback_after=0.5)
+
+
+# --------------------------------------------------------------------------- the R_E cap
+
+
+def test_max_re_caps_the_exploration_cost_and_changes_the_ordering_as_eq1_says(stub, monkeypatch):
+    """The corridor reads P_S 0.6 and R_E 60 m (a dead-end wing toured in full), the room P_S 0.3
+    and R_E 2 m. Uncapped, a failed corridor costs so much that the room comes first; capped at
+    3 m, the corridor does. Both orderings are the brute-force best of Eq. 1 over the planner's
+    own distances, with the capped R_E."""
+    monkeypatch.setitem(globals(), "ROOM", dict(ps=0.3, rs=3.0, re=2.0))
+    monkeypatch.setitem(globals(), "CORRIDOR", dict(ps=0.6, rs=6.0, re=60.0))
+    for cap, first in ((None, "room"), (3.0, "corridor"), (100.0, "room")):
+        result = LSPPlanner(model=object(), max_re=cap).estimate(context(world()), report=True)
+        kinds = ["room" if in_east_opening(f.subgoal_cell) else "corridor" for f in result["frontiers"]]
+        props = [dict(globals()["ROOM" if k == "room" else "CORRIDOR"]) for k in kinds]
+        for p in props:
+            p["re"] = p["re"] if cap is None else min(p["re"], cap)
+        assert result["re"] == pytest.approx([p["re"] for p in props])
+        costs = {order: expected_cost(order, result["robot_to"], result["between"], props)
+                 for order in ((0, 1), (1, 0))}
+        best = min(costs, key=costs.get)
+        assert kinds[best[0]] == first, (cap, costs)
+        assert tuple(result["ordering"]) == best
+        assert result["cost"] == pytest.approx(costs[best])
+    with pytest.raises(NavkitError, match="max_re must be >= 0"):
+        LSPPlanner(model=object(), max_re=-1.0)
+    assert LSPPlanner(model=object()).max_re is None

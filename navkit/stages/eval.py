@@ -53,9 +53,11 @@ class EvalConfig:
     max_detour: float | None = None
     #: lsp and lsp-truth only: the travel budget of :class:`navkit.planners.LSPPlanner` (None: none).
     fallback_after: float | None = None
+    #: lsp and lsp-truth only: the R_E cap of :class:`navkit.planners.LSPPlanner`, metres (None: none).
+    max_re: float | None = None
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
-    BOUNDS = ("max_detour", "fallback_after")
+    BOUNDS = ("max_detour", "fallback_after", "max_re")
 
     def bounds(self) -> dict:
         """The :attr:`BOUNDS` this run was given, by name."""
@@ -296,7 +298,7 @@ def scenes_dir_hint(scenes_dir) -> str:
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
              name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
-             max_detour=None, fallback_after=None) -> dict:
+             max_detour=None, fallback_after=None, max_re=None) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
@@ -305,8 +307,9 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     model shipped with navkit, and the other planners refuse one. ``ps_noise`` (lsp and
     lsp-truth only) makes their P_S wrong on purpose (:class:`navkit.planners.PSNoise`);
     ``max_detour`` (the same two) bounds how far from the optimistic route a decision may head
-    (:class:`navkit.planners.LSPPlanner`), and ``fallback_after`` makes them plan optimistically
-    once the robot has travelled that many times the straight line to the goal."""
+    (:class:`navkit.planners.LSPPlanner`), ``fallback_after`` makes them plan optimistically
+    once the robot has travelled that many times the straight line to the goal, and ``max_re``
+    caps each frontier's R_E at that many metres."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
 
@@ -330,7 +333,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
                         ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour),
-                        fallback_after=None if fallback_after is None else float(fallback_after))
+                        fallback_after=None if fallback_after is None else float(fallback_after),
+                        max_re=None if max_re is None else float(max_re))
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -366,6 +370,9 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         if config.fallback_after is not None:
             raise BadArgument("only the lsp and lsp-truth planners can fall back on optimism, so only they take a "
                               "travel budget", "fallback_after")
+        if config.max_re is not None:
+            raise BadArgument("only the lsp and lsp-truth planners estimate R_E, so only they take an R_E cap",
+                              "max_re")
     if config.truth is not None:
         # Checked here, not first in the workers that build the planner.
         from navkit.planners import check_truth

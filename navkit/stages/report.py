@@ -28,14 +28,16 @@ HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
 
 def robustness_suffix(summary: dict) -> str:
-    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx"`` for the robustness options a
-    run had (eval --ps-noise, --max-detour, --fallback-after), "" for none: the printed summary and
-    the table's rows name runs so."""
+    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm"`` for the
+    robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re), ""
+    for none: the printed summary and the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
     if summary.get("max_detour") is not None:
         suffix += f", detour bound {summary['max_detour']:g}"
     if summary.get("fallback_after") is not None:
         suffix += f", optimistic after {summary['fallback_after']:g}x"
+    if summary.get("max_re") is not None:
+        suffix += f", R_E capped at {summary['max_re']:g} m"
     return suffix
 
 
@@ -58,7 +60,7 @@ def table_rows(summaries: list[dict]) -> list[dict]:
             row["truth"] = list(summary["truth"])
         if summary.get("ps_noise"):
             row["ps_noise"] = summary["ps_noise"]
-        for option in ("max_detour", "fallback_after"):
+        for option in ("max_detour", "fallback_after", "max_re"):
             if summary.get(option) is not None:
                 row[option] = summary[option]
         for metric in ("success", "spl", "softspl"):
