@@ -930,7 +930,8 @@ def test_max_re_caps_the_exploration_cost_and_changes_the_ordering_as_eq1_says(s
     """The corridor reads P_S 0.6 and R_E 60 m (a dead-end wing toured in full), the room P_S 0.3
     and R_E 2 m. Uncapped, a failed corridor costs so much that the room comes first; capped at
     3 m, the corridor does. Both orderings are the brute-force best of Eq. 1 over the planner's
-    own distances, with the capped R_E."""
+    own distances, with the capped R_E. With P_S 1 or 0 no cap moves the frontier that leads to
+    the goal from first place (the claim of the planner's docstring)."""
     monkeypatch.setitem(globals(), "ROOM", dict(ps=0.3, rs=3.0, re=2.0))
     monkeypatch.setitem(globals(), "CORRIDOR", dict(ps=0.6, rs=6.0, re=60.0))
     for cap, first in ((None, "room"), (3.0, "corridor"), (100.0, "room")):
@@ -946,6 +947,12 @@ def test_max_re_caps_the_exploration_cost_and_changes_the_ordering_as_eq1_says(s
         assert kinds[best[0]] == first, (cap, costs)
         assert tuple(result["ordering"]) == best
         assert result["cost"] == pytest.approx(costs[best])
+    # True estimates (P_S 1 or 0): the frontier that leads to the goal comes first whatever the cap.
+    monkeypatch.setitem(globals(), "ROOM", dict(ps=0.0, rs=3.0, re=0.5))
+    monkeypatch.setitem(globals(), "CORRIDOR", dict(ps=1.0, rs=6.0, re=60.0))
+    for cap in (None, 0.0, 3.0):
+        result = LSPPlanner(model=object(), max_re=cap).estimate(context(world()))
+        assert in_north_opening(result["frontiers"][result["ordering"][0]].subgoal_cell), cap
     with pytest.raises(NavkitError, match="max_re must be >= 0"):
         LSPPlanner(model=object(), max_re=-1.0)
     assert LSPPlanner(model=object()).max_re is None
