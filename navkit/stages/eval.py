@@ -27,7 +27,7 @@ from navkit.artifacts import atomic_path, describe_differences, describe_input, 
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
-from navkit.stages.report import robustness_suffix
+from navkit.stages.report import BOUND_LABELS, robustness_suffix
 from navkit.workers import task_results
 
 
@@ -57,7 +57,7 @@ class EvalConfig:
     max_re: float | None = None
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
-    BOUNDS = ("max_detour", "fallback_after", "max_re")
+    BOUNDS = tuple(BOUND_LABELS)
 
     def bounds(self) -> dict:
         """The :attr:`BOUNDS` this run was given, by name."""
@@ -339,6 +339,15 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                             replace_stale=replace_stale, progress=progress, name=name)
 
 
+#: Why a planner other than lsp and lsp-truth refuses each of :attr:`EvalConfig.BOUNDS`.
+_BOUND_REFUSALS = {
+    "max_detour": "only the lsp and lsp-truth planners weigh frontiers, so only they take a detour bound",
+    "fallback_after": "only the lsp and lsp-truth planners can fall back on optimism, so only they take a "
+                      "travel budget",
+    "max_re": "only the lsp and lsp-truth planners estimate R_E, so only they take an R_E cap",
+}
+
+
 def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, overwrite=False, replace_stale=False,
                      progress=True, name: str | None = None) -> dict:
     """Run (or resume) an evaluation; return the summary.
@@ -364,15 +373,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         if config.ps_noise:
             raise BadArgument("only the lsp and lsp-truth planners estimate P_S, so only they take P_S noise",
                               "ps_noise")
-        if config.max_detour is not None:
-            raise BadArgument("only the lsp and lsp-truth planners weigh frontiers, so only they take a detour "
-                              "bound", "max_detour")
-        if config.fallback_after is not None:
-            raise BadArgument("only the lsp and lsp-truth planners can fall back on optimism, so only they take a "
-                              "travel budget", "fallback_after")
-        if config.max_re is not None:
-            raise BadArgument("only the lsp and lsp-truth planners estimate R_E, so only they take an R_E cap",
-                              "max_re")
+        for key in config.bounds():  # the first one given is refused
+            raise BadArgument(_BOUND_REFUSALS[key], key)
     if config.truth is not None:
         # Checked here, not first in the workers that build the planner.
         from navkit.planners import check_truth

@@ -26,18 +26,21 @@ ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet"
 
 HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
+#: The LSP planner's optional bounds (eval --max-detour, --fallback-after, --max-re), by their
+#: summary key, and how a row's name says each; :attr:`navkit.stages.eval.EvalConfig.BOUNDS` is
+#: these keys.
+BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic after {:g}x",
+                "max_re": "R_E capped at {:g} m"}
+
 
 def robustness_suffix(summary: dict) -> str:
     """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm"`` for the
     robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re), ""
     for none: the printed summary and the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
-    if summary.get("max_detour") is not None:
-        suffix += f", detour bound {summary['max_detour']:g}"
-    if summary.get("fallback_after") is not None:
-        suffix += f", optimistic after {summary['fallback_after']:g}x"
-    if summary.get("max_re") is not None:
-        suffix += f", R_E capped at {summary['max_re']:g} m"
+    for key, label in BOUND_LABELS.items():
+        if summary.get(key) is not None:
+            suffix += ", " + label.format(summary[key])
     return suffix
 
 
@@ -60,7 +63,7 @@ def table_rows(summaries: list[dict]) -> list[dict]:
             row["truth"] = list(summary["truth"])
         if summary.get("ps_noise"):
             row["ps_noise"] = summary["ps_noise"]
-        for option in ("max_detour", "fallback_after", "max_re"):
+        for option in BOUND_LABELS:
             if summary.get(option) is not None:
                 row[option] = summary[option]
         for metric in ("success", "spl", "softspl"):
