@@ -9,7 +9,8 @@ Large floors (issue 23: maps up to 60 x 120 m, 1,200 x 2,400 cells), on one core
 campus floor always, and real floors where given: ``--floorplan PLAN.yaml`` (a ROS map_server
 plan, imported as ``navkit scene import-floorplan`` does), ``--scene DIR`` (a scene
 directory), or the environment variable ``NAVKIT_FLOORPLANS`` naming a folder of plans (its
-largest plan, by cells, is used). For each: ms per optimistic step and per LSP step, ms per
+largest plan, by cells, is used). For each: ms per optimistic step and per LSP step (also with
+``estimate_once``: the network runs only for new or changed frontiers), ms per
 map update, and ms per label sample (frontiers, labels and the training arrays of one saved
 step, as ``navkit label`` makes them) against the goals: an optimistic step at most 50 ms,
 an LSP step at most twice that, a label sample at most three optimistic steps.
@@ -192,7 +193,8 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
         loop = LoopOptions(max_steps=max_steps)
         best = {}
         for _ in range(repeats):
-            for planner_name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model))):
+            for planner_name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model)),
+                                          ("lsp once", LSPPlanner(model, estimate_once=True))):
                 steps = seconds = successes = 0
                 with _Timed(Mapper, "update") as mapping:
                     for episode in chosen:
@@ -210,7 +212,7 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
             run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=on_step)
     finally:
         torch.set_num_threads(threads)
-    optimistic, lsp = best["optimistic"][0], best["lsp"][0]
+    optimistic, lsp, once = best["optimistic"][0], best["lsp"][0], best["lsp once"][0]
     label_ms = 1000 * float(np.mean(samples)) if samples else float("nan")
     for planner_name, (step_ms, steps, successes, mapping_ms) in best.items():
         print(f"{planner_name:>10}: {step_ms:.1f} ms/step over {steps} steps, success {successes}/{len(chosen)}; "
@@ -220,10 +222,11 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
     verdict = lambda ok: "ok" if ok else "MISSED"  # noqa: E731
     print(f"goals: optimistic step {optimistic:.1f} ms <= {OPTIMISTIC_STEP_MS:.0f} ms "
           f"{verdict(optimistic <= OPTIMISTIC_STEP_MS)}; LSP / optimistic {lsp / optimistic:.2f}x <= "
-          f"{LSP_TO_OPTIMISTIC:.0f}x {verdict(lsp <= LSP_TO_OPTIMISTIC * optimistic)} ({model_note}); "
+          f"{LSP_TO_OPTIMISTIC:.0f}x {verdict(lsp <= LSP_TO_OPTIMISTIC * optimistic)} ({model_note}; estimating "
+          f"once per frontier {once / optimistic:.2f}x {verdict(once <= LSP_TO_OPTIMISTIC * optimistic)}); "
           f"label sample {label_ms / optimistic:.2f} steps <= {LABEL_TO_STEP:.0f} "
           f"{verdict(label_ms <= LABEL_TO_STEP * optimistic)}")
-    return {"optimistic_ms": optimistic, "lsp_ms": lsp, "label_ms": label_ms, "mapping_ms": best["optimistic"][3]}
+    return {"optimistic_ms": optimistic, "lsp_ms": lsp, "lsp_once_ms": once, "label_ms": label_ms, "mapping_ms": best["optimistic"][3]}
 
 
 def largest_plan(folder) -> Path | None:

@@ -240,6 +240,13 @@ class LSPPlanner:
     weighs. With true estimates (P_S 0 or 1) a cap changes nothing while some frontier leads to
     the goal: that frontier comes first in the best ordering whatever the others' R_E.
 
+    ``estimate_once`` (default off) has the network estimate each frontier once and keeps the
+    estimate while the frontier's cells stay the same, however the map around it fills in, as
+    the field's LSP planners set a subgoal's properties once (:class:`FrontierPredictionCache`
+    ``once``). The network then runs only on the crop around new or changed frontiers, and not
+    at all on a step that has none; an estimate is what the network said when its frontier last
+    changed, not what it would say of the map now.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -250,7 +257,7 @@ class LSPPlanner:
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
                  max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
                  max_detour: float | None = None, fallback_after: float | None = None,
-                 max_re: float | None = None):
+                 max_re: float | None = None, estimate_once: bool = False):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -278,7 +285,8 @@ class LSPPlanner:
         self.max_re = max_re
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
-        self.predictions = FrontierPredictionCache()
+        self.estimate_once = bool(estimate_once)
+        self.predictions = FrontierPredictionCache(once=self.estimate_once)
         from navkit.model_inputs import IncrementalEncoder
 
         self.encoder = IncrementalEncoder()
@@ -305,10 +313,11 @@ class LSPPlanner:
         """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``frontier_set.id_map``): the
         network's estimates. On a map of more than :data:`CROP_CELLS` cells the network runs
         on a crop around the frontiers, and only for those whose input changed
-        (:class:`FrontierPredictionCache`): the same estimates for a fraction of the work."""
+        (:class:`FrontierPredictionCache`): the same estimates for a fraction of the work. With
+        ``estimate_once``, on any map, only for the frontiers that are new or whose cells changed."""
         from navkit.model_inputs import predict_frontiers
 
-        if context.occupancy.size > CROP_CELLS:
+        if self.estimate_once or context.occupancy.size > CROP_CELLS:
             return self.predictions.predict(self.model, context, frontiers, goal_map, frontier_set, ids,
                                             encoder=self.encoder)
         return predict_frontiers(self.model, context.occupancy, context.semantic, goal_map, frontier_set.id_map,

@@ -1,5 +1,6 @@
 """The U-Net's frontier estimates on a large map, computed on a crop around the frontiers and
-kept from step to step while still what a whole-map pass would give (:class:`FrontierPredictionCache`).
+kept from step to step while still what a whole-map pass would give (:class:`FrontierPredictionCache`),
+or, with ``once``, while each frontier's cells stay the same.
 """
 
 from __future__ import annotations
@@ -56,14 +57,23 @@ class FrontierPredictionCache:
     the frontier). Each step the network runs once, on the crop around the frontiers that are
     new or near a change; on a large map that is a fraction of it. ``predicted`` and ``reused``
     count estimates of each kind, ``cells`` the map cells the network saw.
+
+    ``once``: estimate each frontier once and keep the estimate while its cells stay the same,
+    however the map around it fills in, as the field's LSP planners set a subgoal's properties
+    once (the network then runs only on the crop around new or changed frontiers, and not at
+    all on a step that has none). The estimates are no longer what a whole-map pass would give
+    but what one gave when the frontier appeared; :class:`navkit.planners.LSPPlanner`'s
+    ``estimate_once``.
     """
 
-    def __init__(self):
+    def __init__(self, *, once: bool = False):
+        self.once = bool(once)
         self.clear()
 
     def clear(self) -> None:
         self.values: dict[bytes, tuple[float, float, float]] = {}
         self.previous = None  # (occupancy, semantic, frontier mask, goal, {key: cells}) of the last call
+        self.shape, self.goal = None, None  # of the last call
         self.predicted = 0
         self.reused = 0
         self.cells = 0
@@ -88,8 +98,10 @@ class FrontierPredictionCache:
         ds = int(config.downsample)
         radius = receptive_radius(config)
         previous = self.previous
-        if previous is None or previous[0].shape != occupancy.shape or previous[3] != goal:
+        if self.shape != occupancy.shape or self.goal != goal:
             self.values = {}
+            dirty = None
+        elif self.once:
             dirty = None
         else:
             changed = (occupancy != previous[0]) | (semantic != previous[1]) | (mask != previous[2])
@@ -139,7 +151,9 @@ class FrontierPredictionCache:
         self.predicted += len(need)
         self.reused += len(keys) - len(need)
         self.values = {key: self.values[key] for key in keys}
-        self.previous = (occupancy.copy(), semantic.copy(), mask, goal, cells_of)
+        self.shape, self.goal = occupancy.shape, goal
+        # (With ``once`` only the shape and the goal of the last call matter.)
+        self.previous = None if self.once else (occupancy.copy(), semantic.copy(), mask, goal, cells_of)
         out = np.array([self.values[key] for key in keys], dtype=np.float64).reshape(-1, 3)
         return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 

@@ -236,6 +236,35 @@ def test_lsp_truth_with_one_true_estimate_runs_records_and_validates(config, tmp
     assert result.exit_code == 2 and "only the lsp-truth planner takes true estimates" in result.output
 
 
+def test_lsp_estimating_once_runs_records_and_is_refused_elsewhere(config, tmp_path):
+    from click.testing import CliRunner
+
+    import navkit.stages.eval as stage
+    from navkit.cli.main import cli
+    from navkit.stages.eval import format_summary
+    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+    assert "estimate_once" not in config.comparable()  # runs recorded before the option still resume
+    model = save_checkpoint(tmp_path / "model.pt", FrontierUNet(ModelConfig(base_channels=4, depth=2)))
+    once = replace(config, planner="lsp", model=str(model), estimate_once=True)
+    out = tmp_path / "run"
+    summary = evaluate_planner(once, out, progress=False)
+    assert summary["estimate_once"] is True and summary["num_valid"] == len(VALID)
+    planner = stage._WORKER["planner"]  # one worker: the planner ran in this process
+    assert planner.estimate_once and planner.predictions.once
+    assert read_json(out / "run.json")["config"]["estimate_once"] is True
+    assert "lsp, estimated once per frontier (built map)" in format_summary(summary)
+    with pytest.raises(NavkitError, match="another configuration"):
+        evaluate_planner(replace(once, estimate_once=False), out, progress=False)
+    with pytest.raises(NavkitError, match="only the lsp planner estimates frontiers with its network"):
+        evaluate_planner(replace(config, planner="lsp-truth", estimate_once=True), tmp_path / "x", progress=False)
+    assert not (tmp_path / "x").exists()
+    result = CliRunner().invoke(cli, ["eval", "--planner", "optimistic", "--estimate-once", "--scenes-dir",
+                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and "only the lsp planner estimates frontiers" in result.output
+    assert "--estimate-once" in result.output and not (tmp_path / "z").exists()
+
+
 def _assert_refused_for_other_planners(config, tmp_path, planner, field, message):
     """``planner`` with the lsp-only option ``field`` set to 1: a usage error (exit 2) naming
     the option from the CLI, and the same rule for a configuration built in Python, both

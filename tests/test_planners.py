@@ -760,6 +760,86 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
     assert planner.predictions.predicted > before
 
 
+def test_estimate_once_keeps_each_frontier_estimate_while_its_cells_stay_the_same():
+    """With estimate_once the network estimates a frontier when it appears and keeps that
+    estimate while the frontier's cells stay the same, even where a whole-map pass would now
+    say otherwise (the map near it changed); a frontier whose cells changed is estimated afresh,
+    as a whole-map pass gives it, and a step with no such frontier runs no network. On a map
+    below CROP_CELLS too."""
+    import torch
+
+    from navkit.frontiers import extract_frontiers
+    from navkit.model import FrontierUNet, ModelConfig
+    from navkit.model_inputs import goal_offset_map, predict_frontiers
+    from navkit.prediction_cache import CROP_CELLS
+
+    torch.manual_seed(0)
+    model = FrontierUNet(ModelConfig()).eval()
+    grid = GridSpec(0.0, 0.0, 0.05, 240, 400)
+    assert grid.rows * grid.cols < CROP_CELLS
+    occupancy = np.zeros(grid.shape, np.uint8)
+    semantic = np.zeros(grid.shape, np.uint8)
+    occupancy[38:202, 38:102] = OCCUPIED       # a walled hall with a door north and south,
+    occupancy[40:200, 40:100] = FREE
+    occupancy[38:40, 60:75] = FREE
+    occupancy[200:202, 60:75] = FREE
+    occupancy[98:132, 100:300] = OCCUPIED      # and a corridor east, seen to col 300
+    occupancy[100:130, 100:300] = FREE
+    semantic[occupancy == FREE] = 2
+    semantic[occupancy == OCCUPIED] = 1
+    goal = (18.0, 6.0)
+    robot = (115, 150)
+
+    def state(occupancy):
+        x, z = grid.cell_centre(*robot)
+        context = PlanningContext(occupancy, semantic, grid, np.array([x, 0.0, z]), 0.0, goal, 0)
+        fs = extract_frontiers(occupancy, robot_cell=robot, min_size=3)
+        frontiers = [f for f in fs.frontiers if f.reachable]
+        goal_map = goal_offset_map(frontiers, goal, grid)
+        ids = [f.id for f in frontiers]
+        whole = np.stack(predict_frontiers(model, occupancy, semantic, goal_map, fs.id_map, ids, resolution=0.05))
+        return context, frontiers, goal_map, fs, ids, whole
+
+    def key(frontier):
+        return np.asarray(frontier.cells).tobytes()
+
+    planner = LSPPlanner(model, estimate_once=True)
+    context, frontiers, goal_map, fs, ids, whole = state(occupancy)
+    first = np.stack(planner.predict(context, frontiers, goal_map, fs, ids))
+    np.testing.assert_allclose(first, whole, rtol=1e-4, atol=1e-4)  # the crop holds their whole view
+    assert len(frontiers) == 3 and planner.predictions.predicted == 3
+    before = {key(f): first[:, k] for k, f in enumerate(frontiers)}
+
+    # Shelves fill the hall, ten cells from any unknown one: no frontier's cells change, but the
+    # network's view does. The estimates stay those of the first step; the network does not run.
+    pillars = occupancy.copy()
+    pillars[50:190, 50:90] = OCCUPIED
+    pillars[50:190, 50:90:6] = FREE
+    context, frontiers2, goal_map, fs, ids, whole = state(pillars)
+    assert sorted(map(key, frontiers2)) == sorted(before)
+    calls = planner.predictions.predicted
+    kept = np.stack(planner.predict(context, frontiers2, goal_map, fs, ids))
+    assert planner.predictions.predicted == calls
+    np.testing.assert_array_equal(kept, np.stack([before[key(f)] for f in frontiers2], axis=1))
+    assert np.abs(kept - whole).max() > 1e-3  # what the exact planner would have said differs
+    assert np.abs(np.stack(LSPPlanner(model).predict(context, frontiers2, goal_map, fs, ids)) - whole).max() < 1e-4
+
+    # The corridor is seen further east: its end's frontier is new and estimated as a whole-map
+    # pass does; the others keep their first estimates.
+    further = pillars.copy()
+    further[98:132, 300:320] = OCCUPIED
+    further[100:130, 300:320] = FREE
+    context, frontiers3, goal_map, fs, ids, whole = state(further)
+    got = np.stack(planner.predict(context, frontiers3, goal_map, fs, ids))
+    new = [k for k, f in enumerate(frontiers3) if key(f) not in before]
+    old = [k for k, f in enumerate(frontiers3) if key(f) in before]
+    assert len(new) == 1 and old
+    assert np.asarray(frontiers3[new[0]].cells)[:, 1].min() >= 310
+    np.testing.assert_allclose(got[:, new], whole[:, new], rtol=1e-4, atol=1e-4)
+    np.testing.assert_array_equal(got[:, old], np.stack([before[key(frontiers3[k])] for k in old], axis=1))
+    assert planner.predictions.predicted == calls + 1
+
+
 # --------------------------------------------------------------------------- P_S noise
 
 

@@ -55,6 +55,9 @@ class EvalConfig:
     fallback_after: float | None = None
     #: lsp and lsp-truth only: the R_E cap of :class:`navkit.planners.LSPPlanner`, metres (None: none).
     max_re: float | None = None
+    #: lsp only: estimate each frontier once, while its cells stay the same
+    #: (:class:`navkit.planners.LSPPlanner`'s ``estimate_once``).
+    estimate_once: bool = False
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
     BOUNDS = tuple(BOUND_LABELS)
@@ -73,6 +76,8 @@ class EvalConfig:
             data["truth"] = list(self.truth)
         if not self.ps_noise:
             data.pop("ps_noise")  # as runs recorded it before the option existed
+        if not self.estimate_once:
+            data.pop("estimate_once")  # as runs recorded it before the option existed
         for key in self.BOUNDS:
             if getattr(self, key) is None:
                 data.pop(key)  # as runs recorded it before the option existed
@@ -106,6 +111,8 @@ def _init_worker(config: EvalConfig):
     if config.ps_noise:
         options["ps_noise"] = config.ps_noise
     options.update(config.bounds())
+    if config.estimate_once:
+        options["estimate_once"] = True
     _WORKER["planner"] = make_planner(config.planner, model=model, **options)
 
 
@@ -298,7 +305,7 @@ def scenes_dir_hint(scenes_dir) -> str:
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
              name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
-             max_detour=None, fallback_after=None, max_re=None) -> dict:
+             max_detour=None, fallback_after=None, max_re=None, estimate_once=False) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
@@ -309,7 +316,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     ``max_detour`` (the same two) bounds how far from the optimistic route a decision may head
     (:class:`navkit.planners.LSPPlanner`), ``fallback_after`` makes them plan optimistically
     once the robot has travelled that many times the straight line to the goal, and ``max_re``
-    caps each frontier's R_E at that many metres."""
+    caps each frontier's R_E at that many metres. ``estimate_once`` (lsp only) has the network
+    estimate each frontier once, while its cells stay the same, instead of every step."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
 
@@ -334,7 +342,7 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
                         ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour),
                         fallback_after=None if fallback_after is None else float(fallback_after),
-                        max_re=None if max_re is None else float(max_re))
+                        max_re=None if max_re is None else float(max_re), estimate_once=bool(estimate_once))
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -375,6 +383,11 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
                               "ps_noise")
         for key in config.bounds():  # the first one given is refused
             raise BadArgument(_BOUND_REFUSALS[key], key)
+    if config.estimate_once and config.planner != "lsp":
+        from navkit.errors import BadArgument
+
+        raise BadArgument("only the lsp planner estimates frontiers with its network, so only it can keep an "
+                          "estimate per frontier", "estimate_once")
     if config.truth is not None:
         # Checked here, not first in the workers that build the planner.
         from navkit.planners import check_truth
@@ -433,6 +446,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if config.ps_noise:
         summary["ps_noise"] = config.ps_noise
     summary.update(config.bounds())
+    if config.estimate_once:
+        summary["estimate_once"] = True
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,

@@ -35,12 +35,15 @@ BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic
 
 def robustness_suffix(summary: dict) -> str:
     """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm"`` for the
-    robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re), ""
+    robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re), and
+    ", estimated once per frontier" for eval --estimate-once; ""
     for none: the printed summary and the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
     for key, label in BOUND_LABELS.items():
         if summary.get(key) is not None:
             suffix += ", " + label.format(summary[key])
+    if summary.get("estimate_once"):
+        suffix += ", estimated once per frontier"
     return suffix
 
 
@@ -66,6 +69,8 @@ def table_rows(summaries: list[dict]) -> list[dict]:
         for option in BOUND_LABELS:
             if summary.get(option) is not None:
                 row[option] = summary[option]
+        if summary.get("estimate_once"):
+            row["estimate_once"] = True
         for metric in ("success", "spl", "softspl"):
             entry = summary.get(metric) or {}
             row[metric] = entry.get("mean")
