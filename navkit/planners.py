@@ -168,9 +168,19 @@ class PSNoise:
         """``ps`` of ``frontiers`` with the noise added."""
         cells = np.array([f.subgoal_cell for f in frontiers])
         xz = np.stack(context.grid.cell_centre(cells[:, 0], cells[:, 1]), axis=1)
-        p = np.clip(np.asarray(ps, float), self.CLIP, 1 - self.CLIP)
-        logit = np.log(p / (1 - p)) + self.sigma * self.field(context, xz)
-        return 1.0 / (1.0 + np.exp(-logit))
+        return shift_logit(ps, self.sigma * self.field(context, xz))
+
+
+#: :class:`LSPPlanner`'s ``ps_bias`` clips P_S to [BIAS_CLIP, 1 - BIAS_CLIP] before the shift:
+#: finite logits, and the network's P_S as they are (its calibration's output never reaches it).
+BIAS_CLIP = 1e-6
+
+
+def shift_logit(ps, shift, *, clip: float = PSNoise.CLIP) -> np.ndarray:
+    """``ps`` with ``shift`` (a number, or one per P_S) added to their logits, clipped to
+    [``clip``, 1 - ``clip``] first so that a P_S of 0 or 1 moves too."""
+    p = np.clip(np.asarray(ps, float), clip, 1 - clip)
+    return 1.0 / (1.0 + np.exp(-(np.log(p / (1 - p)) + np.asarray(shift, float))))
 
 
 class TravelBudget:
@@ -240,6 +250,14 @@ class LSPPlanner:
     weighs. With true estimates (P_S 0 or 1) a cap changes nothing while some frontier leads to
     the goal: that frontier comes first in the best ordering whatever the others' R_E.
 
+    ``ps_bias`` (None: off) adds that much to each P_S's logit (P_S clipped to
+    [:data:`BIAS_CLIP`, 1 - BIAS_CLIP] first), after the model's calibration and any noise: a prior
+    towards optimism where positive. A calibration fitted to pooled frontiers is not what a
+    decision needs: a failed frontier costs the replanning robot less than its R_E, a tour of
+    every room beyond it, and the cost of wrongly ruling out the goal's frontier is a long
+    detour. As the bias grows, LSP approaches the optimistic choice (every P_S near 1: the
+    least D + R_S).
+
     ``estimate_once`` (default off) has the network estimate each frontier once and keeps the
     estimate while the frontier's cells stay the same, however the map around it fills in, as
     the field's LSP planners set a subgoal's properties once (:class:`FrontierPredictionCache`
@@ -257,7 +275,7 @@ class LSPPlanner:
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
                  max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
                  max_detour: float | None = None, fallback_after: float | None = None,
-                 max_re: float | None = None, estimate_once: bool = False):
+                 max_re: float | None = None, ps_bias: float | None = None, estimate_once: bool = False):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -283,6 +301,9 @@ class LSPPlanner:
         if max_re is not None and not max_re >= 0:
             raise NavkitError(f"max_re must be >= 0 metres (or None: no cap), got {max_re}")
         self.max_re = max_re
+        if ps_bias is not None and not np.isfinite(ps_bias):
+            raise NavkitError(f"ps_bias must be a finite logit shift (or None: none), got {ps_bias}")
+        self.ps_bias = ps_bias
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.estimate_once = bool(estimate_once)
@@ -372,6 +393,8 @@ class LSPPlanner:
             return {"mode": "nan", "frontier_set": frontier_set}
         if self.noise is not None:
             ps = self.noise.apply(ps, frontiers, context)
+        if self.ps_bias is not None:
+            ps = shift_logit(ps, self.ps_bias, clip=BIAS_CLIP)
         if self.max_re is not None:
             re = np.minimum(re, self.max_re)
         # No path from a frontier to the goal is shorter than the straight line: the network's

@@ -312,6 +312,9 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
      "only the lsp and lsp-truth planners can fall back"),
     ("max_re", 0.0, lambda p: p.max_re, "R_E capped at 0 m", "known",
      "only the lsp and lsp-truth planners estimate R_E"),
+    # 0 is a shift, not "none"
+    ("ps_bias", 0.0, lambda p: p.ps_bias, "P_S logit +0", "optimistic",
+     "only the lsp and lsp-truth planners estimate P_S, so only they take a P_S bias"),
 ])
 def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tmp_path, field, value, in_planner,
                                                                      named, other, refusal):

@@ -124,11 +124,12 @@ def test_a_dry_run_before_anything_exists_plans_the_evals(tmp_path):
 def test_a_run_with_ps_noise_and_the_lsp_bounds_passes_them_to_eval(smoke):
     result = snakemake(smoke, "--dry-run", "--printshellcmds", "--config", f"out={smoke}",
                        "runs={noisy: {planner: lsp-truth, oracle_map: true, ps_noise: 2.5, max_detour: 0.0, "
-                       "fallback_after: 3, max_re: 20}, once: {planner: lsp, oracle_map: true, estimate_once: true}}")
+                       "fallback_after: 3, max_re: 20, ps_bias: -1.5}, once: {planner: lsp, oracle_map: true, estimate_once: true}}")
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     command = next(line for line in result.stdout.splitlines() if "eval --planner lsp-truth" in line)
     assert "--ps-noise 2.5" in command and "--max-detour 0.0" in command and "--oracle-map" in command
     assert "--fallback-after 3" in command and "--max-re 20" in command
+    assert "--ps-bias -1.5" in command
     assert "results/noisy" in command and "--estimate-once" not in command
     once = next(line for line in result.stdout.splitlines() if "eval --planner lsp " in line)
     assert "--estimate-once" in once and "results/once" in once

@@ -1006,6 +1006,41 @@ def test_travel_budget_turns_lsp_optimistic_for_the_rest_of_the_episode(stub):
 # --------------------------------------------------------------------------- the R_E cap
 
 
+def test_ps_bias_shifts_each_logit_and_the_ordering_follows_eq1(stub, monkeypatch):
+    """The room reads P_S 0.3, R_S 9 m and R_E 2 m, the corridor P_S 0.6, R_S 6 m and R_E 60 m:
+    unshifted, a failed corridor costs so much that the room comes first. A P_S logit shift of
+    b gives p / (p + (1 - p) e^-b) (0 and 1 clipped to 1e-6 and 1 - 1e-6 first), and the ordering
+    is the brute-force best of Eq. 1 with those P_S: raised far enough, failures weigh little
+    and the corridor, the shorter way on, comes first, as optimism would choose; lowered, the
+    room stays first."""
+    monkeypatch.setitem(globals(), "ROOM", dict(ps=0.3, rs=9.0, re=2.0))
+    monkeypatch.setitem(globals(), "CORRIDOR", dict(ps=0.6, rs=6.0, re=60.0))
+    firsts = {}
+    for bias in (None, -2.0, 4.0):
+        result = LSPPlanner(model=object(), ps_bias=bias).estimate(context(world()), report=True)
+        kinds = ["room" if in_east_opening(f.subgoal_cell) else "corridor" for f in result["frontiers"]]
+        props = [dict(globals()["ROOM" if k == "room" else "CORRIDOR"]) for k in kinds]
+        for p in props:
+            if bias is not None:
+                p["ps"] = p["ps"] / (p["ps"] + (1 - p["ps"]) * np.exp(-bias))
+        assert result["ps"] == pytest.approx([p["ps"] for p in props])
+        costs = {order: expected_cost(order, result["robot_to"], result["between"], props)
+                 for order in ((0, 1), (1, 0))}
+        best = min(costs, key=costs.get)
+        assert tuple(result["ordering"]) == best
+        assert result["cost"] == pytest.approx(costs[best])
+        firsts[bias] = kinds[best[0]]
+    assert firsts == {None: "room", -2.0: "room", 4.0: "corridor"}
+    # A P_S of 0 reads 1e-6 before the shift: e^2 / (999999 + e^2) with a shift of 2.
+    monkeypatch.setitem(globals(), "ROOM", dict(ps=0.0, rs=3.0, re=0.5))
+    result = LSPPlanner(model=object(), ps_bias=2.0).estimate(context(world()))
+    room = [k for k, f in enumerate(result["frontiers"]) if in_east_opening(f.subgoal_cell)]
+    assert result["ps"][room[0]] == pytest.approx(np.exp(2) / (999999 + np.exp(2)), rel=1e-6)
+    with pytest.raises(NavkitError, match="ps_bias must be a finite"):
+        LSPPlanner(model=object(), ps_bias=float("inf"))
+    assert LSPPlanner(model=object()).ps_bias is None
+
+
 def test_max_re_caps_the_exploration_cost_and_changes_the_ordering_as_eq1_says(stub, monkeypatch):
     """The corridor reads P_S 0.6 and R_E 60 m (a dead-end wing toured in full), the room P_S 0.3
     and R_E 2 m. Uncapped, a failed corridor costs so much that the room comes first; capped at

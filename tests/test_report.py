@@ -51,13 +51,14 @@ def test_rows_with_ps_noise_or_a_detour_bound_say_so(tmp_path):
     noisy["max_detour"] = 1.0
     noisy["fallback_after"] = 3.0
     noisy["max_re"] = 20.0
+    noisy["ps_bias"] = 2.0
     noisy["estimate_once"] = True
     (tmp_path / "a" / "summary.json").write_text(json.dumps(noisy))
     plain = _summary(tmp_path / "b" / "summary.json", "lsp-truth", "oracle", 95.0)
     rows = write_report([tmp_path / "a" / "summary.json", plain], tmp_path / "out")
     by_name = {row["name"]: row for row in rows}
     noisy_name = ("LSP*, true P_S/R_S/R_E, P_S noise 2, detour bound 1, optimistic after 3x, R_E capped at 20 m, "
-                  "estimated once per frontier")
+                  "P_S logit +2, estimated once per frontier")
     assert set(by_name) == {noisy_name, "LSP*, true P_S/R_S/R_E"}
     assert by_name[noisy_name]["ps_noise"] == 2.0 and by_name[noisy_name]["max_detour"] == 1.0
     assert by_name[noisy_name]["fallback_after"] == 3.0 and by_name[noisy_name]["max_re"] == 20.0
@@ -65,3 +66,4 @@ def test_rows_with_ps_noise_or_a_detour_bound_say_so(tmp_path):
     assert "ps_noise" not in plain_row and "max_detour" not in plain_row and plain_row["spl"] == 95.0
     assert "fallback_after" not in plain_row and "max_re" not in plain_row
     assert by_name[noisy_name]["estimate_once"] is True and "estimate_once" not in plain_row
+    assert by_name[noisy_name]["ps_bias"] == 2.0 and "ps_bias" not in plain_row

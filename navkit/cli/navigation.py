@@ -76,6 +76,10 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="lsp and lsp-truth only: cap each frontier's R_E (the cost of exploring it when it fails) at "
                    "METRES, so that a far-off estimate of a dead-end wing cannot rule out a frontier on its own. "
                    "[default: no cap]")
+@click.option("--ps-bias", type=float, default=None, metavar="LOGIT",
+              help="lsp and lsp-truth only: add LOGIT to each frontier's P_S logit after the model's calibration: "
+                   "a prior towards optimism where positive (a failed frontier costs a replanning robot less "
+                   "than its R_E). [default: none]")
 @click.option("--estimate-once", is_flag=True,
               help="lsp only: estimate each frontier once and keep the estimate while its cells stay the same, as "
                    "the field's LSP planners do, instead of running the network on every step: a faster step, "
@@ -95,7 +99,7 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
-                 ps_noise, max_detour, fallback_after, max_re, estimate_once, initial_scan, turn_angle, video, name, workers, output, overwrite,
+                 ps_noise, max_detour, fallback_after, max_re, ps_bias, estimate_once, initial_scan, turn_angle, video, name, workers, output, overwrite,
                  replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
@@ -117,7 +121,7 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
                         initial_scan=initial_scan, turn_angle=turn_angle, video=video, name=name, workers=workers,
                         overwrite=overwrite, replace_stale=replace_stale, ps_noise=ps_noise,
                         max_detour=max_detour, fallback_after=fallback_after, max_re=max_re,
-                        estimate_once=estimate_once)
+                        ps_bias=ps_bias, estimate_once=estimate_once)
     click.echo(format_summary(summary))
     for line in format_invalid(summary, scenes_dir, cli=True):
         click.echo(f"navkit: warning: {line}", err=True)

@@ -55,6 +55,8 @@ class EvalConfig:
     fallback_after: float | None = None
     #: lsp and lsp-truth only: the R_E cap of :class:`navkit.planners.LSPPlanner`, metres (None: none).
     max_re: float | None = None
+    #: lsp and lsp-truth only: the logit shift of each P_S of :class:`navkit.planners.LSPPlanner` (None: none).
+    ps_bias: float | None = None
     #: lsp only: estimate each frontier once, while its cells stay the same
     #: (:class:`navkit.planners.LSPPlanner`'s ``estimate_once``).
     estimate_once: bool = False
@@ -305,7 +307,7 @@ def scenes_dir_hint(scenes_dir) -> str:
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
              name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
-             max_detour=None, fallback_after=None, max_re=None, estimate_once=False) -> dict:
+             max_detour=None, fallback_after=None, max_re=None, ps_bias=None, estimate_once=False) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
@@ -316,7 +318,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     ``max_detour`` (the same two) bounds how far from the optimistic route a decision may head
     (:class:`navkit.planners.LSPPlanner`), ``fallback_after`` makes them plan optimistically
     once the robot has travelled that many times the straight line to the goal, and ``max_re``
-    caps each frontier's R_E at that many metres. ``estimate_once`` (lsp only) has the network
+    caps each frontier's R_E at that many metres; ``ps_bias`` adds that much to each P_S's logit
+    (a prior towards optimism where positive). ``estimate_once`` (lsp only) has the network
     estimate each frontier once, while its cells stay the same, instead of every step."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
@@ -342,7 +345,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
                         ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour),
                         fallback_after=None if fallback_after is None else float(fallback_after),
-                        max_re=None if max_re is None else float(max_re), estimate_once=bool(estimate_once))
+                        max_re=None if max_re is None else float(max_re),
+                        ps_bias=None if ps_bias is None else float(ps_bias), estimate_once=bool(estimate_once))
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -353,6 +357,7 @@ _BOUND_REFUSALS = {
     "fallback_after": "only the lsp and lsp-truth planners can fall back on optimism, so only they take a "
                       "travel budget",
     "max_re": "only the lsp and lsp-truth planners estimate R_E, so only they take an R_E cap",
+    "ps_bias": "only the lsp and lsp-truth planners estimate P_S, so only they take a P_S bias",
 }
 
 

@@ -26,16 +26,17 @@ ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet"
 
 HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
-#: The LSP planner's optional bounds (eval --max-detour, --fallback-after, --max-re), by their
-#: summary key, and how a row's name says each; :attr:`navkit.stages.eval.EvalConfig.BOUNDS` is
-#: these keys.
+#: The LSP planner's optional bounds and P_S shift (eval --max-detour, --fallback-after, --max-re,
+#: --ps-bias), by their summary key, and how a row's name says each;
+#: :attr:`navkit.stages.eval.EvalConfig.BOUNDS` is these keys.
 BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic after {:g}x",
-                "max_re": "R_E capped at {:g} m"}
+                "max_re": "R_E capped at {:g} m", "ps_bias": "P_S logit {:+g}"}
 
 
 def robustness_suffix(summary: dict) -> str:
-    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm"`` for the
-    robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re), and
+    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm, P_S logit +B"``
+    for the robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re,
+    --ps-bias), and
     ", estimated once per frontier" for eval --estimate-once; ""
     for none: the printed summary and the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
