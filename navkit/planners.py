@@ -172,7 +172,8 @@ class PSNoise:
 
 
 #: :class:`LSPPlanner`'s ``ps_bias`` clips P_S to [BIAS_CLIP, 1 - BIAS_CLIP] before the shift:
-#: finite logits, and the network's P_S as they are (its calibration's output never reaches it).
+#: finite logits, and every P_S of a network moves by the whole shift unless it lies within
+#: 1e-6 of 0 or 1.
 BIAS_CLIP = 1e-6
 
 

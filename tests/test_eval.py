@@ -265,6 +265,19 @@ def test_lsp_estimating_once_runs_records_and_is_refused_elsewhere(config, tmp_p
     assert "--estimate-once" in result.output and not (tmp_path / "z").exists()
 
 
+def test_a_non_finite_ps_bias_is_refused_before_anything_is_written(config, tmp_path):
+    from click.testing import CliRunner
+
+    from navkit.cli.main import cli
+
+    with pytest.raises(NavkitError, match="must be a finite logit shift"):
+        evaluate_planner(replace(config, planner="lsp-truth", ps_bias=float("inf")), tmp_path / "x", progress=False)
+    result = CliRunner().invoke(cli, ["eval", "--planner", "lsp-truth", "--ps-bias", "nan", "--scenes-dir",
+                                      config.scenes_dir, "--episodes", config.episodes, "-o", str(tmp_path / "z")])
+    assert result.exit_code == 2 and "--ps-bias" in result.output and "finite logit shift" in result.output
+    assert not (tmp_path / "x").exists() and not (tmp_path / "z").exists()
+
+
 def _assert_refused_for_other_planners(config, tmp_path, planner, field, message):
     """``planner`` with the lsp-only option ``field`` set to 1: a usage error (exit 2) naming
     the option from the CLI, and the same rule for a configuration built in Python, both

@@ -16,6 +16,7 @@ shipped model by default) and runs :func:`evaluate_planner` on the :class:`EvalC
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -388,6 +389,10 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
                               "ps_noise")
         for key in config.bounds():  # the first one given is refused
             raise BadArgument(_BOUND_REFUSALS[key], key)
+    if config.ps_bias is not None and not math.isfinite(config.ps_bias):
+        from navkit.errors import BadArgument
+
+        raise BadArgument(f"must be a finite logit shift, got {config.ps_bias}", "ps_bias")
     if config.estimate_once and config.planner != "lsp":
         from navkit.errors import BadArgument
 
