@@ -34,11 +34,10 @@ BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic
 
 
 def robustness_suffix(summary: dict) -> str:
-    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm, P_S logit +B"``
-    for the robustness options a run had (eval --ps-noise, --max-detour, --fallback-after, --max-re,
-    --ps-bias), and
-    ", estimated once per frontier" for eval --estimate-once; ""
-    for none: the printed summary and the table's rows name runs so."""
+    """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm, P_S logit +B,
+    estimated once per frontier"`` for the options a run had (eval --ps-noise, --max-detour,
+    --fallback-after, --max-re, --ps-bias, --estimate-once), "" for none: the printed summary
+    and the table's rows name runs so."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
     for key, label in BOUND_LABELS.items():
         if summary.get(key) is not None:
