@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The benchmark by hand, small: a 4-scene suite, labels on the training scenes, a model, and the
-# optimistic and LSP planners evaluated on the test scenes.
+# The benchmark by hand, small: a 4-scene suite, labels on the training scenes, a model, its LSP
+# settings tuned on the validation scene, and the optimistic and LSP planners on the test scenes.
 set -euo pipefail
 OUT=${1:-out/example-lsp}
 NAVKIT=${NAVKIT:-navkit}
@@ -11,8 +11,12 @@ done
 val=$(head -n 1 "$OUT/scenes/val.txt")
 $NAVKIT label "$OUT/scenes/$val" --trials 2 --max-steps 300 -o "$OUT/val/$val.zarr"
 $NAVKIT train "$OUT"/data/*.zarr --val "$OUT/val/$val.zarr" --epochs 2 -o "$OUT/model.pt" --overwrite
+# LSP's decision settings, chosen by SPL on the validation scene's episodes (not the test ones).
+$NAVKIT episodes "$OUT/scenes" --split val -n 4 --seed 1 -o "$OUT/val.json.gz" --overwrite
+$NAVKIT tune "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/val.json.gz" --ps-bias none,1,3 \
+  -o "$OUT/model-tuned.pt" --overwrite
 $NAVKIT episodes "$OUT/scenes" --split test -n 4 --seed 0 -o "$OUT/test.json.gz" --overwrite
 $NAVKIT eval --planner optimistic --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" -o "$OUT/results/optimistic"
-$NAVKIT eval --planner lsp --model "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
+$NAVKIT eval --planner lsp --model "$OUT/model-tuned.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
   -o "$OUT/results/lsp"
-$NAVKIT report "$OUT"/results/*/summary.json --model "$OUT/model.pt" -o "$OUT/results" --overwrite
+$NAVKIT report "$OUT"/results/*/summary.json --model "$OUT/model-tuned.pt" -o "$OUT/results" --overwrite

@@ -15,7 +15,10 @@ forward and backward pass of a 480 x 480 map costs about 50 ms of one core
 
 Outputs per coarse cell: a P_S logit, and R_S, R_E as distance / ``distance_scale``. A model
 carries two inference settings beside its weights: its P_S :class:`~navkit.calibration.Calibration`
-and the grid symmetries its predictions are averaged over (:func:`symmetric_forward`).
+and the grid symmetries its predictions are averaged over (:func:`symmetric_forward`). It may
+also carry the LSP planner's settings chosen for it on validation episodes (``navkit tune``:
+:data:`PLANNER_SETTINGS`), which ``navkit eval --planner lsp`` and ``navkit plan`` take unless
+told otherwise; training and recalibrating drop them, as they were chosen for other estimates.
 
 Checkpoints are plain data (dicts, lists, numbers, strings, tensors) loaded with
 ``torch.load(..., weights_only=True)``; the layout is in ``docs/artifacts.md``.
@@ -41,6 +44,11 @@ from navkit.semantics import NUM_CLASSES
 
 OUTPUT_CHANNELS = 3  # P_S logit, R_S / scale, R_E / scale
 
+
+#: The LSP planner settings a checkpoint may carry (``navkit tune``), with the least value each
+#: takes: the P_S logit shift, the R_E cap (m), the detour bound and the travel budget of
+#: :class:`navkit.planners.LSPPlanner`.
+PLANNER_SETTINGS = {"ps_bias": None, "max_re": 0.0, "max_detour": 0.0, "fallback_after": 1.0}
 
 CHECKPOINT_FORMAT = "navkit.frontier_unet"
 CHECKPOINT_VERSION = 1
@@ -141,6 +149,10 @@ class FrontierUNet(nn.Module):
         #: Grid symmetries :func:`~navkit.model_inputs.predict_frontiers` averages the network over (1, 4 or 8; see
         #: :func:`symmetric_forward`); an inference setting, like the calibration.
         self.symmetries = 1
+        #: The LSP planner's settings chosen for this model on validation episodes by ``navkit tune``
+        #: (some of :data:`PLANNER_SETTINGS`; empty: the planner's defaults), and how they were chosen.
+        self.planner_settings: dict = {}
+        self.planner_tuning: dict | None = None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h, w = x.shape[-2:]
@@ -163,6 +175,24 @@ class FrontierUNet(nn.Module):
 #: How many symmetries of the square grid :func:`symmetric_forward` may average over: the
 #: identity; the identity and the three flips; those and their transposes.
 SYMMETRY_COUNTS = (1, 4, 8)
+
+
+def check_planner_settings(settings) -> dict:
+    """``settings`` (a mapping of some of :data:`PLANNER_SETTINGS` to numbers) as a plain dict of
+    floats, or a :class:`~navkit.errors.BadArgument` naming what is wrong."""
+    if not isinstance(settings, dict):
+        raise BadArgument(f"must be a mapping of planner settings, got {type(settings).__name__}", "planner")
+    checked = {}
+    for key, value in settings.items():
+        if key not in PLANNER_SETTINGS:
+            raise BadArgument(f"{key} is not a planner setting; name some of {', '.join(PLANNER_SETTINGS)}", "planner")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value or abs(value) == float("inf"):
+            raise BadArgument(f"{key} must be a finite number, got {value!r}", "planner")
+        least = PLANNER_SETTINGS[key]
+        if least is not None and value < least:
+            raise BadArgument(f"{key} must be at least {least:g}, got {value:g}", "planner")
+        checked[key] = float(value)
+    return checked
 
 
 def check_symmetries(symmetries) -> int:
@@ -310,6 +340,8 @@ def save_checkpoint(path, model: FrontierUNet, *, config: ModelConfig | None = N
         "epoch": int(epoch),
         "calibration": model.calibration.to_dict(),
         "symmetries": int(model.symmetries),
+        "planner": check_planner_settings(model.planner_settings),
+        "planner_tuning": model.planner_tuning,
     }
     path = Path(path)
     with atomic_path(path, overwrite=overwrite) as tmp:
@@ -344,6 +376,10 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
         model.load_state_dict(payload["state_dict"])
         model.calibration = Calibration.from_dict(payload.get("calibration"))
         model.symmetries = int(payload.get("symmetries", 1))  # older checkpoints: the plain network
+        model.planner_settings = check_planner_settings(payload.get("planner") or {})
+        model.planner_tuning = payload.get("planner_tuning")
+    except BadArgument as exc:
+        raise NavkitError(f"{path} carries planner settings navkit cannot use ({exc}); retune it with navkit tune") from None
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise NavkitError(f"{path} is not a complete navkit model checkpoint (its weights or settings do not "
                           f"fit the U-Net: {exc.__class__.__name__}); pass a .pt file written by navkit train") from None
@@ -367,7 +403,8 @@ def checkpoint_info(path) -> dict:
     return {"navkit_version": info["navkit_version"], "epoch": info["epoch"], "config": info["config"].to_dict(),
             "parameters": int(parameters), "training": info["training"], "datasets": info["datasets"],
             "metrics": info["metrics"], "provenance": info.get("provenance"),
-            "calibration": model.calibration.to_dict(), "symmetries": int(model.symmetries)}
+            "calibration": model.calibration.to_dict(), "symmetries": int(model.symmetries),
+            "planner": dict(model.planner_settings), "planner_tuning": model.planner_tuning}
 
 
 #: The model shipped with navkit (trained by the benchmark pipeline; see README "Results").

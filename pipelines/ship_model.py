@@ -18,7 +18,9 @@ from navkit.artifacts import atomic_path, open_artifact
 
 def main(out_dir: str, config_path: str) -> None:
     out = Path(out_dir)
-    payload = torch.load(out / "model.pt", map_location="cpu", weights_only=True)
+    # The model the evals used: tuned (navkit tune) when the configuration has a tune block.
+    model = out / "tuned" / "model.pt" if (out / "tuned" / "model.pt").exists() else out / "model.pt"
+    payload = torch.load(model, map_location="cpu", weights_only=True)
     # Every dataset the model was trained on (a DAgger round adds LSP-trial datasets to the
     # optimistic ones), as the checkpoint lists them.
     samples = trials = 0

@@ -93,9 +93,32 @@ def test_the_dagger_round_fine_tunes_the_first_model_on_its_own_trials(smoke):
     assert final["training"]["init"]["sha256"] == first_sha
     trained_on = {Path(p).parent.parent.name for p in final["datasets"]}
     assert trained_on == {"data", "data-lsp"}
-    # The LSP evals read the fine-tuned model, not the first one.
+    # The LSP evals read the fine-tuned model (tuned, with its weights unchanged), not the first one.
     run = json.loads((smoke / "results" / "lsp-built" / "run.json").read_text())
-    assert Path(run["config"]["model"]).resolve() == (smoke / "model.pt").resolve()
+    assert Path(run["config"]["model"]).resolve() == (smoke / "tuned" / "model.pt").resolve()
+    tuned = torch.load(smoke / "tuned" / "model.pt", map_location="cpu", weights_only=True)["state_dict"]
+    fine = torch.load(smoke / "model.pt", map_location="cpu", weights_only=True)["state_dict"]
+    assert all(torch.equal(tuned[key], fine[key]) for key in fine)
+
+
+def test_the_tune_step_chooses_the_settings_on_validation_episodes_and_the_evals_use_them(smoke):
+    from navkit.model import load_checkpoint
+    from navkit.pointnav import read_episodes
+    from navkit.stages.tune import choose
+
+    model, _ = load_checkpoint(smoke / "tuned" / "model.pt", device="cpu")
+    record = model.planner_tuning
+    # smoke.yaml: ps_bias [none, 2] on the validation scene's 2 episodes, with the oracle map.
+    assert [row["settings"] for row in record["candidates"]] == [{}, {"ps_bias": 2.0}]
+    assert record["map"] == "oracle" and all(row["episodes"] == 2 for row in record["candidates"])
+    assert model.planner_settings == record["candidates"][choose(record["candidates"])]["settings"]
+    scenes = {e["scene_id"] for e in read_episodes(smoke / "episodes" / "val.json.gz", validate=False)}
+    val = (smoke / "scenes" / "val.txt").read_text().split()
+    assert scenes and all(any(name in scene for name in val) for scene in scenes)
+    for run in ("lsp-built", "lsp-oracle"):
+        summary = json.loads((smoke / "results" / run / "summary.json").read_text())
+        assert sorted(summary.get("from_model", [])) == sorted(model.planner_settings)
+        assert all(summary[key] == value for key, value in model.planner_settings.items())
 
 
 def test_rerun_of_a_finished_workflow_does_nothing(smoke):

@@ -97,3 +97,28 @@ def test_plan_refuses_a_damaged_model(room, tmp_path, capsys):
                  str(folder / "plan.json")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 1 and len(err) == 1 and "checkpoint" in err[0]
+
+
+def test_plan_takes_the_models_tuned_settings_for_its_one_decision(room, untrained_model_path, tmp_path):
+    """A model tuned to shift P_S by +2 logits and cap R_E at 1 m (navkit tune) plans with
+    both; its travel budget spans an episode, so one decision leaves it out."""
+    import torch
+
+    from navkit.planners import BIAS_CLIP, shift_logit
+
+    folder, _, _ = room
+    goal = GRID.cell_centre(30, 90)
+    payload = torch.load(untrained_model_path, map_location="cpu", weights_only=True)
+    payload["planner"] = {"ps_bias": 2.0, "max_re": 1.0, "fallback_after": 3.0}
+    torch.save(payload, tmp_path / "tuned.pt")
+    plans = {}
+    for name, model in (("plain", untrained_model_path), ("tuned", tmp_path / "tuned.pt")):
+        assert main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}", "--model", str(model),
+                     "-o", str(folder / f"{name}.json")]) == 0
+        plans[name] = json.loads((folder / f"{name}.json").read_text())
+    assert plans["plain"]["settings"] == {} and plans["tuned"]["settings"] == {"ps_bias": 2.0, "max_re": 1.0}
+    plain, tuned = ({f["id"]: f for f in plans[k]["frontiers"]} for k in ("plain", "tuned"))
+    assert sorted(plain) == sorted(tuned)
+    for key in plain:
+        assert tuned[key]["ps"] == pytest.approx(float(shift_logit(plain[key]["ps"], 2.0, clip=BIAS_CLIP)))
+        assert tuned[key]["re"] == pytest.approx(min(plain[key]["re"], 1.0))

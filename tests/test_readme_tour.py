@@ -21,6 +21,7 @@ SMALLER = [
     (r"--max-steps \d+", "--max-steps 40"),
     (r"--epochs \d+", "--epochs 1"),
     (r"(navkit eval [^\n]*)", r"\1 --limit 2 --max-steps 80"),
+    (r"(navkit tune \S+)", r"\1 --limit 1 --max-steps 60"),
 ]
 
 
@@ -44,7 +45,7 @@ def test_the_readme_tour_runs_in_order(tmp_path):
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     for name in ("apt0.png", "frames.png", "map.png", "sample.png", "plan.png", "model.pt", "model-r1.pt",
-                 "model-s8.pt", "results/table1.md", "results/table1.png", "scenes/office/scene.json"):
+                 "model-s8.pt", "model-tuned.pt", "results/table1.md", "results/table1.png", "scenes/office/scene.json"):
         assert (tmp_path / name).exists(), name
     table = (tmp_path / "results" / "table1.md").read_text()
     for row in ("| Optimistic |", "| LSP-UNet |", "| Optimistic* |", "| Known map (upper bound) |",

@@ -1,8 +1,8 @@
-"""Commands over learning: label, train and calibrate, one stage call each."""
+"""Commands over learning: label, train, calibrate and tune, one stage call each."""
 
 import click
 
-from navkit.cli.options import output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
+from navkit.cli.options import SettingList, output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
 from navkit.metrics import MAX_STEPS
 
 
@@ -165,8 +165,68 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
         click.echo(f"wrote {output or model}: P_S' = sigmoid({report['scale']:.3f} logit(P_S) + {report['bias']:.3f}) "
                    f"fitted on {report['frontiers']} frontiers; NLL {report['nll_before']:.4f} -> "
                    f"{report['nll_after']:.4f}")
+    if report.get("dropped_planner_settings"):
+        dropped = ", ".join(f"{key} {value:g}" for key, value in report["dropped_planner_settings"].items())
+        click.echo(f"navkit: warning: dropped the planner settings tuned for the old P_S ({dropped}); "
+                   "retune them with navkit tune", err=True)
     for name in ("raw", "calibrated"):
         click.echo(f"  {name}: P_S bin, frontiers, mean P_S, observed success rate")
         for row in report[f"reliability_{name}"]:
             click.echo(f"    {row['bin'][0]:.1f}-{row['bin'][1]:.1f} {row['frontiers']:7d}  {row['mean_ps']:.3f}  "
                        f"{row['success_rate']:.3f}")
+
+
+@click.command("tune")
+@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.option("--scenes-dir", type=click.Path(exists=True, file_okay=False), required=True,
+              help="Folder holding the scene directories the episodes name.")
+@click.option("--episodes", "episodes_path", type=click.Path(exists=True, dir_okay=False), required=True,
+              help="Validation episodes (Habitat PointNav-v1), not the test split the model is reported on.")
+@click.option("--ps-bias", type=SettingList(), default="0,1,2,3,4", show_default=True, metavar="LIST",
+              help="P_S logit shifts to try (eval --ps-bias), comma-separated; 'none' for none.")
+@click.option("--max-re", type=SettingList(0.0), default="none", show_default=True, metavar="LIST",
+              help="R_E caps in metres to try (eval --max-re).")
+@click.option("--max-detour", type=SettingList(0.0), default="none", show_default=True, metavar="LIST",
+              help="Detour bounds to try (eval --max-detour).")
+@click.option("--fallback-after", type=SettingList(1.0), default="none", show_default=True, metavar="LIST",
+              help="Travel budgets to try (eval --fallback-after).")
+@click.option("--oracle-map", is_flag=True, help="Tune with the oracle map (the paper's *) instead of the built one.")
+@click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first K episodes.")
+@click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Step limit.")
+@click.option("--work", type=click.Path(file_okay=False), default=None,
+              help="Folder for the candidates' eval runs (reruns resume them). [default: OUTPUT with suffix .tune]")
+@workers_opt
+@output_opt("Tuned checkpoint to write (MODEL itself only with --overwrite).")
+@overwrite_opt
+def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, fallback_after, oracle_map, limit,
+                 max_steps, work, workers, output, overwrite):
+    """Choose MODEL's LSP planner settings by SPL on validation episodes, and write them into it.
+
+    Every combination of the listed values is one navkit eval --planner lsp run; the one with the
+    highest mean SPL is stored in the checkpoint, which eval --planner lsp and plan then use
+    unless told otherwise (eval --ps-bias none and the like). The table of candidates is printed
+    and kept in the checkpoint (navkit inspect OUTPUT). Training or recalibrating the model drops
+    the settings.
+
+    \b
+    Example:
+      navkit tune model.pt --scenes-dir scenes --episodes val.json.gz --oracle-map \\
+          --ps-bias 0,2,3,4 --max-re none,20 -o model-tuned.pt --workers 2
+    """
+    from navkit.stages.tune import candidates, format_tuning, tune_checkpoint
+
+    grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after}
+    click.echo(f"tuning {model} over {len(candidates(grid))} candidates on {episodes_path}", err=True)
+    record = run_stage(tune_checkpoint, model, scenes_dir=scenes_dir, episodes=episodes_path, output=output, grid=grid,
+                       work=work, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
+                       overwrite=overwrite)
+    for line in format_tuning(record):
+        click.echo(line)
+    click.echo(f"wrote {output}: lsp plans with {describe_chosen(record)} (mean SPL {record['chosen_spl']:.1f} on "
+               f"{record['candidates'][0]['episodes']} episodes, {record['map']} map)")
+
+
+def describe_chosen(record: dict) -> str:
+    from navkit.stages.tune import describe
+
+    return describe(record["chosen"]) if record["chosen"] else "no setting"

@@ -2,7 +2,7 @@
 
 import click
 
-from navkit.cli.options import XZ, check_model, output_opt, overwrite_opt, seed_opt, workers_opt
+from navkit.cli.options import XZ, Setting, check_model, output_opt, overwrite_opt, seed_opt, workers_opt
 from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
@@ -64,22 +64,26 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
 @click.option("--ps-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True, metavar="SIGMA",
               help="lsp and lsp-truth only: shift each frontier's P_S in logit space by SIGMA times a smooth "
                    "random field (5 m correlation, one per episode), to see what a miscalibrated P_S costs.")
-@click.option("--max-detour", type=click.FloatRange(min=0.0), default=None, metavar="ALPHA",
+@click.option("--max-detour", type=Setting(0.0), default=None, metavar="ALPHA",
               help="lsp and lsp-truth only: head only for frontiers whose optimistic route (known distance plus "
                    "straight line to the goal) is within 1 + ALPHA of the shortest one, bounding what a wrong "
-                   "estimate costs a decision. [default: no bound]")
-@click.option("--fallback-after", type=click.FloatRange(min=1.0), default=None, metavar="B",
+                   "estimate costs a decision. [default: no bound; "
+                   "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
+@click.option("--fallback-after", type=Setting(1.0), default=None, metavar="B",
               help="lsp and lsp-truth only: once the robot has travelled B times the straight-line distance to "
                    "the goal, plan optimistically for the rest of the episode, bounding what a run of wrong "
-                   "estimates costs. [default: never]")
-@click.option("--max-re", type=click.FloatRange(min=0.0), default=None, metavar="METRES",
+                   "estimates costs. [default: never; "
+                   "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
+@click.option("--max-re", type=Setting(0.0), default=None, metavar="METRES",
               help="lsp and lsp-truth only: cap each frontier's R_E (the cost of exploring it when it fails) at "
                    "METRES, so that a far-off estimate of a dead-end wing cannot rule out a frontier on its own. "
-                   "[default: no cap]")
-@click.option("--ps-bias", type=float, default=None, metavar="LOGIT",
+                   "[default: no cap; "
+                   "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
+@click.option("--ps-bias", type=Setting(), default=None, metavar="LOGIT",
               help="lsp and lsp-truth only: add LOGIT to each frontier's P_S logit after the model's calibration: "
                    "a prior towards optimism where positive (a failed frontier costs a replanning robot less "
-                   "than its R_E). [default: none]")
+                   "than its R_E). [default: none; "
+                   "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
 @click.option("--estimate-once", is_flag=True,
               help="lsp only: estimate each frontier once and keep the estimate while its cells stay the same, as "
                    "the field's LSP planners do, instead of running the network on every step: a faster step, "

@@ -8,6 +8,8 @@
 - ``check_model``: the callback of eval's and plan's ``--model``, so a file that is not a
   checkpoint is refused while the arguments are parsed, before any output exists (label,
   train and calibrate check theirs in the stage, before they write anything).
+- ``Setting`` / ``SettingList``: an LSP planner setting (a number or ``none``), one or a list
+  (eval's and tune's ``--max-re`` and the like).
 - ``run_stage``: how a command makes its one library call.
 """
 
@@ -59,6 +61,47 @@ class XZ(click.ParamType):
         if isinstance(value, tuple):
             return value
         return parse_xz(value, f"'--{param.name}'" if param else "x,z")
+
+
+class Setting(click.ParamType):
+    """A planner setting: a number (at least ``least`` when given) or ``none`` (run without it,
+    whatever the model carries); ``none`` comes through as the string ``"none"``."""
+
+    name = "number|none"
+
+    def __init__(self, least: float | None = None):
+        self.least = least
+
+    def convert(self, value, param, ctx):
+        if value is None or isinstance(value, (int, float)) and not isinstance(value, bool):
+            number = value
+        elif str(value).strip().lower() == "none":
+            return "none"
+        else:
+            try:
+                number = float(value)
+            except ValueError:
+                self.fail(f"expected a number or 'none', got {value!r}", param, ctx)
+        if number is not None and self.least is not None and number < self.least:
+            self.fail(f"{number:g} is below the least value {self.least:g}", param, ctx)
+        return number
+
+
+class SettingList(click.ParamType):
+    """Comma-separated :class:`Setting` values (``none,20``), as a tuple."""
+
+    name = "list"
+
+    def __init__(self, least: float | None = None):
+        self.setting = Setting(least)
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        items = [item for item in str(value).split(",") if item.strip()]
+        if not items:
+            self.fail(f"expected comma-separated numbers or 'none', got {value!r}", param, ctx)
+        return tuple(self.setting.convert(item.strip(), param, ctx) for item in items)
 
 
 def run_stage(function, /, *args, **kwargs):

@@ -1,5 +1,6 @@
 """The calibrate stage: refit a model checkpoint's P_S calibration on dataset artifacts and write
-the checkpoint, everything else unchanged (``navkit calibrate``; docs/design.md section 4).
+the checkpoint, everything else unchanged but the planner settings tuned for the old P_S, which
+are dropped (``navkit calibrate``; docs/design.md section 4).
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     """Fit the P_S calibration of the checkpoint at ``model`` on the dataset artifacts ``val``
     (with ``skip_no_success``, only on their samples in which a frontier leads to the goal, see
     :class:`~navkit.dataset.FrontierDataset`) and write the checkpoint (everything else
-    unchanged) to ``out`` (default: in place; an ``out`` that exists needs ``overwrite``).
+    unchanged but planner settings, which are dropped and listed in the report's
+    ``dropped_planner_settings``) to ``out`` (default: in place; an ``out`` that exists needs ``overwrite``).
     ``symmetries`` (1, 4 or 8; default: the checkpoint's) sets how many grid symmetries the
     model averages its predictions over, and the calibration is fitted on those averaged
     predictions. Returns :func:`~navkit.calibration.calibration_report`, with ``val``,
@@ -51,6 +53,9 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     payload["calibration"] = network.calibration.to_dict()
     payload["symmetries"] = int(network.symmetries)
     payload.setdefault("metrics", {})["calibration"] = json_safe(report)
+    # Planner settings (navkit tune) were chosen for the old calibration's P_S; they do not carry over.
+    report["dropped_planner_settings"] = dict(payload.pop("planner", None) or {})
+    payload.pop("planner_tuning", None)
     with atomic_path(out, overwrite=True) as tmp:
         torch.save(payload, tmp)
     return json_safe(report)

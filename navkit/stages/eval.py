@@ -61,6 +61,9 @@ class EvalConfig:
     #: lsp only: estimate each frontier once, while its cells stay the same
     #: (:class:`navkit.planners.LSPPlanner`'s ``estimate_once``).
     estimate_once: bool = False
+    #: lsp only: the bounds above that were not given and came from the model's planner settings
+    #: (``navkit tune``); a label, like ``video``, not part of the run's identity.
+    from_model: tuple[str, ...] = ()
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
     BOUNDS = tuple(BOUND_LABELS)
@@ -73,6 +76,7 @@ class EvalConfig:
         """The fields a resumed run must share with the run it continues."""
         data = asdict(self)
         data.pop("video")
+        data.pop("from_model")
         if self.truth is None:
             data.pop("truth")  # as runs recorded it before partial truth existed
         else:
@@ -320,7 +324,9 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     (:class:`navkit.planners.LSPPlanner`), ``fallback_after`` makes them plan optimistically
     once the robot has travelled that many times the straight line to the goal, and ``max_re``
     caps each frontier's R_E at that many metres; ``ps_bias`` adds that much to each P_S's logit
-    (a prior towards optimism where positive). ``estimate_once`` (lsp only) has the network
+    (a prior towards optimism where positive). The lsp planner takes each of these four that is
+    None from the model's planner settings (``navkit tune``), when it has them; pass
+    :data:`NO_SETTING` (``"none"``) to run without one all the same. ``estimate_once`` (lsp only) has the network
     estimate each frontier once, while its cells stay the same, instead of every step."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
@@ -341,15 +347,29 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     if not (planner == "lsp" or partial) and model is not None:
         raise BadArgument("only the lsp planner (and lsp-truth with {truth}) uses a model", "model",
                           options=["truth"])
+    given = {"max_detour": max_detour, "fallback_after": fallback_after, "max_re": max_re, "ps_bias": ps_bias}
+    for key, value in given.items():
+        if isinstance(value, str) and value != NO_SETTING:
+            raise BadArgument(f"must be a number or {NO_SETTING!r}, got {value!r}", key)
+    from_model = ()
+    if planner == "lsp":
+        from navkit.model import require_checkpoint
+
+        tuned = require_checkpoint(model, "model", device="cpu")[0].planner_settings
+        from_model = tuple(key for key in EvalConfig.BOUNDS if given[key] is None and key in tuned)
+        given.update({key: tuned[key] for key in from_model})
+    bounds = {key: None if value is None or value == NO_SETTING else float(value) for key, value in given.items()}
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
-                        ps_noise=float(ps_noise), max_detour=None if max_detour is None else float(max_detour),
-                        fallback_after=None if fallback_after is None else float(fallback_after),
-                        max_re=None if max_re is None else float(max_re),
-                        ps_bias=None if ps_bias is None else float(ps_bias), estimate_once=bool(estimate_once))
+                        ps_noise=float(ps_noise), estimate_once=bool(estimate_once), from_model=from_model, **bounds)
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
+
+
+#: The value of a bound (``max_detour``, ``fallback_after``, ``max_re``, ``ps_bias``) that runs the lsp
+#: planner without it even where the model carries a tuned one (``navkit eval --max-re none``).
+NO_SETTING = "none"
 
 
 #: Why a planner other than lsp and lsp-truth refuses each of :attr:`EvalConfig.BOUNDS`.
@@ -456,6 +476,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if config.ps_noise:
         summary["ps_noise"] = config.ps_noise
     summary.update(config.bounds())
+    if config.from_model:
+        summary["from_model"] = list(config.from_model)
     if config.estimate_once:
         summary["estimate_once"] = True
     if name:
@@ -480,6 +502,9 @@ def format_summary(summary: dict) -> str:
     lines = [f"{summary['planner']}{truth} ({summary['map']} map): {summary['num_valid']} valid episodes, "
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
+    if summary.get("from_model"):
+        tuned = ", ".join(BOUND_LABELS[key].format(summary[key]) for key in summary["from_model"])
+        lines.insert(1, f"the model's tuned settings (navkit tune): {tuned}")
     for name in ("success", "spl", "softspl"):
         entry = summary.get(name)
         if entry and entry.get("mean") is not None:

@@ -27,7 +27,8 @@ def goal_on_map(state, goal_xz, *, argument="goal") -> None:
 def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, png=None, overwrite=False) -> dict:
     """One LSP decision at step ``step`` of the maps artifact ``maps``: the robot at ``robot``
     (x, z; default the artifact's last pose) heading for ``goal`` (x, z), with the model
-    checkpoint ``model`` (default: the model shipped with navkit). Writes the plan as JSON to
+    checkpoint ``model`` (default: the model shipped with navkit) and the planner settings it
+    carries (``navkit tune``; all but the travel budget, which spans an episode). Writes the plan as JSON to
     ``output`` and draws it to ``png``, at least one of which is needed; returns the plan."""
     from navkit.model import load_checkpoint, shipped_model_path
     from navkit.planners import LSPPlanner, PlanningContext
@@ -45,13 +46,15 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
     robot_cell_on_map(state, robot)
     goal_on_map(state, goal)
     network, _ = load_checkpoint(model)
-    planner = LSPPlanner(network)
+    # The model's tuned settings that bear on one decision (a travel budget spans an episode).
+    settings = {key: value for key, value in network.planner_settings.items() if key != "fallback_after"}
+    planner = LSPPlanner(network, **settings)
     planner.reset(agent=state.agent)  # inflate by the map's robot, as eval does by the scene's
     position = np.array([robot[0], attrs.get("floor_y", 0.0), robot[1]])
     context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal))
     result = planner.estimate(context, report=True)
     plan = {"kind": "plan", "maps": str(maps), "model": str(model), "robot_xz": list(robot),
-            "goal_xz": list(goal), "mode": result["mode"], "frontiers": []}
+            "goal_xz": list(goal), "mode": result["mode"], "settings": settings, "frontiers": []}
     if result["mode"] == "goal":
         plan["summary"] = f"goal reachable through known space ({result['goal_distance']:.2f} m): go to the goal"
     elif result["mode"] in ("none", "nan"):

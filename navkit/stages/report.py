@@ -37,10 +37,12 @@ def robustness_suffix(summary: dict) -> str:
     """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm, P_S logit +B,
     estimated once per frontier"`` for the options a run had (eval --ps-noise, --max-detour,
     --fallback-after, --max-re, --ps-bias, --estimate-once), "" for none: the printed summary
-    and the table's rows name runs so."""
+    and the table's rows name runs so. The settings an lsp run took from its model (``from_model``:
+    ``navkit tune`` chose them, they are part of the model) are not named."""
     suffix = f", P_S noise {summary['ps_noise']:g}" if summary.get("ps_noise") else ""
+    tuned = set(summary.get("from_model") or ())
     for key, label in BOUND_LABELS.items():
-        if summary.get(key) is not None:
+        if summary.get(key) is not None and key not in tuned:
             suffix += ", " + label.format(summary[key])
     if summary.get("estimate_once"):
         suffix += ", estimated once per frontier"
@@ -69,6 +71,8 @@ def table_rows(summaries: list[dict]) -> list[dict]:
         for option in BOUND_LABELS:
             if summary.get(option) is not None:
                 row[option] = summary[option]
+        if summary.get("from_model"):
+            row["from_model"] = list(summary["from_model"])
         if summary.get("estimate_once"):
             row["estimate_once"] = True
         for metric in ("success", "spl", "softspl"):

@@ -180,6 +180,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         if init is not None:
             model, started_from = started
             config = started_from["config"]
+            # Settings tuned for the old weights' estimates (navkit tune) do not carry over.
+            model.planner_settings, model.planner_tuning = {}, None
         else:
             config = config or ModelConfig()
             torch.manual_seed(seed)

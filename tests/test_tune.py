@@ -1,0 +1,190 @@
+"""Planner settings carried by a model (navkit tune): the checkpoint, eval's defaults, the tune
+stage's grid, choice and resume, and the stages that drop the settings."""
+
+import math
+import os
+from pathlib import Path
+
+import pytest
+import torch
+from click.testing import CliRunner
+
+from conftest import FACING_MINUS_X, FACING_PLUS_X, ROOM_CENTRES, pointnav_episode
+from navkit.artifacts import read_json, write_json
+from navkit.errors import NavkitError
+from navkit.model import FrontierUNet, ModelConfig, checkpoint_info, load_checkpoint, save_checkpoint
+from navkit.stages.eval import NO_SETTING, format_summary, read_rows, run_eval
+from navkit.stages.report import robustness_suffix, table_rows
+from navkit.stages.tune import candidates, choose, describe, tune_checkpoint
+
+
+@pytest.fixture(scope="module")
+def setup(small_scene, tmp_path_factory):
+    """The small hand-made scene, two episodes through its door, and a tiny untrained model."""
+    root = tmp_path_factory.mktemp("tune")
+    episodes = root / "episodes.json"
+    write_json(episodes, {"episodes": [pointnav_episode("0", ROOM_CENTRES["B"], ROOM_CENTRES["A"], FACING_MINUS_X),
+                                       pointnav_episode("1", ROOM_CENTRES["A"], ROOM_CENTRES["B"], FACING_PLUS_X)]})
+    torch.manual_seed(0)
+    model = save_checkpoint(root / "model.pt", FrontierUNet(ModelConfig(base_channels=4, depth=2)))
+    return {"scenes_dir": str(small_scene.parent), "episodes": str(episodes), "model": model, "root": root}
+
+
+def _with_settings(path, out, settings):
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    payload["planner"] = settings
+    torch.save(payload, out)
+    return out
+
+
+def test_candidates_are_the_grid_product_in_its_order():
+    grid = {"max_re": ("none", 20), "ps_bias": (3, 2, 3)}  # a repeated value is tried once
+    got = candidates(grid)
+    assert [(c["max_re"], c["ps_bias"]) for c in got] == [("none", 3.0), ("none", 2.0), (20.0, 3.0), (20.0, 2.0)]
+    assert all(c["max_detour"] == NO_SETTING and c["fallback_after"] == NO_SETTING for c in got)
+    assert describe({"ps_bias": 3.0, "max_re": 20.0, "max_detour": NO_SETTING}) == "P_S logit +3, R_E capped at 20 m"
+    with pytest.raises(NavkitError, match="not a planner setting"):
+        candidates({"temperature": (1,)})
+    with pytest.raises(NavkitError, match="no values"):
+        candidates({"ps_bias": ()})
+
+
+def test_choose_takes_the_highest_spl_and_the_first_of_equals():
+    assert choose([{"spl": 70.0}, {"spl": 71.5}, {"spl": 69.0}]) == 1
+    assert choose([{"spl": 70.0}, {"spl": 70.0}]) == 0
+
+
+def test_a_checkpoint_keeps_its_planner_settings_and_refuses_bad_ones(setup, tmp_path):
+    model, _ = load_checkpoint(setup["model"], device="cpu")
+    assert model.planner_settings == {} and model.planner_tuning is None
+    model.planner_settings = {"ps_bias": -1.5, "max_re": 20}
+    model.planner_tuning = {"criterion": "mean SPL"}
+    path = save_checkpoint(tmp_path / "tuned.pt", model)
+    again, _ = load_checkpoint(path, device="cpu")
+    assert again.planner_settings == {"ps_bias": -1.5, "max_re": 20.0}
+    assert checkpoint_info(path)["planner"] == {"ps_bias": -1.5, "max_re": 20.0}
+    assert checkpoint_info(path)["planner_tuning"] == {"criterion": "mean SPL"}
+    for bad, message in (({"ps_bias": math.nan}, "finite"), ({"temperature": 1.0}, "not a planner setting"),
+                         ({"fallback_after": 0.5}, "at least 1"), ({"max_re": "20"}, "finite number")):
+        with pytest.raises(NavkitError, match=message):
+            load_checkpoint(_with_settings(setup["model"], tmp_path / "bad.pt", bad), device="cpu")
+
+
+def test_eval_takes_the_models_settings_unless_told_otherwise(setup, tmp_path):
+    import navkit.stages.eval as stage
+
+    tuned = _with_settings(setup["model"], tmp_path / "tuned.pt", {"ps_bias": 3.0, "max_re": 20.0})
+    common = dict(scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], model=tuned, max_steps=60,
+                  progress=False)
+    summary = run_eval("lsp", output=tmp_path / "a", **common)
+    planner = stage._WORKER["planner"]  # one worker: the planner ran in this process
+    assert (planner.ps_bias, planner.max_re, planner.max_detour) == (3.0, 20.0, None)
+    assert summary["ps_bias"] == 3.0 and summary["max_re"] == 20.0 and summary["from_model"] == ["max_re", "ps_bias"]
+    assert robustness_suffix(summary) == ""  # part of the model, so the row is plain "LSP-UNet"
+    assert table_rows([summary])[0]["name"] == "LSP-UNet" and table_rows([summary])[0]["ps_bias"] == 3.0
+    assert "the model's tuned settings (navkit tune): R_E capped at 20 m, P_S logit +3" in format_summary(summary)
+    # Given values win; "none" runs without the model's one.
+    summary = run_eval("lsp", output=tmp_path / "b", ps_bias=1.0, max_re=NO_SETTING, **common)
+    planner = stage._WORKER["planner"]
+    assert (planner.ps_bias, planner.max_re) == (1.0, None)
+    assert summary["ps_bias"] == 1.0 and "max_re" not in summary and "from_model" not in summary
+    assert robustness_suffix(summary) == ", P_S logit +1"
+    # A run given the tuned values by hand is the same run: it resumes the one that took them.
+    rows = read_rows(tmp_path / "a" / "episodes.jsonl")
+    run_eval("lsp", output=tmp_path / "a", ps_bias=3.0, max_re=20.0, **common)
+    assert read_rows(tmp_path / "a" / "episodes.jsonl") == rows
+    # lsp-truth's estimates are not the model's: it takes none of the model's settings.
+    summary = run_eval("lsp-truth", output=tmp_path / "c", truth=("rs",), **common)
+    assert "ps_bias" not in summary and stage._WORKER["planner"].ps_bias is None
+    with pytest.raises(NavkitError, match="a number or 'none'"):
+        run_eval("lsp", output=tmp_path / "d", max_re="off", **common)
+    assert not (tmp_path / "d").exists()
+
+
+def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path):
+    out = tmp_path / "tuned.pt"
+    grid = {"ps_bias": ("none", 3.0), "max_re": (20.0,)}
+    record = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                             grid=grid, max_steps=60, progress=False)
+    assert [row["settings"] for row in record["candidates"]] == [{"max_re": 20.0}, {"ps_bias": 3.0, "max_re": 20.0}]
+    for row in record["candidates"]:  # each row is its own eval run, its SPL the mean of that run's episodes
+        episodes = [r for r in read_rows(Path(row["run"]) / "episodes.jsonl") if r["valid"]]
+        assert len(episodes) == row["episodes"] == 2
+        assert row["spl"] == pytest.approx(100 * sum(r["spl"] for r in episodes) / 2)
+        assert read_json(os.path.join(row["run"], "run.json"))["config"].get("max_re") == 20.0
+    best = choose(record["candidates"])
+    assert record["chosen"] == record["candidates"][best]["settings"] and record["map"] == "built"
+    model, _ = load_checkpoint(out, device="cpu")
+    assert model.planner_settings == record["chosen"] and model.planner_tuning["candidates"] == record["candidates"]
+    assert model.planner_tuning["episodes"]["path"] == setup["episodes"]
+    # The model's weights are the input's, untouched.
+    source, _ = load_checkpoint(setup["model"], device="cpu")
+    assert all(torch.equal(a, b) for a, b in zip(source.state_dict().values(), model.state_dict().values()))
+    # A rerun into the same work folder resumes every candidate instead of running it again.
+    stamps = [os.stat(os.path.join(row["run"], "episodes.jsonl")).st_mtime_ns for row in record["candidates"]]
+    again = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                            grid=grid, work=out.with_suffix(".tune"), max_steps=60, progress=False, overwrite=True)
+    assert again["candidates"] == record["candidates"]
+    assert stamps == [os.stat(os.path.join(row["run"], "episodes.jsonl")).st_mtime_ns for row in record["candidates"]]
+    with pytest.raises(NavkitError, match="already exists"):
+        tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                        grid=grid, max_steps=60, progress=False)
+    with pytest.raises(NavkitError, match="is the model itself"):
+        tune_checkpoint(out, scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                        grid=grid, max_steps=60, progress=False)
+
+
+def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
+    from navkit.cli.main import cli
+
+    out = tmp_path / "tuned.pt"
+    base = ["tune", str(setup["model"]), "--scenes-dir", setup["scenes_dir"], "--episodes", setup["episodes"],
+            "--max-steps", "60"]
+    result = CliRunner().invoke(cli, base + ["--ps-bias", "none,2", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "* " in result.output and f"wrote {out}" in result.output
+    assert load_checkpoint(out, device="cpu")[0].planner_tuning["candidates"][1]["settings"] == {"ps_bias": 2.0}
+    for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "below the least"),
+                                   ("--fallback-after", "0.5", "below the least"), ("--ps-bias", ",", "comma-separated")):
+        result = CliRunner().invoke(cli, base + [option, value, "-o", str(tmp_path / "x.pt")])
+        assert result.exit_code == 2 and option in result.output and message in result.output
+        assert not (tmp_path / "x.pt").exists()
+    result = CliRunner().invoke(cli, ["eval", "--planner", "lsp", "--model", str(out), "--max-re", "many",
+                                      "--scenes-dir", setup["scenes_dir"], "--episodes", setup["episodes"],
+                                      "-o", str(tmp_path / "e")])
+    assert result.exit_code == 2 and "--max-re" in result.output and not (tmp_path / "e").exists()
+
+
+def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypatch):
+    from navkit.stages.calibrate import calibrate_checkpoint
+    from navkit.stages import train as train_stage
+
+    tuned = _with_settings(setup["model"], tmp_path / "tuned.pt", {"ps_bias": 3.0})
+    # Recalibrating: the report lists what was dropped. The calibration fit itself is tested elsewhere.
+    monkeypatch.setattr("navkit.stages.calibrate.FrontierDataset", lambda *a, **k: [0])
+    monkeypatch.setattr("navkit.stages.calibrate.data_loader", lambda *a, **k: None)
+    monkeypatch.setattr("navkit.stages.calibrate.calibrate", lambda *a, **k: {"frontiers": 0, "nll_before": None})
+    report = calibrate_checkpoint(tuned, ["val.zarr"], out=tmp_path / "cal.pt")
+    assert report["dropped_planner_settings"] == {"ps_bias": 3.0}
+    assert load_checkpoint(tmp_path / "cal.pt", device="cpu")[0].planner_settings == {}
+    # Fine-tuning from it: the model that starts the run has no settings.
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def dataset(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(train_stage, "FrontierDataset", dataset)
+    original = train_stage.require_checkpoint
+
+    def spy(*args, **kwargs):
+        result = original(*args, **kwargs)
+        seen["model"] = result[0]
+        return result
+
+    monkeypatch.setattr(train_stage, "require_checkpoint", spy)
+    with pytest.raises(Stop):
+        train_stage.train(["train.zarr"], out=tmp_path / "fine.pt", init=tuned, epochs=1)
+    assert seen["model"].planner_settings == {} and seen["model"].planner_tuning is None
