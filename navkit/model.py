@@ -17,8 +17,8 @@ Outputs per coarse cell: a P_S logit, and R_S, R_E as distance / ``distance_scal
 carries two inference settings beside its weights: its P_S :class:`~navkit.calibration.Calibration`
 and the grid symmetries its predictions are averaged over (:func:`symmetric_forward`). It may
 also carry the LSP planner's settings chosen for it on validation episodes (``navkit tune``:
-:data:`PLANNER_SETTINGS`), which ``navkit eval --planner lsp`` and ``navkit plan`` take unless
-told otherwise; training and recalibrating drop them, as they were chosen for other estimates.
+:data:`PLANNER_SETTINGS`), which ``navkit eval --planner lsp``, ``navkit plan`` and ``navkit label
+--planner lsp`` take (eval unless told otherwise); training and recalibrating drop them, as they were chosen for other estimates.
 
 Checkpoints are plain data (dicts, lists, numbers, strings, tensors) loaded with
 ``torch.load(..., weights_only=True)``; the layout is in ``docs/artifacts.md``.
@@ -379,7 +379,8 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
         model.planner_settings = check_planner_settings(payload.get("planner") or {})
         model.planner_tuning = payload.get("planner_tuning")
     except BadArgument as exc:
-        raise NavkitError(f"{path} carries planner settings navkit cannot use ({exc}); retune it with navkit tune") from None
+        raise NavkitError(f"{path} carries planner settings navkit cannot use ({exc}); delete its 'planner' entry "
+                          "or tune the model it was made from again (navkit tune)") from None
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise NavkitError(f"{path} is not a complete navkit model checkpoint (its weights or settings do not "
                           f"fit the U-Net: {exc.__class__.__name__}); pass a .pt file written by navkit train") from None

@@ -19,7 +19,10 @@ from navkit.artifacts import atomic_path, open_artifact
 def main(out_dir: str, config_path: str) -> None:
     out = Path(out_dir)
     # The model the evals used: tuned (navkit tune) when the configuration has a tune block.
-    model = out / "tuned" / "model.pt" if (out / "tuned" / "model.pt").exists() else out / "model.pt"
+    import yaml
+
+    tuned = bool(yaml.safe_load(Path(config_path).read_text()).get("tune"))
+    model = out / "tuned" / "model.pt" if tuned else out / "model.pt"
     payload = torch.load(model, map_location="cpu", weights_only=True)
     # Every dataset the model was trained on (a DAgger round adds LSP-trial datasets to the
     # optimistic ones), as the checkpoint lists them.

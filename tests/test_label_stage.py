@@ -187,6 +187,20 @@ def test_lsp_trials_follow_the_lsp_planner_and_record_the_model(small_scene, unt
         assert np.abs(positions - robot[[0, 2]]).max(axis=1).min() < 1e-3  # the record rounds to 0.1 mm
 
 
+def test_lsp_trials_plan_with_the_models_tuned_settings(small_scene, untrained_model_path, tmp_path):
+    import torch
+
+    import navkit.stages.label as stage
+
+    payload = torch.load(untrained_model_path, map_location="cpu", weights_only=True)
+    payload["planner"] = {"ps_bias": 2.5, "max_re": 15.0, "fallback_after": 3.0}
+    torch.save(payload, tmp_path / "tuned.pt")
+    options = replace(OPTIONS, trials=1, planner="lsp", model=str(tmp_path / "tuned.pt"))
+    stage._init_worker(str(small_scene), options)
+    planner = stage._trial_planner(stage._WORKER["options"])
+    assert (planner.ps_bias, planner.max_re, planner.max_detour, planner._travel.factor) == (2.5, 15.0, None, 3.0)
+
+
 def test_lsp_trial_settings_are_checked(small_scene, untrained_model_path, tmp_path):
     with pytest.raises(NavkitError, match="need a model"):
         LabelOptions(planner="lsp")

@@ -108,16 +108,17 @@ def test_the_tune_step_chooses_the_settings_on_validation_episodes_and_the_evals
 
     model, _ = load_checkpoint(smoke / "tuned" / "model.pt", device="cpu")
     record = model.planner_tuning
-    # smoke.yaml: ps_bias [none, 2] on the validation scene's 2 episodes, with the oracle map.
-    assert [row["settings"] for row in record["candidates"]] == [{}, {"ps_bias": 2.0}]
+    # smoke.yaml: ps_bias [1, 2] on the validation scene's 2 episodes, with the oracle map.
+    assert [row["settings"] for row in record["candidates"]] == [{"ps_bias": 1.0}, {"ps_bias": 2.0}]
     assert record["map"] == "oracle" and all(row["episodes"] == 2 for row in record["candidates"])
     assert model.planner_settings == record["candidates"][choose(record["candidates"])]["settings"]
+    assert model.planner_settings["ps_bias"] in (1.0, 2.0)
     scenes = {e["scene_id"] for e in read_episodes(smoke / "episodes" / "val.json.gz", validate=False)}
     val = (smoke / "scenes" / "val.txt").read_text().split()
     assert scenes and all(any(name in scene for name in val) for scene in scenes)
     for run in ("lsp-built", "lsp-oracle"):
         summary = json.loads((smoke / "results" / run / "summary.json").read_text())
-        assert sorted(summary.get("from_model", [])) == sorted(model.planner_settings)
+        assert summary["from_model"] == ["ps_bias"]
         assert all(summary[key] == value for key, value in model.planner_settings.items())
 
 

@@ -98,7 +98,19 @@ def test_eval_takes_the_models_settings_unless_told_otherwise(setup, tmp_path):
     assert "ps_bias" not in summary and stage._WORKER["planner"].ps_bias is None
     with pytest.raises(NavkitError, match="a number or 'none'"):
         run_eval("lsp", output=tmp_path / "d", max_re="off", **common)
+    with pytest.raises(NavkitError, match="must be a finite number"):
+        run_eval("lsp", output=tmp_path / "d", max_re=float("nan"), **common)
     assert not (tmp_path / "d").exists()
+    # From the command line: --max-re none against the tuned model runs without the cap.
+    from navkit.cli.main import cli
+
+    result = CliRunner().invoke(cli, ["eval", "--planner", "lsp", "--model", str(tuned), "--max-re", "none",
+                                      "--max-steps", "60", "--scenes-dir", setup["scenes_dir"], "--episodes",
+                                      setup["episodes"], "-o", str(tmp_path / "e")])
+    assert result.exit_code == 0, result.output
+    summary = read_json(tmp_path / "e" / "summary.json")
+    assert summary["from_model"] == ["ps_bias"] and "max_re" not in summary
+    assert "the model's tuned settings (navkit tune): P_S logit +3" in result.output
 
 
 def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path):
@@ -142,10 +154,14 @@ def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
             "--max-steps", "60"]
     result = CliRunner().invoke(cli, base + ["--ps-bias", "none,2", "-o", str(out)])
     assert result.exit_code == 0, result.output
-    assert "* " in result.output and f"wrote {out}" in result.output
+    record = load_checkpoint(out, device="cpu")[0].planner_tuning
+    marked = [line for line in result.output.splitlines() if line.startswith("* ")]
+    assert len(marked) == 1 and marked[0].split()[1] == ("none" if not record["chosen"] else "P_S")
+    assert f"wrote {out}" in result.output
     assert load_checkpoint(out, device="cpu")[0].planner_tuning["candidates"][1]["settings"] == {"ps_bias": 2.0}
-    for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "below the least"),
-                                   ("--fallback-after", "0.5", "below the least"), ("--ps-bias", ",", "comma-separated")):
+    for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "at least 0"),
+                                   ("--fallback-after", "0.5", "at least 1"), ("--ps-bias", ",", "comma-separated"),
+                                   ("--max-re", "20,inf", "finite"), ("--ps-bias", "nan", "finite")):
         result = CliRunner().invoke(cli, base + [option, value, "-o", str(tmp_path / "x.pt")])
         assert result.exit_code == 2 and option in result.output and message in result.output
         assert not (tmp_path / "x.pt").exists()
@@ -188,3 +204,35 @@ def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypat
     with pytest.raises(Stop):
         train_stage.train(["train.zarr"], out=tmp_path / "fine.pt", init=tuned, epochs=1)
     assert seen["model"].planner_settings == {} and seen["model"].planner_tuning is None
+    # Resuming it for more epochs: the same.
+    loaded = train_stage.load_checkpoint
+
+    def spy_load(*args, **kwargs):
+        result = loaded(*args, **kwargs)
+        seen["resumed"] = result[0]
+        return result
+
+    monkeypatch.setattr(train_stage, "load_checkpoint", spy_load)
+    with pytest.raises(Stop):
+        train_stage.train(["train.zarr"], out=tuned, resume=True, epochs=2)
+    assert seen["resumed"].planner_settings == {} and seen["resumed"].planner_tuning is None
+
+
+def test_the_report_names_the_tuned_settings_once_or_per_row():
+    from navkit.stages.report import markdown, tuned_note
+
+    def summary(planner, map_kind, **bounds):
+        entry = {"mean": 80.0, "ci_low": 70.0, "ci_high": 90.0}
+        return {"planner": planner, "map": map_kind, "num_valid": 2, "num_invalid": 0, "success": entry,
+                "spl": entry, "softspl": entry, **bounds}
+
+    tuned = dict(ps_bias=3.0, max_detour=1.0, from_model=["max_detour", "ps_bias"])
+    same = [summary("optimistic", "built"), summary("lsp", "built", **tuned), summary("lsp", "oracle", **tuned)]
+    assert [row["name"] for row in table_rows(same)] == ["Optimistic", "LSP-UNet", "LSP-UNet*"]
+    note = tuned_note(same)
+    assert note == "LSP rows plan with their model's tuned settings (navkit tune): detour bound 1, P_S logit +3."
+    assert note in markdown(table_rows(same), model_note=note)
+    other = summary("lsp", "oracle", ps_bias=2.0, from_model=["ps_bias"])
+    names = [row["name"] for row in table_rows([same[1], other])]
+    assert names == ["LSP-UNet, tuned: detour bound 1, P_S logit +3", "LSP-UNet*, tuned: P_S logit +2"]
+    assert tuned_note([summary("lsp", "built")]) == ""

@@ -18,7 +18,7 @@ from navkit.metrics import MAX_STEPS
 @click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
               help="Planner that drives the trials; lsp (with --model) labels the states LSP itself reaches.")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Checkpoint of the lsp planner that drives the trials.")
+              help="Checkpoint of the lsp planner that drives the trials (with its tuned settings, as eval runs it).")
 @seed_opt
 @workers_opt
 @output_opt("Dataset (.zarr, or .h5 for HDF5); resumed or extended when it exists.")
@@ -216,7 +216,8 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
     from navkit.stages.tune import candidates, format_tuning, tune_checkpoint
 
     grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after}
-    click.echo(f"tuning {model} over {len(candidates(grid))} candidates on {episodes_path}", err=True)
+    trials = run_stage(candidates, grid)  # a bad value is refused before any run
+    click.echo(f"tuning {model} over {len(trials)} candidates on {episodes_path}", err=True)
     record = run_stage(tune_checkpoint, model, scenes_dir=scenes_dir, episodes=episodes_path, output=output, grid=grid,
                        work=work, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
                        overwrite=overwrite)

@@ -83,7 +83,7 @@ class Setting(click.ParamType):
             except ValueError:
                 self.fail(f"expected a number or 'none', got {value!r}", param, ctx)
         if number is not None and self.least is not None and number < self.least:
-            self.fail(f"{number:g} is below the least value {self.least:g}", param, ctx)
+            self.fail(f"must be at least {self.least:g}, or none for none, got {number:g}", param, ctx)
         return number
 
 

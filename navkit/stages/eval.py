@@ -65,11 +65,13 @@ class EvalConfig:
     #: (``navkit tune``); a label, like ``video``, not part of the run's identity.
     from_model: tuple[str, ...] = ()
 
-    #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when given.
+    #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when set
+    #: (given, or for lsp taken from the model by :func:`run_eval`; an EvalConfig takes them as they are
+    #: and never reads the model's).
     BOUNDS = tuple(BOUND_LABELS)
 
     def bounds(self) -> dict:
-        """The :attr:`BOUNDS` this run was given, by name."""
+        """The :attr:`BOUNDS` this run has set, by name."""
         return {key: getattr(self, key) for key in self.BOUNDS if getattr(self, key) is not None}
 
     def comparable(self) -> dict:
@@ -325,8 +327,10 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     once the robot has travelled that many times the straight line to the goal, and ``max_re``
     caps each frontier's R_E at that many metres; ``ps_bias`` adds that much to each P_S's logit
     (a prior towards optimism where positive). The lsp planner takes each of these four that is
-    None from the model's planner settings (``navkit tune``), when it has them; pass
-    :data:`NO_SETTING` (``"none"``) to run without one all the same. ``estimate_once`` (lsp only) has the network
+    None from the model's planner settings (``navkit tune``), when it has them: the shipped
+    model's too, when ``model`` is None; pass :data:`NO_SETTING` (``"none"``) to run without one
+    all the same. lsp-truth takes none of them from the model (its estimates are not all the
+    model's), and :func:`evaluate_planner` takes an :class:`EvalConfig`'s as they are. ``estimate_once`` (lsp only) has the network
     estimate each frontier once, while its cells stay the same, instead of every step."""
     from navkit.errors import BadArgument
     from navkit.planners import TRUTH_HEADS
@@ -409,10 +413,12 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
                               "ps_noise")
         for key in config.bounds():  # the first one given is refused
             raise BadArgument(_BOUND_REFUSALS[key], key)
-    if config.ps_bias is not None and not math.isfinite(config.ps_bias):
-        from navkit.errors import BadArgument
+    for key, value in config.bounds().items():
+        if not math.isfinite(value):
+            from navkit.errors import BadArgument
 
-        raise BadArgument(f"must be a finite logit shift, got {config.ps_bias}", "ps_bias")
+            what = "logit shift" if key == "ps_bias" else "number"
+            raise BadArgument(f"must be a finite {what}, got {value}; pass a number, or none for none", key)
     if config.estimate_once and config.planner != "lsp":
         from navkit.errors import BadArgument
 

@@ -107,8 +107,10 @@ def _trial_planner(options: LabelOptions):
     from navkit.planners import make_planner
 
     if options.planner == "lsp":
+        # The planner as eval runs it, with the model's tuned settings (navkit tune), so the
+        # trials reach the states the evaluated planner reaches.
         return make_planner("lsp", model=_WORKER["model"], inflation_cells=options.inflation_cells,
-                            min_frontier_size=options.min_frontier_size)
+                            min_frontier_size=options.min_frontier_size, **_WORKER["model"].planner_settings)
     return make_planner("optimistic")
 
 

@@ -33,6 +33,12 @@ BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic
                 "max_re": "R_E capped at {:g} m", "ps_bias": "P_S logit {:+g}"}
 
 
+def tuned_settings(summary: dict) -> str:
+    """The settings an lsp run took from its model (``from_model``), as a phrase
+    (``"P_S logit +3, detour bound 1"``), or "" for none."""
+    return ", ".join(BOUND_LABELS[key].format(summary[key]) for key in summary.get("from_model") or ())
+
+
 def robustness_suffix(summary: dict) -> str:
     """``", P_S noise SIGMA, detour bound ALPHA, optimistic after Bx, R_E capped at Mm, P_S logit +B,
     estimated once per frontier"`` for the options a run had (eval --ps-noise, --max-detour,
@@ -60,9 +66,16 @@ def _row_name(summary: dict) -> str:
 
 
 def table_rows(summaries: list[dict]) -> list[dict]:
+    """One row per summary. A row whose run took settings from its model is named plainly
+    (``LSP-UNet``) when every such row in the table took the same ones (the table's note names
+    them, :func:`tuned_note`); where rows took different ones, each name says its own."""
+    distinct = {tuned_settings(s) for s in summaries} - {""}
     rows = []
     for summary in summaries:
-        row = {"planner": summary["planner"], "map": summary["map"], "name": _row_name(summary),
+        name = _row_name(summary)
+        if len(distinct) > 1 and tuned_settings(summary) and not summary.get("name"):
+            name += f", tuned: {tuned_settings(summary)}"
+        row = {"planner": summary["planner"], "map": summary["map"], "name": name,
                "episodes": summary["num_valid"], "invalid": summary["num_invalid"]}
         if summary.get("truth"):
             row["truth"] = list(summary["truth"])
@@ -175,6 +188,16 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     plt.close(fig)
 
 
+def tuned_note(summaries: list[dict]) -> str:
+    """The table's sentence on settings the LSP rows took from their model (navkit tune), or ""."""
+    distinct = sorted({tuned_settings(s) for s in summaries} - {""})
+    if len(distinct) == 1:
+        return f"LSP rows plan with their model's tuned settings (navkit tune): {distinct[0]}."
+    if distinct:
+        return "LSP rows plan with their model's tuned settings (navkit tune), named in each row."
+    return ""
+
+
 def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list[dict]:
     """Write table1.json, table1.md and table1.png to ``out_dir`` from the eval summaries at
     ``summary_paths`` (each a summary.json, or a results folder holding one); return the rows.
@@ -182,7 +205,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list
     summaries = [read_json(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)) for p in summary_paths]
     rows = table_rows(summaries)
     out_dir = Path(out_dir)
-    note = ""
+    note = tuned_note(summaries)
     if model is not None and Path(model).exists():
         from navkit.model import checkpoint_info
 
@@ -190,7 +213,8 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list
         samples = (info.get("metrics") or {}).get("train_samples", "?")
         averaged = (f"; each prediction averaged over {info['symmetries']} grid symmetries"
                     if info.get("symmetries", 1) > 1 else "")
-        note = f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs{averaged})."
+        note = (f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs{averaged})."
+                + (" " + note if note else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))

@@ -169,6 +169,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         torch.set_num_threads(threads)
     if resume and out.exists():
         model, previous = load_checkpoint(out, device=device)
+        # More epochs change the estimates that settings tuned on the checkpoint (navkit tune) were chosen for.
+        model.planner_settings, model.planner_tuning = {}, None
         config = previous["config"]
         # Continue as the run began (checkpoints from before augmentation trained without it).
         began = previous.get("training") or {}

@@ -7,7 +7,9 @@ settings that bear on decisions (the P_S logit shift, the R_E cap, the detour bo
 budget: :data:`navkit.model.PLANNER_SETTINGS`) are chosen where they act, by SPL on episodes
 that are not the test split. Every candidate is a plain ``navkit eval --planner lsp`` run in its
 own folder under ``work``, so an interrupted tune resumes where it stopped and a rerun with a
-wider grid reuses the candidates it already ran.
+wider grid reuses the candidates it already ran (the runs are of the model file's content: tuning
+a model in place, ``-o`` its own path, changes the file, and a rerun then runs every candidate
+again).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from navkit import __version__
 from navkit.artifacts import atomic_path, check_output, describe_input
 from navkit.closedloop import MAX_STEPS
 from navkit.errors import BadArgument, NavkitError
-from navkit.model import PLANNER_SETTINGS, require_checkpoint
+from navkit.model import PLANNER_SETTINGS, check_planner_settings, require_checkpoint
 from navkit.stages.eval import NO_SETTING, run_eval
 from navkit.stages.report import BOUND_LABELS
 
@@ -42,7 +44,14 @@ def candidates(grid: dict) -> list[dict]:
         if key not in PLANNER_SETTINGS:
             raise BadArgument(f"{key} is not a planner setting; name some of {', '.join(PLANNER_SETTINGS)}", "grid")
         if not values:
-            raise BadArgument(f"{key} has no values to try", key)
+            raise BadArgument(f"{key} has no values to try; give at least one number, or none", key)
+    for key, values in grid.items():  # every value checked as a checkpoint's are, before any run
+        for value in values:
+            if value != NO_SETTING:
+                try:
+                    check_planner_settings({key: value if isinstance(value, str) else float(value)})
+                except BadArgument as exc:
+                    raise BadArgument(f"{exc}; give numbers, or none", key) from None
     varied = list(grid)  # the product runs in the grid's order
     axes = [tuple(dict.fromkeys(NO_SETTING if v == NO_SETTING else float(v) for v in grid[key])) for key in varied]
     return [{key: dict(zip(varied, values)).get(key, NO_SETTING) for key in PLANNER_SETTINGS}
@@ -66,7 +75,8 @@ def describe(settings: dict) -> str:
 
 
 def _folder(settings: dict) -> str:
-    return "_".join(f"{key}-{value if value == NO_SETTING else f'{value:g}'}" for key, value in settings.items())
+    """The candidate's folder name; values in full (``repr``), so two candidates never share one."""
+    return "_".join(f"{key}-{value if value == NO_SETTING else repr(float(value))}" for key, value in settings.items())
 
 
 def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = None, work=None, oracle_map=False,
@@ -97,8 +107,9 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
                            model=model, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
                            replace_stale=True, progress=progress, **settings)
         if not summary.get("num_valid"):
-            raise NavkitError(f"no episode of {episodes} was valid for the lsp planner; tune on valid episodes "
-                              f"(see {work / _folder(settings) / 'summary.json'})")
+            raise NavkitError(f"no episode of {episodes} was valid for the lsp planner (reasons in "
+                              f"{work / _folder(settings) / 'summary.json'}); check {{scenes_dir}} or pass other "
+                              "validation episodes", options=["scenes_dir"])
         rows.append({"settings": {k: v for k, v in settings.items() if v != NO_SETTING},
                      "success": summary["success"]["mean"], "spl": summary["spl"]["mean"],
                      "spl_ci": [summary["spl"]["ci_low"], summary["spl"]["ci_high"]],
@@ -120,10 +131,11 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
 
 def format_tuning(record: dict) -> list[str]:
     """The printed table of a :func:`tune_checkpoint` record, the chosen row marked ``*``."""
-    lines = [f"{'':2}{'settings':<58}{'success %':>10}{'SPL':>7}{'95% CI':>16}"]
-    for row in record["candidates"]:
+    names = [describe(row["settings"]) for row in record["candidates"]]
+    width = max(len("settings"), *map(len, names)) + 2
+    lines = [f"{'':2}{'settings':<{width}}{'success %':>10}{'SPL':>7}{'95% CI':>16}"]
+    for name, row in zip(names, record["candidates"]):
         mark = "* " if row["settings"] == record["chosen"] else "  "
         interval = "[{:.1f}, {:.1f}]".format(*row["spl_ci"])
-        lines.append(f"{mark}{describe(row['settings']) if row['settings'] else 'none':<58}"
-                     f"{row['success']:>10.1f}{row['spl']:>7.1f}{interval:>16}")
+        lines.append(f"{mark}{name:<{width}}{row['success']:>10.1f}{row['spl']:>7.1f}{interval:>16}")
     return lines
