@@ -158,6 +158,10 @@ def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
     marked = [line for line in result.output.splitlines() if line.startswith("* ")]
     assert len(marked) == 1 and marked[0].split()[1] == ("none" if not record["chosen"] else "P_S")
     assert f"wrote {out}" in result.output
+    shown = CliRunner().invoke(cli, ["inspect", str(out)])  # the table again, from the checkpoint
+    assert shown.exit_code == 0 and "candidates (* chosen):" in shown.output
+    assert [line.strip() for line in shown.output.splitlines() if line.strip().startswith("* ")] == \
+        [line.strip() for line in marked]
     assert load_checkpoint(out, device="cpu")[0].planner_tuning["candidates"][1]["settings"] == {"ps_bias": 2.0}
     for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "at least 0"),
                                    ("--fallback-after", "0.5", "at least 1"), ("--ps-bias", ",", "comma-separated"),

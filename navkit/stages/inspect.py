@@ -105,6 +105,14 @@ def format_description(description: dict, indent: int = 0) -> str:
             for name, entry in value.items():
                 chunks = "x".join(map(str, entry["chunks"])) if entry["chunks"] else "-"
                 lines.append(f"{pad}  {name:<24} {str(tuple(entry['shape'])):<24} {entry['dtype']:<8} chunks {chunks}")
+        elif key == "planner_tuning" and isinstance(value, dict) and isinstance(value.get("candidates"), list):
+            # navkit tune's record: its fields, then the candidates as the table tune printed
+            from navkit.stages.tune import format_tuning
+
+            lines.append(f"{pad}{key}:")
+            lines.append(format_description({k: v for k, v in value.items() if k != "candidates"}, indent + 1))
+            lines.append(f"{pad}  candidates (* chosen):")
+            lines.extend(f"{pad}    {line}" for line in format_tuning(value))
         elif isinstance(value, dict) and value and set(value) <= {"min", "mean", "max"}:
             # a range of values on one line, each named: "geodesic_m: min 6.45, mean 14.37, max 27.24"
             lines.append(f"{pad}{key}: " + ", ".join(f"{name} {_number(value[name])}" for name in
