@@ -197,26 +197,24 @@ def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypat
         raise Stop
 
     monkeypatch.setattr(train_stage, "FrontierDataset", dataset)
-    original = train_stage.require_checkpoint
 
-    def spy(*args, **kwargs):
-        result = original(*args, **kwargs)
-        seen["model"] = result[0]
-        return result
+    def spy_on(name, key):
+        """Record the model ``train_stage.<name>`` loads, as ``seen[key]``."""
+        original = getattr(train_stage, name)
 
-    monkeypatch.setattr(train_stage, "require_checkpoint", spy)
+        def spy(*args, **kwargs):
+            result = original(*args, **kwargs)
+            seen[key] = result[0]
+            return result
+
+        monkeypatch.setattr(train_stage, name, spy)
+
+    spy_on("require_checkpoint", "model")
     with pytest.raises(Stop):
         train_stage.train(["train.zarr"], out=tmp_path / "fine.pt", init=tuned, epochs=1)
     assert seen["model"].planner_settings == {} and seen["model"].planner_tuning is None
     # Resuming it for more epochs: the same.
-    loaded = train_stage.load_checkpoint
-
-    def spy_load(*args, **kwargs):
-        result = loaded(*args, **kwargs)
-        seen["resumed"] = result[0]
-        return result
-
-    monkeypatch.setattr(train_stage, "load_checkpoint", spy_load)
+    spy_on("load_checkpoint", "resumed")
     with pytest.raises(Stop):
         train_stage.train(["train.zarr"], out=tuned, resume=True, epochs=2)
     assert seen["resumed"].planner_settings == {} and seen["resumed"].planner_tuning is None
