@@ -109,8 +109,16 @@ def test_eval_takes_the_models_settings_unless_told_otherwise(setup, tmp_path):
                                       setup["episodes"], "-o", str(tmp_path / "e")])
     assert result.exit_code == 0, result.output
     summary = read_json(tmp_path / "e" / "summary.json")
-    assert summary["from_model"] == ["ps_bias"] and "max_re" not in summary
+    assert summary["from_model"] == ["ps_bias"] and "max_re" not in summary and "tuned_map" not in summary
     assert "the model's tuned settings (navkit tune): P_S logit +3" in result.output
+    # A model that says how it was tuned: the printed summary says with which map.
+    payload = torch.load(tuned, map_location="cpu", weights_only=True)
+    payload["planner_tuning"] = {"map": "oracle", "candidates": []}
+    torch.save(payload, tmp_path / "tuned-oracle.pt")
+    summary = run_eval("lsp", output=tmp_path / "f", **{**common, "model": tmp_path / "tuned-oracle.pt"})
+    assert summary["tuned_map"] == "oracle" and summary["map"] == "built"
+    assert "the model's tuned settings (navkit tune, oracle map): R_E capped at 20 m, P_S logit +3" in \
+        format_summary(summary)
 
 
 def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path):

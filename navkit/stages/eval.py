@@ -64,6 +64,8 @@ class EvalConfig:
     #: lsp only: the bounds above that were not given and came from the model's planner settings
     #: (``navkit tune``); a label, like ``video``, not part of the run's identity.
     from_model: tuple[str, ...] = ()
+    #: With ``from_model``: the map the model's settings were tuned with (``navkit tune``), when it says.
+    tuned_map: str | None = None
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when set
     #: (given, or for lsp taken from the model by :func:`run_eval`; an EvalConfig takes them as they are
@@ -79,6 +81,7 @@ class EvalConfig:
         data = asdict(self)
         data.pop("video")
         data.pop("from_model")
+        data.pop("tuned_map")
         if self.truth is None:
             data.pop("truth")  # as runs recorded it before partial truth existed
         else:
@@ -355,18 +358,22 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     for key, value in given.items():
         if isinstance(value, str) and value != NO_SETTING:
             raise BadArgument(f"must be a number or {NO_SETTING!r}, got {value!r}", key)
-    from_model = ()
+    from_model, tuned_map = (), None
     if planner == "lsp":
         from navkit.model import require_checkpoint
 
-        tuned = require_checkpoint(model, "model", device="cpu")[0].planner_settings
+        network = require_checkpoint(model, "model", device="cpu")[0]
+        tuned = network.planner_settings
         from_model = tuple(key for key in EvalConfig.BOUNDS if given[key] is None and key in tuned)
         given.update({key: tuned[key] for key in from_model})
+        if from_model:
+            tuned_map = (network.planner_tuning or {}).get("map")
     bounds = {key: None if value is None or value == NO_SETTING else float(value) for key, value in given.items()}
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
-                        ps_noise=float(ps_noise), estimate_once=bool(estimate_once), from_model=from_model, **bounds)
+                        ps_noise=float(ps_noise), estimate_once=bool(estimate_once), from_model=from_model,
+                        tuned_map=tuned_map, **bounds)
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -484,6 +491,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     summary.update(config.bounds())
     if config.from_model:
         summary["from_model"] = list(config.from_model)
+        if config.tuned_map:
+            summary["tuned_map"] = config.tuned_map
     if config.estimate_once:
         summary["estimate_once"] = True
     if name:
@@ -510,7 +519,8 @@ def format_summary(summary: dict) -> str:
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
     if summary.get("from_model"):
         tuned = ", ".join(BOUND_LABELS[key].format(summary[key]) for key in summary["from_model"])
-        lines.insert(1, f"the model's tuned settings (navkit tune): {tuned}")
+        where = f", {summary['tuned_map']} map" if summary.get("tuned_map") else ""
+        lines.insert(1, f"the model's tuned settings (navkit tune{where}): {tuned}")
     for name in ("success", "spl", "softspl"):
         entry = summary.get(name)
         if entry and entry.get("mean") is not None:
