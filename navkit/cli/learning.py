@@ -213,7 +213,7 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
       navkit tune model.pt --scenes-dir scenes --episodes val.json.gz --oracle-map \\
           --ps-bias 0,2,3,4 --max-re none,20 -o model-tuned.pt --workers 2
     """
-    from navkit.stages.tune import candidates, format_tuning, tune_checkpoint
+    from navkit.stages.tune import candidates, describe, format_tuning, tune_checkpoint
 
     grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after}
     trials = run_stage(candidates, grid)  # a bad value is refused before any run
@@ -223,11 +223,6 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
                        overwrite=overwrite)
     for line in format_tuning(record):
         click.echo(line)
-    click.echo(f"wrote {output}: lsp plans with {describe_chosen(record)} (mean SPL {record['chosen_spl']:.1f} on "
+    chosen = describe(record["chosen"]) if record["chosen"] else "no setting"
+    click.echo(f"wrote {output}: lsp plans with {chosen} (mean SPL {record['chosen_spl']:.1f} on "
                f"{record['candidates'][0]['episodes']} episodes, {record['map']} map)")
-
-
-def describe_chosen(record: dict) -> str:
-    from navkit.stages.tune import describe
-
-    return describe(record["chosen"]) if record["chosen"] else "no setting"

@@ -28,7 +28,7 @@ from navkit.artifacts import atomic_path, describe_differences, describe_input, 
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
-from navkit.stages.report import BOUND_LABELS, robustness_suffix
+from navkit.stages.report import BOUND_LABELS, robustness_suffix, tuned_settings
 from navkit.workers import task_results
 
 
@@ -518,7 +518,7 @@ def format_summary(summary: dict) -> str:
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
     if summary.get("from_model"):
-        tuned = ", ".join(BOUND_LABELS[key].format(summary[key]) for key in summary["from_model"])
+        tuned = tuned_settings(summary)
         where = f", {summary['tuned_map']} map" if summary.get("tuned_map") else ""
         lines.insert(1, f"the model's tuned settings (navkit tune{where}): {tuned}")
     for name in ("success", "spl", "softspl"):

@@ -33,10 +33,16 @@ BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic
                 "max_re": "R_E capped at {:g} m", "ps_bias": "P_S logit {:+g}"}
 
 
+def describe_settings(settings: dict) -> str:
+    """Planner settings (some of :data:`BOUND_LABELS`, in the mapping's order) as a phrase,
+    ``"P_S logit +3, detour bound 1"``; "" for none."""
+    return ", ".join(BOUND_LABELS[key].format(value) for key, value in settings.items())
+
+
 def tuned_settings(summary: dict) -> str:
-    """The settings an lsp run took from its model (``from_model``), as a phrase
-    (``"P_S logit +3, detour bound 1"``), or "" for none."""
-    return ", ".join(BOUND_LABELS[key].format(summary[key]) for key in summary.get("from_model") or ())
+    """The settings an lsp run took from its model (``from_model``), as :func:`describe_settings`
+    phrases them, or "" for none."""
+    return describe_settings({key: summary[key] for key in summary.get("from_model") or ()})
 
 
 def robustness_suffix(summary: dict) -> str:

@@ -26,7 +26,7 @@ from navkit.closedloop import MAX_STEPS
 from navkit.errors import BadArgument, NavkitError
 from navkit.model import PLANNER_SETTINGS, check_planner_settings, require_checkpoint
 from navkit.stages.eval import NO_SETTING, run_eval
-from navkit.stages.report import BOUND_LABELS
+from navkit.stages.report import describe_settings
 
 #: The grid ``tune_checkpoint`` searches when given none: the P_S logit shift alone.
 DEFAULT_GRID = {"ps_bias": (0.0, 1.0, 2.0, 3.0, 4.0)}
@@ -70,8 +70,7 @@ def choose(rows: list[dict]) -> int:
 
 def describe(settings: dict) -> str:
     """A candidate as a row name: ``"P_S logit +3, R_E capped at 20 m"``, or ``"none"``."""
-    named = [BOUND_LABELS[key].format(value) for key, value in settings.items() if value != NO_SETTING]
-    return ", ".join(named) or "none"
+    return describe_settings({key: value for key, value in settings.items() if value != NO_SETTING}) or "none"
 
 
 def _folder(settings: dict) -> str:
