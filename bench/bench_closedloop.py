@@ -64,7 +64,7 @@ def bench_scene(style: str, n_episodes: int, model, model_note: str, folder: Pat
         renderer.render(position, rotation)
     render_ms = 1000 * (time.perf_counter() - t0) / 30
     print(f"render one 256x256 frame: {render_ms:.1f} ms")
-    planners = {"optimistic": OptimisticPlanner(), "lsp": LSPPlanner(model)}
+    planners = {"optimistic": OptimisticPlanner(), "lsp": LSPPlanner(model, **model.planner_settings)}
     fastest = {}  # name -> (seconds, steps, successes, mean planning ms) of its fastest run
     # Each planner runs ``repeats`` times, alternating, and the fastest run counts (as timeit
     # does): the loop is deterministic, so the runs differ only by the machine's noise, which
@@ -193,8 +193,10 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
         loop = LoopOptions(max_steps=max_steps)
         best = {}
         for _ in range(repeats):
-            for planner_name, planner in (("optimistic", OptimisticPlanner()), ("lsp", LSPPlanner(model)),
-                                          ("lsp once", LSPPlanner(model, estimate_once=True))):
+            # LSP with the model's own settings (navkit tune), as ``navkit eval`` plans by default.
+            for planner_name, planner in (("optimistic", OptimisticPlanner()),
+                                          ("lsp", LSPPlanner(model, **model.planner_settings)),
+                                          ("lsp once", LSPPlanner(model, estimate_once=True, **model.planner_settings))):
                 steps = seconds = successes = 0
                 with _Timed(Mapper, "update") as mapping:
                     for episode in chosen:

@@ -90,7 +90,8 @@ class FrontierFieldCache:
     """
 
     def __init__(self):
-        self.entries: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # key -> (field, grid it was marched on)
+        # key -> (field on its grid's box, that box, the grid it was marched on)
+        self.entries: dict[bytes, tuple[np.ndarray, tuple[slice, slice], np.ndarray]] = {}
         self.marched = 0
         self.reused = 0
 
@@ -139,22 +140,21 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
     coarse, coarse_cells = coarse or coarse_passable(passable, frontiers, factor)
     nearest = _per_frontier_min(coarse_cells)
     done = np.eye(k, dtype=bool)
-    fields: dict[int, np.ndarray] = {}
+    fields: dict[int, tuple[np.ndarray, tuple[slice, slice]]] = {}  # this step's, on the grid's box
     if cache is not None:
         keys = [cache.key(cells) for cells in coarse_cells]
         limits: dict[int, tuple[np.ndarray, float]] = {}
         near_changes: dict[int, tuple | None] = {}  # per grid (fields of one step share it)
         for i, key in enumerate(keys):
             entry = cache.entries.get(key)
-            if entry is None or entry[1].shape != coarse.shape:
+            if entry is None or entry[2].shape != coarse.shape:
                 continue
-            field, grid = entry
+            field, box, grid = entry
             if id(grid) not in near_changes:
                 near_changes[id(grid)] = _near_changes(grid, coarse)
-            near = near_changes[id(grid)]
-            limits[i] = (field, np.inf if near is None else float(field[near[0]][near[1]].min()))
-        for i, (field, limit) in limits.items():
-            values = nearest(field)
+            limits[i] = (field, box, _least_near(field, box, near_changes[id(grid)]))
+        for i, (field, box, limit) in limits.items():
+            values = nearest(field, box)
             for j in np.flatnonzero(~done[i] & (values < limit)):
                 out[i, j] = out[j, i] = values[j]
                 done[i, j] = done[j, i] = True
@@ -165,9 +165,9 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
         i = int(np.argmax((~done).sum(axis=1)))
         if marcher is None:
             marcher = FieldMarcher(coarse, resolution=resolution * factor)
-        field = marcher.field(coarse_cells[i])
-        fields[i] = field
-        values = nearest(field)
+        field = marcher.box_field(coarse_cells[i])  # (the frontiers' cells are passable: in the box)
+        fields[i] = (field, marcher.box)
+        values = nearest(field, marcher.box)
         for j in np.flatnonzero(~done[i]):
             out[i, j] = out[j, i] = values[j]
         done[i, :] = done[:, i] = True
@@ -176,7 +176,7 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
         cache.reused += (k - 1) - min(len(fields), k - 1)
         # Keep this step's fields (fresh ones, and reused ones for what they still hold exactly:
         # a reused field stays valid against its own grid, so it is kept with that grid).
-        kept = {keys[i]: (field, coarse) for i, field in fields.items()}
+        kept = {keys[i]: (field, box, coarse) for i, (field, box) in fields.items()}
         for i, key in enumerate(keys):
             if key not in kept and key in cache.entries:
                 kept[key] = cache.entries[key]
@@ -186,11 +186,39 @@ def frontier_distances(frontiers, passable: np.ndarray, *, resolution: float, fa
 
 def _per_frontier_min(cell_sets):
     """A function of a field giving, in one pass, its least value over each of ``cell_sets``
-    ((n_i, 2) arrays of (row, col), none empty)."""
+    ((n_i, 2) arrays of (row, col), none empty). The field may cover a box of the grid only
+    (``box``, a (row slice, col slice) holding every cell of the sets)."""
     cells = np.concatenate(cell_sets)
     starts = np.cumsum([0] + [len(c) for c in cell_sets[:-1]])
     rows, cols = cells[:, 0], cells[:, 1]
-    return lambda field: np.minimum.reduceat(field[rows, cols], starts)
+
+    def least(field, box=None):
+        if box is None:
+            return np.minimum.reduceat(field[rows, cols], starts)
+        r, c = rows - box[0].start, cols - box[1].start
+        # A field kept from an earlier step covers that step's box, which new cells may lie beyond.
+        inside = (r >= 0) & (r < field.shape[0]) & (c >= 0) & (c < field.shape[1])
+        values = np.full(len(rows), np.inf)
+        values[inside] = field[r[inside], c[inside]]
+        return np.minimum.reduceat(values, starts)
+
+    return least
+
+
+def _least_near(field, box, near) -> float:
+    """The least value of ``field`` (on ``box`` of its grid; inf outside it) over the cells of
+    ``near`` (:func:`_near_changes`: a window of the grid and a mask within it); inf for none."""
+    if near is None:
+        return np.inf
+    window, mask = near
+    rows = slice(max(window[0].start, box[0].start), min(window[0].stop, box[0].stop))
+    cols = slice(max(window[1].start, box[1].start), min(window[1].stop, box[1].stop))
+    if rows.start >= rows.stop or cols.start >= cols.stop:
+        return np.inf
+    values = field[rows.start - box[0].start:rows.stop - box[0].start, cols.start - box[1].start:cols.stop - box[1].start]
+    within = mask[rows.start - window[0].start:rows.stop - window[0].start,
+                  cols.start - window[1].start:cols.stop - window[1].start]
+    return float(values[within].min()) if within.any() else np.inf
 
 
 def near_value(field: np.ndarray, cell, *, radius: int) -> float:

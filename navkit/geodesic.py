@@ -168,13 +168,23 @@ class FieldMarcher:
         """The field from ``sources`` (a bool mask or (n, 2) cells; those on non-traversable
         cells are ignored): :func:`distance_field`'s result on this grid."""
         out = np.full(self.traversable.shape, np.inf)
+        local = self.box_field(sources, max_distance=max_distance)
+        if local is not None:
+            out[self.box] = local
+        return out
+
+    def box_field(self, sources, *, max_distance: float | None = None) -> np.ndarray | None:
+        """:meth:`field` on :attr:`box`, the traversable cells' bounding box, only (every value
+        outside it is ``inf``); None when the grid has no traversable cell. A caller that reads a
+        field at a few cells saves allocating and filling the whole grid."""
         source = self._local_sources(sources)
-        n_sources = 0 if source is None else int(np.count_nonzero(source))
+        if source is None:
+            return None
+        n_sources = int(np.count_nonzero(source))
         if not n_sources:
-            return out
+            return np.full(self.free.shape, np.inf)
         if n_sources == self.count:  # every traversable cell is a source: nothing to march
-            out[self.box] = np.where(source, 0.0, np.inf)
-            return out
+            return np.where(source, 0.0, np.inf)
         # Zero exactly on the sources, positive elsewhere: skfmm freezes zero cells at distance 0
         # and marches outwards from them; masked cells neither hold nor pass the front.
         phi = np.ma.MaskedArray(np.where(source, 0.0, 1.0), mask=self.blocked)
@@ -185,10 +195,10 @@ class FieldMarcher:
             dist = skfmm.travel_time(phi, self.speed, dx=1.0, order=2, narrow=narrow)
         # Cells the front never reached (other components, beyond the narrow band) come back masked.
         reached = ~np.ma.getmaskarray(dist) & self.free
-        out[self.box] = np.where(reached, np.abs(np.ma.getdata(dist)) * self.resolution, np.inf)
+        local = np.where(reached, np.abs(np.ma.getdata(dist)) * self.resolution, np.inf)
         if max_distance is not None:
-            out[out > max_distance] = np.inf
-        return out
+            local[local > max_distance] = np.inf
+        return local
 
 
 def _check_cell(cell, shape, what: str) -> tuple[int, int]:

@@ -334,9 +334,8 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     from navkit.model import inference_model, symmetric_forward
 
     config = model.config
-    if resolution is not None and not math.isclose(resolution, config.resolution, rel_tol=1e-6):
-        raise NavkitError(f"the map has {resolution} m cells but the model was trained on {config.resolution} m "
-                          "cells; build maps at the model's resolution")
+    if resolution is not None:
+        check_resolution(model, resolution)
     id_map = np.asarray(frontier_id_map)
     if id_map.shape != np.shape(occupancy):
         raise NavkitError(f"frontier_id_map shape {id_map.shape} must match occupancy {np.shape(occupancy)}")
@@ -350,7 +349,29 @@ def predict_frontiers(model: FrontierUNet, occupancy, semantic, goal_map, fronti
     with torch.inference_mode():
         out = symmetric_forward(network, x.contiguous(memory_format=torch.channels_last),  # already so: no copy
                                 model.symmetries)[0]
-    per_cell = torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * config.distance_scale,
-                            out[2].clamp(min=0) * config.distance_scale]).cpu().numpy()
-    ps, rs, re = frontier_means(per_cell, id_map, ids, config.downsample)
+    return frontier_estimates(model, out, id_map, ids)
+
+
+def frontier_estimates(model: FrontierUNet, out, frontier_id_map, frontier_ids) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """P_S (calibrated), R_S and R_E (metres) of frontiers ``frontier_ids`` from the network's
+    output ``out`` (3, Rc, Cc) on the coarse cells of the map ``frontier_id_map`` covers (more
+    rows or columns are ignored): :func:`predict_frontiers`'s reading of it."""
+    ps, rs, re = frontier_means(output_values(model, out), frontier_id_map, frontier_ids, model.config.downsample)
     return model.calibration.apply(ps), rs, re
+
+
+def output_values(model: FrontierUNet, out) -> np.ndarray:
+    """The network's output channels ``out`` (3, ...) read as P_S (before calibration), R_S and
+    R_E in metres (clamped at 0): a float32 numpy array of the same shape."""
+    import torch
+
+    scale = model.config.distance_scale
+    with torch.inference_mode():
+        return torch.stack([torch.sigmoid(out[0]), out[1].clamp(min=0) * scale, out[2].clamp(min=0) * scale]).cpu().numpy()
+
+
+def check_resolution(model: FrontierUNet, resolution: float) -> None:
+    """Refuse a map whose cells are not the ``resolution`` the model was trained for."""
+    if not math.isclose(resolution, model.config.resolution, rel_tol=1e-6):
+        raise NavkitError(f"the map has {resolution} m cells but the model was trained on {model.config.resolution} m "
+                          "cells; build maps at the model's resolution")

@@ -262,8 +262,8 @@ class LSPPlanner:
     ``estimate_once`` (default off) has the network estimate each frontier once and keeps the
     estimate while the frontier's cells stay the same, however the map around it fills in, as
     the field's LSP planners set a subgoal's properties once (:class:`FrontierPredictionCache`
-    ``once``). The network then runs only on the crop around new or changed frontiers, and not
-    at all on a step that has none; an estimate is what the network said when its frontier last
+    ``once``). The network's decoder then runs only for new or changed frontiers, and not at
+    all on a step that has none; an estimate is what the network said when its frontier last
     changed, not what it would say of the map now.
 
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
@@ -333,10 +333,12 @@ class LSPPlanner:
 
     def predict(self, context: PlanningContext, frontiers, goal_map, frontier_set, ids):
         """P_S, R_S, R_E of ``frontiers`` (ids ``ids`` in ``frontier_set.id_map``): the
-        network's estimates. On a map of more than :data:`CROP_CELLS` cells the network runs
-        on a crop around the frontiers, and only for those whose input changed
-        (:class:`FrontierPredictionCache`): the same estimates for a fraction of the work. With
-        ``estimate_once``, on any map, only for the frontiers that are new or whose cells changed."""
+        network's estimates. On a map of more than :data:`CROP_CELLS` cells they are kept from
+        step to step while the input within the network's reach of a frontier stays the same,
+        and the others come from the network's encoder brought up to date where the map changed
+        and its decoder run at their cells (:class:`FrontierPredictionCache`): the same estimates
+        as a whole-map pass for a fraction of the work. With ``estimate_once``, on any map,
+        only the frontiers that are new or whose cells changed are estimated."""
         from navkit.model_inputs import predict_frontiers
 
         if self.estimate_once or context.occupancy.size > CROP_CELLS:

@@ -358,8 +358,8 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
 
     def check(result, grid):
         both = _fresh_both_ways(frontiers, grid, res)
-        for i in range(3):
-            for j in range(3):
+        for i in range(len(frontiers)):
+            for j in range(len(frontiers)):
                 if i != j:
                     assert result[i, j] == result[j, i]
                     assert np.isclose(result[i, j], both[i, j]) or np.isclose(result[i, j], both[j, i])
@@ -380,6 +380,14 @@ def test_frontier_field_cache_reuses_fields_only_where_exact():
     third = frontier_distances(frontiers, far, resolution=res, cache=cache)
     assert cache.marched == marched  # every distance came from a kept field
     np.testing.assert_array_equal(third, second)
+    # A room opens east, beyond every kept field's box, with a new frontier at its far side:
+    # kept fields read it as unreached, and the distances are still those of fresh fields.
+    grown = far.copy()
+    grown[20:30, 52:64] = True
+    frontiers.append(SimpleNamespace(cells=np.array([[r, 63] for r in range(22, 26)])))
+    fourth = frontier_distances(frontiers, grown, resolution=res, cache=cache)
+    check(fourth, grown)
+    assert np.all(np.isfinite(fourth)) and fourth[0, 3] > 2.0
 
 
 
@@ -748,9 +756,13 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
     planner = LSPPlanner(model)
     k = step(planner, occupancy)
     assert k >= 3 and planner.predictions.predicted == k and planner.predictions.reused == 0
-    assert planner.predictions.cells < occupancy.size
+    # The first step runs the encoder over the whole map (once an episode) and the decoder on
+    # boxes round the frontiers.
+    assert planner.predictions.unet is not None
+    first = planner.predictions.cells
     # The far end of the corridor is seen further: frontiers more than the receptive field from
-    # that change keep their estimates; the others are computed afresh.
+    # that change keep their estimates; the others are computed afresh, for less work than the
+    # first step's (the encoder near the change, the decoder near the frontiers that need it).
     assert receptive_radius(model.config) * 4 * 0.05 < 10.5
     seen = occupancy.copy()
     seen[100:140, 600:640] = FREE
@@ -758,6 +770,22 @@ def test_large_map_estimates_from_crops_equal_whole_map_ones():
     step(planner, seen)
     assert planner.predictions.reused >= 1
     assert planner.predictions.predicted > before
+    assert planner.predictions.cells - first < first
+    # A step with nothing changed runs no network and reuses every estimate.
+    cells, predicted = planner.predictions.cells, planner.predictions.predicted
+    step(planner, seen)
+    assert planner.predictions.cells == cells and planner.predictions.predicted == predicted
+
+    # With test-time symmetries the estimates come from receptive crops (the kept encoder holds
+    # one plain pass), and equal a whole-map pass's too.
+    model.symmetries = 4
+    try:
+        planner = LSPPlanner(model)
+        step(planner, occupancy)
+        step(planner, seen)
+        assert planner.predictions.unet is None and planner.predictions.reused >= 1
+    finally:
+        model.symmetries = 1
 
 
 def test_estimate_once_keeps_each_frontier_estimate_while_its_cells_stay_the_same():
