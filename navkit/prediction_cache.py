@@ -67,12 +67,15 @@ def _cut(tensor, box: Box, scale: int = 1):
 
 def _unpadded(conv, x, box: Box, shape):
     """A 3 x 3 convolution (padding 1 in the network) of ``x``, the map on ``box`` of a grid of
-    ``shape``: padded with zeros only where the box meets the grid's edge, as the whole pass is,
-    so its output is the whole pass's on the box shrunk by one cell from every other side."""
+    ``shape``, padded with zeros only where the box meets the grid's edge, as the whole pass
+    is: the whole pass's output on the box it returns with it, ``box`` shrunk by one cell from
+    every side but those."""
     import torch.nn.functional as F
 
-    pad = (int(box[2] == 0), int(box[3] == shape[1]), int(box[0] == 0), int(box[1] == shape[0]))
-    return F.conv2d(F.pad(x, pad) if any(pad) else x, conv.weight, conv.bias)
+    top, bottom, left, right = box[0] == 0, box[1] == shape[0], box[2] == 0, box[3] == shape[1]
+    pad = (int(left), int(right), int(top), int(bottom))
+    out = F.conv2d(F.pad(x, pad) if any(pad) else x, conv.weight, conv.bias)
+    return out, (box[0] + 1 - top, box[1] - 1 + bottom, box[2] + 1 - left, box[3] - 1 + right)
 
 
 class IncrementalUNet:
@@ -163,8 +166,10 @@ class IncrementalUNet:
             upsampled = up(y)[..., source[0] - 2 * upper[0]:source[1] - 2 * upper[0],
                               source[2] - 2 * upper[2]:source[3] - 2 * upper[2]]
             x = torch.cat([_cut(self.levels[level], source), upsampled], dim=1)
-            x = torch.relu(_unpadded(block[0], x, source, shape))
-            y = torch.relu(_unpadded(block[3], x, _grow(box, 1, shape), shape))
+            x, middle = _unpadded(block[0], x, source, shape)
+            y, given = _unpadded(block[3], torch.relu(x), middle, shape)
+            # It gives at least the box (more where the box lies a cell or two from the grid's edge).
+            y = torch.relu(y[..., box[0] - given[0]:box[1] - given[0], box[2] - given[2]:box[3] - given[2]])
             self.cells += (source[1] - source[0]) * (source[3] - source[2]) * 4 ** level
         out = net.head(y)[0]
         return out[:, cells[:, 0] - boxes[0][0], cells[:, 1] - boxes[0][2]].T

@@ -133,3 +133,20 @@ def test_merge_boxes_joins_boxes_only_where_one_box_is_no_more_work():
                 p, q = groups[a][0], groups[b][0]
                 union = [min(p[0], q[0]), max(p[1], q[1]), min(p[2], q[2]), max(p[3], q[3])]
                 assert area(union) > area(p) + area(q)
+
+
+def test_decoding_near_the_grid_edges_equals_a_whole_pass(network):
+    """Boxes of wanted cells at every distance from the grid's edges up to a few cells on each
+    level (where one convolution's input meets the edge and the next one's does not), and in
+    the interior: the whole pass's values."""
+    rows, cols = 64, 72
+    x = torch.rand(1, 46, rows, cols)
+    with torch.inference_mode():
+        unet = IncrementalUNet(inference_model(network))
+        unet.start(channels_last(x))
+        full = network(x)[0]
+        for r0 in list(range(0, 20)) + [40, rows - 4]:
+            for c0 in list(range(0, 20, 3)) + [cols - 6]:
+                cells = np.array([[r0, c0], [min(r0 + 3, rows - 1), min(c0 + 5, cols - 1)]])
+                want = full[:, cells[:, 0], cells[:, 1]].T
+                np.testing.assert_allclose(unet.decode_cells(cells), want, atol=1e-5, err_msg=f"{r0} {c0}")
