@@ -60,8 +60,8 @@ def _coarser(box: Box, factor: int) -> Box:
     return r0 // factor, -(-r1 // factor), c0 // factor, -(-c1 // factor)
 
 
-def _cut(tensor, box: Box, scale: int = 1):
-    r0, r1, c0, c1 = (v // scale for v in box)
+def _cut(tensor, box: Box):
+    r0, r1, c0, c1 = box
     return tensor[..., r0:r1, c0:c1]
 
 
@@ -234,7 +234,7 @@ class FrontierPredictionCache:
         ds = int(config.downsample)
         radius = receptive_radius(config)
         previous = self.previous
-        window_all = None  # the changed map cells' bounding box (exact mode, same episode)
+        window = None  # the changed map cells' bounding box (same episode)
         if self.shape != occupancy.shape or self.goal != goal:
             self.unet = None
             self.values = {}
@@ -246,7 +246,7 @@ class FrontierPredictionCache:
                 cells = cells_of.get(key, previous[4].get(key))
                 changed[cells[:, 0], cells[:, 1]] = True
             dirty = None
-            window = window_all = mask_window(changed)
+            window = mask_window(changed)
             if window is not None and not self.once:
                 # Coarse cells whose output a change can reach: the changes' coarse cells grown
                 # by the receptive radius (on their bounding box, grown as far).
@@ -277,8 +277,8 @@ class FrontierPredictionCache:
             self.unet = None  # the receptive crops below (the encoder state holds one plain pass)
         elif self.unet is None or self.unet.network is not inference_model(model):
             self._start(model, context, goal_map, mask, encoder)  # a new episode, goal or set of weights
-        elif window_all is not None:
-            self._update_encoder(model, context, goal_map, mask, window_all, encoder)
+        elif window is not None:
+            self._update_encoder(model, context, goal_map, mask, window, encoder)
         if need and self.unet is not None:
             estimates = self._decode(model, [cells_of[keys[i]] for i in need])
             for i, values in zip(need, estimates):
@@ -327,7 +327,7 @@ class FrontierPredictionCache:
 
         ds = int(model.config.downsample)
         rows, cols = context.occupancy.shape
-        box = (window[0].start // ds, -(-window[0].stop // ds), window[1].start // ds, -(-window[1].stop // ds))
+        box = _coarser((window[0].start, window[0].stop, window[1].start, window[1].stop), ds)
         crop = (slice(box[0] * ds, min(box[1] * ds, rows)), slice(box[2] * ds, min(box[3] * ds, cols)))
         cut = None if encoder is None else _CroppedFractions(encoder, context.occupancy, context.semantic, crop)
         values = encode_inputs(context.occupancy[crop], context.semantic[crop], goal_map[:, crop[0], crop[1]],
