@@ -307,6 +307,43 @@ def test_calibrate_command_with_overwrite_rewrites_the_model_and_prints_the_reli
     assert not (tmp_path / "out.pt").exists()
 
 
+def test_validate_command_gives_each_models_validation_metrics_side_by_side(tmp_path, capsys):
+    from click.testing import CliRunner
+
+    from navkit.cli.main import cli, main
+
+    data = [tiny_dataset(tmp_path / "a.zarr", 4, seed=8), tiny_dataset(tmp_path / "b.zarr", 3, seed=9)]
+    torch.manual_seed(0)
+    first = save_checkpoint(tmp_path / "m1.pt", FrontierUNet(TINY))
+    torch.manual_seed(1)
+    second = save_checkpoint(tmp_path / "m2.pt", FrontierUNet(TINY))
+    result = CliRunner().invoke(cli, ["validate", *map(str, data), "--model", str(first), "--model", str(second),
+                                      "--json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)
+    assert [row["model"] for row in rows] == [str(first), str(second)] and rows[0]["samples"] == 7
+    # Each row is what the trainer's validation gives that model on both datasets, in one pass.
+    for row, path in zip(rows, (first, second)):
+        model = load_checkpoint(path, device="cpu")[0]
+        frontiers = {}
+        loader = DataLoader(FrontierDataset(data), batch_size=8, collate_fn=lambda s: collate_samples(s, config=TINY))
+        expected = validate(model, loader, frontiers=frontiers)
+        assert row["frontiers"] == expected["frontiers"] == len(frontiers["ps"]) > 0
+        for key in ("loss", "ps_auc", "rs_mae_m", "re_mae_m"):
+            assert row[key] == pytest.approx(expected[key])
+        assert row["ps_auc"] == pytest.approx(brute_force_auc(frontiers["ps"], frontiers["ps_label"]))
+    assert rows[0]["loss"] != pytest.approx(rows[1]["loss"])  # two different models, not one twice
+    table = CliRunner().invoke(cli, ["validate", *map(str, data), "--model", str(first), "--model", str(second)])
+    assert table.exit_code == 0 and "P_S AUC" in table.output and f"[2] {second}" in table.output
+    # A model file that is not a checkpoint: one error line naming the option, exit 1.
+    bogus = tmp_path / "bogus.pt"
+    bogus.write_bytes(b"not a model")
+    capsys.readouterr()
+    assert main(["validate", str(data[0]), "--model", str(bogus)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("navkit: error: --model") and err.count("\n") == 1
+
+
 # --------------------------------------------------------------------------- augmentation
 
 

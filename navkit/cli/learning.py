@@ -1,4 +1,4 @@
-"""Commands over learning: label, train, calibrate and tune, one stage call each."""
+"""Commands over learning: label, train, validate, calibrate and tune, one stage call each."""
 
 import click
 
@@ -118,6 +118,46 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
 #: Below this many validation frontiers, calibrate warns that the fit is uncertain: the
 #: reliability table it prints has 10 bins, so fewer leave about 10 frontiers a bin.
 FEW_CALIBRATION_FRONTIERS = 100
+
+
+@click.command("validate")
+@click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
+@click.option("--model", "models", multiple=True, type=click.Path(exists=True, dir_okay=False),
+              help="Checkpoint to validate; repeat it to compare models (default: the shipped model).")
+@click.option("--skip-no-success", is_flag=True,
+              help="Leave out samples in which no frontier leads to the goal (as train and calibrate do with it).")
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON (with the per-band errors).")
+def validate_command(val, models, skip_no_success, as_json):
+    """Validation metrics of models on datasets VAL, side by side.
+
+    The metrics navkit train reports for its validation data, of the raw network: P_S AUC
+    over all frontiers, and within each decision (top-1: whether the frontier of highest P_S
+    leads to the goal), R_S and R_E errors. Compare a new model with the shipped one on the same
+    samples before running episodes.
+
+    \b
+    Example:
+      navkit validate data/val/*.zarr --model model.pt --model navkit/data/model.pt
+    """
+    import json
+
+    from navkit.stages.validate import PRINTED, validate_checkpoints
+
+    rows = run_stage(validate_checkpoints, list(val), models=list(models), skip_no_success=skip_no_success)
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    click.echo(f"validation on {len(val)} dataset(s), {rows[0]['samples']} samples")
+    width = max(len(label) for _, label in PRINTED)
+    names = [f"[{i + 1}]" for i in range(len(rows))]
+    for name, row in zip(names, rows):
+        click.echo(f"  {name} {row['model']}")
+    click.echo(f"  {'':{width}s}" + "".join(f"{name:>10s}" for name in names))
+    for key, label in PRINTED:
+        values = [row.get(key) for row in rows]
+        cells = "".join(f"{'-':>10s}" if v is None else (f"{v:>10d}" if isinstance(v, int) else f"{v:>10.3f}")
+                        for v in values)
+        click.echo(f"  {label:{width}s}{cells}")
 
 
 @click.command("calibrate")

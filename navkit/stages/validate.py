@@ -1,0 +1,41 @@
+"""The validate stage: the validation metrics of model checkpoints on dataset artifacts, side by
+side (``navkit validate``), so that a new model can be judged against the shipped one on the
+same samples before any closed-loop run (docs/artifacts.md, the metrics of a model).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from navkit.dataset import FrontierDataset
+from navkit.errors import NavkitError
+from navkit.model import require_checkpoint, shipped_model_path
+from navkit.training import data_loader, json_safe, validate
+
+#: The metrics ``navkit validate`` prints, in order, with their labels.
+PRINTED = (("ps_auc", "P_S AUC"), ("ps_top1", "P_S top-1 per decision"), ("ps_auc_within", "P_S AUC within a decision"),
+           ("ps_accuracy", "P_S accuracy"), ("rs_mae_m", "R_S MAE (m)"), ("re_mae_m", "R_E MAE (m)"),
+           ("loss", "loss"), ("decisions", "decisions"), ("frontiers", "frontiers"))
+
+
+def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, skip_no_success: bool = False) -> list[dict]:
+    """:func:`navkit.training.validate` of each checkpoint in ``models`` (default: the shipped
+    model) on the dataset artifacts ``val``, the metrics ``navkit train`` reports for its
+    validation data (of the raw network, before calibration). With ``skip_no_success`` only
+    the samples in which a frontier leads to the goal count. Returns one dict a model, with
+    ``model`` (its path), ``samples`` and the metrics (``*_by_band`` included)."""
+    val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
+    if not val_paths:
+        raise NavkitError("no validation datasets given; pass the dataset artifacts to validate on")
+    models = [Path(m) for m in models] or [shipped_model_path()]
+    networks = [require_checkpoint(path, "models", device=device)[0] for path in models]
+    rows = []
+    for path, network in zip(models, networks):
+        val_set = FrontierDataset(val_paths, resolution=network.config.resolution, skip_no_success=skip_no_success)
+        if len(val_set) == 0:
+            raise NavkitError(f"the validation datasets hold no samples{' with a frontier that leads to the goal' if skip_no_success else ''} "
+                              f"({', '.join(map(str, val_paths))}); label more trials")
+        metrics = validate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
+                                                shuffle=False), device=device)
+        rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics}))
+    return rows
