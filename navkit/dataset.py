@@ -265,6 +265,23 @@ class FrontierDataset:
         return False
 
 
+def validation_dataset(val, *, resolution: float, skip_no_success: bool = False,
+                       stage: str = "validate") -> FrontierDataset:
+    """The :class:`FrontierDataset` of the validation artifacts ``val`` (a path or a list of
+    them) for the stage ``stage`` (``calibrate``, ``validate``: the verb its messages name),
+    refused with a :class:`NavkitError` saying what to do when it holds no sample to use."""
+    paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
+    if not paths:
+        raise NavkitError(f"no validation datasets given; pass the dataset artifacts to {stage} on")
+    data = FrontierDataset(paths, resolution=resolution, skip_no_success=skip_no_success)
+    if len(data) == 0:
+        if data.skipped:
+            raise NavkitError(f"none of the {data.skipped} validation samples has a frontier that leads to the goal; "
+                              f"{stage} on more samples or without skip_no_success")
+        raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, paths))})")
+    return data
+
+
 def _with_success(artifact, count: int) -> np.ndarray:
     """(count,) bool: which samples of a dataset artifact have a frontier labelled P_S = 1."""
     if "frontier_positive" in artifact:

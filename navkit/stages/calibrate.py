@@ -11,8 +11,7 @@ import torch
 
 from navkit.artifacts import atomic_path, check_output
 from navkit.calibration import calibrate
-from navkit.dataset import FrontierDataset
-from navkit.errors import NavkitError
+from navkit.dataset import validation_dataset
 from navkit.model import check_symmetries, require_checkpoint
 from navkit.training import data_loader, json_safe
 
@@ -33,20 +32,13 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     if out is not None:
         check_output(out, overwrite)
     out = Path(out) if out is not None else path
-    val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
-    if not val_paths:
-        raise NavkitError("no validation datasets given; pass the dataset artifacts to calibrate on")
+    val_set = validation_dataset(val, resolution=network.config.resolution, skip_no_success=skip_no_success,
+                                 stage="calibrate")
     if symmetries is not None:
         network.symmetries = check_symmetries(symmetries)
-    val_set = FrontierDataset(val_paths, resolution=network.config.resolution, skip_no_success=skip_no_success)
-    if len(val_set) == 0:
-        if val_set.skipped:
-            raise NavkitError(f"none of the {val_set.skipped} validation samples has a frontier that leads to the goal; "
-                              "calibrate on more samples or without skip_no_success")
-        raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
     report = calibrate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
                                             shuffle=False), device=device)
-    report["val"] = [str(p) for p in val_paths]
+    report["val"] = [str(p) for p in val_set.paths]
     report["skip_no_success"] = bool(skip_no_success)
     report["symmetries"] = int(network.symmetries)
     payload = torch.load(path, map_location="cpu", weights_only=True)

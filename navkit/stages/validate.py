@@ -7,8 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from navkit.dataset import FrontierDataset
-from navkit.errors import NavkitError
+from navkit.dataset import validation_dataset
 from navkit.model import require_checkpoint, shipped_model_path
 from navkit.training import data_loader, json_safe, validate
 
@@ -24,17 +23,15 @@ def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, sk
     validation data (of the raw network, before calibration). With ``skip_no_success`` only
     the samples in which a frontier leads to the goal count. Returns one dict a model, with
     ``model`` (its path), ``samples`` and the metrics (``*_by_band`` included)."""
-    val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
-    if not val_paths:
-        raise NavkitError("no validation datasets given; pass the dataset artifacts to validate on")
     models = [Path(m) for m in models] or [shipped_model_path()]
     networks = [require_checkpoint(path, "models", device=device)[0] for path in models]
+    datasets = {}  # by resolution: models of one resolution read one dataset
     rows = []
     for path, network in zip(models, networks):
-        val_set = FrontierDataset(val_paths, resolution=network.config.resolution, skip_no_success=skip_no_success)
-        if len(val_set) == 0:
-            raise NavkitError(f"the validation datasets hold no samples{' with a frontier that leads to the goal' if skip_no_success else ''} "
-                              f"({', '.join(map(str, val_paths))}); label more trials")
+        resolution = network.config.resolution
+        if resolution not in datasets:
+            datasets[resolution] = validation_dataset(val, resolution=resolution, skip_no_success=skip_no_success)
+        val_set = datasets[resolution]
         metrics = validate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
                                                 shuffle=False), device=device)
         rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics}))
