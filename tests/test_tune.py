@@ -4,6 +4,7 @@ stage's grid, choice and resume, and the stages that drop the settings."""
 import math
 import os
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import torch
@@ -189,7 +190,8 @@ def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypat
 
     tuned = _with_settings(setup["model"], tmp_path / "tuned.pt", {"ps_bias": 3.0})
     # Recalibrating: the report lists what was dropped. The calibration fit itself is tested elsewhere.
-    monkeypatch.setattr("navkit.stages.calibrate.FrontierDataset", lambda *a, **k: [0])
+    monkeypatch.setattr("navkit.stages.calibrate.validation_dataset",
+                        lambda val, **k: SimpleNamespace(paths=[Path(p) for p in val]))
     monkeypatch.setattr("navkit.stages.calibrate.data_loader", lambda *a, **k: None)
     monkeypatch.setattr("navkit.stages.calibrate.calibrate", lambda *a, **k: {"frontiers": 0, "nll_before": None})
     report = calibrate_checkpoint(tuned, ["val.zarr"], out=tmp_path / "cal.pt")
