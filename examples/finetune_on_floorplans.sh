@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Fine-tune a model on real floor plans and compare it with optimism on floors it never saw.
+#
+#   examples/finetune_on_floorplans.sh PLANS_DIR [OUT]
+#
+# PLANS_DIR holds map_server plans (NAME.yaml, NAME.png, NAME.labels.png and labels.json), named
+# BUILDING-FLOOR. They are split by building (no building in two splits), labelled with the
+# optimistic planner's trials, the model (INIT, the shipped one by default) is trained on the
+# training floors for one epoch, LSP's decision settings are tuned on the validation floors'
+# episodes, and both planners run on the test floors with the oracle map. The defaults are the
+# run docs/results.md reports on 41 university floors (about 2.5 h on 2 cores); smaller
+# settings, e.g. SPLIT=1:1:1 TRIALS=1 VAL_TRIALS=1 EPISODES=2 VAL_EPISODES=2, try it in minutes.
+set -euo pipefail
+PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
+OUT=${2:-out/floorplans-ft}
+NAVKIT=${NAVKIT:-navkit}
+INIT=${INIT:-navkit/data/model.pt}
+SPLIT=${SPLIT:-29:4:8}
+TRIALS=${TRIALS:-8}
+VAL_TRIALS=${VAL_TRIALS:-4}
+EPISODES=${EPISODES:-10}
+VAL_EPISODES=${VAL_EPISODES:-8}
+WORKERS=${WORKERS:-2}
+
+# A rerun keeps the suite and resumes the labels where they stopped.
+[ -e "$OUT/scenes/test.txt" ] ||
+  $NAVKIT scene import-floorplan "$PLANS"/*.yaml --split-by-building "$SPLIT" --seed 0 -o "$OUT/scenes"
+for scene in $(cat "$OUT/scenes/train.txt"); do
+  $NAVKIT label "$OUT/scenes/$scene" --trials "$TRIALS" --workers "$WORKERS" -o "$OUT/data/train/$scene.zarr"
+done
+val_args=()
+for scene in $(cat "$OUT/scenes/val.txt"); do
+  $NAVKIT label "$OUT/scenes/$scene" --trials "$VAL_TRIALS" --seed 1 --workers "$WORKERS" -o "$OUT/data/val/$scene.zarr"
+  val_args+=(--val "$OUT/data/val/$scene.zarr")
+done
+$NAVKIT train "$OUT"/data/train/*.zarr "${val_args[@]}" --init "$INIT" --epochs 1 --lr 3e-4 \
+  -o "$OUT/model.pt" --overwrite
+# The model's decision settings, chosen on the validation floors' episodes (not the test ones).
+$NAVKIT episodes "$OUT/scenes" --split val -n "$VAL_EPISODES" --seed 1 -o "$OUT/val.json.gz" --overwrite
+$NAVKIT tune "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/val.json.gz" --oracle-map \
+  --ps-bias 0,3 --max-re 20 --max-detour 1 --fallback-after 3 --workers "$WORKERS" -o "$OUT/model-tuned.pt" --overwrite
+$NAVKIT episodes "$OUT/scenes" --split test -n "$EPISODES" --seed 0 -o "$OUT/test.json.gz" --overwrite
+$NAVKIT eval --planner optimistic --oracle-map --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
+  -o "$OUT/results/optimistic-oracle" --workers "$WORKERS" --replace-stale
+$NAVKIT eval --planner lsp --oracle-map --model "$OUT/model-tuned.pt" --scenes-dir "$OUT/scenes" \
+  --episodes "$OUT/test.json.gz" -o "$OUT/results/lsp-oracle" --workers "$WORKERS" --replace-stale
+$NAVKIT report "$OUT"/results/*/summary.json --model "$OUT/model-tuned.pt" -o "$OUT/results" --overwrite
