@@ -530,6 +530,9 @@ def test_skip_no_success_with_nothing_left_is_a_user_error(tmp_path):
     data = write_dataset(tmp_path / "d.zarr", [make_sample(rng, 8, 10, False) for _ in range(3)])
     with pytest.raises(NavkitError, match="none of the 3 training samples"):
         train([data], out=tmp_path / "m.pt", epochs=1, config=TINY, progress=False, skip_no_success=True)
+    kept = write_dataset(tmp_path / "kept.zarr", [make_sample(rng, 8, 10, True) for _ in range(2)])
+    with pytest.raises(NavkitError, match="none of the 3 validation samples .*; train on more samples"):
+        train([kept], out=tmp_path / "m.pt", val=[data], epochs=1, config=TINY, progress=False, skip_no_success=True)
     path = save_checkpoint(tmp_path / "c.pt", FrontierUNet(TINY))
     with pytest.raises(NavkitError, match="none of the 3 validation samples"):
         calibrate_checkpoint(path, [data], skip_no_success=True)

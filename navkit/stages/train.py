@@ -33,7 +33,7 @@ import torch
 
 from navkit.artifacts import describe_input, write_json
 from navkit.calibration import calibrate, calibration_report, fit_calibration
-from navkit.dataset import FrontierDataset
+from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
 from navkit.model import (
     FrontierUNet,
@@ -202,9 +202,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     if val:
         val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
         train_set = full
-        val_set = FrontierDataset(val_paths, resolution=config.resolution, skip_no_success=skip_no_success)
-        if len(val_set) == 0:
-            raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, val_paths))})")
+        val_set = validation_dataset(val_paths, resolution=config.resolution, skip_no_success=skip_no_success,
+                                     stage="train")
         validation = "validation datasets"
     else:
         val_paths = []
