@@ -1,7 +1,7 @@
 # The paper's 61 / 11 / 18 split at the scale one 2-core machine runs in about an hour and a half:
 # fewer trials per training scene and fewer test episodes than `paper`, on the small generated
-# apartments and offices (the shipped model and results/table1.* came from `paper` with these
-# buildings; see README, "Results").
+# apartments and offices (results/table1.* and navkit/data/model-apartments-offices.pt came
+# from `paper` with these buildings; see README, "Results").
 out: out/local
 scenes: {count: 90, split: [61, 11, 18], seed: 0, style: mixed}
 episodes: {per_scene: 4, seed: 0}

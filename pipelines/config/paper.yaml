@@ -1,6 +1,7 @@
 # The paper's scale: 61 / 11 / 18 scenes, at least 20 test episodes per test scene, on the
 # benchmark buildings: generated homes and university floors, alternating (style home-campus).
-# The shipped model and results/table1.* came from this configuration with style: mixed
+# results/table1.* and the model the default one was fine-tuned from
+# (navkit/data/model-apartments-offices.pt) came from this configuration with style: mixed
 # (apartments and offices, before the large styles existed); pass
 #   --config 'scenes={count: 90, split: [61, 11, 18], seed: 0, style: mixed}'
 # to reproduce them. On this project's 2-core machine that run took: labels 1 h 42 min (-c 2),
