@@ -67,3 +67,34 @@ def test_rows_with_ps_noise_or_a_detour_bound_say_so(tmp_path):
     assert "fallback_after" not in plain_row and "max_re" not in plain_row
     assert by_name[noisy_name]["estimate_once"] is True and "estimate_once" not in plain_row
     assert by_name[noisy_name]["ps_bias"] == 2.0 and "ps_bias" not in plain_row
+
+
+def test_add_puts_named_rows_into_an_earlier_table_and_keeps_its_note(tmp_path):
+    model = save_checkpoint(tmp_path / "model.pt", FrontierUNet(ModelConfig(base_channels=4, depth=1, downsample=2)),
+                            metrics={"train_samples": 7}, epoch=1)
+    out = tmp_path / "out"
+    write_report([_summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0),
+                  _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.0)], out, model=model)
+    note = "Model: " + str(model) + " (trained on 7 samples for 1 epochs)."
+    assert (out / "table1.md").read_text().rstrip().endswith(note)
+    # A better LSP run replaces the row of its name where it stands; a new row follows.
+    rows = write_report([_summary(tmp_path / "lsp2" / "summary.json", "lsp", "built", 85.0),
+                         _summary(tmp_path / "ft" / "summary.json", "lsp", "oracle", 88.0)], out, add=True,
+                        names=["LSP-UNet", "LSP-UNet*, fine-tuned"])
+    assert [(row["name"], row["spl"]) for row in rows] == [("Optimistic", 90.0), ("LSP-UNet", 85.0),
+                                                            ("LSP-UNet*, fine-tuned", 88.0)]
+    assert json.loads((out / "table1.json").read_text()) == rows
+    table = (out / "table1.md").read_text()
+    assert "| LSP-UNet*, fine-tuned | oracle | 20 | 100.0 [100.0, 100.0] | 88.0 [87.0, 89.0] |" in table
+    assert "80.0 [79.0, 81.0]" not in table and table.rstrip().endswith(note)
+
+
+def test_add_needs_a_table_and_names_must_match_the_summaries(tmp_path):
+    from navkit.errors import BadArgument, NavkitError
+
+    one = _summary(tmp_path / "a" / "summary.json", "optimistic", "built", 90.0)
+    with pytest.raises(NavkitError, match="holds no table to add to"):
+        write_report([one], tmp_path / "empty", add=True)
+    with pytest.raises(BadArgument, match=r"one name per summary \(1 summaries, 2 names\)"):
+        write_report([one], tmp_path / "out", names=["a", "b"])
+    assert not (tmp_path / "empty").exists() and not (tmp_path / "out").exists()

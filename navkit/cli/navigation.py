@@ -163,17 +163,23 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
 @click.command("report")
 @click.argument("summaries", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=True))
 @click.option("--model", type=click.Path(), default=None, help="Model checkpoint the LSP rows used (for the note).")
+@click.option("--name", "names", multiple=True,
+              help="Row name for each summary, in order (repeat it); default: made from the run.")
+@click.option("--add", is_flag=True,
+              help="Add the rows to the table already in the output folder (a row of the same name is replaced).")
 @output_opt("Folder for table1.json, table1.md and table1.png.")
 @overwrite_opt
-def report_command(summaries, model, output, overwrite):
+def report_command(summaries, model, names, add, output, overwrite):
     """Collect eval summaries into the results table (Markdown, JSON) and a bar plot.
 
     \b
     Example:
       navkit report results/*/summary.json -o results/
+      navkit report runs/lsp-ft --name "LSP-UNet, fine-tuned" --add -o results/
     """
     from navkit.cli.options import run_stage
     from navkit.stages.report import markdown, write_report
 
-    rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite)
+    rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite, add=add,
+                     names=list(names) if names else None)
     click.echo(markdown(rows))

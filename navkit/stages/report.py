@@ -204,14 +204,40 @@ def tuned_note(summaries: list[dict]) -> str:
     return ""
 
 
-def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list[dict]:
+def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=False, names=None) -> list[dict]:
     """Write table1.json, table1.md and table1.png to ``out_dir`` from the eval summaries at
     ``summary_paths`` (each a summary.json, or a results folder holding one); return the rows.
-    ``model``: the checkpoint the LSP rows used, described in the table's note."""
+    ``model``: the checkpoint the LSP rows used, described in the table's note.
+
+    ``names``: a row name for each summary, in order, instead of the one made from its run.
+    ``add``: add the rows to the table already in ``out_dir`` (from an earlier report) instead
+    of writing a new one: a row of the same name is replaced where it stands, the others follow
+    the table's rows, and the table's note stays unless ``model`` gives a new one."""
+    from navkit.errors import BadArgument, NavkitError
+
     summaries = [read_json(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)) for p in summary_paths]
+    if names is not None:
+        names = list(names)
+        if len(names) != len(summaries):
+            raise BadArgument(f"give one name per summary ({len(summaries)} summaries, {len(names)} names)", "names")
+        for summary, name in zip(summaries, names):
+            summary["name"] = name
     rows = table_rows(summaries)
     out_dir = Path(out_dir)
-    note = tuned_note(summaries)
+    tuned = tuned_note(summaries)
+    note = tuned
+    if add:
+        if not (out_dir / "table1.json").is_file() or not (out_dir / "table1.md").is_file():
+            raise NavkitError(f"{out_dir} holds no table to add to (table1.json and table1.md); "
+                              "run navkit report without --add first")
+        kept = read_json(out_dir / "table1.json")
+        new = {row["name"]: row for row in rows}
+        rows = [new.pop(row["name"], row) for row in kept] + [row for row in rows if row["name"] in new]
+        lines = (out_dir / "table1.md").read_text().rstrip("\n").splitlines()
+        marker = "Values in percent with 95% bootstrap intervals."
+        after = [i for i, line in enumerate(lines) if line.startswith(marker)]
+        note = "\n".join(lines[after[-1] + 1:]) if after else ""
+        overwrite = True
     if model is not None and Path(model).exists():
         from navkit.model import checkpoint_info
 
@@ -220,7 +246,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False) -> list
         averaged = (f"; each prediction averaged over {info['symmetries']} grid symmetries"
                     if info.get("symmetries", 1) > 1 else "")
         note = (f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs{averaged})."
-                + (" " + note if note else ""))
+                + (" " + tuned if tuned else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))
