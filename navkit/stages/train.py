@@ -200,10 +200,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         raise NavkitError("no training sample has a frontier with P_S = 1, so the network cannot learn success; "
                           "label more episodes or scenes")
     if val:
-        val_paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
         train_set = full
-        val_set = validation_dataset(val_paths, resolution=config.resolution, skip_no_success=skip_no_success,
+        val_set = validation_dataset(val, resolution=config.resolution, skip_no_success=skip_no_success,
                                      stage="train")
+        val_paths = val_set.paths
         validation = "validation datasets"
     else:
         val_paths = []
