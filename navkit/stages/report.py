@@ -112,6 +112,10 @@ def _cell(value, ci=None):
     return f"{value:.1f}"
 
 
+#: The line under every table; what follows it in table1.md is the table's note.
+LEGEND = "Values in percent with 95% bootstrap intervals. '*' rows use the oracle map."
+
+
 def markdown(rows: list[dict], *, model_note: str = "") -> str:
     paper = {r["method"]: r for r in PAPER_ROWS}
     lines = ["| Method | Map | Episodes | Success | SPL | SoftSPL | Paper (Success / SPL / SoftSPL) |",
@@ -125,7 +129,7 @@ def markdown(rows: list[dict], *, model_note: str = "") -> str:
         ref = paper[name]
         lines.append(f"| {name} (published) | - | - | - | - | - | {_cell(ref['success'])} / {_cell(ref['spl'])} / - |")
     lines.append("")
-    lines.append("Values in percent with 95% bootstrap intervals. '*' rows use the oracle map.")
+    lines.append(LEGEND)
     if model_note:
         lines.append(model_note)
     return "\n".join(lines) + "\n"
@@ -234,8 +238,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         new = {row["name"]: row for row in rows}
         rows = [new.pop(row["name"], row) for row in kept] + [row for row in rows if row["name"] in new]
         lines = (out_dir / "table1.md").read_text().rstrip("\n").splitlines()
-        marker = "Values in percent with 95% bootstrap intervals."
-        after = [i for i, line in enumerate(lines) if line.startswith(marker)]
+        after = [i for i, line in enumerate(lines) if line == LEGEND]
         note = "\n".join(lines[after[-1] + 1:]) if after else ""
         overwrite = True
     if model is not None and Path(model).exists():
