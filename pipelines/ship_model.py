@@ -7,6 +7,10 @@ Usage:
       a model made by hand (e.g. examples/finetune_on_floorplans.sh): the recipe says how, and
       the licence of the data it was trained on, when that asks to be kept with what is
       derived from it, is kept with the model
+  .venv/bin/python pipelines/ship_model.py --checkpoint MODEL.pt --recipe TEXT --base NOW.pt
+      the same, when the model it was fine-tuned from has moved since (a shipped model
+      replaced and kept under another name): NOW.pt is that file where it lies now, refused
+      unless it is the same file (sha256)
 
 The checkpoint stays plain data (it loads with torch.load(weights_only=True)); a
 ``provenance`` dict records how it was made, the commit and the data it was trained on, and
@@ -66,17 +70,22 @@ def ship_pipeline(out_dir: str, config_path: str, target: Path = TARGET) -> None
     ship(payload, {"pipeline_config": Path(config_path).read_text(), **data}, target)
 
 
-def lineage(payload: dict) -> dict | None:
+def lineage(payload: dict, base: Path | None = None) -> dict | None:
     """What the checkpoint was fine-tuned from (``training.init``), as that model was: its own
     provenance when it was shipped, else its training data and in turn what it came from.
-    Refused when that file is gone or changed."""
+    ``base``: where that model lies now, when it has moved. Refused when that file is gone or
+    changed."""
     init = (payload.get("training") or {}).get("init")
     if not init:
+        if base is not None:
+            raise SystemExit("error: --base names the model it was fine-tuned from, but the checkpoint was not "
+                             "fine-tuned (no training.init); leave --base out")
         return None
-    path = Path(init["path"])
+    path = Path(base if base is not None else init["path"])
     if not path.exists() or hashlib.sha256(path.read_bytes()).hexdigest() != init.get("sha256"):
-        raise SystemExit(f"error: the model it was fine-tuned from ({path}) is not there as it was; "
-                         "ship from a checkout that holds it")
+        moved = "" if base is None else f" (--base {path} is not the file it was fine-tuned from, {init['path']})"
+        raise SystemExit(f"error: the model it was fine-tuned from ({path}) is not there as it was{moved}; "
+                         "ship from a checkout that holds it, or pass --base where it lies now")
     base = torch.load(path, map_location="cpu", weights_only=True)
     if base.get("provenance"):
         return {"sha256": init["sha256"], "provenance": base["provenance"]}
@@ -84,9 +93,11 @@ def lineage(payload: dict) -> dict | None:
             "fine_tuned_from": lineage(base)}
 
 
-def ship_checkpoint(checkpoint: str, recipe: str, data_licence: str | None, target: Path = TARGET) -> None:
+def ship_checkpoint(checkpoint: str, recipe: str, data_licence: str | None, target: Path = TARGET,
+                    base: str | None = None) -> None:
     payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    provenance = {"recipe": recipe, **training_data(payload), "fine_tuned_from": lineage(payload)}
+    provenance = {"recipe": recipe, **training_data(payload),
+                  "fine_tuned_from": lineage(payload, None if base is None else Path(base))}
     if data_licence:
         provenance["data_licence"] = Path(data_licence).read_text()
     ship(payload, provenance, target)
@@ -99,12 +110,15 @@ def main(argv=None) -> None:
     parser.add_argument("--checkpoint")
     parser.add_argument("--recipe")
     parser.add_argument("--data-licence")
+    parser.add_argument("--base", help="where the model it was fine-tuned from lies now, when it has moved")
     parser.add_argument("--to", default=str(TARGET), help="where to ship it (default: the package's model)")
     args = parser.parse_args(argv)
     if args.checkpoint:
         if not args.recipe:
             parser.error("--checkpoint needs --recipe: how the model was made")
-        ship_checkpoint(args.checkpoint, args.recipe, args.data_licence, Path(args.to))
+        ship_checkpoint(args.checkpoint, args.recipe, args.data_licence, Path(args.to), args.base)
+    elif args.base:
+        parser.error("--base goes with --checkpoint")
     elif args.out_dir and args.config:
         ship_pipeline(args.out_dir, args.config, Path(args.to))
     else:

@@ -67,3 +67,26 @@ def test_shipping_refuses_when_the_model_it_came_from_changed(ship_model, tmp_pa
     with pytest.raises(SystemExit, match="is not there as it was"):
         ship_model.main(["--checkpoint", str(tmp_path / "ft.pt"), "--recipe", "r", "--to", str(tmp_path / "s.pt")])
     assert not (tmp_path / "s.pt").exists()
+
+
+def test_a_model_whose_base_has_moved_ships_with_base_where_it_lies_now(ship_model, tmp_path):
+    """The shipped model it was fine-tuned from was replaced in the package and kept under
+    another name: --base finds it there, by its sha256, and nothing else will do."""
+    base = _checkpoint(tmp_path / "model.pt", provenance={"pipeline_config": "paper"})
+    _checkpoint(tmp_path / "ft.pt", training={"init": base}, datasets=[_dataset(tmp_path / "a.zarr", "a", 3, 1)])
+    (tmp_path / "model.pt").rename(tmp_path / "model-old.pt")
+    _checkpoint(tmp_path / "model.pt", provenance={"pipeline_config": "a newer model"})
+    args = ["--checkpoint", str(tmp_path / "ft.pt"), "--recipe", "r", "--to", str(tmp_path / "s.pt")]
+    with pytest.raises(SystemExit, match="pass --base where it lies now"):
+        ship_model.main(args)
+    with pytest.raises(SystemExit, match="is not the file it was fine-tuned from"):
+        ship_model.main([*args, "--base", str(tmp_path / "model.pt")])
+    assert not (tmp_path / "s.pt").exists()
+    ship_model.main([*args, "--base", str(tmp_path / "model-old.pt")])
+    provenance = torch.load(tmp_path / "s.pt", weights_only=True)["provenance"]
+    assert provenance["fine_tuned_from"] == {"sha256": base["sha256"], "provenance": {"pipeline_config": "paper"}}
+    # A model that was not fine-tuned has no base to name.
+    _checkpoint(tmp_path / "scratch.pt", datasets=[_dataset(tmp_path / "b.zarr", "b", 2, 1)])
+    with pytest.raises(SystemExit, match="was not fine-tuned"):
+        ship_model.main(["--checkpoint", str(tmp_path / "scratch.pt"), "--recipe", "r", "--to", str(tmp_path / "t.pt"),
+                         "--base", str(tmp_path / "model-old.pt")])
