@@ -70,7 +70,7 @@ def ship_pipeline(out_dir: str, config_path: str, target: Path = TARGET) -> None
     ship(payload, {"pipeline_config": Path(config_path).read_text(), **data}, target)
 
 
-def lineage(payload: dict, base: Path | None = None) -> dict | None:
+def lineage(payload: dict, base: str | Path | None = None) -> dict | None:
     """What the checkpoint was fine-tuned from (``training.init``), as that model was: its own
     provenance when it was shipped, else its training data and in turn what it came from.
     ``base``: where that model lies now, when it has moved. Refused when that file is gone or
@@ -86,18 +86,17 @@ def lineage(payload: dict, base: Path | None = None) -> dict | None:
         moved = "" if base is None else f" (--base {path} is not the file it was fine-tuned from, {init['path']})"
         raise SystemExit(f"error: the model it was fine-tuned from ({path}) is not there as it was{moved}; "
                          "ship from a checkout that holds it, or pass --base where it lies now")
-    base = torch.load(path, map_location="cpu", weights_only=True)
-    if base.get("provenance"):
-        return {"sha256": init["sha256"], "provenance": base["provenance"]}
-    return {"sha256": init["sha256"], "training": base.get("training"), **training_data(base),
-            "fine_tuned_from": lineage(base)}
+    start = torch.load(path, map_location="cpu", weights_only=True)
+    if start.get("provenance"):
+        return {"sha256": init["sha256"], "provenance": start["provenance"]}
+    return {"sha256": init["sha256"], "training": start.get("training"), **training_data(start),
+            "fine_tuned_from": lineage(start)}
 
 
 def ship_checkpoint(checkpoint: str, recipe: str, data_licence: str | None, target: Path = TARGET,
                     base: str | None = None) -> None:
     payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    provenance = {"recipe": recipe, **training_data(payload),
-                  "fine_tuned_from": lineage(payload, None if base is None else Path(base))}
+    provenance = {"recipe": recipe, **training_data(payload), "fine_tuned_from": lineage(payload, base)}
     if data_licence:
         provenance["data_licence"] = Path(data_licence).read_text()
     ship(payload, provenance, target)
