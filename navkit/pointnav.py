@@ -188,9 +188,11 @@ def goal_position(episode: dict) -> np.ndarray:
     return np.asarray(episode["goals"][0]["position"], dtype=float)
 
 
-def habitat_scene_id(scene_dir) -> str:
+def habitat_scene_id(scene_dir, relative: str | None = None) -> str:
     """The ``scene_id`` Habitat loads for a navkit scene: its ``mesh.glb``, as a path relative
-    to the folder holding the scene directory (``"apt0/mesh.glb"``).
+    to the folder holding the scene directory (``"apt0/mesh.glb"``), or with ``relative`` (the
+    scene directory's path under the dataset's scenes folder) relative to that
+    (``"real/apt0/mesh.glb"``).
 
     Raises
     ------
@@ -202,13 +204,7 @@ def habitat_scene_id(scene_dir) -> str:
     scene_dir = Path(scene_dir)
     if not (scene_dir / MESH_GLB).is_file():
         raise NavkitError(f"scene {scene_dir} has no {MESH_GLB}; write it with `navkit scene export-glb {scene_dir}`")
-    return f"{scene_dir.name}/{MESH_GLB}"
-
-
-def with_scene_ids(episodes, scene_ids: dict) -> list[dict]:
-    """Copies of ``episodes`` whose ``scene_id`` is replaced through ``scene_ids`` (old -> new);
-    ids the mapping lacks stay."""
-    return [{**episode, "scene_id": scene_ids.get(episode["scene_id"], episode["scene_id"])} for episode in episodes]
+    return f"{relative or scene_dir.name}/{MESH_GLB}"
 
 
 def resolve_scene(scene_id: str, scenes_dir) -> Path:

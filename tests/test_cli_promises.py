@@ -277,3 +277,37 @@ def test_inspect_of_an_episodes_file_names_min_mean_max(small_scene, tmp_path, c
     assert json.loads(out)["geodesic_m"] == {"min": pytest.approx(min(geodesic)),
                                              "mean": pytest.approx(np.mean(geodesic)),
                                              "max": pytest.approx(max(geodesic))}
+
+
+def test_one_episodes_file_over_two_suites(small_scene, tmp_path, capsys):
+    """episodes --scenes-dir writes scene ids as paths under it, so one file can hold two suites,
+    even with a scene name in both; each scene's episodes are those of a file of its own suite,
+    and eval resolves every id under that folder. Without it the same call is refused, unwritten."""
+    suites = tmp_path / "suites"
+    for suite in ("real", "generated"):
+        (suites / suite).mkdir(parents=True)
+        (suites / suite / "small").symlink_to(small_scene, target_is_directory=True)
+        (suites / suite / "val.txt").write_text("small\n")
+    alone = tmp_path / "alone.json.gz"
+    assert main(["episodes", str(small_scene), "-n", "3", "--seed", "4", "-o", str(alone)]) == 0
+    mixed = tmp_path / "mixed.json.gz"
+    code, _, err = run_main(capsys, "episodes", suites / "real", suites / "generated", "--split", "val", "-n", "3",
+                            "--seed", "4", "-o", mixed)
+    assert code == 2 and "2 folders" in err and "--scenes-dir" in err and not mixed.exists()
+    code, _, err = run_main(capsys, "episodes", small_scene, "-n", "3", "--scenes-dir", suites, "-o", mixed)
+    assert code == 2 and "not under it" in err and not mixed.exists()
+    assert main(["episodes", str(suites / "real"), str(suites / "generated"), "--split", "val", "-n", "3",
+                 "--seed", "4", "--scenes-dir", str(suites), "-o", str(mixed)]) == 0
+    own = json.loads(gzip.open(alone).read())["episodes"]
+    both = json.loads(gzip.open(mixed).read())["episodes"]
+    assert [e["scene_id"] for e in both] == ["real/small"] * 3 + ["generated/small"] * 3
+    assert [e["episode_id"] for e in both] == [str(i) for i in range(6)]
+    drop = ("episode_id", "scene_id")
+    assert [{k: v for k, v in e.items() if k not in drop} for e in both] == \
+        [{k: v for k, v in e.items() if k not in drop} for e in own] * 2
+    out = tmp_path / "known"
+    assert main(["eval", "--planner", "known", "--scenes-dir", str(suites), "--episodes", str(mixed), "-o",
+                 str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert sorted(r["scene_id"] for r in rows) == sorted(e["scene_id"] for e in both)
+    assert all(r["success"] for r in rows)

@@ -20,26 +20,35 @@ from navkit.metrics import MAX_STEPS
 @click.option("--scene-id-form", type=click.Choice(["name", "habitat"]), default="name", show_default=True,
               help="scene_id as the scene directory's name, or as the path of its mesh.glb relative to the "
                    "scenes folder (SCENE/mesh.glb), which habitat-lab loads; navkit eval reads both.")
+@click.option("--scenes-dir", type=click.Path(exists=True, file_okay=False), default=None,
+              help="The folder navkit eval will resolve the episodes under: scene ids are written as paths under it "
+                   "(real/10-0), so one file can mix the scenes of several suites it holds. [default: ids are the "
+                   "scenes' names, and the scenes must lie in one folder]")
 @seed_opt
 @output_opt("Episodes file (Habitat PointNav-v1, .json.gz).")
 @overwrite_opt
-def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_form, seed, output, overwrite):
+def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_form, scenes_dir, seed, output,
+                     overwrite):
     """Sample PointNav episodes the way Habitat's generator does (PointNav-v1 format).
 
     The scene_id written is the scene directory's name (or, with --scene-id-form habitat, the
     path of its mesh.glb under the scenes folder), so the folder holding the scenes is the
     --scenes-dir that resolves it in `navkit eval` (and habitat-lab's dataset scenes_dir).
-    Either form samples the same episodes.
+    Either form samples the same episodes. With --scenes-dir, the ids are paths under that folder,
+    and one file can draw on several suites (a scene's episodes are the same as in a file of its
+    own suite).
 
     \b
-    Example:
+    Examples:
       navkit episodes scenes/ --split test -n 20 --seed 0 -o test.json.gz
+      navkit episodes suites/real suites/generated --split val -n 4 --scenes-dir suites -o val-mixed.json.gz
     """
     from navkit.cli.options import run_stage
     from navkit.stages.episodes import generate_episodes
 
     written = run_stage(generate_episodes, scenes, output, num=num, split=split, min_geodesic=min_geodesic,
-                        max_geodesic=max_geodesic, scene_id_form=scene_id_form, seed=seed, overwrite=overwrite)
+                        max_geodesic=max_geodesic, scene_id_form=scene_id_form, scenes_dir=scenes_dir, seed=seed,
+                        overwrite=overwrite)
     click.echo(f"wrote {written['episodes']} episodes over {written['scenes']} scenes to {output}")
 
 

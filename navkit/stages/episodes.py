@@ -12,7 +12,7 @@ SCENE_ID_FORMS = ("name", "habitat")
 
 
 def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, min_geodesic: float = 1.0,
-                      max_geodesic: float = 30.0, scene_id_form: str = "name", seed: int = 0,
+                      max_geodesic: float = 30.0, scene_id_form: str = "name", scenes_dir=None, seed: int = 0,
                       overwrite: bool = False) -> dict:
     """Sample ``num`` episodes per scene and write them to ``out`` (``.json.gz``).
 
@@ -22,11 +22,17 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         Scene directories, or suite folders (with ``split``, the scenes of their
         ``<split>.txt``; :func:`navkit.stages.scene.scene_dirs`).
     num, seed, min_geodesic, max_geodesic
-        As :func:`navkit.episode_sampling.sample_episodes` (``n_per_scene`` is ``num``).
+        As :func:`navkit.episode_sampling.sample_episodes` (``n_per_scene`` is ``num``); a
+        scene's episodes depend on the seed and the scene's name only.
     scene_id_form : "name" or "habitat"
         The episodes' ``scene_id``: the scene directory's name, or its mesh.glb's path relative
         to the folder holding the scene (:func:`navkit.pointnav.habitat_scene_id`). Either
         form samples the same episodes.
+    scenes_dir : str or Path, optional
+        The folder the episodes will be resolved under (``navkit eval --scenes-dir``): each
+        ``scene_id`` is then the scene directory's path relative to it (``"real/10-0"``, or
+        ``"real/10-0/mesh.glb"`` in the habitat form), so that one file can hold the scenes of
+        several suites. Without it the scenes must lie in one folder and have distinct names.
 
     Returns
     -------
@@ -34,7 +40,7 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         ``{"episodes": number written, "scenes": number of scenes}``.
     """
     from navkit.episode_sampling import sample_episodes
-    from navkit.pointnav import habitat_scene_id, with_scene_ids, write_episodes
+    from navkit.pointnav import habitat_scene_id, write_episodes
     from navkit.scene.io import load_scene
     from navkit.stages.scene import scene_dirs
 
@@ -42,15 +48,50 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    entries, habitat_ids = [], {}
-    for path in scene_dirs(scenes, split):
+    paths = scene_dirs(scenes, split)
+    ids = scene_ids(paths, scenes_dir)
+    episodes = []
+    for path, scene_id in zip(paths, ids):
         scene = load_scene(path)
-        entries.append((scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y))
-        if scene_id_form == "habitat":
-            habitat_ids[scene.name] = habitat_scene_id(scene.path)
-    episodes = sample_episodes(entries, n_per_scene=num, seed=seed, min_geodesic=min_geodesic,
-                               max_geodesic=max_geodesic)
-    if scene_id_form == "habitat":
-        episodes = with_scene_ids(episodes, habitat_ids)
+        # Sampled under the scene's name, so a scene's episodes are the same in a file of its own
+        # suite and in one that mixes suites (only the id written differs).
+        drawn = sample_episodes([(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y)], n_per_scene=num,
+                                seed=seed, min_geodesic=min_geodesic, max_geodesic=max_geodesic)
+        written_id = habitat_scene_id(scene.path, scene_id) if scene_id_form == "habitat" else scene_id
+        episodes += [{**episode, "episode_id": str(len(episodes) + i), "scene_id": written_id}
+                     for i, episode in enumerate(drawn)]
     write_episodes(out, episodes, overwrite=overwrite)
-    return {"episodes": len(episodes), "scenes": len(entries)}
+    return {"episodes": len(episodes), "scenes": len(paths)}
+
+
+def scene_ids(paths, scenes_dir=None) -> list[str]:
+    """The ``scene_id`` an episodes file gives each scene directory of ``paths``: its path
+    relative to ``scenes_dir`` (POSIX, symbolic links kept as given) or, without one, its name.
+
+    Raises
+    ------
+    BadArgument
+        A scene not under ``scenes_dir``; or, without it, scenes in more than one folder or two
+        scenes of one name (no single ``--scenes-dir`` would resolve them all by name).
+    """
+    import os
+    from pathlib import Path
+
+    if scenes_dir is not None:
+        root = os.path.abspath(scenes_dir)
+        ids = []
+        for path in paths:
+            relative = os.path.relpath(os.path.abspath(path), root)
+            if relative == "." or relative.split(os.sep)[0] == "..":
+                raise BadArgument(f"must hold every scene, and {path} is not under it; pass the folder that "
+                                  "holds all the scene directories (or suites) given", "scenes_dir")
+            ids.append(Path(relative).as_posix())
+        return ids
+    ids = [Path(path).name for path in paths]
+    folders = list(dict.fromkeys(Path(os.path.abspath(path)).parent for path in paths))
+    if len(folders) > 1:
+        raise BadArgument(f"the scenes lie in {len(folders)} folders ({', '.join(map(str, folders[:3]))}"
+                          f"{', ...' if len(folders) > 3 else ''}), which no single eval --scenes-dir resolves by "
+                          "name; pass {scenes_dir}, a folder holding them all (scene ids are then paths under it)",
+                          "scenes", options=["scenes_dir"])
+    return ids
