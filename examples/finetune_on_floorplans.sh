@@ -10,6 +10,8 @@
 # episodes, and both planners run on the test floors with the oracle map. The defaults are the
 # run docs/results.md reports on 41 university floors (about 2.5 h on 2 cores); smaller
 # settings, e.g. SPLIT=1:1:1 TRIALS=1 VAL_TRIALS=1 EPISODES=2 VAL_EPISODES=2, try it in minutes.
+# PS_BIAS, MAX_DETOUR and FALLBACK_AFTER are the lists navkit tune crosses; the default model's
+# settings came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four candidates).
 set -euo pipefail
 PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
 OUT=${2:-out/floorplans-ft}
@@ -21,6 +23,9 @@ VAL_TRIALS=${VAL_TRIALS:-4}
 EPISODES=${EPISODES:-10}
 VAL_EPISODES=${VAL_EPISODES:-8}
 WORKERS=${WORKERS:-2}
+PS_BIAS=${PS_BIAS:-0,3}
+MAX_DETOUR=${MAX_DETOUR:-1}
+FALLBACK_AFTER=${FALLBACK_AFTER:-3}
 
 # A rerun keeps the suite and resumes the labels where they stopped.
 [ -e "$OUT/scenes/test.txt" ] ||
@@ -38,7 +43,8 @@ $NAVKIT train "$OUT"/data/train/*.zarr "${val_args[@]}" --init "$INIT" --epochs 
 # The model's decision settings, chosen on the validation floors' episodes (not the test ones).
 $NAVKIT episodes "$OUT/scenes" --split val -n "$VAL_EPISODES" --seed 1 -o "$OUT/val.json.gz" --overwrite
 $NAVKIT tune "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/val.json.gz" --oracle-map \
-  --ps-bias 0,3 --max-re 20 --max-detour 1 --fallback-after 3 --workers "$WORKERS" -o "$OUT/model-tuned.pt" --overwrite
+  --ps-bias "$PS_BIAS" --max-re 20 --max-detour "$MAX_DETOUR" --fallback-after "$FALLBACK_AFTER" \
+  --workers "$WORKERS" -o "$OUT/model-tuned.pt" --overwrite
 $NAVKIT episodes "$OUT/scenes" --split test -n "$EPISODES" --seed 0 -o "$OUT/test.json.gz" --overwrite
 $NAVKIT eval --planner optimistic --oracle-map --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
   -o "$OUT/results/optimistic-oracle" --workers "$WORKERS" --replace-stale
