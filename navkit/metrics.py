@@ -76,7 +76,8 @@ def episode_metrics(*, called_stop: bool, d0: float, path_length: float, d_final
     return {"success": success, "spl": success * efficiency, "softspl": soft_success * efficiency}
 
 
-def _is_valid(row: dict) -> bool:
+def is_valid(row: dict) -> bool:
+    """Whether an episode row counts: not marked invalid, and every metric present and finite."""
     if row.get("valid", True) is False:
         return False
     for name in METRICS:
@@ -148,7 +149,7 @@ def summarize(rows, *, confidence: float = 0.95, resamples: int = BOOTSTRAP_RESA
     (1, 1, 50.0)
     """
     rows = list(rows)
-    valid = [row for row in rows if _is_valid(row)]
+    valid = [row for row in rows if is_valid(row)]
     summary = {
         "num_episodes": len(rows),
         "num_valid": len(valid),

@@ -39,7 +39,7 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
     own suite).
 
     \b
-    Examples:
+    Example:
       navkit episodes scenes/ --split test -n 20 --seed 0 -o test.json.gz
       navkit episodes suites/real suites/generated --split val -n 4 --scenes-dir suites -o val-mixed.json.gz
     """
@@ -192,3 +192,40 @@ def report_command(summaries, model, names, add, output, overwrite):
     rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite, add=add,
                      names=list(names) if names else None)
     click.echo(markdown(rows))
+
+
+@click.command("compare")
+@click.argument("runs", nargs=-1, required=True, type=click.Path(exists=True))
+@click.option("--group", default=None, metavar="REGEX",
+              help="Also split the figures by group: the first capture group of REGEX in each episode's scene_id "
+                   "(the whole match without one), e.g. '(home|campus)', '^([^/]+)/' for the suites of a mixed file, "
+                   "'(.*)' for each scene.")
+@click.option("--margin", type=click.FloatRange(min=0.0), default=0.01, show_default=True,
+              help="An episode counts as ahead or behind when its SPL differs by more than this (0.01: one point).")
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
+def compare_command(runs, group, margin, as_json):
+    """Compare eval runs with the first, episode by episode: paired differences of Success, SPL
+    and SoftSPL with 95% bootstrap intervals, and the episodes each run is ahead and behind in.
+
+    Pairing leaves out what the runs share (how hard each episode is), so the interval of a
+    difference is much narrower than the two runs' own intervals suggest. Episodes are matched
+    by scene_id and episode_id; those missing or invalid in any run are left out (a warning
+    says how many).
+
+    \b
+    Example:
+      navkit compare results/optimistic-oracle results/lsp-oracle --group '(home|campus)'
+    """
+    import json
+
+    from navkit.cli.options import run_stage
+    from navkit.stages.compare import compare_runs, format_comparison
+
+    result = run_stage(compare_runs, runs, group=group, margin=margin)
+    for line in result["warnings"]:
+        click.echo(f"navkit: warning: {line}", err=True)
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+    else:
+        for line in format_comparison(result):
+            click.echo(line)

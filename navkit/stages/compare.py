@@ -1,0 +1,163 @@
+"""The compare stage: eval runs side by side, episode by episode (``navkit compare``).
+
+Two planners run on one episodes file differ less in their means than the intervals of
+those means suggest: most of an SPL interval's width is how hard the episodes are, which both
+runs share. Pairing removes it. For each run against the first (the base) this gives, over
+the episodes valid in every run, the mean difference of Success, SPL and SoftSPL with a
+percentile-bootstrap interval of the paired differences (episodes resampled, seeded as
+:func:`navkit.metrics.bootstrap_ci`), and how many episodes it is ahead and behind in (SPL
+higher or lower by more than a margin). A regular expression over the ``scene_id`` splits the
+same figures by group: homes and campus floors, the suites of a mixed file, or each scene.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from navkit.errors import BadArgument, NavkitError
+from navkit.metrics import METRICS, bootstrap_ci, is_valid
+
+#: Rows that match no group of ``--group`` are counted under this label.
+OTHER_GROUP = "(other)"
+
+
+def load_run(path) -> dict:
+    """An eval run (its ``-o`` folder, or the ``summary.json`` / ``episodes.jsonl`` in it):
+    ``{"path", "rows"}`` with ``rows`` keyed by ``(scene_id, episode_id)``, and the sha256 of
+    the episodes file it ran (None when its run.json does not say)."""
+    from navkit.artifacts import read_json
+    from navkit.stages.eval import read_rows
+
+    path = Path(path)
+    folder = path.parent if path.is_file() else path
+    if not (folder / "episodes.jsonl").is_file():
+        raise NavkitError(f"{path} is not an eval run (no episodes.jsonl in {folder}); pass the folder "
+                          "navkit eval -o wrote")
+    rows = {(str(row.get("scene_id")), str(row.get("episode_id"))): row for row in read_rows(folder / "episodes.jsonl")}
+    episodes_sha = None
+    if (folder / "run.json").is_file():
+        inputs = read_json(folder / "run.json").get("inputs") or []
+        episodes_sha = inputs[0].get("sha256") if inputs and isinstance(inputs[0], dict) else None
+    return {"path": folder, "rows": rows, "episodes_sha256": episodes_sha}
+
+
+def paired(base: list[dict], other: list[dict], *, margin: float) -> dict:
+    """Paired figures of ``other`` against ``base`` (rows of the same episodes, in order): both
+    runs' means and the differences' means with bootstrap intervals, in percent, and the
+    episodes where ``other``'s SPL is above / below ``base``'s by more than ``margin``
+    (a fraction: 0.01 is one point)."""
+    out = {"episodes": len(base), "base": {}, "run": {}, "delta": {}}
+    for name in METRICS:
+        a = 100.0 * np.array([float(row[name]) for row in base])
+        b = 100.0 * np.array([float(row[name]) for row in other])
+        low, high = bootstrap_ci(b - a)
+        out["base"][name], out["run"][name] = float(a.mean()), float(b.mean())
+        out["delta"][name] = {"mean": float((b - a).mean()), "ci_low": low, "ci_high": high}
+    spl = np.array([float(o["spl"]) - float(b["spl"]) for b, o in zip(base, other)])
+    out["ahead"], out["behind"] = int((spl > margin).sum()), int((spl < -margin).sum())
+    return out
+
+
+def group_of(scene_id: str, pattern: re.Pattern) -> str:
+    """The group ``pattern`` gives ``scene_id``: its first capture group (the whole match
+    without groups), :data:`OTHER_GROUP` when it does not match."""
+    match = pattern.search(scene_id)
+    if match is None:
+        return OTHER_GROUP
+    return match.group(1) if pattern.groups else match.group(0)
+
+
+def compare_runs(paths, *, group: str | None = None, margin: float = 0.01) -> dict:
+    """Compare eval runs ``paths[1:]`` with ``paths[0]`` on the episodes valid in all of them.
+
+    Returns
+    -------
+    dict
+        ``runs`` (each run's folder), ``episodes`` (how many were paired), ``margin``,
+        ``comparisons`` (for each run after the first: ``run``, ``all`` (:func:`paired`) and,
+        with ``group``, ``groups``: group label -> :func:`paired`, in order of first
+        appearance), and ``warnings`` (episodes left out, runs of other episodes files).
+
+    Raises
+    ------
+    NavkitError
+        Fewer than two runs, a path that is no eval run, or no episode valid in every run.
+    BadArgument
+        ``group`` not a regular expression, or ``margin`` negative.
+    """
+    paths = list(paths)
+    if len(paths) < 2:
+        raise NavkitError("give at least two eval runs: the base first, then the runs to compare with it")
+    if margin < 0:
+        raise BadArgument(f"must be at least 0, got {margin}", "margin")
+    pattern = None
+    if group is not None:
+        try:
+            pattern = re.compile(group)
+        except re.error as exc:
+            raise BadArgument(f"is not a regular expression ({exc})", "group") from None
+    runs = [load_run(path) for path in paths]
+    names = [str(run["path"]) for run in runs]
+    warnings = []
+    if len({run["episodes_sha256"] for run in runs if run["episodes_sha256"]}) > 1:
+        warnings.append("the runs ran different episodes files; episodes are paired by scene_id and episode_id")
+    keys = [key for key in runs[0]["rows"] if all(key in run["rows"] for run in runs[1:])]
+    for run, name in zip(runs, names):
+        extra = len(run["rows"]) - len(keys)
+        if extra:
+            warnings.append(f"{name}: {extra} episodes that another run lacks, left out")
+    invalid = {key for key in keys if not all(is_valid(run["rows"][key]) for run in runs)}
+    if invalid:
+        warnings.append(f"{len(invalid)} episodes invalid in some run, left out")
+        keys = [key for key in keys if key not in invalid]
+    if not keys:
+        raise NavkitError("the runs share no episode valid in all of them; compare runs of one episodes file "
+                          "(navkit eval --episodes)")
+    labels = [group_of(key[0], pattern) for key in keys] if pattern else None
+    comparisons = []
+    base = runs[0]["rows"]
+    for run, name in zip(runs[1:], names[1:]):
+        entry = {"run": name, "all": paired([base[k] for k in keys], [run["rows"][k] for k in keys], margin=margin)}
+        if labels is not None:
+            entry["groups"] = {}
+            for label in dict.fromkeys(labels):
+                chosen = [k for k, lab in zip(keys, labels) if lab == label]
+                entry["groups"][label] = paired([base[k] for k in chosen], [run["rows"][k] for k in chosen],
+                                                margin=margin)
+        comparisons.append(entry)
+    return {"runs": names, "episodes": len(keys), "margin": margin, "group": group, "comparisons": comparisons,
+            "warnings": warnings}
+
+
+def _signed(entry: dict) -> str:
+    return f"{entry['mean']:+.1f} [{entry['ci_low']:+.1f}, {entry['ci_high']:+.1f}]"
+
+
+def format_comparison(result: dict) -> list[str]:
+    """The lines ``navkit compare`` prints: a table per group (all episodes first)."""
+    margin = 100 * result["margin"]
+    lines = [f"{result['episodes']} episodes valid in every run, paired against {result['runs'][0]}; "
+             f"differences with 95% bootstrap intervals; ahead / behind: SPL more than {margin:g} point{'' if margin == 1 else 's'} above / below"]
+    sections = [("all episodes", "all")]
+    if result["comparisons"] and "groups" in result["comparisons"][0]:
+        sections += [(f"group {label}", label) for label in result["comparisons"][0]["groups"]]
+    width = max(len(name) for name in result["runs"])
+    for title, key in sections:
+        first = result["comparisons"][0]
+        figures = first["all"] if key == "all" else first["groups"][key]
+        lines += ["", f"{title} ({figures['episodes']} episodes)",
+                  f"  {'run':{width}s}  Success  SPL    SoftSPL  dSuccess              dSPL                  "
+                  "ahead  behind"]
+        base = figures["base"]
+        lines.append(f"  {result['runs'][0]:{width}s}  {base['success']:7.1f}  {base['spl']:5.1f}  "
+                     f"{base['softspl']:7.1f}  (base)")
+        for entry in result["comparisons"]:
+            figures = entry["all"] if key == "all" else entry["groups"][key]
+            run = figures["run"]
+            lines.append(f"  {entry['run']:{width}s}  {run['success']:7.1f}  {run['spl']:5.1f}  {run['softspl']:7.1f}  "
+                         f"{_signed(figures['delta']['success']):20s}  {_signed(figures['delta']['spl']):20s}  "
+                         f"{figures['ahead']:5d}  {figures['behind']:6d}")
+    return lines
