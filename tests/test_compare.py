@@ -101,3 +101,14 @@ def test_bad_input_is_one_line(tmp_path, runs, capsys):
     assert any(str(lsp) in line and "+18.9 [" in line for line in lines)
     code, out, _ = run_main(capsys, "compare", base, lsp, "--json")
     assert code == 0 and json.loads(out)["comparisons"][0]["all"]["ahead"] == 2
+
+
+def test_png_is_written_once(runs, tmp_path, capsys):
+    base, lsp = runs
+    png = tmp_path / "paired.png"
+    code, _, _ = run_main(capsys, "compare", base, lsp, "--group", "(home|campus)", "--png", png)
+    assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    before = png.read_bytes()
+    code, _, err = run_main(capsys, "compare", base, lsp, "--png", png)
+    assert code == 1 and "--overwrite" in err and png.read_bytes() == before
+    assert run_main(capsys, "compare", base, lsp, "--png", png, "--overwrite")[0] == 0

@@ -203,7 +203,10 @@ def report_command(summaries, model, names, add, output, overwrite):
 @click.option("--margin", type=click.FloatRange(min=0.0), default=0.01, show_default=True,
               help="An episode counts as ahead or behind when its SPL differs by more than this (0.01: one point).")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def compare_command(runs, group, margin, as_json):
+@click.option("--png", type=click.Path(dir_okay=False), default=None,
+              help="Also draw each run's SPL against the first run's, episode by episode (one panel a run).")
+@overwrite_opt
+def compare_command(runs, group, margin, as_json, png, overwrite):
     """Compare eval runs with the first, episode by episode: paired differences of Success, SPL
     and SoftSPL with 95% bootstrap intervals, and the episodes each run is ahead and behind in.
 
@@ -214,14 +217,14 @@ def compare_command(runs, group, margin, as_json):
 
     \b
     Example:
-      navkit compare results/optimistic-oracle results/lsp-oracle --group '(home|campus)'
+      navkit compare results/optimistic-oracle results/lsp-oracle --group '(home|campus)' --png paired.png
     """
     import json
 
     from navkit.cli.options import run_stage
     from navkit.stages.compare import compare_runs, format_comparison
 
-    result = run_stage(compare_runs, runs, group=group, margin=margin)
+    result = run_stage(compare_runs, runs, group=group, margin=margin, png=png, overwrite=overwrite)
     for line in result["warnings"]:
         click.echo(f"navkit: warning: {line}", err=True)
     if as_json:

@@ -70,8 +70,10 @@ def group_of(scene_id: str, pattern: re.Pattern) -> str:
     return match.group(1) if pattern.groups else match.group(0)
 
 
-def compare_runs(paths, *, group: str | None = None, margin: float = 0.01) -> dict:
-    """Compare eval runs ``paths[1:]`` with ``paths[0]`` on the episodes valid in all of them.
+def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=None, overwrite: bool = False) -> dict:
+    """Compare eval runs ``paths[1:]`` with ``paths[0]`` on the episodes valid in all of them;
+    with ``png``, also draw each run's SPL against the base's, episode by episode
+    (:func:`scatter_plot`).
 
     Returns
     -------
@@ -128,8 +130,50 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01) -> di
                 entry["groups"][label] = paired([base[k] for k in chosen], [run["rows"][k] for k in chosen],
                                                 margin=margin)
         comparisons.append(entry)
+    if png is not None:
+        scatter_plot(names, [[run["rows"][k] for k in keys] for run in runs], labels, comparisons, png,
+                     overwrite=overwrite)
     return {"runs": names, "episodes": len(keys), "margin": margin, "group": group, "comparisons": comparisons,
             "warnings": warnings}
+
+
+def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = False) -> None:
+    """One panel per compared run: each episode's SPL under it (y) against the base's (x),
+    coloured by group; above the diagonal it is ahead. ``rows``: each run's rows of the paired
+    episodes, in one order; ``labels``: their groups, or None."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.artifacts import atomic_path
+
+    panels = len(rows) - 1
+    fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels + 1.5, 4.4), squeeze=False)
+    base = 100.0 * np.array([float(row["spl"]) for row in rows[0]])
+    groups = list(dict.fromkeys(labels)) if labels else [None]
+    for ax, run_rows, name, entry in zip(axes[0], rows[1:], names[1:], comparisons):
+        values = 100.0 * np.array([float(row["spl"]) for row in run_rows])
+        ax.plot([0, 100], [0, 100], color="0.6", lw=0.8, zorder=1)
+        for i, label in enumerate(groups):
+            chosen = np.ones(len(base), bool) if label is None else np.array([lab == label for lab in labels])
+            ax.scatter(base[chosen], values[chosen], s=14, alpha=0.6, color=f"C{i % 10}", label=label, zorder=2)
+        delta = entry["all"]["delta"]["spl"]
+        ax.set_title(f"{Path(name).name}\ndSPL {_signed(delta)}, ahead {entry['all']['ahead']}, "
+                     f"behind {entry['all']['behind']}", fontsize=9)
+        ax.set_xlim(-2, 102)
+        ax.set_ylim(-2, 102)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"SPL, {Path(names[0]).name}", fontsize=9)
+        ax.set_ylabel("SPL, this run", fontsize=9)
+        ax.grid(color="0.92", lw=0.6)
+        if labels:
+            ax.legend(fontsize=8, loc="lower right", frameon=False)
+    fig.suptitle(f"Episode by episode ({len(base)} episodes): above the diagonal, the run is ahead", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(out, overwrite=overwrite) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)
 
 
 def _signed(entry: dict) -> str:
