@@ -311,3 +311,11 @@ def test_one_episodes_file_over_two_suites(small_scene, tmp_path, capsys):
     rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert sorted(r["scene_id"] for r in rows) == sorted(e["scene_id"] for e in both)
     assert all(r["success"] for r in rows)
+    # Through a link to the suites folder, and in Habitat's form: the ids are paths of mesh.glb.
+    (tmp_path / "link").symlink_to(suites, target_is_directory=True)
+    habitat = tmp_path / "habitat.json.gz"
+    assert main(["episodes", str(suites / "real"), str(suites / "real" / "small"), "-n", "3",
+                 "--seed", "4", "--scenes-dir", str(tmp_path / "link"), "--scene-id-form", "habitat",
+                 "-o", str(habitat)]) == 0
+    ids = [e["scene_id"] for e in json.loads(gzip.open(habitat).read())["episodes"]]
+    assert ids == ["real/small/mesh.glb"] * 3  # the scene given twice is sampled once

@@ -1,8 +1,11 @@
 """navkit compare: paired differences of eval runs, checked against figures worked out by hand
 on hand-written episode rows."""
 
+import itertools
 import json
 import re
+
+import numpy as np
 
 import pytest
 
@@ -44,8 +47,11 @@ def test_paired_means_counts_and_groups(runs):
     assert figures["run"]["spl"] == pytest.approx(76.375)
     assert figures["delta"]["spl"]["mean"] == pytest.approx(18.875)
     assert figures["delta"]["success"]["mean"] == pytest.approx(25.0)
+    # The exact bootstrap distribution of a mean of 4 differences: all 4^4 equally likely resamples.
+    resampled = np.array(list(itertools.product([10.0, 0.5, 70.0, -5.0], repeat=4))).mean(axis=1)
+    exact = np.quantile(resampled, [0.025, 0.975])
     low, high = figures["delta"]["spl"]["ci_low"], figures["delta"]["spl"]["ci_high"]
-    assert -5.0 <= low <= 18.875 <= high <= 70.0 and low < high  # within the least and largest difference
+    assert (low, high) == pytest.approx(tuple(exact), abs=2.0)  # 10,000 draws of 256 outcomes
     assert (figures["ahead"], figures["behind"]) == (2, 1)  # +0.5 points is within the 1-point margin
     home, campus = (result["comparisons"][0]["groups"][name] for name in ("home", "campus"))
     assert home["episodes"] == campus["episodes"] == 2
@@ -64,28 +70,41 @@ def test_a_constant_difference_has_a_point_interval(tmp_path):
     assert same["ahead"] == same["behind"] == 0
 
 
-def test_missing_and_invalid_episodes_are_left_out_with_a_warning(tmp_path):
-    a = write_run(tmp_path / "a", [row("s", 0, 1.0, 0.5), row("s", 1, 1.0, 0.5), row("s", 2, 1.0, 0.5)])
-    b = write_run(tmp_path / "b", [row("s", 0, 1.0, 0.7), {"scene_id": "s", "episode_id": "1", "valid": False}],
+def test_missing_invalid_and_repeated_episodes_are_left_out_with_a_warning(tmp_path):
+    a = write_run(tmp_path / "a", [row("s", 0, 1.0, 0.5), row("s", 1, 1.0, 0.5), row("s", 2, 1.0, 0.5),
+                                   {"scene_id": "s", "episode_id": "3", "valid": False}])
+    b = write_run(tmp_path / "b", [row("s", 0, 0.0, 0.0), row("s", 0, 1.0, 0.7),
+                                   {"scene_id": "s", "episode_id": "1", "valid": False}, row("s", 3, 1.0, 0.9)],
                   episodes_sha="def")
-    result = compare_runs([a, b])
-    assert result["episodes"] == 1
-    assert result["comparisons"][0]["all"]["delta"]["spl"]["mean"] == pytest.approx(20.0)
-    text = " ".join(result["warnings"])
-    assert "different episodes files" in text and "1 episodes that another run lacks" in text
-    assert "1 episodes invalid" in text
+    c = write_run(tmp_path / "c", [row("s", i, 1.0, 0.6) for i in range(4)])
+    result = compare_runs([a, b, c])
+    assert result["episodes"] == 1  # only episode 0 is in every run and valid in all
+    assert [entry["all"]["delta"]["spl"]["mean"] for entry in result["comparisons"]] == pytest.approx([20.0, 10.0])
+    text = " | ".join(result["warnings"])
+    assert "different episodes files" in text
+    assert f"{tmp_path / 'b'}: 1 row repeating an earlier episode" in text  # the last row of it is used
+    assert f"{tmp_path / 'a'}: 1 episode that another run lacks" in text
+    assert "2 episodes invalid in some run" in text  # 1 (invalid in b) and 3 (in a)
+
+
+def test_other_episodes_under_the_same_ids_are_refused(tmp_path):
+    a = write_run(tmp_path / "a", [row("s", 0, 1.0, 0.5, d0=4.0), row("s", 1, 1.0, 0.5, d0=7.25)])
+    b = write_run(tmp_path / "b", [row("s", 0, 1.0, 0.5, d0=4.0), row("s", 1, 1.0, 0.5, d0=9.5)])
+    with pytest.raises(NavkitError, match=r"differs in 1 episode, first s #1"):
+        compare_runs([a, b])
 
 
 def test_group_of():
     assert group_of("real/10-0", re.compile(r"^([^/]+)/")) == "real"
     assert group_of("gen-home-0002", re.compile("home|campus")) == "home"
     assert group_of("apartment", re.compile("(home|campus)")) == "(other)"
+    assert group_of("apartment", re.compile("(home)?")) == "(other)"  # an optional group that took no part
 
 
 def test_bad_input_is_one_line(tmp_path, runs, capsys):
     base, lsp = runs
-    with pytest.raises(NavkitError, match="at least two"):
-        compare_runs([base])
+    code, _, err = run_main(capsys, "compare", base)
+    assert code == 2 and "at least two" in err
     with pytest.raises(NavkitError, match="not an eval run"):
         compare_runs([base, tmp_path])
     other = write_run(tmp_path / "other", [row("elsewhere", 9, 1.0, 0.5)])
@@ -97,7 +116,8 @@ def test_bad_input_is_one_line(tmp_path, runs, capsys):
     assert code == 0
     lines = out.splitlines()
     assert lines[0].startswith("4 episodes valid in every run")
-    assert any(line.startswith("group home (2 episodes)") for line in lines)
+    titles = [line for line in lines if line.startswith(("all episodes", "group "))]
+    assert titles == ["all episodes (4 episodes)", "group campus (2 episodes)", "group home (2 episodes)"]
     assert any(str(lsp) in line and "+18.9 [" in line for line in lines)
     code, out, _ = run_main(capsys, "compare", base, lsp, "--json")
     assert code == 0 and json.loads(out)["comparisons"][0]["all"]["ahead"] == 2

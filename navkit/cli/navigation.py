@@ -112,8 +112,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
-                 ps_noise, max_detour, fallback_after, max_re, ps_bias, estimate_once, initial_scan, turn_angle, video, name, workers, output, overwrite,
-                 replace_stale):
+                 ps_noise, max_detour, fallback_after, max_re, ps_bias, estimate_once, initial_scan, turn_angle, video,
+                 name, workers, output, overwrite, replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
     \b
@@ -140,7 +140,8 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
         click.echo(f"navkit: warning: {line}", err=True)
     if summary["num_invalid"] and not summary["num_valid"]:
         raise NavkitError(f"no episode was valid ({summary['num_invalid']} invalid, reasons above and in "
-                          f"{Path(output) / 'summary.json'}); fix the episodes or --scenes-dir and rerun with --overwrite")
+                          f"{Path(output) / 'summary.json'}); fix the episodes or --scenes-dir and rerun with "
+                          "--overwrite")
 
 
 @click.command("plan")

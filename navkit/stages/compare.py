@@ -26,8 +26,10 @@ OTHER_GROUP = "(other)"
 
 def load_run(path) -> dict:
     """An eval run (its ``-o`` folder, or the ``summary.json`` / ``episodes.jsonl`` in it):
-    ``{"path", "rows"}`` with ``rows`` keyed by ``(scene_id, episode_id)``, and the sha256 of
-    the episodes file it ran (None when its run.json does not say)."""
+    ``{"path", "rows", "repeated", "episodes_sha256"}``: ``rows`` keyed by ``(scene_id,
+    episode_id)`` (of an episode written twice, the last row), ``repeated`` how many rows
+    repeated an earlier one, and the sha256 of the episodes file it ran (None when its
+    run.json does not say)."""
     from navkit.artifacts import read_json
     from navkit.stages.eval import read_rows
 
@@ -36,12 +38,13 @@ def load_run(path) -> dict:
     if not (folder / "episodes.jsonl").is_file():
         raise NavkitError(f"{path} is not an eval run (no episodes.jsonl in {folder}); pass the folder "
                           "navkit eval -o wrote")
-    rows = {(str(row.get("scene_id")), str(row.get("episode_id"))): row for row in read_rows(folder / "episodes.jsonl")}
+    listed = read_rows(folder / "episodes.jsonl")
+    rows = {(str(row.get("scene_id")), str(row.get("episode_id"))): row for row in listed}
     episodes_sha = None
     if (folder / "run.json").is_file():
         inputs = read_json(folder / "run.json").get("inputs") or []
         episodes_sha = inputs[0].get("sha256") if inputs and isinstance(inputs[0], dict) else None
-    return {"path": folder, "rows": rows, "episodes_sha256": episodes_sha}
+    return {"path": folder, "rows": rows, "repeated": len(listed) - len(rows), "episodes_sha256": episodes_sha}
 
 
 def paired(base: list[dict], other: list[dict], *, margin: float) -> dict:
@@ -65,9 +68,8 @@ def group_of(scene_id: str, pattern: re.Pattern) -> str:
     """The group ``pattern`` gives ``scene_id``: its first capture group (the whole match
     without groups), :data:`OTHER_GROUP` when it does not match."""
     match = pattern.search(scene_id)
-    if match is None:
-        return OTHER_GROUP
-    return match.group(1) if pattern.groups else match.group(0)
+    label = None if match is None else match.group(1) if pattern.groups else match.group(0)
+    return label or OTHER_GROUP  # also for an optional group that took part in no match
 
 
 def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=None, overwrite: bool = False) -> dict:
@@ -78,21 +80,23 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
     Returns
     -------
     dict
-        ``runs`` (each run's folder), ``episodes`` (how many were paired), ``margin``,
+        ``runs`` (each run's folder), ``episodes`` (how many were paired), ``margin``, ``group``,
         ``comparisons`` (for each run after the first: ``run``, ``all`` (:func:`paired`) and,
-        with ``group``, ``groups``: group label -> :func:`paired`, in order of first
-        appearance), and ``warnings`` (episodes left out, runs of other episodes files).
+        with ``group``, ``groups``: group label -> :func:`paired`, sorted, :data:`OTHER_GROUP`
+        last), and ``warnings`` (episodes left out or written twice, runs of other episodes
+        files).
 
     Raises
     ------
     NavkitError
-        Fewer than two runs, a path that is no eval run, or no episode valid in every run.
+        A path that is no eval run, no episode valid in every run, or an episode that starts
+        at another distance from its goal in two runs (other episodes under the same ids).
     BadArgument
-        ``group`` not a regular expression, or ``margin`` negative.
+        Fewer than two runs, ``group`` not a regular expression, or ``margin`` negative.
     """
     paths = list(paths)
     if len(paths) < 2:
-        raise NavkitError("give at least two eval runs: the base first, then the runs to compare with it")
+        raise BadArgument("give at least two eval runs: the base first, then the runs to compare with it", "runs")
     if margin < 0:
         raise BadArgument(f"must be at least 0, got {margin}", "margin")
     pattern = None
@@ -106,18 +110,28 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
     warnings = []
     if len({run["episodes_sha256"] for run in runs if run["episodes_sha256"]}) > 1:
         warnings.append("the runs ran different episodes files; episodes are paired by scene_id and episode_id")
+    for run, name in zip(runs, names):
+        if run["repeated"]:
+            warnings.append(f"{name}: {_count(run['repeated'], 'row')} repeating an earlier episode; "
+                            "the last row of each is used")
     keys = [key for key in runs[0]["rows"] if all(key in run["rows"] for run in runs[1:])]
     for run, name in zip(runs, names):
         extra = len(run["rows"]) - len(keys)
         if extra:
-            warnings.append(f"{name}: {extra} episodes that another run lacks, left out")
+            warnings.append(f"{name}: {_count(extra, 'episode')} that another run lacks, left out")
     invalid = {key for key in keys if not all(is_valid(run["rows"][key]) for run in runs)}
     if invalid:
-        warnings.append(f"{len(invalid)} episodes invalid in some run, left out")
+        warnings.append(f"{_count(len(invalid), 'episode')} invalid in some run, left out")
         keys = [key for key in keys if key not in invalid]
     if not keys:
         raise NavkitError("the runs share no episode valid in all of them; compare runs of one episodes file "
                           "(navkit eval --episodes)")
+    for run, name in zip(runs[1:], names[1:]):
+        moved = [key for key in keys if _d0_differs(runs[0]["rows"][key], run["rows"][key])]
+        if moved:
+            raise NavkitError(f"{names[0]} and {name} ran other episodes under the same ids (the start-goal "
+                              f"distance differs in {_count(len(moved), 'episode')}, first {moved[0][0]} "
+                              f"#{moved[0][1]}); compare runs of one episodes file")
     labels = [group_of(key[0], pattern) for key in keys] if pattern else None
     comparisons = []
     base = runs[0]["rows"]
@@ -125,7 +139,7 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
         entry = {"run": name, "all": paired([base[k] for k in keys], [run["rows"][k] for k in keys], margin=margin)}
         if labels is not None:
             entry["groups"] = {}
-            for label in dict.fromkeys(labels):
+            for label in sorted(set(labels), key=lambda lab: (lab == OTHER_GROUP, lab)):
                 chosen = [k for k, lab in zip(keys, labels) if lab == label]
                 entry["groups"][label] = paired([base[k] for k in chosen], [run["rows"][k] for k in chosen],
                                                 margin=margin)
@@ -135,6 +149,24 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
                      overwrite=overwrite)
     return {"runs": names, "episodes": len(keys), "margin": margin, "group": group, "comparisons": comparisons,
             "warnings": warnings}
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _d0_differs(a: dict, b: dict) -> bool:
+    """Whether two rows of one key record start-goal distances that differ (beyond rounding)."""
+    try:
+        return abs(float(a["d0"]) - float(b["d0"])) > 1e-3
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
+def short_names(names) -> list[str]:
+    """Each run's folder name where those are distinct, else the paths as given."""
+    last = [Path(name).name for name in names]
+    return last if len(set(last)) == len(last) else list(names)
 
 
 def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = False) -> None:
@@ -151,20 +183,21 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
     panels = len(rows) - 1
     fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels + 1.5, 4.4), squeeze=False)
     base = 100.0 * np.array([float(row["spl"]) for row in rows[0]])
-    groups = list(dict.fromkeys(labels)) if labels else [None]
-    for ax, run_rows, name, entry in zip(axes[0], rows[1:], names[1:], comparisons):
+    groups = sorted(set(labels), key=lambda lab: (lab == OTHER_GROUP, lab)) if labels else [None]
+    short = short_names(names)
+    for ax, run_rows, name, entry in zip(axes[0], rows[1:], short[1:], comparisons):
         values = 100.0 * np.array([float(row["spl"]) for row in run_rows])
         ax.plot([0, 100], [0, 100], color="0.6", lw=0.8, zorder=1)
         for i, label in enumerate(groups):
             chosen = np.ones(len(base), bool) if label is None else np.array([lab == label for lab in labels])
             ax.scatter(base[chosen], values[chosen], s=14, alpha=0.6, color=f"C{i % 10}", label=label, zorder=2)
         delta = entry["all"]["delta"]["spl"]
-        ax.set_title(f"{Path(name).name}\ndSPL {_signed(delta)}, ahead {entry['all']['ahead']}, "
+        ax.set_title(f"{name}\ndSPL {_signed(delta)}, ahead {entry['all']['ahead']}, "
                      f"behind {entry['all']['behind']}", fontsize=9)
         ax.set_xlim(-2, 102)
         ax.set_ylim(-2, 102)
         ax.set_aspect("equal")
-        ax.set_xlabel(f"SPL, {Path(names[0]).name}", fontsize=9)
+        ax.set_xlabel(f"SPL, {short[0]}", fontsize=9)
         ax.set_ylabel("SPL, this run", fontsize=9)
         ax.grid(color="0.92", lw=0.6)
         if labels:
@@ -181,27 +214,26 @@ def _signed(entry: dict) -> str:
 
 
 def format_comparison(result: dict) -> list[str]:
-    """The lines ``navkit compare`` prints: a table per group (all episodes first)."""
+    """The lines ``navkit compare`` prints: a table per group (all episodes first), each run's
+    means and its differences from the base in Success and SPL (all three in the JSON)."""
     margin = 100 * result["margin"]
-    lines = [f"{result['episodes']} episodes valid in every run, paired against {result['runs'][0]}; "
-             f"differences with 95% bootstrap intervals; ahead / behind: SPL more than {margin:g} point{'' if margin == 1 else 's'} above / below"]
-    sections = [("all episodes", "all")]
-    if result["comparisons"] and "groups" in result["comparisons"][0]:
-        sections += [(f"group {label}", label) for label in result["comparisons"][0]["groups"]]
+    lines = [f"{result['episodes']} episodes valid in every run, paired against {result['runs'][0]}:",
+             f"differences with 95% bootstrap intervals; ahead / behind: SPL more than "
+             f"{_count(int(margin), 'point') if margin == int(margin) else f'{margin:g} points'} above / below"]
+    first = result["comparisons"][0]
+    sections = [("all episodes", first["all"], "all")]
+    sections += [(f"group {label}", figures, label) for label, figures in first.get("groups", {}).items()]
     width = max(len(name) for name in result["runs"])
-    for title, key in sections:
-        first = result["comparisons"][0]
-        figures = first["all"] if key == "all" else first["groups"][key]
-        lines += ["", f"{title} ({figures['episodes']} episodes)",
-                  f"  {'run':{width}s}  Success  SPL    SoftSPL  dSuccess              dSPL                  "
-                  "ahead  behind"]
+    for title, figures, key in sections:
         base = figures["base"]
-        lines.append(f"  {result['runs'][0]:{width}s}  {base['success']:7.1f}  {base['spl']:5.1f}  "
-                     f"{base['softspl']:7.1f}  (base)")
+        lines += ["", f"{title} ({_count(figures['episodes'], 'episode')})",
+                  f"  {'run':{width}s}  Success    SPL  SoftSPL  {'dSuccess':20s}  {'dSPL':20s}  ahead  behind",
+                  f"  {result['runs'][0]:{width}s}  {base['success']:7.1f}  {base['spl']:5.1f}  "
+                  f"{base['softspl']:7.1f}  (base)"]
         for entry in result["comparisons"]:
             figures = entry["all"] if key == "all" else entry["groups"][key]
-            run = figures["run"]
-            lines.append(f"  {entry['run']:{width}s}  {run['success']:7.1f}  {run['spl']:5.1f}  {run['softspl']:7.1f}  "
-                         f"{_signed(figures['delta']['success']):20s}  {_signed(figures['delta']['spl']):20s}  "
+            run, delta = figures["run"], figures["delta"]
+            lines.append(f"  {entry['run']:{width}s}  {run['success']:7.1f}  {run['spl']:5.1f}  "
+                         f"{run['softspl']:7.1f}  {_signed(delta['success']):20s}  {_signed(delta['spl']):20s}  "
                          f"{figures['ahead']:5d}  {figures['behind']:6d}")
     return lines

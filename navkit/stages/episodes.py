@@ -39,6 +39,8 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
     dict
         ``{"episodes": number written, "scenes": number of scenes}``.
     """
+    import os
+
     from navkit.episode_sampling import sample_episodes
     from navkit.pointnav import habitat_scene_id, write_episodes
     from navkit.scene.io import load_scene
@@ -48,7 +50,11 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    paths = scene_dirs(scenes, split)
+    paths, given = [], set()
+    for path in scene_dirs(scenes, split):  # a scene named twice (itself and in its suite) is sampled once
+        if os.path.abspath(path) not in given:
+            given.add(os.path.abspath(path))
+            paths.append(path)
     ids = scene_ids(paths, scenes_dir)
     episodes = []
     for path, scene_id in zip(paths, ids):
@@ -66,23 +72,30 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
 
 def scene_ids(paths, scenes_dir=None) -> list[str]:
     """The ``scene_id`` an episodes file gives each scene directory of ``paths``: its path
-    relative to ``scenes_dir`` (POSIX, symbolic links kept as given) or, without one, its name.
+    relative to ``scenes_dir`` (POSIX; as given, or where only that holds it, with the links
+    above the scene directory resolved in both) or, without one, its directory's name.
 
     Raises
     ------
     BadArgument
-        A scene not under ``scenes_dir``; or, without it, scenes in more than one folder or two
-        scenes of one name (no single ``--scenes-dir`` would resolve them all by name).
+        A scene not under ``scenes_dir``; or, without it, scenes in more than one folder (no
+        single ``--scenes-dir`` would resolve them all by name).
     """
     import os
     from pathlib import Path
 
+    def under(path, root):
+        relative = os.path.relpath(path, root)
+        return None if relative == "." or relative.split(os.sep)[0] == ".." else relative
+
     if scenes_dir is not None:
-        root = os.path.abspath(scenes_dir)
         ids = []
         for path in paths:
-            relative = os.path.relpath(os.path.abspath(path), root)
-            if relative == "." or relative.split(os.sep)[0] == "..":
+            path = os.path.abspath(path)
+            # Links resolved above the scene directory only: a suite of links to scenes stays as given.
+            resolved = os.path.join(os.path.realpath(os.path.dirname(path)), os.path.basename(path))
+            relative = under(path, os.path.abspath(scenes_dir)) or under(resolved, os.path.realpath(scenes_dir))
+            if relative is None:
                 raise BadArgument(f"must hold every scene, and {path} is not under it; pass the folder that "
                                   "holds all the scene directories (or suites) given", "scenes_dir")
             ids.append(Path(relative).as_posix())
