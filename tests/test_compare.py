@@ -118,7 +118,7 @@ def test_bad_input_is_one_line(tmp_path, runs, capsys):
     assert lines[0].startswith("4 episodes valid in every run")
     titles = [line for line in lines if line.startswith(("all episodes", "group "))]
     assert titles == ["all episodes (4 episodes)", "group campus (2 episodes)", "group home (2 episodes)"]
-    assert any(str(lsp) in line and "+18.9 [" in line for line in lines)
+    assert any(line.split()[:1] == ["lsp"] and "+18.9 [" in line for line in lines)  # the folder's name
     code, out, _ = run_main(capsys, "compare", base, lsp, "--json")
     assert code == 0 and json.loads(out)["comparisons"][0]["all"]["ahead"] == 2
 
@@ -132,3 +132,10 @@ def test_png_is_written_once(runs, tmp_path, capsys):
     code, _, err = run_main(capsys, "compare", base, lsp, "--png", png)
     assert code == 1 and "--overwrite" in err and png.read_bytes() == before
     assert run_main(capsys, "compare", base, lsp, "--png", png, "--overwrite")[0] == 0
+
+
+def test_short_names():
+    from navkit.stages.compare import short_names
+
+    assert short_names(["a/opt", "b/lsp"]) == ["opt", "lsp"]
+    assert short_names(["exp1/lsp", "exp2/lsp"]) == ["exp1/lsp", "exp2/lsp"]  # same folder names: paths

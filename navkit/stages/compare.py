@@ -223,17 +223,18 @@ def format_comparison(result: dict) -> list[str]:
     first = result["comparisons"][0]
     sections = [("all episodes", first["all"], "all")]
     sections += [(f"group {label}", figures, label) for label, figures in first.get("groups", {}).items()]
-    width = max(len(name) for name in result["runs"])
+    names = short_names(result["runs"])  # the folders' names where those tell the runs apart
+    width = max(len(name) for name in names)
     for title, figures, key in sections:
         base = figures["base"]
         lines += ["", f"{title} ({_count(figures['episodes'], 'episode')})",
                   f"  {'run':{width}s}  Success    SPL  SoftSPL  {'dSuccess':20s}  {'dSPL':20s}  ahead  behind",
-                  f"  {result['runs'][0]:{width}s}  {base['success']:7.1f}  {base['spl']:5.1f}  "
+                  f"  {names[0]:{width}s}  {base['success']:7.1f}  {base['spl']:5.1f}  "
                   f"{base['softspl']:7.1f}  (base)"]
-        for entry in result["comparisons"]:
+        for name, entry in zip(names[1:], result["comparisons"]):
             figures = entry["all"] if key == "all" else entry["groups"][key]
             run, delta = figures["run"], figures["delta"]
-            lines.append(f"  {entry['run']:{width}s}  {run['success']:7.1f}  {run['spl']:5.1f}  "
+            lines.append(f"  {name:{width}s}  {run['success']:7.1f}  {run['spl']:5.1f}  "
                          f"{run['softspl']:7.1f}  {_signed(delta['success']):20s}  {_signed(delta['spl']):20s}  "
                          f"{figures['ahead']:5d}  {figures['behind']:6d}")
     return lines
