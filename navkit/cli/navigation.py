@@ -208,8 +208,9 @@ def report_command(summaries, model, names, add, output, overwrite):
               help="Also draw each run's SPL against the first run's, episode by episode (one panel a run).")
 @overwrite_opt
 def compare_command(runs, group, margin, as_json, png, overwrite):
-    """Compare eval runs with the first, episode by episode: paired differences of Success, SPL
-    and SoftSPL with 95% bootstrap intervals, and the episodes each run is ahead and behind in.
+    """Compare eval runs with the first, episode by episode: paired differences of Success and
+    SPL (and SoftSPL, with --json) with 95% bootstrap intervals, and the episodes each run is
+    ahead and behind in.
 
     Pairing leaves out what the runs share (how hard each episode is), so the interval of a
     difference is much narrower than the two runs' own intervals suggest. Episodes are matched
