@@ -72,6 +72,11 @@ def group_of(scene_id: str, pattern: re.Pattern) -> str:
     return label or OTHER_GROUP  # also for an optional group that took part in no match
 
 
+def group_order(labels) -> list[str]:
+    """The distinct group ``labels``, sorted, :data:`OTHER_GROUP` last."""
+    return sorted(set(labels), key=lambda label: (label == OTHER_GROUP, label))
+
+
 def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=None, overwrite: bool = False) -> dict:
     """Compare eval runs ``paths[1:]`` with ``paths[0]`` on the episodes valid in all of them;
     with ``png``, also draw each run's SPL against the base's, episode by episode
@@ -139,7 +144,7 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
         entry = {"run": name, "all": paired([base[k] for k in keys], [run["rows"][k] for k in keys], margin=margin)}
         if labels is not None:
             entry["groups"] = {}
-            for label in sorted(set(labels), key=lambda lab: (lab == OTHER_GROUP, lab)):
+            for label in group_order(labels):
                 chosen = [k for k, lab in zip(keys, labels) if lab == label]
                 entry["groups"][label] = paired([base[k] for k in chosen], [run["rows"][k] for k in chosen],
                                                 margin=margin)
@@ -183,7 +188,7 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
     panels = len(rows) - 1
     fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels + 1.5, 4.4), squeeze=False)
     base = 100.0 * np.array([float(row["spl"]) for row in rows[0]])
-    groups = sorted(set(labels), key=lambda lab: (lab == OTHER_GROUP, lab)) if labels else [None]
+    groups = group_order(labels) if labels else [None]
     short = short_names(names)
     for ax, run_rows, name, entry in zip(axes[0], rows[1:], short[1:], comparisons):
         values = 100.0 * np.array([float(row["spl"]) for row in run_rows])

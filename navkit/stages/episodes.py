@@ -4,6 +4,9 @@ file out (``navkit episodes``; the sampling is :mod:`navkit.episode_sampling`, t
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 from navkit.errors import BadArgument
 
 #: How the episodes' ``scene_id`` names a scene: its directory's name, or the path of its
@@ -22,8 +25,8 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         Scene directories, or suite folders (with ``split``, the scenes of their
         ``<split>.txt``; :func:`navkit.stages.scene.scene_dirs`).
     num, seed, min_geodesic, max_geodesic
-        As :func:`navkit.episode_sampling.sample_episodes` (``n_per_scene`` is ``num``); a
-        scene's episodes depend on the seed and the scene's name only.
+        As :func:`navkit.episode_sampling.sample_scene_episodes` (``n`` is ``num``, at least
+        1); a scene's episodes depend on the seed and the scene's name only.
     scene_id_form : "name" or "habitat"
         The episodes' ``scene_id``: the scene directory's name, or its mesh.glb's path relative
         to the folder holding the scene (:func:`navkit.pointnav.habitat_scene_id`). Either
@@ -39,13 +42,13 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
     dict
         ``{"episodes": number written, "scenes": number of scenes}``.
     """
-    import os
-
-    from navkit.episode_sampling import sample_episodes
+    from navkit.episode_sampling import sample_scene_episodes
     from navkit.pointnav import habitat_scene_id, write_episodes
     from navkit.scene.io import load_scene
     from navkit.stages.scene import scene_dirs
 
+    if num < 1:
+        raise BadArgument(f"must be at least 1, got {num}", "num")
     if min_geodesic >= max_geodesic:
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
@@ -61,11 +64,10 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         scene = load_scene(path)
         # Sampled under the scene's name, so a scene's episodes are the same in a file of its own
         # suite and in one that mixes suites (only the id written differs).
-        drawn = sample_episodes([(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y)], n_per_scene=num,
-                                seed=seed, min_geodesic=min_geodesic, max_geodesic=max_geodesic)
+        drawn = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=num, seed=seed,
+                                      min_geodesic=min_geodesic, max_geodesic=max_geodesic, first_id=len(episodes))
         written_id = habitat_scene_id(scene.path, scene_id) if scene_id_form == "habitat" else scene_id
-        episodes += [{**episode, "episode_id": str(len(episodes) + i), "scene_id": written_id}
-                     for i, episode in enumerate(drawn)]
+        episodes += [{**episode, "scene_id": written_id} for episode in drawn]
     write_episodes(out, episodes, overwrite=overwrite)
     return {"episodes": len(episodes), "scenes": len(paths)}
 
@@ -81,9 +83,6 @@ def scene_ids(paths, scenes_dir=None) -> list[str]:
         A scene not under ``scenes_dir``; or, without it, scenes in more than one folder (no
         single ``--scenes-dir`` would resolve them all by name).
     """
-    import os
-    from pathlib import Path
-
     def under(path, root):
         relative = os.path.relpath(path, root)
         return None if relative == "." or relative.split(os.sep)[0] == ".." else relative
