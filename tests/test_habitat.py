@@ -118,6 +118,12 @@ def test_scene_directory_holds_glb_and_stage_config(small_scene, tmp_path):
     assert np.array_equal(read_glb(old / "mesh.glb").faces, read_glb(scene.glb_path).faces)
     assert main(["scene", "export-glb", str(old)]) == 1  # exists: refused without --overwrite
     assert main(["scene", "export-glb", str(old), "--overwrite"]) == 0
+    # A scene named twice (by itself and through a link above it) is written once: no --overwrite needed.
+    (old / "mesh.glb").unlink()
+    (old / "mesh.stage_config.json").unlink()
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    assert main(["scene", "export-glb", str(old), str(tmp_path / "link" / "old")]) == 0
+    assert (old / "mesh.glb").is_file()
 
 
 @pytest.fixture(scope="module")

@@ -53,11 +53,7 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    paths, given = [], set()
-    for path in scene_dirs(scenes, split):  # a scene named twice (itself and in its suite) is sampled once
-        if os.path.abspath(path) not in given:
-            given.add(os.path.abspath(path))
-            paths.append(path)
+    paths = scene_dirs(scenes, split)  # a scene named twice (itself and in its suite) is sampled once
     ids = scene_ids(paths, scenes_dir)
     episodes = []
     for path, scene_id in zip(paths, ids):

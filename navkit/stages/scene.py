@@ -9,6 +9,7 @@ here read their inputs, check the outputs can be written, and write them.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -42,16 +43,39 @@ def parse_split(value) -> tuple[int, int, int] | None:
 
 def scene_dirs(entries, split: str | None = None) -> list[Path]:
     """Scene directories from ``entries`` that are scene directories or suite folders (with
-    ``split``, the scenes a suite folder's ``<split>.txt`` lists), in the order given."""
-    paths = []
+    ``split``, the scenes a suite folder's ``<split>.txt`` lists), in the order given, each once
+    (a scene named twice, by itself and its suite or through a link above it, comes where it
+    first does).
+
+    Raises
+    ------
+    BadArgument
+        ``split`` with a scene directory, or no scene at all.
+    NavkitError
+        An entry that is neither a scene nor a folder of scenes.
+    """
+    paths, seen = [], set()
     for entry in map(Path, entries):
         if (entry / SCENE_JSON).is_file():
             if split:
                 raise BadArgument("{split} selects scenes of a suite folder, not of a scene directory", "split",
                                   options=["split"])
-            paths.append(entry)
+            found = [entry]
+        elif entry.is_dir():
+            found = list_scenes(entry, split)
+            if not found and not split:
+                raise NavkitError(f"{entry} is neither a scene nor a folder of scenes (no {SCENE_JSON} in it or in "
+                                  "its subfolders); pass scene directories or suite folders")
         else:
-            paths.extend(list_scenes(entry, split))
+            load_scene(entry)  # raises the usual "does not exist" / "not a scene" error
+            found = [entry]
+        for path in found:
+            # One scene: the same directory, though reached by links above it. A link that is itself
+            # the scene directory is an entry of its own (a suite may list another suite's scene).
+            key = os.path.join(os.path.realpath(path.parent), path.name)
+            if key not in seen:
+                seen.add(key)
+                paths.append(path)
     if not paths:
         raise BadArgument("no scene directories found; pass scene directories or a suite folder", "scenes")
     return paths
@@ -333,27 +357,6 @@ def export_scene_glb(scene_dir, *, overwrite: bool = False) -> Path:
 # --------------------------------------------------------------------------- stats
 
 
-def resolve_scenes(paths) -> list[Path]:
-    """Scene directories from paths that are scene directories or suite folders (folders of
-    scenes, :func:`navkit.scene.io.list_scenes`), in the order given, each once."""
-    found: list[Path] = []
-    for path in map(Path, paths):
-        if (path / SCENE_JSON).is_file():
-            scenes = [path]
-        elif path.is_dir():
-            scenes = list_scenes(path)
-            if not scenes:
-                raise NavkitError(f"{path} is neither a scene nor a folder of scenes (no {SCENE_JSON} in it or in "
-                                  "its subfolders); pass scene directories or suite folders")
-        else:
-            load_scene(path)  # raises the usual "does not exist" / "not a scene" error
-            scenes = [path]
-        found += [scene for scene in scenes if scene.resolve() not in {p.resolve() for p in found}]
-    if not found:
-        raise NavkitError("no scenes given; pass scene directories or suite folders")
-    return found
-
-
 def collect_stats(paths, *, pairs: int = DEFAULT_PAIRS, seed: int = 0, starts: int = DEFAULT_STARTS,
                   min_euclidean: float = MIN_EUCLIDEAN, progress: bool = False) -> dict:
     """Statistics of every scene under ``paths`` and of the set (what ``navkit scene stats`` prints).
@@ -361,7 +364,7 @@ def collect_stats(paths, *, pairs: int = DEFAULT_PAIRS, seed: int = 0, starts: i
     Parameters
     ----------
     paths : iterable of str or Path
-        Scene directories and suite folders (:func:`resolve_scenes`).
+        Scene directories and suite folders (:func:`scene_dirs`).
     pairs, seed, starts, min_euclidean
         Pair sampling per scene (:func:`navkit.scene.stats.sample_pairs`); every scene uses
         the same seed.
@@ -376,7 +379,7 @@ def collect_stats(paths, *, pairs: int = DEFAULT_PAIRS, seed: int = 0, starts: i
     """
     from tqdm import tqdm
 
-    scenes = resolve_scenes(paths)
+    scenes = scene_dirs(paths)
     rows = [scene_stats(path, pairs=pairs, seed=seed, starts=starts, min_euclidean=min_euclidean)
             for path in tqdm(scenes, desc="scene stats", unit="scene", disable=not progress or len(scenes) < 2)]
     return {"params": {"pairs": int(pairs), "seed": int(seed), "starts": int(starts),
