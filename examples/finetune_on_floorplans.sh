@@ -4,19 +4,21 @@
 #   examples/finetune_on_floorplans.sh PLANS_DIR [OUT]
 #
 # PLANS_DIR holds map_server plans (NAME.yaml, NAME.png, NAME.labels.png and labels.json), named
-# BUILDING-FLOOR. They are split by building (no building in two splits), labelled with the
-# optimistic planner's trials, the model (INIT, the shipped one by default) is trained on the
-# training floors for one epoch, LSP's decision settings are tuned on the validation floors'
-# episodes, and both planners run on the test floors with the oracle map. The defaults are the
-# run docs/results.md reports on 41 university floors (about 2.5 h on 2 cores); smaller
-# settings, e.g. SPLIT=1:1:1 TRIALS=1 VAL_TRIALS=1 EPISODES=2 VAL_EPISODES=2, try it in minutes.
+# BUILDING-FLOOR. They are split by building (no building in two splits) and labelled with the
+# optimistic planner's trials. The model INIT is trained on the training floors for one epoch:
+# by default the generated-only model the default one was fine-tuned from, so that the defaults
+# remake the default model's weights (INIT=navkit/data/model.pt fine-tunes the shipped model
+# further). LSP's decision settings are tuned on the validation floors' episodes, and both
+# planners run on the test floors with the oracle map. The defaults are the run docs/results.md
+# reports on 41 university floors (about 2.5 h on 2 cores); smaller settings, e.g. SPLIT=1:1:1
+# TRIALS=1 VAL_TRIALS=1 EPISODES=2 VAL_EPISODES=2, try it in minutes.
 # PS_BIAS, MAX_DETOUR and FALLBACK_AFTER are the lists navkit tune crosses; the default model's
 # settings came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four candidates).
 set -euo pipefail
 PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
 OUT=${2:-out/floorplans-ft}
 NAVKIT=${NAVKIT:-navkit}
-INIT=${INIT:-navkit/data/model.pt}
+INIT=${INIT:-navkit/data/model-apartments-offices.pt}
 SPLIT=${SPLIT:-29:4:8}
 TRIALS=${TRIALS:-8}
 VAL_TRIALS=${VAL_TRIALS:-4}
