@@ -5,15 +5,18 @@
 #
 # PLANS_DIR holds map_server plans (NAME.yaml, NAME.png, NAME.labels.png and labels.json), named
 # BUILDING-FLOOR. They are split by building (no building in two splits) and labelled with the
-# optimistic planner's trials. The model INIT is trained on the training floors for one epoch:
-# by default the generated-only model the default one was fine-tuned from, so that the defaults
-# remake the default model's weights (INIT=navkit/data/model.pt fine-tunes the shipped model
-# further). LSP's decision settings are tuned on the validation floors' episodes, and both
-# planners run on the test floors with the oracle map. The defaults are the run docs/results.md
-# reports on 41 university floors (about 2.5 h on 2 cores); smaller settings, e.g. SPLIT=1:1:1
-# TRIALS=1 VAL_TRIALS=1 EPISODES=2 VAL_EPISODES=2, try it in minutes.
-# PS_BIAS, MAX_DETOUR and FALLBACK_AFTER are the lists navkit tune crosses; the default model's
-# settings came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four candidates).
+# optimistic planner's trials. The model INIT (by default the generated-only model the default
+# one was fine-tuned from; INIT=navkit/data/model.pt fine-tunes the shipped model further) is
+# trained on the training floors for one epoch, with the label datasets EXTRA_TRAIN names (paths
+# or a glob, e.g. 'gen/data/*.zarr') if any. LSP's decision settings are tuned on the validation
+# floors' episodes, and both planners run on the test floors with the oracle map. The defaults
+# are the run docs/results.md reports on 41 university floors (about 2.5 h on 2 cores), which made
+# the real-floors model (the default before the present one); with EXTRA_TRAIN set to the labels
+# of 24 generated buildings (docs/results.md has the commands) the same run makes the default
+# model's weights. Smaller settings, e.g. SPLIT=1:1:1 TRIALS=1 VAL_TRIALS=1 EPISODES=2
+# VAL_EPISODES=2, try it in minutes.
+# PS_BIAS, MAX_DETOUR and FALLBACK_AFTER are the lists navkit tune crosses; the settings the
+# default model keeps came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four candidates).
 set -euo pipefail
 PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
 OUT=${2:-out/floorplans-ft}
@@ -28,6 +31,7 @@ WORKERS=${WORKERS:-2}
 PS_BIAS=${PS_BIAS:-0,3}
 MAX_DETOUR=${MAX_DETOUR:-1}
 FALLBACK_AFTER=${FALLBACK_AFTER:-3}
+EXTRA_TRAIN=${EXTRA_TRAIN:-}
 
 # A rerun keeps the suite and resumes the labels where they stopped.
 [ -e "$OUT/scenes/test.txt" ] ||
@@ -40,7 +44,8 @@ for scene in $(cat "$OUT/scenes/val.txt"); do
   $NAVKIT label "$OUT/scenes/$scene" --trials "$VAL_TRIALS" --seed 1 --workers "$WORKERS" -o "$OUT/data/val/$scene.zarr"
   val_args+=(--val "$OUT/data/val/$scene.zarr")
 done
-$NAVKIT train "$OUT"/data/train/*.zarr "${val_args[@]}" --init "$INIT" --epochs 1 --lr 3e-4 \
+# shellcheck disable=SC2086  # EXTRA_TRAIN is a glob or a list of paths: let the shell expand it
+$NAVKIT train "$OUT"/data/train/*.zarr $EXTRA_TRAIN "${val_args[@]}" --init "$INIT" --epochs 1 --lr 3e-4 \
   -o "$OUT/model.pt" --overwrite
 # The model's decision settings, chosen on the validation floors' episodes (not the test ones).
 $NAVKIT episodes "$OUT/scenes" --split val -n "$VAL_EPISODES" --seed 1 -o "$OUT/val.json.gz" --overwrite

@@ -408,7 +408,7 @@ def checkpoint_info(path) -> dict:
             "planner": dict(model.planner_settings), "planner_tuning": model.planner_tuning}
 
 
-#: The model shipped with navkit (the benchmark pipeline's, fine-tuned on real floors; README "Results").
+#: The model shipped with navkit (the benchmark pipeline's, fine-tuned on real and generated floors; README "Results").
 SHIPPED_MODEL = Path(__file__).resolve().parent / "data" / "model.pt"
 
 
