@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from functools import cached_property
 from pathlib import Path
 
@@ -283,6 +284,14 @@ def load_scene(path) -> Scene:
     if not isinstance(meta.get("name"), str):
         raise ArtifactError(f"{path / SCENE_JSON} has no 'name'; regenerate the scene")
     return Scene(path, meta)
+
+
+def scene_location(path) -> str:
+    """Where the scene directory ``path`` lies: its absolute path with the links above it
+    resolved, but not a link that is the scene directory itself (a suite of links to other
+    suites' scenes keeps its own entries). Two paths of one scene give the same string."""
+    path = os.path.abspath(path)
+    return os.path.join(os.path.realpath(os.path.dirname(path)), os.path.basename(path))
 
 
 def list_scenes(scenes_dir, split: str | None = None) -> list[Path]:

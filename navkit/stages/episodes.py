@@ -79,6 +79,8 @@ def scene_ids(paths, scenes_dir=None) -> list[str]:
         A scene not under ``scenes_dir``; or, without it, scenes in more than one folder (no
         single ``--scenes-dir`` would resolve them all by name).
     """
+    from navkit.scene.io import scene_location
+
     def under(path, root):
         relative = os.path.relpath(path, root)
         return None if relative == "." or relative.split(os.sep)[0] == ".." else relative
@@ -87,9 +89,8 @@ def scene_ids(paths, scenes_dir=None) -> list[str]:
         ids = []
         for path in paths:
             path = os.path.abspath(path)
-            # Links resolved above the scene directory only: a suite of links to scenes stays as given.
-            resolved = os.path.join(os.path.realpath(os.path.dirname(path)), os.path.basename(path))
-            relative = under(path, os.path.abspath(scenes_dir)) or under(resolved, os.path.realpath(scenes_dir))
+            relative = (under(path, os.path.abspath(scenes_dir))
+                        or under(scene_location(path), os.path.realpath(scenes_dir)))
             if relative is None:
                 raise BadArgument(f"must hold every scene, and {path} is not under it; pass the folder that "
                                   "holds all the scene directories (or suites) given", "scenes_dir")

@@ -9,7 +9,6 @@ here read their inputs, check the outputs can be written, and write them.
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from navkit.artifacts import check_output
 from navkit.errors import BadArgument, NavkitError
-from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene
+from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene, scene_location
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
 
 #: The train:val:test split of a suite unless one is given.
@@ -70,11 +69,8 @@ def scene_dirs(entries, split: str | None = None) -> list[Path]:
             load_scene(entry)  # raises the usual "does not exist" / "not a scene" error
             found = [entry]
         for path in found:
-            # One scene: the same directory, though reached by links above it. A link that is itself
-            # the scene directory is an entry of its own (a suite may list another suite's scene).
-            key = os.path.join(os.path.realpath(path.parent), path.name)
-            if key not in seen:
-                seen.add(key)
+            if scene_location(path) not in seen:
+                seen.add(scene_location(path))
                 paths.append(path)
     if not paths:
         raise BadArgument("no scene directories found; pass scene directories or a suite folder", "scenes")
