@@ -9,8 +9,10 @@ Large floors (issue 23: maps up to 60 x 120 m, 1,200 x 2,400 cells), on one core
 campus floor always, and real floors where given: ``--floorplan PLAN.yaml`` (a ROS map_server
 plan, imported as ``navkit scene import-floorplan`` does), ``--scene DIR`` (a scene
 directory), or the environment variable ``NAVKIT_FLOORPLANS`` naming a folder of plans (its
-largest plan, by cells, is used). For each: ms per optimistic step and per LSP step (also with
-``estimate_once``: the network runs only for new or changed frontiers), ms per
+largest plan, by cells, is used). For each: ms per optimistic step and per LSP step (with the
+model's settings; with the other decision interval, every step where the model's is longer,
+else every second step, ``eval --replan-every``; and with ``estimate_once``: the network runs
+only for new or changed frontiers), ms per
 map update, and ms per label sample (frontiers, labels and the training arrays of one saved
 step, as ``navkit label`` makes them) against the goals: an optimistic step at most 50 ms,
 an LSP step at most twice that, a label sample at most three optimistic steps.
@@ -192,11 +194,18 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
               f"{len(chosen)} episodes of at most {max_steps} steps, one torch thread")
         loop = LoopOptions(max_steps=max_steps)
         best = {}
+        # LSP with the model's own settings (navkit tune), as ``navkit eval`` plans by default, and
+        # with the other decision interval: every step where the model's is longer, else every
+        # second step (eval --replan-every).
+        settings = dict(model.planner_settings)
+        interval = int(settings.get("replan_every", 1))
+        other = {**settings, "replan_every": 1 if interval > 1 else 2}
+        other_name = "lsp each" if interval > 1 else "lsp 1 in 2"
         for _ in range(repeats):
-            # LSP with the model's own settings (navkit tune), as ``navkit eval`` plans by default.
             for planner_name, planner in (("optimistic", OptimisticPlanner()),
-                                          ("lsp", LSPPlanner(model, **model.planner_settings)),
-                                          ("lsp once", LSPPlanner(model, estimate_once=True, **model.planner_settings))):
+                                          ("lsp", LSPPlanner(model, **settings)),
+                                          (other_name, LSPPlanner(model, **other)),
+                                          ("lsp once", LSPPlanner(model, estimate_once=True, **settings))):
                 steps = seconds = successes = 0
                 with _Timed(Mapper, "update") as mapping:
                     for episode in chosen:
@@ -215,6 +224,7 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
     finally:
         torch.set_num_threads(threads)
     optimistic, lsp, once = best["optimistic"][0], best["lsp"][0], best["lsp once"][0]
+    alternative = best[other_name][0]
     label_ms = 1000 * float(np.mean(samples)) if samples else float("nan")
     for planner_name, (step_ms, steps, successes, mapping_ms) in best.items():
         print(f"{planner_name:>10}: {step_ms:.1f} ms/step over {steps} steps, success {successes}/{len(chosen)}; "
@@ -224,11 +234,14 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
     verdict = lambda ok: "ok" if ok else "MISSED"  # noqa: E731
     print(f"goals: optimistic step {optimistic:.1f} ms <= {OPTIMISTIC_STEP_MS:.0f} ms "
           f"{verdict(optimistic <= OPTIMISTIC_STEP_MS)}; LSP / optimistic {lsp / optimistic:.2f}x <= "
-          f"{LSP_TO_OPTIMISTIC:.0f}x {verdict(lsp <= LSP_TO_OPTIMISTIC * optimistic)} ({model_note}; estimating "
+          f"{LSP_TO_OPTIMISTIC:.0f}x {verdict(lsp <= LSP_TO_OPTIMISTIC * optimistic)} ({model_note}, "
+          f"{'a decision every ' + str(interval) + ' steps' if interval > 1 else 'a decision every step'}; "
+          f"{'every step' if interval > 1 else 'every second step'} {alternative / optimistic:.2f}x; estimating "
           f"once per frontier {once / optimistic:.2f}x {verdict(once <= LSP_TO_OPTIMISTIC * optimistic)}); "
           f"label sample {label_ms / optimistic:.2f} steps <= {LABEL_TO_STEP:.0f} "
           f"{verdict(label_ms <= LABEL_TO_STEP * optimistic)}")
-    return {"optimistic_ms": optimistic, "lsp_ms": lsp, "lsp_once_ms": once, "label_ms": label_ms, "mapping_ms": best["optimistic"][3]}
+    return {"optimistic_ms": optimistic, "lsp_ms": lsp, "lsp_once_ms": once, "label_ms": label_ms,
+            "mapping_ms": best["optimistic"][3], "replan_every": interval, "lsp_other_interval_ms": alternative}
 
 
 def largest_plan(folder) -> Path | None:

@@ -46,9 +46,11 @@ OUTPUT_CHANNELS = 3  # P_S logit, R_S / scale, R_E / scale
 
 
 #: The LSP planner settings a checkpoint may carry (``navkit tune``), with the least value each
-#: takes: the P_S logit shift, the R_E cap (m), the detour bound and the travel budget of
-#: :class:`navkit.planners.LSPPlanner`.
-PLANNER_SETTINGS = {"ps_bias": None, "max_re": 0.0, "max_detour": 0.0, "fallback_after": 1.0}
+#: takes: the P_S logit shift, the R_E cap (m), the detour bound, the travel budget and the
+#: steps per decision of :class:`navkit.planners.LSPPlanner`.
+PLANNER_SETTINGS = {"ps_bias": None, "max_re": 0.0, "max_detour": 0.0, "fallback_after": 1.0, "replan_every": 1.0}
+#: Those of :data:`PLANNER_SETTINGS` that count steps: whole numbers only.
+WHOLE_SETTINGS = ("replan_every",)
 
 CHECKPOINT_FORMAT = "navkit.frontier_unet"
 CHECKPOINT_VERSION = 1
@@ -191,6 +193,8 @@ def check_planner_settings(settings) -> dict:
         least = PLANNER_SETTINGS[key]
         if least is not None and value < least:
             raise BadArgument(f"{key} must be at least {least:g}, got {value:g}", "planner")
+        if key in WHOLE_SETTINGS and not float(value).is_integer():
+            raise BadArgument(f"{key} must be a whole number of steps, got {value:g}", "planner")
         checked[key] = float(value)
     return checked
 

@@ -30,7 +30,7 @@ from navkit.errors import NavkitError
 from navkit.frontier_distances import (FIELD_FACTOR, FrontierFieldCache, coarse_passable, frontier_distances,
                                        near_value, robot_distances, window_connected)
 from navkit.geometry import AGENT, AgentSpec
-from navkit.grid import FREE, OCCUPIED, GridSpec, known_traversable, nearest_cell
+from navkit.grid import FREE, OCCUPIED, UNKNOWN, GridSpec, known_traversable, nearest_cell
 from navkit.prediction_cache import CROP_CELLS, FrontierPredictionCache
 
 
@@ -266,6 +266,13 @@ class LSPPlanner:
     all on a step that has none; an estimate is what the network said when its frontier last
     changed, not what it would say of the map now.
 
+    ``replan_every`` (default 1: every step, as the paper's planner) makes a new decision on
+    one step in that many: on the steps between, a frontier decision is kept (its target, as
+    the local planner was given it) and nothing is estimated, marched or searched, so such a
+    step costs what an optimistic step costs; what the robot saw reaches the decision up to
+    ``replan_every - 1`` steps later. Goal and fallback decisions are never kept. ``held``
+    counts the steps a decision was kept.
+
     The obstacle inflation of its reachability and known-space distances is ``inflation_cells``
     where given, else the robot's radius in cells of the map's grid (the ``agent`` of
     :meth:`reset`, Habitat's by default: 2 cells on 5 cm cells).
@@ -276,7 +283,8 @@ class LSPPlanner:
     def __init__(self, model, *, inflation_cells: int | None = None, min_frontier_size: int = 3,
                  max_frontiers: int = 14, ps_noise: float = 0.0, ps_noise_length: float = 5.0,
                  max_detour: float | None = None, fallback_after: float | None = None,
-                 max_re: float | None = None, ps_bias: float | None = None, estimate_once: bool = False):
+                 max_re: float | None = None, ps_bias: float | None = None, estimate_once: bool = False,
+                 replan_every: float | None = None):
         from navkit.expected_cost import MAX_EXACT_FRONTIERS
 
         if not 1 <= max_frontiers <= MAX_EXACT_FRONTIERS:
@@ -305,6 +313,12 @@ class LSPPlanner:
         if ps_bias is not None and not np.isfinite(ps_bias):
             raise NavkitError(f"ps_bias must be a finite logit shift (or None: none), got {ps_bias}")
         self.ps_bias = ps_bias
+        replan_every = 1 if replan_every is None else replan_every
+        if isinstance(replan_every, bool) or not (float(replan_every) >= 1 and float(replan_every).is_integer()):
+            raise NavkitError(f"replan_every must be a whole number of steps, at least 1, got {replan_every}")
+        self.replan_every = int(replan_every)
+        self._kept = None  # (step, decision) of the last frontier decision, while replan_every > 1
+        self.held = 0
         self.fallbacks = 0
         self.fields = FrontierFieldCache()
         self.estimate_once = bool(estimate_once)
@@ -323,6 +337,8 @@ class LSPPlanner:
         if agent is not None:
             self.agent = agent
         self.fallbacks = 0
+        self._kept = None
+        self.held = 0
         self.fields.clear()
         self.encoder.clear()
         self.predictions.clear()
@@ -447,6 +463,15 @@ class LSPPlanner:
         if self._travel is not None and self._travel.spent(context):
             return Decision(tuple(context.goal_xz), unknown_is_free=True, reason="travel budget spent; optimistic",
                             info={"planning_ms": 1000 * (time.perf_counter() - started), "fallback": "budget"})
+        kept = self._kept
+        self._kept = None
+        if kept is not None and 0 < context.step - kept[0] < self.replan_every and self._still_frontier(kept[1], context):
+            self._kept = kept
+            self.held += 1
+            decision = kept[1]
+            return Decision(decision.target_xz, unknown_is_free=decision.unknown_is_free,
+                            subgoal_xz=decision.subgoal_xz, reason=f"{decision.reason}, kept from step {kept[0]}",
+                            info={"planning_ms": 1000 * (time.perf_counter() - started), "held": True})
         result = self.estimate(context)
         ms = 1000 * (time.perf_counter() - started)
         mode = result["mode"]
@@ -462,10 +487,25 @@ class LSPPlanner:
         chosen = result["frontiers"][result["ordering"][0]]
         cell, unknown_is_free = self.target_cell(result)
         x, z = context.grid.cell_centre(*cell)
-        return Decision((float(x), float(z)), unknown_is_free=unknown_is_free, subgoal_xz=(float(x), float(z)),
-                        reason="least expected cost",
-                        info={"planning_ms": ms, "expected_cost": result["cost"], "frontiers": len(result["frontiers"]),
-                              "truncated": result["truncated"], "entry": tuple(cell) != tuple(chosen.subgoal_cell)})
+        decision = Decision((float(x), float(z)), unknown_is_free=unknown_is_free, subgoal_xz=(float(x), float(z)),
+                            reason="least expected cost",
+                            info={"planning_ms": ms, "expected_cost": result["cost"],
+                                  "frontiers": len(result["frontiers"]), "truncated": result["truncated"],
+                                  "entry": tuple(cell) != tuple(chosen.subgoal_cell)})
+        if self.replan_every > 1:
+            self._kept = (context.step, decision)
+        return decision
+
+    @staticmethod
+    def _still_frontier(decision: Decision, context: PlanningContext) -> bool:
+        """Whether a kept decision's target still borders unknown space on the map (is not
+        occupied, and it or a cell of its 8 neighbours is unknown): once the robot has seen
+        the space beyond it, the decision is made again at once."""
+        r, c = context.grid.world_to_cell(*decision.target_xz)
+        occupancy = context.occupancy
+        if not (0 <= r < occupancy.shape[0] and 0 <= c < occupancy.shape[1]) or occupancy[r, c] == OCCUPIED:
+            return False
+        return bool((occupancy[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] == UNKNOWN).any())
 
     def target_cell(self, result: dict) -> tuple[tuple[int, int], bool]:
         """Where to head for the chosen frontier of ``result`` (:meth:`estimate`, mode

@@ -328,6 +328,8 @@ def test_lsp_truth_with_ps_noise_runs_records_and_is_refused_elsewhere(config, t
     # 0 is a shift, not "none"
     ("ps_bias", 0.0, lambda p: p.ps_bias, "P_S logit +0", "optimistic",
      "only the lsp and lsp-truth planners estimate P_S, so only they take a P_S bias"),
+    ("replan_every", 2.0, lambda p: p.replan_every, "a decision every 2 steps", "known",
+     "only the lsp and lsp-truth planners make decisions they can keep"),
 ])
 def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tmp_path, field, value, in_planner,
                                                                      named, other, refusal):

@@ -101,7 +101,7 @@ def test_plan_refuses_a_damaged_model(room, tmp_path, capsys):
 
 def test_plan_takes_the_models_tuned_settings_for_its_one_decision(room, untrained_model_path, tmp_path):
     """A model tuned to shift P_S by +2 logits and cap R_E at 1 m (navkit tune) plans with
-    both; its travel budget spans an episode, so one decision leaves it out."""
+    both; its travel budget and decision interval span an episode, so one decision leaves them out."""
     import torch
 
     from navkit.planners import BIAS_CLIP, shift_logit
@@ -109,7 +109,7 @@ def test_plan_takes_the_models_tuned_settings_for_its_one_decision(room, untrain
     folder, _, _ = room
     goal = GRID.cell_centre(30, 90)
     payload = torch.load(untrained_model_path, map_location="cpu", weights_only=True)
-    payload["planner"] = {"ps_bias": 2.0, "max_re": 1.0, "fallback_after": 3.0}
+    payload["planner"] = {"ps_bias": 2.0, "max_re": 1.0, "fallback_after": 3.0, "replan_every": 2.0}
     torch.save(payload, tmp_path / "tuned.pt")
     plans = {}
     for name, model in (("plain", untrained_model_path), ("tuned", tmp_path / "tuned.pt")):

@@ -1099,3 +1099,100 @@ def test_max_re_caps_the_exploration_cost_and_changes_the_ordering_as_eq1_says(s
     with pytest.raises(NavkitError, match="max_re must be >= 0"):
         LSPPlanner(model=object(), max_re=-1.0)
     assert LSPPlanner(model=object()).max_re is None
+
+
+# --------------------------------------------------------------------------- a decision every N steps
+
+
+def test_replan_every_keeps_a_frontier_decision_between_decisions(monkeypatch):
+    """With ``replan_every=3`` a decision is made on steps 0, 3, 6; the two steps after each keep
+    its target without estimating anything, though the estimates have changed meanwhile (from
+    step 1 on the room reads as the way to the goal, and step 3's decision heads for it, as a
+    fresh planner does)."""
+    predictor = StubPredictor()
+    swapped = {"on": False}
+
+    def predict(model, occupancy, semantic, goal_map, frontier_id_map, frontier_ids, **kwargs):
+        ps, rs, re = predictor(model, occupancy, semantic, goal_map, frontier_id_map, frontier_ids)
+        return (1 - ps, rs, re) if swapped["on"] else (ps, rs, re)
+
+    monkeypatch.setattr(model_module, "predict_frontiers", predict)
+    planner = LSPPlanner(model=object(), replan_every=3)
+    planner.reset()
+    targets, calls = [], []
+    for step in range(7):
+        swapped["on"] = step >= 1
+        ctx = context(world())
+        ctx.step = step
+        decision = planner.plan(ctx)
+        targets.append(GRID.world_to_cell(*decision.target_xz))
+        calls.append(len(predictor.calls))
+        assert decision.info.get("held", False) == (step % 3 != 0), step
+    assert calls == [1, 1, 1, 2, 2, 2, 3]  # the network ran on the deciding steps only
+    assert all(in_north_opening(cell) for cell in targets[:3]), targets
+    fresh = LSPPlanner(model=object()).plan(context(world()))
+    east = GRID.world_to_cell(*fresh.target_xz)
+    assert in_east_opening(east)
+    assert targets[3:] == [east] * 4
+    assert planner.held == 4
+    planner.reset()  # a new episode decides afresh on its first step, whatever its number
+    ctx = context(world())
+    ctx.step = 1
+    assert not planner.plan(ctx).info.get("held") and planner.held == 0
+
+
+def test_replan_every_decides_again_once_the_kept_target_no_longer_borders_unknown_space(stub):
+    """The north opening, where the kept decision heads, walled up at step 1 (its target cell
+    occupied), or seen through (the unknown cells round it observed): the next step decides
+    again, for the east opening."""
+    for change in ("walled", "seen"):
+        planner = LSPPlanner(model=object(), replan_every=5)
+        first = planner.plan(context(world()))
+        target = GRID.world_to_cell(*first.target_xz)
+        assert in_north_opening(target)
+        changed = world(north_open=change != "walled")
+        if change == "seen":
+            r, c = target
+            changed[r - 1:r + 2, c - 1:c + 2] = np.where(changed[r - 1:r + 2, c - 1:c + 2] == UNKNOWN, FREE,
+                                                         changed[r - 1:r + 2, c - 1:c + 2])
+        ctx = context(changed)
+        ctx.step = 1
+        again = planner.plan(ctx)
+        assert not again.info.get("held"), change
+        if change == "walled":
+            assert in_east_opening(GRID.world_to_cell(*again.target_xz))
+        # Unchanged round the target: kept.
+        ctx = context(world())
+        ctx.step = 1
+        kept = LSPPlanner(model=object(), replan_every=5)
+        kept.plan(context(world()))
+        assert kept.plan(ctx).info.get("held")
+
+
+def test_replan_every_one_decides_every_step_and_goal_decisions_are_never_kept(stub, monkeypatch):
+    planner = LSPPlanner(model=object())
+    for step in range(3):
+        ctx = context(world())
+        ctx.step = step
+        assert not planner.plan(ctx).info.get("held")
+    assert len(stub.calls) == 3
+    # The goal reachable through known space (the room opened to the goal's cell): that decision
+    # is made again on every step, so the planner turns to frontiers the moment it is lost.
+    reachable = world()
+    reachable[25:36, 41:95] = FREE
+    planner = LSPPlanner(model=object(), replan_every=4)
+    estimates = []
+    original = planner.estimate
+    monkeypatch.setattr(planner, "estimate", lambda ctx, **kw: estimates.append(ctx.step) or original(ctx, **kw))
+    for step in range(3):
+        ctx = context(reachable)
+        ctx.step = step
+        decision = planner.plan(ctx)
+        assert decision.reason == "goal reachable in known space" and not decision.info.get("held")
+    assert estimates == [0, 1, 2]
+
+
+@pytest.mark.parametrize("bad", [0, 0.5, 1.5, True, float("nan")])
+def test_replan_every_bad_values_are_refused(bad):
+    with pytest.raises(NavkitError, match="replan_every must be a whole number of steps"):
+        LSPPlanner(model=object(), replan_every=bad)

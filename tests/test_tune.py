@@ -16,7 +16,7 @@ from navkit.errors import NavkitError
 from navkit.model import FrontierUNet, ModelConfig, checkpoint_info, load_checkpoint, save_checkpoint
 from navkit.stages.eval import NO_SETTING, format_summary, read_rows, run_eval
 from navkit.stages.report import robustness_suffix, table_rows
-from navkit.stages.tune import candidates, choose, describe, tune_checkpoint
+from navkit.stages.tune import _folder, candidates, choose, describe, tune_checkpoint
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +43,11 @@ def test_candidates_are_the_grid_product_in_its_order():
     got = candidates(grid)
     assert [(c["max_re"], c["ps_bias"]) for c in got] == [("none", 3.0), ("none", 2.0), (20.0, 3.0), (20.0, 2.0)]
     assert all(c["max_detour"] == NO_SETTING and c["fallback_after"] == NO_SETTING for c in got)
+    assert all(c["replan_every"] == NO_SETTING for c in got)
+    # Candidate folders name a setting added after the first four only when it is set, so a
+    # tune run before it existed resumes.
+    assert _folder(got[0]) == "ps_bias-3.0_max_re-none_max_detour-none_fallback_after-none"
+    assert _folder({**got[0], "replan_every": 2.0}).endswith("_fallback_after-none_replan_every-2.0")
     assert describe({"ps_bias": 3.0, "max_re": 20.0, "max_detour": NO_SETTING}) == "P_S logit +3, R_E capped at 20 m"
     with pytest.raises(NavkitError, match="not a planner setting"):
         candidates({"temperature": (1,)})
@@ -66,7 +71,8 @@ def test_a_checkpoint_keeps_its_planner_settings_and_refuses_bad_ones(setup, tmp
     assert checkpoint_info(path)["planner"] == {"ps_bias": -1.5, "max_re": 20.0}
     assert checkpoint_info(path)["planner_tuning"] == {"criterion": "mean SPL"}
     for bad, message in (({"ps_bias": math.nan}, "finite"), ({"temperature": 1.0}, "not a planner setting"),
-                         ({"fallback_after": 0.5}, "at least 1"), ({"max_re": "20"}, "finite number")):
+                         ({"fallback_after": 0.5}, "at least 1"), ({"max_re": "20"}, "finite number"),
+                         ({"replan_every": 1.5}, "whole number of steps"), ({"replan_every": 0.0}, "at least 1")):
         with pytest.raises(NavkitError, match=message):
             load_checkpoint(_with_settings(setup["model"], tmp_path / "bad.pt", bad), device="cpu")
 
@@ -174,7 +180,8 @@ def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
     assert load_checkpoint(out, device="cpu")[0].planner_tuning["candidates"][1]["settings"] == {"ps_bias": 2.0}
     for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "at least 0"),
                                    ("--fallback-after", "0.5", "at least 1"), ("--ps-bias", ",", "comma-separated"),
-                                   ("--max-re", "20,inf", "finite"), ("--ps-bias", "nan", "finite")):
+                                   ("--max-re", "20,inf", "finite"), ("--ps-bias", "nan", "finite"),
+                                   ("--replan-every", "2,2.5", "whole number"), ("--replan-every", "0", "at least 1")):
         result = CliRunner().invoke(cli, base + [option, value, "-o", str(tmp_path / "x.pt")])
         assert result.exit_code == 2 and option in result.output and message in result.output
         assert not (tmp_path / "x.pt").exists()

@@ -230,6 +230,8 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
               help="Detour bounds to try (eval --max-detour).")
 @click.option("--fallback-after", type=SettingList(1.0), default="none", show_default=True, metavar="LIST",
               help="Travel budgets to try (eval --fallback-after).")
+@click.option("--replan-every", type=SettingList(1.0, whole=True), default="none", show_default=True, metavar="LIST",
+              help="Steps per decision to try (eval --replan-every).")
 @click.option("--oracle-map", is_flag=True, help="Tune with the oracle map (the paper's *) instead of the built one.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first K episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Step limit.")
@@ -238,7 +240,8 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
 @workers_opt
 @output_opt("Tuned checkpoint to write (MODEL itself only with --overwrite).")
 @overwrite_opt
-def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, fallback_after, oracle_map, limit,
+def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, fallback_after, replan_every,
+                 oracle_map, limit,
                  max_steps, work, workers, output, overwrite):
     """Choose MODEL's LSP planner settings by SPL on validation episodes, and write them into it.
 
@@ -255,7 +258,8 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
     """
     from navkit.stages.tune import candidates, describe, format_tuning, tune_checkpoint
 
-    grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after}
+    grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after,
+            "replan_every": replan_every}
     trials = run_stage(candidates, grid)  # a bad value is refused before any run
     click.echo(f"tuning {model} over {len(trials)} candidates on {episodes_path}", err=True)
     record = run_stage(tune_checkpoint, model, scenes_dir=scenes_dir, episodes=episodes_path, output=output, grid=grid,

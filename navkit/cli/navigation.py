@@ -93,6 +93,11 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
                    "a prior towards optimism where positive (a failed frontier costs a replanning robot less "
                    "than its R_E). [default: none; "
                    "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
+@click.option("--replan-every", type=Setting(1.0, whole=True), default=None, metavar="N",
+              help="lsp and lsp-truth only: make a new decision on one step in N and keep a frontier decision on "
+                   "the steps between (unless the goal comes into reach): a cheaper step, the decision a step "
+                   "later. [default: every step; "
+                   "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for every step]")
 @click.option("--estimate-once", is_flag=True,
               help="lsp only: estimate each frontier once and keep the estimate while its cells stay the same, as "
                    "the field's LSP planners do, instead of running the network on every step: a faster step, "
@@ -112,7 +117,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
                    "changed since), instead of refusing; a run of the same ones still resumes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
-                 ps_noise, max_detour, fallback_after, max_re, ps_bias, estimate_once, initial_scan, turn_angle, video,
+                 ps_noise, max_detour, fallback_after, max_re, ps_bias, replan_every, estimate_once, initial_scan,
+                 turn_angle, video,
                  name, workers, output, overwrite, replace_stale):
     """Evaluate a planner on PointNav episodes: Success, SPL and SoftSPL with 95% intervals.
 
@@ -134,7 +140,7 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
                         initial_scan=initial_scan, turn_angle=turn_angle, video=video, name=name, workers=workers,
                         overwrite=overwrite, replace_stale=replace_stale, ps_noise=ps_noise,
                         max_detour=max_detour, fallback_after=fallback_after, max_re=max_re,
-                        ps_bias=ps_bias, estimate_once=estimate_once)
+                        ps_bias=ps_bias, replan_every=replan_every, estimate_once=estimate_once)
     click.echo(format_summary(summary))
     for line in format_invalid(summary, scenes_dir, cli=True):
         click.echo(f"navkit: warning: {line}", err=True)

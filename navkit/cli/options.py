@@ -69,8 +69,9 @@ class Setting(click.ParamType):
 
     name = "number|none"
 
-    def __init__(self, least: float | None = None):
+    def __init__(self, least: float | None = None, *, whole: bool = False):
         self.least = least
+        self.whole = whole
 
     def convert(self, value, param, ctx):
         if value is None or isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -84,6 +85,8 @@ class Setting(click.ParamType):
                 self.fail(f"expected a number or 'none', got {value!r}", param, ctx)
         if number is not None and self.least is not None and number < self.least:
             self.fail(f"must be at least {self.least:g}, or none for none, got {number:g}", param, ctx)
+        if number is not None and self.whole and not float(number).is_integer():
+            self.fail(f"must be a whole number, or none for none, got {number:g}", param, ctx)
         return number
 
 
@@ -92,8 +95,8 @@ class SettingList(click.ParamType):
 
     name = "list"
 
-    def __init__(self, least: float | None = None):
-        self.setting = Setting(least)
+    def __init__(self, least: float | None = None, *, whole: bool = False):
+        self.setting = Setting(least, whole=whole)
 
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):

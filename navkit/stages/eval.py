@@ -58,6 +58,9 @@ class EvalConfig:
     max_re: float | None = None
     #: lsp and lsp-truth only: the logit shift of each P_S of :class:`navkit.planners.LSPPlanner` (None: none).
     ps_bias: float | None = None
+    #: lsp and lsp-truth only: a new decision every that many steps (:class:`navkit.planners.LSPPlanner`'s
+    #: ``replan_every``; None: every step).
+    replan_every: float | None = None
     #: lsp only: estimate each frontier once, while its cells stay the same
     #: (:class:`navkit.planners.LSPPlanner`'s ``estimate_once``).
     estimate_once: bool = False
@@ -317,7 +320,8 @@ def scenes_dir_hint(scenes_dir) -> str:
 def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=(), oracle_map=False, limit=None,
              max_steps=MAX_STEPS, depth_noise=0.0, initial_scan=True, turn_angle=AGENT.turn_angle_deg, video=False,
              name=None, workers=1, overwrite=False, replace_stale=False, progress=True, ps_noise=0.0,
-             max_detour=None, fallback_after=None, max_re=None, ps_bias=None, estimate_once=False) -> dict:
+             max_detour=None, fallback_after=None, max_re=None, ps_bias=None, estimate_once=False,
+             replan_every=None) -> dict:
     """Evaluate ``planner`` as ``navkit eval`` does; return the summary (:func:`evaluate_planner`).
 
     ``truth`` (some of :data:`navkit.planners.TRUTH_HEADS`) is for lsp-truth only: those estimates
@@ -329,7 +333,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     (:class:`navkit.planners.LSPPlanner`), ``fallback_after`` makes them plan optimistically
     once the robot has travelled that many times the straight line to the goal, and ``max_re``
     caps each frontier's R_E at that many metres; ``ps_bias`` adds that much to each P_S's logit
-    (a prior towards optimism where positive). The lsp planner takes each of these four that is
+    (a prior towards optimism where positive), and ``replan_every`` has them decide on one step in
+    that many, keeping a frontier decision between. The lsp planner takes each of these five that is
     None from the model's planner settings (``navkit tune``), when it has them: the shipped
     model's too, when ``model`` is None; pass :data:`NO_SETTING` (``"none"``) to run without one
     all the same. lsp-truth takes none of them from the model (its estimates are not all the
@@ -354,7 +359,8 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     if not (planner == "lsp" or partial) and model is not None:
         raise BadArgument("only the lsp planner (and lsp-truth with {truth}) uses a model", "model",
                           options=["truth"])
-    given = {"max_detour": max_detour, "fallback_after": fallback_after, "max_re": max_re, "ps_bias": ps_bias}
+    given = {"max_detour": max_detour, "fallback_after": fallback_after, "max_re": max_re, "ps_bias": ps_bias,
+             "replan_every": replan_every}
     for key, value in given.items():
         if isinstance(value, str) and value != NO_SETTING:
             raise BadArgument(f"must be a number or {NO_SETTING!r}, got {value!r}", key)
@@ -378,7 +384,7 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                             replace_stale=replace_stale, progress=progress, name=name)
 
 
-#: The value of a bound (``max_detour``, ``fallback_after``, ``max_re``, ``ps_bias``) that runs the lsp
+#: The value of a bound (``max_detour``, ``fallback_after``, ``max_re``, ``ps_bias``, ``replan_every``) that runs the lsp
 #: planner without it even where the model carries a tuned one (``navkit eval --max-re none``).
 NO_SETTING = "none"
 
@@ -390,6 +396,8 @@ _BOUND_REFUSALS = {
                       "travel budget",
     "max_re": "only the lsp and lsp-truth planners estimate R_E, so only they take an R_E cap",
     "ps_bias": "only the lsp and lsp-truth planners estimate P_S, so only they take a P_S bias",
+    "replan_every": "only the lsp and lsp-truth planners make decisions they can keep, so only they take a "
+                    "decision interval",
 }
 
 
@@ -406,15 +414,14 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     ``overwrite`` always starts over."""
     from tqdm import tqdm
 
-    from navkit.pointnav import read_episodes
+    from navkit.errors import BadArgument
     from navkit.metrics import summarize
+    from navkit.pointnav import read_episodes
 
     out_dir = Path(out_dir)
     if config.planner not in ("lsp", "lsp-truth"):
         # Checked here, for the CLI and for an EvalConfig alike: the other planners would
         # ignore these options and the run would still record them.
-        from navkit.errors import BadArgument
-
         if config.ps_noise:
             raise BadArgument("only the lsp and lsp-truth planners estimate P_S, so only they take P_S noise",
                               "ps_noise")
@@ -422,13 +429,11 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             raise BadArgument(_BOUND_REFUSALS[key], key)
     for key, value in config.bounds().items():
         if not math.isfinite(value):
-            from navkit.errors import BadArgument
-
             what = "logit shift" if key == "ps_bias" else "number"
             raise BadArgument(f"must be a finite {what}, got {value}; pass a number, or none for none", key)
+        if key == "replan_every" and not (value >= 1 and float(value).is_integer()):
+            raise BadArgument(f"must be a whole number of steps, at least 1, got {value:g}", key)
     if config.estimate_once and config.planner != "lsp":
-        from navkit.errors import BadArgument
-
         raise BadArgument("only the lsp planner estimates frontiers with its network, so only it can keep an "
                           "estimate per frontier", "estimate_once")
     if config.truth is not None:

@@ -46,8 +46,10 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
     robot_cell_on_map(state, robot)
     goal_on_map(state, goal)
     network, _ = load_checkpoint(model)
-    # The model's tuned settings that bear on one decision (a travel budget spans an episode).
-    settings = {key: value for key, value in network.planner_settings.items() if key != "fallback_after"}
+    # The model's tuned settings that bear on one decision (a travel budget and a decision
+    # interval span an episode).
+    settings = {key: value for key, value in network.planner_settings.items()
+                if key not in ("fallback_after", "replan_every")}
     planner = LSPPlanner(network, **settings)
     planner.reset(agent=state.agent)  # inflate by the map's robot, as eval does by the scene's
     position = np.array([robot[0], attrs.get("floor_y", 0.0), robot[1]])

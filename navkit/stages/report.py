@@ -26,11 +26,12 @@ ROW_NAMES = {("optimistic", "built"): "Optimistic", ("lsp", "built"): "LSP-UNet"
 
 HEAD_NAMES = {"ps": "P_S", "rs": "R_S", "re": "R_E"}
 
-#: The LSP planner's optional bounds and P_S shift (eval --max-detour, --fallback-after, --max-re,
-#: --ps-bias), by their summary key, and how a row's name says each;
-#: :attr:`navkit.stages.eval.EvalConfig.BOUNDS` is these keys.
+#: The LSP planner's optional bounds, P_S shift and decision interval (eval --max-detour,
+#: --fallback-after, --max-re, --ps-bias, --replan-every), by their summary key, and how a row's
+#: name says each; :attr:`navkit.stages.eval.EvalConfig.BOUNDS` is these keys.
 BOUND_LABELS = {"max_detour": "detour bound {:g}", "fallback_after": "optimistic after {:g}x",
-                "max_re": "R_E capped at {:g} m", "ps_bias": "P_S logit {:+g}"}
+                "max_re": "R_E capped at {:g} m", "ps_bias": "P_S logit {:+g}",
+                "replan_every": "a decision every {:g} steps"}
 
 
 def describe_settings(settings: dict) -> str:

@@ -35,10 +35,10 @@ DEFAULT_GRID = {"ps_bias": (0.0, 1.0, 2.0, 3.0, 4.0)}
 def candidates(grid: dict) -> list[dict]:
     """Every combination of ``grid``'s values (a mapping of some of :data:`PLANNER_SETTINGS` to
     sequences of numbers or ``"none"``), in the order given, the last setting varying fastest;
-    each candidate names all four settings (``"none"`` for those the grid leaves out).
+    each candidate names every setting (``"none"`` for those the grid leaves out).
 
     >>> candidates({"ps_bias": (2, 3), "max_re": ("none", 20)})[1]
-    {'ps_bias': 2.0, 'max_re': 20.0, 'max_detour': 'none', 'fallback_after': 'none'}
+    {'ps_bias': 2.0, 'max_re': 20.0, 'max_detour': 'none', 'fallback_after': 'none', 'replan_every': 'none'}
     """
     for key, values in grid.items():
         if key not in PLANNER_SETTINGS:
@@ -73,9 +73,15 @@ def describe(settings: dict) -> str:
     return describe_settings({key: value for key, value in settings.items() if value != NO_SETTING}) or "none"
 
 
+#: Settings added after the first four: named in a candidate's folder only when set, so that a
+#: rerun of an earlier tune finds the candidates it already ran.
+_NAMED_WHEN_SET = ("replan_every",)
+
+
 def _folder(settings: dict) -> str:
     """The candidate's folder name; values in full (``repr``), so two candidates never share one."""
-    return "_".join(f"{key}-{value if value == NO_SETTING else repr(float(value))}" for key, value in settings.items())
+    return "_".join(f"{key}-{value if value == NO_SETTING else repr(float(value))}" for key, value in settings.items()
+                    if not (key in _NAMED_WHEN_SET and value == NO_SETTING))
 
 
 def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = None, work=None, oracle_map=False,
