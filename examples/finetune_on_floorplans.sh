@@ -15,8 +15,9 @@
 # of 24 generated buildings (docs/results.md has the commands) the same run makes the default
 # model's weights. Smaller settings, e.g. SPLIT=1:1:1 TRIALS=1 VAL_TRIALS=1 EPISODES=2
 # VAL_EPISODES=2, try it in minutes.
-# PS_BIAS, MAX_DETOUR and FALLBACK_AFTER are the lists navkit tune crosses; the settings the
-# default model keeps came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four candidates).
+# PS_BIAS, MAX_DETOUR, FALLBACK_AFTER and REPLAN_EVERY are the lists navkit tune crosses; the
+# settings the default model keeps came from PS_BIAS=3 MAX_DETOUR=0.5,1 FALLBACK_AFTER=2,3 (four
+# candidates), and its decision every second step from REPLAN_EVERY=2 (one candidate, for speed).
 set -euo pipefail
 PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
 OUT=${2:-out/floorplans-ft}
@@ -31,6 +32,7 @@ WORKERS=${WORKERS:-2}
 PS_BIAS=${PS_BIAS:-0,3}
 MAX_DETOUR=${MAX_DETOUR:-1}
 FALLBACK_AFTER=${FALLBACK_AFTER:-3}
+REPLAN_EVERY=${REPLAN_EVERY:-none}
 EXTRA_TRAIN=${EXTRA_TRAIN:-}
 
 # A rerun keeps the suite and resumes the labels where they stopped.
@@ -51,7 +53,7 @@ $NAVKIT train "$OUT"/data/train/*.zarr $EXTRA_TRAIN "${val_args[@]}" --init "$IN
 $NAVKIT episodes "$OUT/scenes" --split val -n "$VAL_EPISODES" --seed 1 -o "$OUT/val.json.gz" --overwrite
 $NAVKIT tune "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/val.json.gz" --oracle-map \
   --ps-bias "$PS_BIAS" --max-re 20 --max-detour "$MAX_DETOUR" --fallback-after "$FALLBACK_AFTER" \
-  --workers "$WORKERS" -o "$OUT/model-tuned.pt" --overwrite
+  --replan-every "$REPLAN_EVERY" --workers "$WORKERS" -o "$OUT/model-tuned.pt" --overwrite
 $NAVKIT episodes "$OUT/scenes" --split test -n "$EPISODES" --seed 0 -o "$OUT/test.json.gz" --overwrite
 $NAVKIT eval --planner optimistic --oracle-map --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
   -o "$OUT/results/optimistic-oracle" --workers "$WORKERS" --replace-stale
