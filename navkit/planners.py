@@ -464,14 +464,13 @@ class LSPPlanner:
             return Decision(tuple(context.goal_xz), unknown_is_free=True, reason="travel budget spent; optimistic",
                             info={"planning_ms": 1000 * (time.perf_counter() - started), "fallback": "budget"})
         kept = self._kept
-        self._kept = None
         if kept is not None and 0 < context.step - kept[0] < self.replan_every and self._still_frontier(kept[1], context):
-            self._kept = kept
             self.held += 1
             decision = kept[1]
             return Decision(decision.target_xz, unknown_is_free=decision.unknown_is_free,
                             subgoal_xz=decision.subgoal_xz, reason=f"{decision.reason}, kept from step {kept[0]}",
                             info={"planning_ms": 1000 * (time.perf_counter() - started), "held": True})
+        self._kept = None  # decided afresh: only a frontier decision below is kept
         result = self.estimate(context)
         ms = 1000 * (time.perf_counter() - started)
         mode = result["mode"]

@@ -95,8 +95,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
                    "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for none]")
 @click.option("--replan-every", type=Setting(1.0, whole=True), default=None, metavar="N",
               help="lsp and lsp-truth only: make a new decision on one step in N and keep a frontier decision on "
-                   "the steps between (unless the goal comes into reach): a cheaper step, the decision a step "
-                   "later. [default: every step; "
+                   "the steps between while its target still borders unknown space: a cheaper step, what the "
+                   "robot saw reaching the decision up to N - 1 steps later. [default: every step; "
                    "for lsp, the model's tuned setting (navkit tune) if it has one; 'none' for every step]")
 @click.option("--estimate-once", is_flag=True,
               help="lsp only: estimate each frontier once and keep the estimate while its cells stay the same, as "

@@ -427,11 +427,13 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
                               "ps_noise")
         for key in config.bounds():  # the first one given is refused
             raise BadArgument(_BOUND_REFUSALS[key], key)
-    for key, value in config.bounds().items():
+    for key, value in config.bounds().items():  # (only lsp and lsp-truth have bounds: they load torch anyway)
+        from navkit.model import WHOLE_SETTINGS
+
         if not math.isfinite(value):
             what = "logit shift" if key == "ps_bias" else "number"
             raise BadArgument(f"must be a finite {what}, got {value}; pass a number, or none for none", key)
-        if key == "replan_every" and not (value >= 1 and float(value).is_integer()):
+        if key in WHOLE_SETTINGS and not (value >= 1 and float(value).is_integer()):
             raise BadArgument(f"must be a whole number of steps, at least 1, got {value:g}", key)
     if config.estimate_once and config.planner != "lsp":
         raise BadArgument("only the lsp planner estimates frontiers with its network, so only it can keep an "

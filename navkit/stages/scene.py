@@ -69,8 +69,9 @@ def scene_dirs(entries, split: str | None = None) -> list[Path]:
             load_scene(entry)  # raises the usual "does not exist" / "not a scene" error
             found = [entry]
         for path in found:
-            if scene_location(path) not in seen:
-                seen.add(scene_location(path))
+            location = scene_location(path)
+            if location not in seen:
+                seen.add(location)
                 paths.append(path)
     if not paths:
         raise BadArgument("no scene directories found; pass scene directories or a suite folder", "scenes")
