@@ -81,15 +81,13 @@ def solve_closed_tour(distance, *, exact_max_nodes: int = EXACT_TSP_MAX_NODES, s
     # The MST's preorder walk shortcuts the doubled MST: at most 2x optimal, and exactly
     # optimal on a tree metric, which is what most skeleton pieces give.
     start = csgraph.depth_first_order(mst, 0, directed=False, return_predecessors=False)
-    best = _two_opt(distance, np.asarray(start, dtype=np.int64))
-    best_length = _tour_length(distance, best)
+    best, best_length = _two_opt(distance, np.asarray(start, dtype=np.int64))
     rng = np.random.default_rng(seed)
     for _ in range(kicks):
         # Double bridge: A B C D -> A C B D, a move 2-opt cannot undo in one step.
         cut = np.sort(rng.choice(np.arange(1, n), 3, replace=False))
         kicked = np.concatenate([best[:cut[0]], best[cut[1]:cut[2]], best[cut[0]:cut[1]], best[cut[2]:]])
-        kicked = _two_opt(distance, kicked)
-        length = _tour_length(distance, kicked)
+        kicked, length = _two_opt(distance, kicked)
         if length < best_length - 1e-12:
             best, best_length = kicked, length
     return Tour(best_length, tuple(int(i) for i in best), False, mst_weight)
@@ -126,26 +124,58 @@ def _held_karp(distance: np.ndarray) -> tuple[tuple[int, ...], float]:
     return tuple(order), float(value[(1 << m) - 1, 0])
 
 
-def _two_opt(distance: np.ndarray, order: np.ndarray) -> np.ndarray:
+def _two_opt(distance: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, float]:
     """Best-improvement 2-opt, every move's gain evaluated at once; node ``order[0]`` stays first.
+    Returns the tour and its length.
 
     Written out because python-tsp's ``solve_tsp_local_search`` re-sums the whole tour for
     each of its O(n^2) neighbours in Python (about 0.15 s per 60-node tour here), while the
-    gains of all 2-opt moves are one vectorised expression.
+    gains of all 2-opt moves are one vectorised expression. It reads the distance matrix in
+    tour order (row and column k for the k-th node of the tour), so a move's four distances
+    are gathers from one flat array at positions fixed for the tour's size, and a move
+    reverses a block of rows and columns of it.
     """
     n = order.size
-    i, j = np.triu_indices(n, 2)
-    keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
-    i, j = i[keep], j[keep]
+    i, j, ab, ce, ac, be = _two_opt_moves(n)
     order = order.copy()
+    tour = distance[np.ix_(order, order)].ravel()
     for _ in range(n * n):                      # each move shortens the tour; bound the loop anyway
-        a, b, c, e = order[i], order[i + 1], order[j], order[(j + 1) % n]
-        gain = distance[a, b] + distance[c, e] - distance[a, c] - distance[b, e]
+        # Move (i, j) replaces edges (i, i+1) and (j, j+1) with (i, j) and (i+1, j+1).
+        gain = tour[ab] + tour[ce] - tour[ac] - tour[be]
         k = int(np.argmax(gain))
         if not gain[k] > 1e-12:
             break
-        order[i[k] + 1:j[k] + 1] = order[i[k] + 1:j[k] + 1][::-1].copy()
-    return order
+        lo, hi = i[k] + 1, j[k] + 1
+        order[lo:hi] = order[lo:hi][::-1].copy()
+        square = tour.reshape(n, n)
+        square[lo:hi] = square[lo:hi][::-1].copy()
+        square[:, lo:hi] = square[:, lo:hi][:, ::-1].copy()
+    return order, float(tour[_tour_edges(n)].sum())
+
+
+_MOVES: dict[int, tuple] = {}
+_EDGES: dict[int, np.ndarray] = {}
+
+
+def _tour_edges(n: int) -> np.ndarray:
+    """Flat positions of the tour's edges (k, k + 1), round the tour, in a tour-ordered matrix."""
+    if n not in _EDGES:
+        k = np.arange(n)
+        _EDGES[n] = k * n + (k + 1) % n
+    return _EDGES[n]
+
+
+def _two_opt_moves(n: int) -> tuple:
+    """The 2-opt moves (i, j) of an n-node tour with node 0 kept first, and the flat positions
+    in a tour-ordered n x n matrix of the distances each move reads: (i, i + 1), (j, j + 1),
+    (i, j) and (i + 1, j + 1), positions taken round the tour."""
+    if n not in _MOVES:
+        i, j = np.triu_indices(n, 2)
+        keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
+        i, j = i[keep], j[keep]
+        after = (j + 1) % n
+        _MOVES[n] = (i, j, i * n + i + 1, j * n + after, i * n + j, (i + 1) * n + after)
+    return _MOVES[n]
 
 
 def _mst(distance: np.ndarray) -> sparse.csr_matrix:

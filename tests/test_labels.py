@@ -350,6 +350,33 @@ def test_heuristic_tour_is_near_exact_at_ten_nodes():
     assert max(excess) < 0.06 and np.mean(excess) < 0.01
 
 
+@pytest.mark.parametrize("n", [11, 24, 45])
+def test_heuristic_tour_is_two_opt_optimal_and_reports_its_own_length(n):
+    """Beyond the exact solver's size: the length given is the sum of the tour's own edges, and
+    no 2-opt move (node 0 kept first) shortens the tour, checked move by move."""
+    rng = np.random.default_rng(n)
+    for _ in range(3):
+        d = random_graph_metric(rng, n)
+        tour = solve_closed_tour(d)
+        order = list(tour.order)
+        assert not tour.exact and sorted(order) == list(range(n)) and order[0] == 0
+        assert tour.length == pytest.approx(sum(d[order[k], order[(k + 1) % n]] for k in range(n)), abs=1e-9)
+        for i in range(n - 2):
+            for j in range(i + 2, n if i else n - 1):
+                a, b, c, e = order[i], order[i + 1], order[j], order[(j + 1) % n]
+                assert d[a, b] + d[c, e] - d[a, c] - d[b, e] <= 1e-9, (i, j)
+        assert tour.mst_weight <= tour.length <= 2 * tour.mst_weight + 1e-9
+
+
+def test_member_is_isin():
+    from navkit.labels import _member
+
+    rng = np.random.default_rng(3)
+    labels = rng.integers(0, 9, (40, 30)).astype(np.int32)
+    for wanted in ([], [4], [0, 8], [2, 2, 5], [1, 3, 5, 7], [6, 12, 40], [0, 1, 2, 3, 4, 5, 6, 7, 8]):
+        np.testing.assert_array_equal(_member(labels, wanted), np.isin(labels, wanted))
+
+
 def test_heuristic_tour_is_optimal_on_a_tree_metric():
     rng = np.random.default_rng(5)
     from scipy.sparse.csgraph import shortest_path
@@ -558,9 +585,39 @@ def test_exploration_tours_kept_between_maps_equal_fresh_ones():
     assert kept.tours_reused > 0
 
 
+@pytest.mark.parametrize("coarse", [False, True])
+def test_a_skeleton_piece_beyond_the_first_window_is_attached(monkeypatch, coarse):
+    """A corridor 9 cells wide whose west end and a patch in its middle are seen: one unknown
+    component (round the patch), two pieces of skeleton (cut by the patch). The far piece
+    starts 5.4 m from the subgoal, beyond the first attachment march (ATTACH_SEARCH_RADIUS),
+    so an unbounded march attaches it (on a large map, on coarse cells). The tour: the near
+    piece there and back (cols 10 to 109), the far one there and back (round the patch to col
+    115, then to the skeleton's end at col 215)."""
+    import navkit.labels as labels_module
+
+    if coarse:
+        monkeypatch.setattr(labels_module, "COARSE_GOAL_CELLS", 0)
+    free = np.zeros((11, 222), bool)
+    free[1:10, 1:221] = True
+    observed = np.zeros_like(free)
+    observed[:, :11] = True
+    observed[3:8, 110:115] = True
+    labeller = SceneLabeller(free, resolution=RES)
+    assert np.flatnonzero(labeller.skeleton[5]).max() == 215
+    assert 5.3 > labels_module.ATTACH_SEARCH_RADIUS
+    f = frontier([(r, 10) for r in range(1, 10)], subgoal=(5, 10))
+    labels = labeller.label(observed, [f], (5, 0))
+    # Round the patch: to (2, 110) in a straight line, along row 2 to col 114, then to (5, 115).
+    around = (np.hypot(100, 3) + 4 + np.hypot(1, 3)) * RES
+    want = 2 * (109 - 10) * RES + 2 * (around + (215 - 115) * RES)
+    assert labels.ps[0] == 0
+    assert labels.re[0] == pytest.approx(want, rel=0.03 if coarse else 0.015)
+
+
 def test_large_map_rs_from_a_coarse_field_is_within_a_coarse_cell(monkeypatch):
-    """On a map of more than COARSE_GOAL_CELLS cells the goal's field marches on cells twice as
-    wide: R_S within about a coarse cell (0.15 m) of the fine field's, P_S and R_E the same."""
+    """On a map of more than COARSE_GOAL_CELLS cells the goal's field marches on cells three
+    times as wide: R_S within about a coarse cell (0.15 m) of the fine field's, P_S and R_E
+    the same."""
     import navkit.labels as labels_module
 
     free = _rooms_map(700)
