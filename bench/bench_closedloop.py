@@ -15,7 +15,9 @@ else every second step, ``eval --replan-every``; and with ``estimate_once``: the
 only for new or changed frontiers), ms per
 map update, and ms per label sample (frontiers, labels and the training arrays of one saved
 step, as ``navkit label`` makes them) against the goals: an optimistic step at most 50 ms,
-an LSP step at most twice that, a label sample at most three optimistic steps.
+an LSP step at most twice that, a label sample at most three optimistic steps. The planners
+(and the label stage's trials) take turns episode by episode, so that a drift in the machine's
+speed weighs on both terms of each ratio alike.
 
 Run: .venv/bin/python bench/bench_closedloop.py [--episodes N] [--repeats R] [--styles apartment,office]
      [--threads T] [--campus-seed S] [--large-episodes N] [--large-steps N]
@@ -148,7 +150,7 @@ def label_sampler(scene, *, save_prob: float = 0.2, seed: int = 0, inflation_cel
     """An ``on_step`` that makes the label stage's training sample at randomly saved steps
     (:func:`navkit.stages.label._run_trial`'s, without the trip to the dataset) and times each."""
     from navkit.frontiers import extract_frontiers
-    from navkit.dataset import make_sample
+    from navkit.dataset import make_packed_sample
     from navkit.labels import SceneLabeller, beyond_known
     from navkit.grid import known_traversable, nearest_cell
 
@@ -170,8 +172,8 @@ def label_sampler(scene, *, save_prob: float = 0.2, seed: int = 0, inflation_cel
             goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
             labels = labeller.label(mapper.observed, frontier_set.frontiers, goal_cell,
                                     beyond=beyond_known(occupancy, frontier_set.reach_mask))
-            make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set, labels=labels,
-                        goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
+            make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
+                               labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
             seconds.append(time.perf_counter() - t0)
 
     return on_step, seconds
@@ -193,7 +195,6 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
         print(f"== {name}: {size}, {grid.rows} x {grid.cols} cells, {len(scene.mesh.faces)} triangles; "
               f"{len(chosen)} episodes of at most {max_steps} steps, one torch thread")
         loop = LoopOptions(max_steps=max_steps)
-        best = {}
         # LSP with the model's own settings (navkit tune), as ``navkit eval`` plans by default, and
         # with the other decision interval: every step where the model's is longer, else every
         # second step (eval --replan-every).
@@ -201,26 +202,35 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
         interval = int(settings.get("replan_every", 1))
         other = {**settings, "replan_every": 1 if interval > 1 else 2}
         other_name = "lsp each" if interval > 1 else "lsp 1 in 2"
-        for _ in range(repeats):
-            for planner_name, planner in (("optimistic", OptimisticPlanner()),
-                                          ("lsp", LSPPlanner(model, **settings)),
-                                          (other_name, LSPPlanner(model, **other)),
-                                          ("lsp once", LSPPlanner(model, estimate_once=True, **settings))):
-                steps = seconds = successes = 0
-                with _Timed(Mapper, "update") as mapping:
-                    for episode in chosen:
+        names = ("optimistic", "lsp", other_name, "lsp once")
+        best = {}
+        on_step, samples = label_sampler(scene)
+        for repeat in range(repeats):
+            # Episode by episode, every planner in turn (and, on the first run, the label stage's
+            # trial): this machine's speed drifts by a fifth and more within minutes, and a
+            # drift then weighs on every ratio's both terms alike.
+            totals = {name: [0.0, 0, 0, 0.0, 0] for name in names}  # seconds, steps, successes, map s, map calls
+            for episode in chosen:
+                for planner_name, planner in zip(names, (OptimisticPlanner(), LSPPlanner(model, **settings),
+                                                         LSPPlanner(model, **other),
+                                                         LSPPlanner(model, estimate_once=True, **settings))):
+                    with _Timed(Mapper, "update") as mapping:
                         t0 = time.perf_counter()
                         row, _ = run_episode(scene, renderer, episode, planner, loop)
-                        seconds += time.perf_counter() - t0
-                        steps += row["steps"]
-                        successes += row["success"]
+                        seconds = time.perf_counter() - t0
+                    total = totals[planner_name]
+                    total[0] += seconds
+                    total[1] += row["steps"]
+                    total[2] += row["success"]
+                    total[3] += mapping.seconds
+                    total[4] += mapping.calls
+                if repeat == 0:
+                    # The label stage: an optimistic trial, a sample saved at a fifth of the steps.
+                    run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=on_step)
+            for planner_name, (seconds, steps, successes, map_seconds, map_calls) in totals.items():
                 step_ms = 1000 * seconds / max(steps, 1)
                 if planner_name not in best or step_ms < best[planner_name][0]:
-                    best[planner_name] = (step_ms, steps, successes, mapping.ms)
-        # The label stage: optimistic trials, a sample saved at a fifth of the steps.
-        on_step, samples = label_sampler(scene)
-        for episode in chosen:
-            run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=on_step)
+                    best[planner_name] = (step_ms, steps, successes, 1000 * map_seconds / max(map_calls, 1))
     finally:
         torch.set_num_threads(threads)
     optimistic, lsp, once = best["optimistic"][0], best["lsp"][0], best["lsp once"][0]

@@ -106,6 +106,43 @@ def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, go
             "mask_ps": mask_ps, "mask_rs": mask_rs, "mask_re": mask_re}
 
 
+def make_packed_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, goal_xz,
+                       grid: GridSpec) -> dict:
+    """``pack_sample(make_sample(...))`` (the same arrays, to the bit), built from the frontiers'
+    cells without the dense label and goal maps: on a large floor those are some 30 MB of zeros a
+    sample, which the label stage only packed again for the trip to the writer."""
+    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
+    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
+        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
+                          f"the grid's shape {grid.shape}")
+    frontiers = list(frontier_set.frontiers)
+    if len(labels) != len(frontiers):
+        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
+    shape = grid.shape
+    cells, values, offsets = [], [], []
+    gx, gz = float(goal_xz[0]), float(goal_xz[1])
+    for frontier, ps, rs, re in zip(frontiers, labels.ps, labels.rs, labels.re):
+        if not frontier.reachable or np.isnan(ps):
+            continue
+        own = frontier_cells(frontier.cells, shape)
+        sx, sz = grid.cell_centre(*frontier.subgoal_cell)
+        success = ps == 1.0
+        cells.append(own)
+        values.append(np.repeat([[ps, rs if success else 0.0, 0.0 if success else re, success, not success]],
+                                len(own), axis=0))
+        offsets.append(np.repeat([[gx - float(sx), gz - float(sz)]], len(own), axis=0))
+    cells = np.concatenate(cells) if cells else np.zeros((0, 2), np.int64)
+    # Row-major order, as np.argwhere of the mask gives the cells (frontiers never share a cell).
+    order = np.argsort(cells[:, 0] * shape[1] + cells[:, 1], kind="stable")
+    values = np.concatenate(values)[order] if values else np.zeros((0, 5))
+    packed = {"occupancy": occupancy.astype(np.uint8), "semantic": semantic.astype(np.uint8),
+              "cells": cells[order]}
+    for k, name in enumerate(_SPARSE_ARRAYS):
+        packed[name] = values[:, k].astype(MAP_ARRAYS[name])
+    packed[GOAL_ARRAY] = (np.concatenate(offsets)[order] if offsets else np.zeros((0, 2))).T.astype(np.float32)
+    return packed
+
+
 def pack_sample(sample: dict) -> dict:
     """Keep label maps sparse (values on frontier cells only) for the trip between processes;
     any per-sample vectors in ``sample`` pass through. :func:`unpack_sample` undoes it."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from navkit.grid import mask_window
+from navkit.grid import edge_components, mask_window
 
 
 #: How many times coarser than the map the LSP planner's distance fields march (coarse_passable).
@@ -242,7 +242,7 @@ def window_connected(mask: np.ndarray, cell, target, *, radius: int) -> bool:
     window = _window(target, radius)
     if not mask[window].any():
         return False
-    labels, _ = ndimage.label(mask)  # 4-connectivity
+    labels, _ = edge_components(mask)
     own = labels[int(cell[0]), int(cell[1])]
     return bool(own) and bool(np.any(labels[window] == own))
 

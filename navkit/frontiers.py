@@ -30,10 +30,9 @@ import numpy as np
 from scipy import ndimage
 
 from navkit.errors import NavkitError
-from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, UNKNOWN, inflate, mask_window, nearest_cell
+from navkit.grid import FREE, INFLATION_CELLS, OCCUPIED, UNKNOWN, edge_components, inflate, mask_window, nearest_cell
 
 _EIGHT = np.ones((3, 3), dtype=bool)
-_FOUR = ndimage.generate_binary_structure(2, 1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,7 +175,7 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = INFLATION_
         # Everything around is inside the inflation: the robot still stands somewhere free.
         region, seed = own, robot
     else:
-        labels, _ = ndimage.label(traversable, structure=_FOUR)
+        labels, _ = edge_components(traversable)
         region = labels == labels[seed]
     reach = inflate(region, reach_cells) & free
     return region, reach, seed, own
@@ -224,7 +223,7 @@ def free_component(occupancy, cell) -> np.ndarray:
     row, col = int(cell[0]), int(cell[1])
     if occupancy[row, col] != FREE:
         return np.zeros(occupancy.shape, dtype=bool)
-    labels, _ = ndimage.label(occupancy == FREE, structure=_FOUR)
+    labels, _ = edge_components(occupancy == FREE)
     return labels == labels[row, col]
 
 

@@ -148,6 +148,26 @@ def block_any(mask: np.ndarray, factor: int) -> np.ndarray:
     return padded.reshape(padded.shape[0] // factor, factor, padded.shape[1] // factor, factor).any(axis=(1, 3))
 
 
+def edge_components(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """``(labels, count)`` of the edge-connected (4-connected) components of a 2-D bool mask:
+    int32 labels 1..count numbered in raster order of each component's first cell, 0 off the
+    mask, as ``scipy.ndimage.label`` gives them (tested), by OpenCV's labelling in about half the
+    time.
+
+    >>> labels, count = edge_components(np.array([[1, 0, 1], [1, 0, 0], [0, 1, 1]], bool))
+    >>> labels.tolist(), count
+    ([[1, 0, 2], [1, 0, 0], [0, 3, 3]], 3)
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if mask.ndim != 2:
+        raise ValueError(f"edge_components takes a 2-D mask, got shape {mask.shape}")
+    if mask.size == 0:
+        return np.zeros(mask.shape, np.int32), 0
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask).view(np.uint8), connectivity=4,
+                                            ltype=cv2.CV_32S)
+    return labels, int(count) - 1
+
+
 def largest_component(mask: np.ndarray) -> np.ndarray:
     """The largest 4-connected component of ``mask`` (an empty mask if none).
 

@@ -84,7 +84,6 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import csgraph
@@ -92,7 +91,7 @@ from scipy.sparse import csgraph
 from navkit.errors import NavkitError
 from navkit.geodesic import distance_field
 from navkit.frontiers import frontier_cells
-from navkit.grid import FREE, block_any
+from navkit.grid import FREE, block_any, edge_components
 from navkit.skeleton import contract_chains, free_space_skeleton, graph_from_edges, symmetric_graph
 from navkit.tsp import EXACT_TSP_MAX_NODES, TOUR_KICKS, solve_closed_tour
 
@@ -252,9 +251,7 @@ class SceneLabeller:
                 raise NavkitError(f"beyond must be a bool grid of the scene's shape {self.shape}, got "
                                   f"{beyond.dtype} of shape {beyond.shape}")
             unknown |= self.gt_free & beyond
-        # OpenCV's labelling gives scipy's labels (both number components in raster order of
-        # their first cell) in about half the time.
-        _, components = cv2.connectedComponents(unknown.view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+        components, _ = edge_components(unknown)
         boxes = ndimage.find_objects(components)
         goal_components = set(_touching(components, np.array([goal])).tolist())
         if components[goal[0], goal[1]]:

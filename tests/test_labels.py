@@ -494,6 +494,38 @@ def test_make_sample_masks_labels_and_goal_map():
     assert not s["goal_map"][:, off].any()        # the unreachable frontier gets nothing
 
 
+def test_packed_sample_is_the_packed_dense_sample():
+    """make_packed_sample gives pack_sample(make_sample(...)) to the bit: every array, dtype, shape
+    and order, on random frontier sets with success, exploration, unlabelled and unreachable ones."""
+    from navkit.dataset import make_packed_sample, pack_sample
+
+    rng = np.random.default_rng(7)
+    grid = GridSpec(origin_x=-3.0, origin_z=1.0, resolution=0.05, rows=30, cols=40)
+    for _ in range(20):
+        cells = rng.permutation(grid.rows * grid.cols)
+        frontiers, start = [], 0
+        for k in range(int(rng.integers(0, 7))):
+            size = int(rng.integers(1, 12))
+            own = np.stack(np.divmod(cells[start:start + size], grid.cols), axis=1)
+            start += size
+            frontiers.append(frontier(own, subgoal=tuple(own[0]), id=k + 1, reachable=bool(rng.random() < 0.8)))
+        n = len(frontiers)
+        ps = rng.choice([0.0, 1.0, np.nan], n)
+        labels = FrontierLabels(ps=ps, rs=np.where(ps == 1, rng.uniform(0, 30, n), np.nan),
+                                re=np.where(ps == 0, rng.uniform(0, 90, n), np.nan),
+                                tsp_nodes=np.zeros(n, np.int64), tsp_capped=np.zeros(n, bool),
+                                tsp_exact=np.zeros(n, bool), tour_to_mst=np.full(n, np.nan))
+        args = dict(occupancy=rng.integers(0, 3, grid.shape).astype(np.uint8),
+                    semantic=rng.integers(0, 41, grid.shape).astype(np.uint8),
+                    frontier_set=type("FS", (), {"frontiers": frontiers})(), labels=labels,
+                    goal_xz=tuple(rng.uniform(-2, 2, 2)), grid=grid)
+        want, got = pack_sample(make_sample(**args)), make_packed_sample(**args)
+        assert sorted(got) == sorted(want)
+        for name in want:
+            assert got[name].dtype == want[name].dtype and got[name].shape == want[name].shape, name
+            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
 def rooms_map():
     """Four rooms (walls 1 cell, doors 3 cells) on a 40 x 40 grid, with a pillar loop."""
     occ = np.full((40, 40), 2, np.uint8)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit.artifacts import describe_differences, describe_input, open_artifact
-from navkit.dataset import append_sample, create_dataset, make_sample, pack_sample, truncate_dataset, unpack_sample
+from navkit.dataset import append_sample, create_dataset, make_packed_sample, truncate_dataset, unpack_sample
 from navkit.errors import NavkitError
 from navkit.workers import task_results
 from navkit.geometry import AgentSpec
@@ -140,9 +140,8 @@ def _run_trial(trial: int) -> list[dict]:
         goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
         labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell,
                                            beyond=beyond_known(occupancy, frontier_set.reach_mask))
-        sample = make_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
-                             labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
-        packed = pack_sample(sample)
+        packed = make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
+                                    labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
         packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
                       episode=trial, step=step, frontier_count=len(reachable),
                       frontier_positive=int(np.nansum(labels.ps)))
