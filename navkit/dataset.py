@@ -56,6 +56,18 @@ VECTOR_CHUNK = 4096
 # --------------------------------------------------------------------------- samples
 
 
+def _sample_inputs(occupancy, semantic, frontier_set, labels, grid):
+    """The checked arguments of a sample: ``(occupancy, semantic, frontiers)``."""
+    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
+    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
+        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
+                          f"the grid's shape {grid.shape}")
+    frontiers = list(frontier_set.frontiers)
+    if len(labels) != len(frontiers):
+        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
+    return occupancy, semantic, frontiers
+
+
 def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, goal_xz, grid: GridSpec) -> dict:
     """The arrays of one training tuple (docs/artifacts.md, section 8), without the
     per-sample scalars (``robot``, ``goal``, ``episode``, ``step``) the caller adds.
@@ -79,13 +91,7 @@ def make_sample(*, occupancy, semantic, frontier_set, labels: FrontierLabels, go
         ``mask_ps`` (cells of labelled frontiers), ``mask_rs`` (of those with P_S = 1),
         ``mask_re`` (P_S = 0) (R, C) bool. Only reachable, labelled frontiers appear.
     """
-    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
-    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
-        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
-                          f"the grid's shape {grid.shape}")
-    frontiers = list(frontier_set.frontiers)
-    if len(labels) != len(frontiers):
-        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
+    occupancy, semantic, frontiers = _sample_inputs(occupancy, semantic, frontier_set, labels, grid)
     shape = grid.shape
     label_ps, label_rs, label_re = (np.zeros(shape, np.float32) for _ in range(3))
     mask_ps, mask_rs, mask_re = (np.zeros(shape, bool) for _ in range(3))
@@ -111,13 +117,7 @@ def make_packed_sample(*, occupancy, semantic, frontier_set, labels: FrontierLab
     """``pack_sample(make_sample(...))`` (the same arrays, to the bit), built from the frontiers'
     cells without the dense label and goal maps: on a large floor those are some 30 MB of zeros a
     sample, which the label stage only packed again for the trip to the writer."""
-    occupancy, semantic = np.asarray(occupancy), np.asarray(semantic)
-    if occupancy.shape != grid.shape or semantic.shape != grid.shape:
-        raise NavkitError(f"occupancy {occupancy.shape} and semantic {semantic.shape} must both have "
-                          f"the grid's shape {grid.shape}")
-    frontiers = list(frontier_set.frontiers)
-    if len(labels) != len(frontiers):
-        raise NavkitError(f"{len(labels)} labels for {len(frontiers)} frontiers; label this frontier set")
+    occupancy, semantic, frontiers = _sample_inputs(occupancy, semantic, frontier_set, labels, grid)
     shape = grid.shape
     cells, values, offsets = [], [], []
     gx, gz = float(goal_xz[0]), float(goal_xz[1])
