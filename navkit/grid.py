@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 from skimage.morphology import disk
 
 from navkit.geometry import AGENT
@@ -175,7 +174,7 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     >>> largest_component(m).astype(int).tolist()
     [[0, 0, 1, 1], [0, 0, 0, 1]]
     """
-    labels, count = ndimage.label(mask)
+    labels, count = edge_components(mask)
     if count == 0:
         return np.zeros_like(mask, dtype=bool)
     sizes = np.bincount(labels.ravel())[1:]

@@ -48,19 +48,17 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from navkit.simulator import sweep_blocked
 from navkit.errors import NavkitError
 from navkit.geodesic import descend, distance_field
 from navkit.geometry import AGENT, radius_cells, wrap_angle
-from navkit.grid import FREE, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec, block_any, inflate
+from navkit.grid import FREE, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec, block_any, edge_components, inflate
 
 MOVE_FORWARD = "MOVE_FORWARD"
 TURN_LEFT = "TURN_LEFT"
 TURN_RIGHT = "TURN_RIGHT"
 
-_FOUR = ndimage.generate_binary_structure(2, 1)
 #: Maps of more cells than this (1,000 m2 at 5 cm: larger than any generated apartment or
 #: office) are not marched whole at every step (LocalPlanner's guide_cells) ...
 GUIDE_CELLS = 400_000
@@ -484,7 +482,7 @@ class LocalPlanner:
     def _connected(self, level, robot, target) -> bool:
         """Cheap full-map check that robot's neighbourhood and the target share a component."""
         trav = self._traversable(level)
-        labels, _ = ndimage.label(trav, structure=_FOUR)
+        labels, _ = edge_components(trav)
         sources = self._sources(trav, target, level)
         if not len(sources):
             return False
