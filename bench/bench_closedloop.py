@@ -209,12 +209,13 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
             # Episode by episode, every planner in turn (and, on the first run, the label stage's
             # trial): this machine's speed drifts by a fifth and more within minutes, and a
             # drift then weighs on every ratio's both terms alike.
-            totals = {name: [0.0, 0, 0, 0.0, 0] for name in names}  # seconds, steps, successes, map s, map calls
+            totals = {name: [0.0, 0, 0] for name in names}  # seconds, steps, successes
+            mapping = {name: _Timed(Mapper, "update") for name in names}
             for episode in chosen:
                 for planner_name, planner in zip(names, (OptimisticPlanner(), LSPPlanner(model, **settings),
                                                          LSPPlanner(model, **other),
                                                          LSPPlanner(model, estimate_once=True, **settings))):
-                    with _Timed(Mapper, "update") as mapping:
+                    with mapping[planner_name]:
                         t0 = time.perf_counter()
                         row, _ = run_episode(scene, renderer, episode, planner, loop)
                         seconds = time.perf_counter() - t0
@@ -222,15 +223,13 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
                     total[0] += seconds
                     total[1] += row["steps"]
                     total[2] += row["success"]
-                    total[3] += mapping.seconds
-                    total[4] += mapping.calls
                 if repeat == 0:
                     # The label stage: an optimistic trial, a sample saved at a fifth of the steps.
                     run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=on_step)
-            for planner_name, (seconds, steps, successes, map_seconds, map_calls) in totals.items():
+            for planner_name, (seconds, steps, successes) in totals.items():
                 step_ms = 1000 * seconds / max(steps, 1)
                 if planner_name not in best or step_ms < best[planner_name][0]:
-                    best[planner_name] = (step_ms, steps, successes, 1000 * map_seconds / max(map_calls, 1))
+                    best[planner_name] = (step_ms, steps, successes, mapping[planner_name].ms)
     finally:
         torch.set_num_threads(threads)
     optimistic, lsp, once = best["optimistic"][0], best["lsp"][0], best["lsp once"][0]

@@ -309,7 +309,7 @@ class SceneLabeller:
                 bound = max(bound, hint + 2.0)
             scene.goal_limit = bound
             values = [self._success_cost(scene, goal_components, cells, goal) for _, cells in success]
-            if not np.all(np.isfinite(values)):
+            if bound is not None and not np.all(np.isfinite(values)):
                 scene.goal_field, scene.goal_limit = None, None
                 values = [self._success_cost(scene, goal_components, cells, goal) for _, cells in success]
             for (i, _), value in zip(success, values):

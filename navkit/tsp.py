@@ -18,6 +18,7 @@ tree). Everything is deterministic for a given ``seed``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,29 +154,28 @@ def _two_opt(distance: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, float
     return order, float(tour[_tour_edges(n)].sum())
 
 
-_MOVES: dict[int, tuple] = {}
-_EDGES: dict[int, np.ndarray] = {}
-
-
+@functools.lru_cache(maxsize=64)
 def _tour_edges(n: int) -> np.ndarray:
     """Flat positions of the tour's edges (k, k + 1), round the tour, in a tour-ordered matrix."""
-    if n not in _EDGES:
-        k = np.arange(n)
-        _EDGES[n] = k * n + (k + 1) % n
-    return _EDGES[n]
+    k = np.arange(n)
+    edges = k * n + (k + 1) % n
+    edges.setflags(write=False)
+    return edges
 
 
+@functools.lru_cache(maxsize=64)
 def _two_opt_moves(n: int) -> tuple:
     """The 2-opt moves (i, j) of an n-node tour with node 0 kept first, and the flat positions
     in a tour-ordered n x n matrix of the distances each move reads: (i, i + 1), (j, j + 1),
     (i, j) and (i + 1, j + 1), positions taken round the tour."""
-    if n not in _MOVES:
-        i, j = np.triu_indices(n, 2)
-        keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
-        i, j = i[keep], j[keep]
-        after = (j + 1) % n
-        _MOVES[n] = (i, j, i * n + i + 1, j * n + after, i * n + j, (i + 1) * n + after)
-    return _MOVES[n]
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))          # those two edges are adjacent (they share order[0])
+    i, j = i[keep], j[keep]
+    after = (j + 1) % n
+    moves = (i, j, i * n + i + 1, j * n + after, i * n + j, (i + 1) * n + after)
+    for array in moves:
+        array.setflags(write=False)
+    return moves
 
 
 def _mst(distance: np.ndarray) -> sparse.csr_matrix:
