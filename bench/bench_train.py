@@ -2,7 +2,7 @@
 
 Usage: python bench/bench_train.py [--samples 48] [--batch-size 8] [--workers 0] [--base 16] [--depth 3]
 
-1. Writes a synthetic dataset artifact (Zarr, one sample a chunk) of ``--samples`` 480 x 480
+1. Writes a synthetic dataset artifact (Zarr, as the label stage writes one) of ``--samples`` 480 x 480
    maps (24 x 24 m at 5 cm: a known rectangle of rooms inside unknown space, frontier cells
    along its edge with labels) to a temporary folder.
 2. Training: runs the real data path (lazy reads, padding collate, encoding, masked loss, Adam)
@@ -25,12 +25,12 @@ import numpy as np
 import torch
 from scipy import ndimage
 
-from navkit.artifacts import write_artifact
+from navkit.artifacts import open_artifact
 from navkit.grid import GridSpec
 from navkit.model import FrontierUNet, ModelConfig, select_device
 from navkit.model_inputs import predict_frontiers
 from navkit.semantics import NUM_CLASSES
-from navkit.dataset import SAMPLE_ARRAYS, FrontierDataset
+from navkit.dataset import FrontierDataset, append_samples, create_dataset, pack_sample
 from navkit.training import data_loader, masked_loss
 
 
@@ -69,17 +69,15 @@ def synthetic_map(rng, rows, cols):
 
 
 def write_synthetic_dataset(path, n, rows, cols, seed=0):
+    """The samples written as the label stage writes them (schema 2, labels on frontier cells)."""
     rng = np.random.default_rng(seed)
-    samples = [synthetic_map(rng, rows, cols) for _ in range(n)]
-    with write_artifact(path, "dataset") as artifact:
-        for name in SAMPLE_ARRAYS:
-            data = np.stack([s[name] for s in samples])
-            artifact.create_array(name, data, chunks=(1,) + data.shape[1:])
-        artifact.create_array("robot", np.zeros((n, 3), np.float32))
-        artifact.create_array("goal", np.zeros((n, 3), np.float32))
-        artifact.create_array("episode", np.arange(n, dtype=np.int32))
-        artifact.create_array("step", np.zeros(n, np.int32))
-        artifact.set_attrs(grid=GridSpec(0.0, 0.0, 0.05, rows, cols).to_attrs(), num_samples=n, scene="synthetic")
+    create_dataset(path, GridSpec(0.0, 0.0, 0.05, rows, cols), scene="synthetic", scene_path="", params={}, inputs=[])
+    with open_artifact(path, "dataset", mode="a") as artifact:
+        for i in range(n):
+            sample = synthetic_map(rng, rows, cols)
+            append_samples(artifact, [{**pack_sample(sample), "robot": np.zeros(3), "goal": np.zeros(3), "episode": i,
+                                       "step": 0, "frontier_count": 1, "frontier_positive": int(sample["mask_rs"].any())}])
+        artifact.set_attrs(num_samples=n, trials_done=n)
     return path
 
 

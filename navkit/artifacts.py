@@ -35,7 +35,7 @@ SCHEMA_VERSIONS = {
     "frames": 1,
     "maps": 1,
     "frontiers": 1,
-    "dataset": 1,
+    "dataset": 2,
 }
 
 HDF5_SUFFIXES = (".h5", ".hdf5")

@@ -4,16 +4,22 @@ with, and the reader the trainer indexes it with (:class:`FrontierDataset`).
 
 One sample is a partial map, the goal channels and the frontier labels (P_S, R_S, R_E) on
 frontier cells, with the masks that say where each label holds, and a few per-sample
-scalars. Map arrays hold one sample per chunk; the per-sample vectors are chunked by 4096.
+scalars. On disk (schema 2) only the two maps are dense, one sample a chunk; the labels and
+goal offsets are kept on the labelled frontier cells alone, in per-cell arrays that every
+sample's cells follow one another in (``cell_count`` says how many are a sample's). Schema-1
+datasets, with every label, mask and goal channel a dense map, are still read.
 
 Writing: :func:`create_dataset` makes the artifact with no samples and every attribute set,
-:func:`append_sample` grows it, the stage commits by setting ``num_samples`` (and
-``trials_done``), and a resumed run first cuts every array back to ``num_samples``
-(:func:`truncate_dataset`). Only the first ``num_samples`` samples of a dataset are valid.
+:func:`append_samples` grows it by packed samples (:func:`make_packed_sample`), the stage
+commits by setting ``num_samples`` (and ``trials_done``), and a resumed run first cuts every
+array back to ``num_samples`` (:func:`truncate_dataset`). Only the first ``num_samples``
+samples of a dataset are valid.
 
-Reading: :class:`FrontierDataset` indexes several datasets at once (index -> (shard, sample))
-and reads one sample at a time, opening each artifact lazily in whichever process reads it (so
-it works with DataLoader workers and never loads a whole set).
+Reading: :class:`DatasetReader` reads one open artifact of either schema sample by sample,
+dense (:meth:`DatasetReader.sample`) or packed (:meth:`DatasetReader.packed`).
+:class:`FrontierDataset` indexes several datasets at once (index -> (shard, sample)) and reads
+one sample at a time, opening each artifact lazily in whichever process reads it (so it works
+with DataLoader workers and never loads a whole set).
 """
 
 from __future__ import annotations
@@ -34,7 +40,8 @@ from navkit.model_inputs import goal_offset_map
 if TYPE_CHECKING:
     from navkit.labels import FrontierLabels
 
-#: Dataset arrays with one (row, col) map per sample, and their dtypes.
+#: A training sample's arrays with one (row, col) map each, and their dtypes (every one of
+#: them a dense array of a schema-1 dataset; schema 2 stores the first two dense).
 MAP_ARRAYS = {"occupancy": np.uint8, "semantic": np.uint8, "label_ps": np.float32, "label_rs": np.float32,
               "label_re": np.float32, "mask_ps": bool, "mask_rs": bool, "mask_re": bool}
 #: The goal channels: one (2, row, col) float32 map pair per sample.
@@ -42,15 +49,24 @@ GOAL_ARRAY = "goal_map"
 #: Per-sample vectors: their shape (per sample) and dtype.
 VECTOR_ARRAYS = {"robot": ((3,), np.float32), "goal": ((3,), np.float32), "episode": ((), np.int32),
                  "step": ((), np.int32), "frontier_count": ((), np.int32), "frontier_positive": ((), np.int32)}
-#: Every array of a dataset artifact, in the order the writer creates them.
-ARRAYS = (*MAP_ARRAYS, GOAL_ARRAY, *VECTOR_ARRAYS)
-#: The arrays of a training sample, which every dataset artifact must hold: the maps, goal
-#: channels, labels and masks.
+#: The arrays of a training sample (:meth:`DatasetReader.sample`): the maps, goal channels,
+#: labels and masks, each (R, C) or (2, R, C).
 SAMPLE_ARRAYS = (*list(MAP_ARRAYS)[:2], GOAL_ARRAY, *list(MAP_ARRAYS)[2:])
 #: The label arrays kept only on ``mask_ps`` cells by :func:`pack_sample`.
 _SPARSE_ARRAYS = ("label_ps", "label_rs", "label_re", "mask_rs", "mask_re")
-#: Per-sample vectors are chunked by this many samples.
+#: Schema 2's dense maps, one sample a chunk.
+DENSE_ARRAYS = ("occupancy", "semantic")
+#: Schema 2's per-cell arrays, one row per labelled frontier cell of every sample in turn:
+#: per-cell shape and dtype. ``cells`` is (row, col); ``goal_offset`` the goal channels' (x, z).
+CELL_ARRAYS = {"cells": ((2,), np.int32), **{name: ((), MAP_ARRAYS[name]) for name in _SPARSE_ARRAYS},
+               "goal_offset": ((2,), np.float32)}
+#: Schema 2's per-sample vectors: :data:`VECTOR_ARRAYS` and each sample's number of cells.
+CELL_COUNT = "cell_count"
+#: Every array of a dataset artifact the writer makes, in the order it creates them.
+ARRAYS = (*DENSE_ARRAYS, *CELL_ARRAYS, *VECTOR_ARRAYS, CELL_COUNT)
+#: Per-sample vectors are chunked by this many samples, per-cell arrays by this many cells.
 VECTOR_CHUNK = 4096
+CELL_CHUNK = 65536
 
 
 # --------------------------------------------------------------------------- samples
@@ -183,33 +199,137 @@ def create_dataset(out, grid: GridSpec, *, scene: str, scene_path: str, params: 
     attribute set (``num_samples`` and ``trials_done`` 0)."""
     r, c = grid.shape
     with write_artifact(out, "dataset", params=params, inputs=inputs, overwrite=overwrite) as artifact:
-        for name, dtype in MAP_ARRAYS.items():
-            artifact.create_array(name, shape=(0, r, c), dtype=dtype, chunks=(1, r, c))
-        artifact.create_array(GOAL_ARRAY, shape=(0, 2, r, c), dtype=np.float32, chunks=(1, 2, r, c))
-        for name, (shape, dtype) in VECTOR_ARRAYS.items():
+        for name in DENSE_ARRAYS:
+            artifact.create_array(name, shape=(0, r, c), dtype=MAP_ARRAYS[name], chunks=(1, r, c))
+        for name, (shape, dtype) in CELL_ARRAYS.items():
+            artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(CELL_CHUNK,) + shape)
+        for name, (shape, dtype) in {**VECTOR_ARRAYS, CELL_COUNT: ((), np.int32)}.items():
             artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(VECTOR_CHUNK,) + shape)
         artifact.set_attrs(grid=grid.to_attrs(), scene=scene, scene_path=scene_path, num_samples=0, trials_done=0)
 
 
-def append_sample(artifact, sample: dict) -> None:
-    """Append one dense sample (every array of :data:`ARRAYS`) to a dataset opened with ``mode="a"``;
-    it counts once the caller commits ``num_samples``."""
-    for name in MAP_ARRAYS:
-        artifact.append(name, sample[name][None])
-    artifact.append(GOAL_ARRAY, sample[GOAL_ARRAY][None])
+def require_growable(artifact) -> None:
+    """Refuse, with what to do, to grow a schema-1 dataset (dense label maps): this navkit
+    reads those but writes frontier cells only, and one artifact cannot hold both."""
+    if CELL_COUNT not in artifact:
+        raise NavkitError(f"{artifact.path} is a schema-1 dataset (dense label maps), which this navkit reads but "
+                          "no longer grows; label into a new output or pass {overwrite}", flags=["overwrite"])
+
+
+def append_samples(artifact, packed: list[dict]) -> None:
+    """Append packed samples (:func:`make_packed_sample` or :func:`pack_sample`, with every
+    per-sample vector of :data:`VECTOR_ARRAYS`) to a dataset opened with ``mode="a"``, one
+    append an array for them all; they count once the caller commits ``num_samples``."""
+    if not packed:
+        return
+    require_growable(artifact)
+    for name in DENSE_ARRAYS:
+        artifact.append(name, np.stack([p[name] for p in packed]))
+    columns = {"cells": [p["cells"] for p in packed], "goal_offset": [np.asarray(p[GOAL_ARRAY]).T for p in packed],
+               **{name: [p[name] for p in packed] for name in _SPARSE_ARRAYS}}
+    for name, (shape, dtype) in CELL_ARRAYS.items():
+        artifact.append(name, np.concatenate([np.asarray(v, dtype).reshape((-1,) + shape) for v in columns[name]]))
     for name, (shape, dtype) in VECTOR_ARRAYS.items():
-        artifact.append(name, np.asarray(sample[name], dtype).reshape((1,) + shape))
+        artifact.append(name, np.stack([np.asarray(p[name], dtype).reshape(shape) for p in packed]))
+    artifact.append(CELL_COUNT, np.array([len(p["cells"]) for p in packed], np.int32))
 
 
 def truncate_dataset(artifact, n: int) -> None:
-    """Cut every array back to the first ``n`` (the committed ``num_samples``) samples."""
+    """Cut every array of a schema-2 dataset back to the first ``n`` (the committed
+    ``num_samples``) samples: the per-sample arrays to ``n`` rows, the per-cell arrays to those
+    samples' cells."""
+    require_growable(artifact)
+    cells = int(np.sum(artifact.read(CELL_COUNT, slice(0, n)), dtype=np.int64))
     for name in ARRAYS:
         array = artifact[name]
-        if array.shape[0] != n:
-            array.resize((n,) + tuple(array.shape[1:]))
+        rows = cells if name in CELL_ARRAYS else n
+        if array.shape[0] != rows:
+            array.resize((rows,) + tuple(array.shape[1:]))
 
 
 # --------------------------------------------------------------------------- reader
+
+
+def num_samples(artifact) -> int:
+    """How many samples of a dataset artifact are valid: ``num_samples``, at most what its maps hold."""
+    stored = artifact["occupancy"].shape[0]
+    return min(int(artifact.attrs.get("num_samples", stored)), stored)
+
+
+class DatasetReader:
+    """The samples of one open dataset artifact, of either schema, read one at a time.
+
+    Schema 2 (frontier cells; what the label stage writes) is told from schema 1 (every map
+    dense) by its ``cell_count`` array. Each array is looked up once: in Zarr 3 a lookup reads
+    the array's metadata again, about as long as reading a sample.
+    """
+
+    def __init__(self, artifact):
+        self.artifact = artifact
+        self.sparse = CELL_COUNT in artifact
+        needed = (*DENSE_ARRAYS, *CELL_ARRAYS, CELL_COUNT) if self.sparse else SAMPLE_ARRAYS
+        missing = [name for name in needed if name not in artifact]
+        if missing:
+            raise NavkitError(f"{artifact.path} lacks dataset arrays {missing}; regenerate it with navkit label")
+        self.arrays = {name: artifact[name] for name in needed}
+        self.count = num_samples(artifact)
+        if self.sparse:
+            counts = np.asarray(self.arrays[CELL_COUNT][:self.count], np.int64)
+            self.starts = np.concatenate([[0], np.cumsum(counts)])
+
+    def __len__(self) -> int:
+        return self.count
+
+    def _cells(self, i: int, names) -> dict:
+        part = slice(int(self.starts[i]), int(self.starts[i + 1]))
+        return {name: np.asarray(self.arrays[name][part]) for name in names}
+
+    def packed(self, i: int, *, maps: bool = True) -> dict:
+        """Sample ``i`` as :func:`pack_sample` gives it (``cells``, the labels on them, the goal
+        channels (2, k)), with its ``occupancy`` and ``semantic`` unless ``maps`` is False."""
+        if not self.sparse:
+            dense = {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
+            packed = pack_sample(dense)
+            return packed if maps else {k: v for k, v in packed.items() if k not in DENSE_ARRAYS}
+        packed = self._cells(i, CELL_ARRAYS)
+        packed["cells"] = packed["cells"].astype(np.int64)
+        packed[GOAL_ARRAY] = packed.pop("goal_offset").T
+        if maps:
+            packed.update({name: np.asarray(self.arrays[name][i]) for name in DENSE_ARRAYS})
+        return packed
+
+    def sample(self, i: int) -> dict:
+        """Sample ``i``'s dense arrays (:data:`SAMPLE_ARRAYS`)."""
+        if not self.sparse:
+            return {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
+        return unpack_sample(self.packed(i))
+
+    def frontier_cells(self, i: int) -> np.ndarray:
+        """(k, 2) int64: sample ``i``'s labelled frontier cells (row, col), without its maps."""
+        if not self.sparse:
+            return np.argwhere(np.asarray(self.arrays["mask_ps"][i]))
+        return self._cells(i, ["cells"])["cells"].astype(np.int64)
+
+    def label_blocks(self):
+        """The labels of every valid sample's cells, in blocks (dicts of :data:`CELL_ARRAYS`'
+        label and mask arrays) that follow one another: whole chunks of cells in schema 2,
+        one sample at a time in schema 1. For statistics over cells, without a sample's maps."""
+        names = list(_SPARSE_ARRAYS)
+        if not self.sparse:
+            for i in range(self.count):
+                packed = self.packed(i, maps=False)
+                yield {name: packed[name] for name in names}
+            return
+        end = int(self.starts[-1])
+        for start in range(0, end, CELL_CHUNK):
+            part = slice(start, min(start + CELL_CHUNK, end))
+            yield {name: np.asarray(self.arrays[name][part]) for name in names}
+
+    def positive(self) -> np.ndarray:
+        """(count,) bool: which samples have a frontier labelled P_S = 1."""
+        if "frontier_positive" in self.artifact:
+            return np.asarray(self.artifact["frontier_positive"][:self.count]) > 0
+        return np.array([bool(np.any(self.packed(i, maps=False)["label_ps"] > 0.5)) for i in range(self.count)], bool)
 
 
 class FrontierDataset:
@@ -218,15 +338,15 @@ class FrontierDataset:
     Parameters
     ----------
     paths : list of paths
-        Dataset artifacts (Zarr or HDF5).
+        Dataset artifacts (Zarr or HDF5), of either schema.
     resolution : float, optional
         When given, every shard's grid must have this resolution.
     skip_no_success : bool
         Leave out the samples in which no frontier leads to the goal (every P_S label 0). In
         nearly all of them the goal is already in known space, where LSP heads straight for it
         and never asks the network, so they only teach it P_S = 0 next to a visible goal. Read
-        from each shard's per-sample ``frontier_positive`` (from ``label_ps`` and ``mask_ps``
-        where a shard lacks it). ``skipped`` counts them.
+        from each shard's per-sample ``frontier_positive`` (from the P_S labels where a shard
+        lacks it). ``skipped`` counts them.
 
     A map-style dataset (``len`` and indexing) for ``torch.utils.data.DataLoader`` and
     ``Subset``; it is not a subclass of torch's ``Dataset`` so that this module does not import
@@ -238,66 +358,56 @@ class FrontierDataset:
         counts, kept = [], []
         for path in self.paths:
             with open_artifact(path, "dataset") as artifact:
-                missing = [name for name in SAMPLE_ARRAYS if name not in artifact]
-                if missing:
-                    raise NavkitError(f"{path} lacks dataset arrays {missing}; regenerate it with navkit label")
-                attrs = artifact.attrs
-                count = int(attrs.get("num_samples", artifact["occupancy"].shape[0]))
-                count = min(count, artifact["occupancy"].shape[0])
-                grid_resolution = (attrs.get("grid") or {}).get("resolution")
+                reader = DatasetReader(artifact)
+                grid_resolution = (artifact.attrs.get("grid") or {}).get("resolution")
                 if resolution is not None and grid_resolution is not None \
                         and not math.isclose(float(grid_resolution), resolution, rel_tol=1e-6):
                     raise NavkitError(f"{path} has {grid_resolution} m cells but the model works on {resolution} m "
                                       "cells; label the scenes at the model's resolution")
-                keep = _with_success(artifact, count) if skip_no_success else np.ones(count, bool)
-            counts.append(count)
+                keep = reader.positive() if skip_no_success else np.ones(len(reader), bool)
+            counts.append(len(reader))
             kept.append(np.flatnonzero(keep))
         self.counts = counts
         self.index = [(shard, int(i)) for shard, rows in enumerate(kept) for i in rows]
         self.skipped = sum(counts) - len(self.index)
         self._open: dict[int, object] = {}
-        self._arrays: dict[int, dict] = {}
+        self._readers: dict[int, DatasetReader] = {}
         self._pid = None
 
     def __len__(self) -> int:
         return len(self.index)
 
-    def _artifact(self, shard: int):
+    def _reader(self, shard: int) -> DatasetReader:
         # Open handles are per process: a forked DataLoader worker must not reuse the parent's.
         if self._pid != os.getpid():
-            self._open, self._arrays, self._pid = {}, {}, os.getpid()
-        if shard not in self._open:
+            self._open, self._readers, self._pid = {}, {}, os.getpid()
+        if shard not in self._readers:
             self._open[shard] = open_artifact(self.paths[shard], "dataset")
-        return self._open[shard]
-
-    def _shard_arrays(self, shard: int) -> dict:
-        # Looking an array up in its group reads its metadata again (about 1 ms in Zarr 3, as
-        # long as reading the sample), so each shard's arrays are looked up once per process.
-        artifact = self._artifact(shard)
-        if shard not in self._arrays:
-            self._arrays[shard] = {name: artifact[name] for name in SAMPLE_ARRAYS}
-        return self._arrays[shard]
+            self._readers[shard] = DatasetReader(self._open[shard])
+        return self._readers[shard]
 
     def __getitem__(self, item: int) -> dict:
         shard, i = self.index[item]
-        arrays = self._shard_arrays(shard)
-        return {name: np.asarray(arrays[name][i]) for name in SAMPLE_ARRAYS}
+        return self._reader(shard).sample(i)
 
     def mask_ps(self, item: int) -> np.ndarray:
         """Sample ``item``'s frontier mask alone (bool (R, C)), without reading its maps."""
         shard, i = self.index[item]
-        return np.asarray(self._shard_arrays(shard)["mask_ps"][i])
+        reader = self._reader(shard)
+        rows, cols = reader.frontier_cells(i).T
+        mask = np.zeros(reader.arrays["occupancy"].shape[1:], bool)
+        mask[rows, cols] = True
+        return mask
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_open"], state["_arrays"], state["_pid"] = {}, {}, None
+        state["_open"], state["_readers"], state["_pid"] = {}, {}, None
         return state
 
     def has_positive(self) -> bool:
         """Whether any sample has a frontier cell labelled P_S = 1 (stops at the first)."""
         for shard, i in self.index:
-            arrays = self._shard_arrays(shard)
-            if np.any(np.asarray(arrays["mask_ps"][i]) & (np.asarray(arrays["label_ps"][i]) > 0.5)):
+            if np.any(self._reader(shard).packed(i, maps=False)["label_ps"] > 0.5):
                 return True
         return False
 
@@ -317,11 +427,3 @@ def validation_dataset(val, *, resolution: float, skip_no_success: bool = False,
                               f"{stage} on more samples or without skip_no_success")
         raise NavkitError(f"the validation datasets hold no samples ({', '.join(map(str, paths))})")
     return data
-
-
-def _with_success(artifact, count: int) -> np.ndarray:
-    """(count,) bool: which samples of a dataset artifact have a frontier labelled P_S = 1."""
-    if "frontier_positive" in artifact:
-        return np.asarray(artifact["frontier_positive"][:count]) > 0
-    label, mask = artifact["label_ps"], artifact["mask_ps"]
-    return np.array([bool(np.any(np.asarray(mask[i]) & (np.asarray(label[i]) > 0.5))) for i in range(count)])

@@ -147,8 +147,7 @@ class Renderer:
         tmesh.triangle.indices = o3d.core.Tensor(mesh.faces)
         self.scene.add_triangles(tmesh)
 
-        num_faces = len(mesh.faces)
-        # Lookup tables with one extra row, index num_faces, for "no hit": np.take's
+        # Lookup tables with one extra row, index len(mesh.faces), for "no hit": np.take's
         # mode="clip" sends a missed ray's primitive id (INVALID_ID = 2**32 - 1) onto it, with
         # no separate clamping pass (and clip mode skips take's slower bounds check).
         face_colour = mesh.colors[mesh.faces].astype(np.float32).mean(axis=1)

@@ -10,18 +10,24 @@ from scipy import ndimage
 from navkit.artifacts import open_artifact
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.dataset import MAP_ARRAYS, VECTOR_ARRAYS
+from navkit.dataset import ARRAYS, CELL_ARRAYS, DENSE_ARRAYS, MAP_ARRAYS, SAMPLE_ARRAYS, VECTOR_ARRAYS, DatasetReader
 from navkit.stages.label import LabelOptions, label_scene
 from navkit.scene.io import load_scene
 
 #: Short trials, most steps saved: enough samples to check, little rendering.
 OPTIONS = LabelOptions(trials=2, save_prob=0.6, max_steps=10, seed=0)
-ARRAYS = list(MAP_ARRAYS) + ["goal_map"] + list(VECTOR_ARRAYS)
 
 
 def read_dataset(path):
+    """Attributes and arrays: each stored array as ``raw[name]``, and every sample's dense
+    arrays (:data:`SAMPLE_ARRAYS`, read back by DatasetReader) stacked, with the vectors."""
     with open_artifact(path, "dataset") as artifact:
-        return artifact.attrs, {name: artifact.read(name) for name in ARRAYS}
+        reader = DatasetReader(artifact)
+        samples = [reader.sample(i) for i in range(len(reader))]
+        data = {name: np.stack([s[name] for s in samples]) for name in SAMPLE_ARRAYS} if samples else {}
+        data.update({name: artifact.read(name) for name in VECTOR_ARRAYS})
+        data["raw"] = {name: artifact.read(name) for name in artifact.array_names()}
+        return artifact.attrs, data
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +51,22 @@ def test_artifact_layout(runs, small_scene):
     assert attrs["trials_done"] == 4 and attrs["scene"] == "small"
     assert GridSpec.from_attrs(attrs["grid"]) == scene.gt.grid
     r, c = scene.gt.grid.shape
+    raw = data["raw"]
+    assert attrs["schema_version"] == 2
+    # On disk: the two maps dense, the labels on the frontier cells alone, sample after sample.
+    for name in DENSE_ARRAYS:
+        assert raw[name].shape == (n, r, c) and raw[name].dtype == np.uint8, name
+    cells = int(raw["cell_count"].sum())
+    assert raw["cell_count"].shape == (n,) and cells == int(data["mask_ps"].sum()) > 0
+    for name, (shape, dtype) in CELL_ARRAYS.items():
+        assert raw[name].shape == (cells,) + shape and raw[name].dtype == np.dtype(dtype), name
+    starts = np.concatenate([[0], np.cumsum(raw["cell_count"])])
+    for k in range(n):
+        own = raw["cells"][starts[k]:starts[k + 1]]
+        np.testing.assert_array_equal(own, np.argwhere(data["mask_ps"][k]))  # row-major, as argwhere
+        np.testing.assert_array_equal(raw["goal_offset"][starts[k]:starts[k + 1]],
+                                      data["goal_map"][k][:, own[:, 0], own[:, 1]].T)
+    # Read back: dense maps of the grid's shape.
     for name, dtype in MAP_ARRAYS.items():
         assert data[name].shape == (n, r, c) and data[name].dtype == np.dtype(dtype), name
     assert data["goal_map"].shape == (n, 2, r, c) and data["goal_map"].dtype == np.float32
@@ -115,7 +137,8 @@ def test_deterministic_for_a_seed(runs):
     assert n2 == runs["result_two"]["samples"] > 0
     assert n2 == int((four["episode"] < 2).sum())
     for name in ARRAYS:
-        np.testing.assert_array_equal(four[name][:n2], two[name], err_msg=name)
+        rows = int(two["raw"]["cell_count"].sum()) if name in CELL_ARRAYS else n2
+        np.testing.assert_array_equal(four["raw"][name][:rows], two["raw"][name], err_msg=name)
 
 
 def test_resume_to_more_trials_equals_a_fresh_run(runs):
@@ -125,7 +148,7 @@ def test_resume_to_more_trials_equals_a_fresh_run(runs):
     assert attrs_e["trials_done"] == 4
     assert runs["result_extended"]["new_samples"] == attrs_f["num_samples"] - runs["two"][0]["num_samples"]
     for name in ARRAYS:
-        np.testing.assert_array_equal(extended[name], four[name], err_msg=name)
+        np.testing.assert_array_equal(extended["raw"][name], four["raw"][name], err_msg=name)
 
 
 def test_finished_dataset_is_not_relabelled(runs, small_scene):
@@ -221,3 +244,23 @@ def test_lsp_trial_settings_are_checked(small_scene, untrained_model_path, tmp_p
     with pytest.raises(NavkitError, match="other settings"):
         label_scene(small_scene, out, replace(options, trials=2, model=str(other)), progress=False)
     assert read_dataset(out)[0]["trials_done"] == 1
+
+
+def test_a_schema1_dataset_is_read_but_not_extended(runs, small_scene, tmp_path):
+    """A dataset written before schema 2 (every map dense) counts as finished when it holds the
+    trials asked for, and extending it is refused with nothing changed."""
+    from navkit.artifacts import write_artifact
+
+    attrs, data = read_dataset(runs["path_two"])
+    old = tmp_path / "old.zarr"
+    with write_artifact(old, "dataset", params=attrs["params"], inputs=attrs["inputs"]) as artifact:
+        for name in (*SAMPLE_ARRAYS, *VECTOR_ARRAYS):
+            artifact.create_array(name, data[name], chunks=(1,) + data[name].shape[1:])
+        artifact.set_attrs(**{k: attrs[k] for k in ("grid", "scene", "scene_path", "num_samples", "trials_done")})
+    assert label_scene(small_scene, old, replace(OPTIONS, trials=4), progress=False)["new_samples"] == 0
+    with pytest.raises(NavkitError, match="schema-1 dataset"):
+        label_scene(small_scene, old, replace(OPTIONS, trials=5), progress=False)
+    again, kept = read_dataset(old)
+    assert again["trials_done"] == 4
+    for name in SAMPLE_ARRAYS:
+        np.testing.assert_array_equal(kept[name], data[name], err_msg=name)

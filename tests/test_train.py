@@ -65,10 +65,25 @@ def make_sample(rng, rows, cols, success):
     return {k: (v.astype(np.float32) if k.startswith("label") else v) for k, v in sample.items()}
 
 
-def write_dataset(path, samples, *, num_samples=None, resolution=0.05, kind="dataset"):
-    """A dataset artifact per docs/artifacts.md (section 8), one sample per chunk."""
+def write_dataset(path, samples, *, num_samples=None, resolution=0.05, kind="dataset", schema=2):
+    """A dataset artifact per docs/artifacts.md (section 8): written by the label stage's writer
+    (schema 2, labels on frontier cells), or by hand with every map dense as schema-1 datasets
+    are (``schema=1``, and any ``kind`` but ``dataset``)."""
     n = len(samples)
     rows, cols = samples[0]["occupancy"].shape if samples else (8, 8)
+    grid = GridSpec(0.0, 0.0, resolution, rows, cols)
+    if schema == 2 and kind == "dataset":
+        from navkit.artifacts import open_artifact
+        from navkit.dataset import append_samples, create_dataset, pack_sample
+
+        create_dataset(path, grid, scene="synthetic", scene_path="", params={}, inputs=[])
+        packed = [{**pack_sample(s), "robot": np.zeros(3), "goal": np.zeros(3), "episode": i, "step": 0,
+                   "frontier_count": 1, "frontier_positive": int(np.any(s["mask_ps"] & (s["label_ps"] > 0.5)))}
+                  for i, s in enumerate(samples)]
+        with open_artifact(path, "dataset", mode="a") as artifact:
+            append_samples(artifact, packed)
+            artifact.set_attrs(num_samples=n if num_samples is None else num_samples, trials_done=n)
+        return path
     with write_artifact(path, kind) as artifact:
         for name, dtype in [("occupancy", np.uint8), ("semantic", np.uint8), ("goal_map", np.float32),
                             ("label_ps", np.float32), ("label_rs", np.float32), ("label_re", np.float32),
@@ -80,8 +95,7 @@ def write_dataset(path, samples, *, num_samples=None, resolution=0.05, kind="dat
         artifact.create_array("goal", np.zeros((n, 3), np.float32))
         artifact.create_array("episode", np.arange(n, dtype=np.int32))
         artifact.create_array("step", np.zeros(n, np.int32))
-        artifact.set_attrs(grid=GridSpec(0.0, 0.0, resolution, rows, cols).to_attrs(),
-                           num_samples=n if num_samples is None else num_samples, scene="synthetic")
+        artifact.set_attrs(grid=grid.to_attrs(), num_samples=n if num_samples is None else num_samples, scene="synthetic")
     return path
 
 
@@ -466,27 +480,16 @@ def test_init_starts_from_a_checkpoint_with_a_fresh_run(tmp_path):
 # --------------------------------------------------------------------------- samples with no successful frontier
 
 
-def _with_positive_vector(path, samples):
-    """``write_dataset`` plus the label stage's per-sample ``frontier_positive`` count."""
-    write_dataset(path, samples)
-    from navkit.artifacts import open_artifact
-
-    with open_artifact(path, "dataset", mode="a") as artifact:
-        counts = [int(np.any(s["mask_ps"] & (s["label_ps"] > 0.5))) for s in samples]
-        artifact.create_array("frontier_positive", np.asarray(counts, np.int32))
-    return path
-
-
-@pytest.mark.parametrize("vector", [True, False])
-def test_skip_no_success_keeps_exactly_the_samples_with_a_positive_frontier(tmp_path, vector):
+@pytest.mark.parametrize("schema", [2, 1])
+def test_skip_no_success_keeps_exactly_the_samples_with_a_positive_frontier(tmp_path, schema):
+    """Read from the per-sample ``frontier_positive`` (schema 2) or from the labels (schema 1)."""
     rng = np.random.default_rng(11)
     success = [True, False, False, True, False, True]
     samples = [make_sample(rng, 9, 12, s) for s in success]
-    # A positive label outside the frontier mask does not count (the fallback reads both).
+    # A positive label outside the frontier mask does not count (the schema-1 fallback reads both).
     samples[1]["label_ps"][0, 0] = 1.0
-    write = _with_positive_vector if vector else write_dataset
-    a = write(tmp_path / "a.zarr", samples[:4])
-    b = write(tmp_path / "b.zarr", samples[4:])
+    a = write_dataset(tmp_path / "a.zarr", samples[:4], schema=schema)
+    b = write_dataset(tmp_path / "b.zarr", samples[4:], schema=schema)
     dataset = FrontierDataset([a, b], skip_no_success=True)
     assert dataset.index == [(0, 0), (0, 3), (1, 1)]
     assert dataset.skipped == 3 and len(FrontierDataset([a, b])) == 6

@@ -27,21 +27,21 @@ def describe_artifact(path) -> dict:
 
 
 def summarize_dataset(artifact) -> dict:
-    """Counts and value ranges of a label dataset, read one sample at a time."""
-    n = int(artifact.attrs.get("num_samples", artifact["occupancy"].shape[0]))
+    """Counts and value ranges of a label dataset, read a block of frontier cells at a time."""
+    from navkit.dataset import DatasetReader
+
+    reader = DatasetReader(artifact)
+    n = len(reader)
     frontier_pixels = positive_pixels = 0
     rs_range = [np.inf, -np.inf]
     re_range = [np.inf, -np.inf]
     frontiers = positives = 0
-    for i in range(n):
-        mask_ps = np.asarray(artifact["mask_ps"][i])
-        ps = np.asarray(artifact["label_ps"][i])
-        frontier_pixels += int(mask_ps.sum())
-        positive_pixels += int((ps[mask_ps] > 0.5).sum())
+    for block in reader.label_blocks():
+        frontier_pixels += int(block["label_ps"].size)
+        positive_pixels += int((block["label_ps"] > 0.5).sum())
         for name, bounds in (("rs", rs_range), ("re", re_range)):
-            mask = np.asarray(artifact[f"mask_{name}"][i])
-            if mask.any():
-                values = np.asarray(artifact[f"label_{name}"][i])[mask]
+            values = block[f"label_{name}"][block[f"mask_{name}"]]
+            if values.size:
                 bounds[0] = min(bounds[0], float(values.min()))
                 bounds[1] = max(bounds[1], float(values.max()))
     if "frontier_count" in artifact:

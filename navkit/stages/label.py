@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit.artifacts import describe_differences, describe_input, open_artifact
-from navkit.dataset import append_sample, create_dataset, make_packed_sample, truncate_dataset, unpack_sample
+from navkit.dataset import append_samples, create_dataset, make_packed_sample, require_growable, truncate_dataset
 from navkit.errors import NavkitError
 from navkit.workers import task_results
 from navkit.geometry import AgentSpec
@@ -203,6 +203,8 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
     if done >= options.trials:
         return {"samples": int(attrs["num_samples"]), "trials_done": done, "new_samples": 0}
     trials = range(done, options.trials)
+    with open_artifact(out, "dataset") as existing:
+        require_growable(existing)
     artifact = open_artifact(out, "dataset", mode="a")
     n = int(attrs["num_samples"])
     truncate_dataset(artifact, n)
@@ -212,8 +214,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
         with task_results(_run_trial, trials, workers=workers, initializer=_init_worker,
                           initargs=(str(scene.path), options)) as results:
             for trial, samples in zip(trials, results):
-                for packed in samples:
-                    append_sample(artifact, unpack_sample(packed))
+                append_samples(artifact, samples)
                 n += len(samples)
                 new += len(samples)
                 # Commit point: everything up to this trial is now part of the dataset.

@@ -180,19 +180,18 @@ def show_dataset(artifact, out, *, index=0, overwrite=False):
     from matplotlib.lines import Line2D
     from scipy import ndimage
 
+    from navkit.dataset import DatasetReader
     from navkit.grid import GridSpec
 
-    n = int(artifact.attrs.get("num_samples", artifact["occupancy"].shape[0]))
+    reader = DatasetReader(artifact)
+    n = len(reader)
     if not 0 <= index < n:
         raise NavkitError(f"{artifact.path} has {n} samples; {{index}} must be in 0..{n - 1}",
                           options=["index"])
     grid = GridSpec.from_attrs(artifact.attrs["grid"])
-    occupancy = np.asarray(artifact["occupancy"][index])
-    semantic = np.asarray(artifact["semantic"][index])
-    ps = np.asarray(artifact["label_ps"][index])
-    rs = np.asarray(artifact["label_rs"][index])
-    re = np.asarray(artifact["label_re"][index])
-    mask = np.asarray(artifact["mask_ps"][index])
+    sample = reader.sample(index)
+    occupancy, semantic = sample["occupancy"], sample["semantic"]
+    ps, rs, re, mask = sample["label_ps"], sample["label_rs"], sample["label_re"], sample["mask_ps"]
     robot = np.asarray(artifact["robot"][index])
     goal = np.asarray(artifact["goal"][index])
     fig, axes = figure(2, size=5.5, ticks=True)
