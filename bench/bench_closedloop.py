@@ -14,7 +14,7 @@ model's settings; with the other decision interval, every step where the model's
 else every second step, ``eval --replan-every``; and with ``estimate_once``: the network runs
 only for new or changed frontiers), ms per
 map update, and ms per label sample (frontiers, labels and the training arrays of one saved
-step, as ``navkit label`` makes them) against the goals: an optimistic step at most 50 ms,
+step, as ``navkit label`` makes them, and their share of the trial's write to a dataset) against the goals: an optimistic step at most 50 ms,
 an LSP step at most twice that, a label sample at most three optimistic steps. The planners
 (and the label stage's trials) take turns episode by episode, so that a drift in the machine's
 speed weighs on both terms of each ratio alike.
@@ -146,37 +146,66 @@ class _Timed:
         return 1000 * self.seconds / max(self.calls, 1)
 
 
-def label_sampler(scene, *, save_prob: float = 0.2, seed: int = 0, inflation_cells: int = 2, min_size: int = 3):
+class LabelSampler:
     """An ``on_step`` that makes the label stage's training sample at randomly saved steps
-    (:func:`navkit.stages.label._run_trial`'s, without the trip to the dataset) and times each."""
-    from navkit.frontiers import extract_frontiers
-    from navkit.dataset import make_packed_sample
-    from navkit.labels import SceneLabeller, beyond_known
-    from navkit.grid import known_traversable, nearest_cell
+    (:func:`navkit.stages.label._run_trial`'s) and times each, and :meth:`flush`, called after
+    each trial, that appends the trial's samples to a dataset in ``folder`` as the stage does
+    (one append for the trial) and shares the write's time among them."""
 
-    grid = scene.gt.grid
-    labeller = SceneLabeller(scene.gt.navigable, resolution=grid.resolution, seed=seed)
-    rng = np.random.default_rng(seed)
-    seconds = []
+    def __init__(self, scene, folder, *, save_prob: float = 0.2, seed: int = 0, inflation_cells: int = 2,
+                 min_size: int = 3):
+        from navkit.dataset import create_dataset
+        from navkit.labels import SceneLabeller
 
-    def on_step(step, mapper, agent, setup):
-        if rng.random() >= save_prob:
+        self.scene, self.grid = scene, scene.gt.grid
+        self.labeller = SceneLabeller(scene.gt.navigable, resolution=self.grid.resolution, seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.save_prob, self.inflation_cells, self.min_size = save_prob, inflation_cells, min_size
+        self.path = Path(folder) / "bench-label.zarr"
+        create_dataset(self.path, self.grid, scene=scene.name, scene_path="", params={}, inputs=[])
+        self.seconds, self.write_seconds, self._pending = [], [], []
+
+    def __call__(self, step, mapper, agent, setup):
+        from navkit.dataset import make_packed_sample
+        from navkit.frontiers import extract_frontiers
+        from navkit.grid import known_traversable, nearest_cell
+        from navkit.labels import beyond_known
+
+        if self.rng.random() >= self.save_prob:
             return
+        grid = self.grid
         t0 = time.perf_counter()
         occupancy = mapper.occupancy
         robot = grid.world_to_cell(agent.position[0], agent.position[2])
-        start = nearest_cell(known_traversable(occupancy, inflation_cells), robot) or robot
-        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation_cells,
-                                         min_size=min_size)
-        if any(f.reachable for f in frontier_set.frontiers):
+        start = nearest_cell(known_traversable(occupancy, self.inflation_cells), robot) or robot
+        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=self.inflation_cells,
+                                         min_size=self.min_size)
+        reachable = [f for f in frontier_set.frontiers if f.reachable]
+        if reachable:
             goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
-            labels = labeller.label(mapper.observed, frontier_set.frontiers, goal_cell,
-                                    beyond=beyond_known(occupancy, frontier_set.reach_mask))
-            make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
-                               labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
-            seconds.append(time.perf_counter() - t0)
+            labels = self.labeller.label(mapper.observed, frontier_set.frontiers, goal_cell,
+                                         beyond=beyond_known(occupancy, frontier_set.reach_mask))
+            packed = make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
+                                        labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
+            packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
+                          episode=0, step=step, frontier_count=len(reachable),
+                          frontier_positive=int(np.nansum(labels.ps)))
+            self._pending.append(packed)
+            self.seconds.append(time.perf_counter() - t0)
 
-    return on_step, seconds
+    def flush(self):
+        from navkit.artifacts import open_artifact
+        from navkit.dataset import append_samples
+
+        if not self._pending:
+            return
+        t0 = time.perf_counter()
+        with open_artifact(self.path, "dataset", mode="a") as artifact:
+            append_samples(artifact, self._pending)
+        share = (time.perf_counter() - t0) / len(self._pending)
+        self.write_seconds += [share] * len(self._pending)
+        self.seconds[-len(self._pending):] = [s + share for s in self.seconds[-len(self._pending):]]
+        self._pending = []
 
 
 def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_steps: int, repeats: int) -> dict:
@@ -187,6 +216,7 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
+    folder = tempfile.TemporaryDirectory()
     try:
         grid = scene.gt.grid
         renderer = Renderer(scene.mesh)
@@ -204,7 +234,7 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
         other_name = "lsp each" if interval > 1 else "lsp 1 in 2"
         names = ("optimistic", "lsp", other_name, "lsp once")
         best = {}
-        on_step, samples = label_sampler(scene)
+        sampler = LabelSampler(scene, folder.name)
         for repeat in range(repeats):
             # Episode by episode, every planner in turn (and, on the first run, the label stage's
             # trial): this machine's speed drifts by a fifth and more within minutes, and a
@@ -225,21 +255,26 @@ def bench_large(name: str, scene, model, model_note: str, *, episodes: int, max_
                     total[2] += row["success"]
                 if repeat == 0:
                     # The label stage: an optimistic trial, a sample saved at a fifth of the steps.
-                    run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=on_step)
+                    run_episode(scene, renderer, episode, OptimisticPlanner(), loop, on_step=sampler)
+                    sampler.flush()
             for planner_name, (seconds, steps, successes) in totals.items():
                 step_ms = 1000 * seconds / max(steps, 1)
                 if planner_name not in best or step_ms < best[planner_name][0]:
                     best[planner_name] = (step_ms, steps, successes, mapping[planner_name].ms)
     finally:
         torch.set_num_threads(threads)
+        folder.cleanup()
+    samples = sampler.seconds
     optimistic, lsp, once = best["optimistic"][0], best["lsp"][0], best["lsp once"][0]
     alternative = best[other_name][0]
     label_ms = 1000 * float(np.mean(samples)) if samples else float("nan")
     for planner_name, (step_ms, steps, successes, mapping_ms) in best.items():
         print(f"{planner_name:>10}: {step_ms:.1f} ms/step over {steps} steps, success {successes}/{len(chosen)}; "
               f"map update {mapping_ms:.1f} ms (fastest of {repeats})")
+    write_ms = 1000 * float(np.mean(sampler.write_seconds)) if samples else float("nan")
     print(f"{'label':>10}: {label_ms:.1f} ms per sample over {len(samples)} samples "
-          f"(median {1000 * float(np.median(samples)) if samples else float('nan'):.1f} ms)")
+          f"(median {1000 * float(np.median(samples)) if samples else float('nan'):.1f} ms; "
+          f"writing to the dataset {write_ms:.1f} ms of it)")
     verdict = lambda ok: "ok" if ok else "MISSED"  # noqa: E731
     print(f"goals: optimistic step {optimistic:.1f} ms <= {OPTIMISTIC_STEP_MS:.0f} ms "
           f"{verdict(optimistic <= OPTIMISTIC_STEP_MS)}; LSP / optimistic {lsp / optimistic:.2f}x <= "

@@ -295,9 +295,17 @@ class Artifact:
             array[...] = data
         return array
 
-    def append(self, name: str, data) -> int:
-        """Append ``data`` along axis 0 of array ``name``; return the new length."""
+    def append(self, name: str, data, *, never_empty: bool = False) -> int:
+        """Append ``data`` along axis 0 of array ``name``; return the new length.
+
+        ``never_empty``: write every chunk without first testing whether it holds only the fill
+        value (Zarr leaves such chunks out, and the test costs several times the write of a
+        large chunk: about 7 ms for 1.5 MB). For data whose chunks are never all fill, such as
+        one partial map a chunk.
+        """
         array = self[name]
+        if never_empty and not self.hdf5:
+            array = array.with_config({"write_empty_chunks": True})
         data = np.asarray(data, dtype=array.dtype)
         start = array.shape[0]
         new_shape = (start + data.shape[0],) + tuple(array.shape[1:])

@@ -132,7 +132,7 @@ def make_packed_sample(*, occupancy, semantic, frontier_set, labels: FrontierLab
                        grid: GridSpec) -> dict:
     """``pack_sample(make_sample(...))`` (the same arrays, to the bit), built from the frontiers'
     cells without the dense label and goal maps: on a large floor those are some 30 MB of zeros a
-    sample, which the label stage only packed again for the trip to the writer."""
+    sample, which the dataset does not store."""
     occupancy, semantic, frontiers = _sample_inputs(occupancy, semantic, frontier_set, labels, grid)
     shape = grid.shape
     cells, values, offsets = [], [], []
@@ -160,8 +160,9 @@ def make_packed_sample(*, occupancy, semantic, frontier_set, labels: FrontierLab
 
 
 def pack_sample(sample: dict) -> dict:
-    """Keep label maps sparse (values on frontier cells only) for the trip between processes;
-    any per-sample vectors in ``sample`` pass through. :func:`unpack_sample` undoes it."""
+    """Keep label maps sparse (values on frontier cells only), as the dataset stores them and the
+    label stage's workers send them; any per-sample vectors in ``sample`` pass through.
+    :func:`unpack_sample` undoes it."""
     mask = sample["mask_ps"]
     packed = {"occupancy": sample["occupancy"], "semantic": sample["semantic"], "cells": np.argwhere(mask)}
     for name in _SPARSE_ARRAYS:
@@ -223,8 +224,8 @@ def append_samples(artifact, packed: list[dict]) -> None:
     if not packed:
         return
     require_growable(artifact)
-    for name in DENSE_ARRAYS:
-        artifact.append(name, np.stack([p[name] for p in packed]))
+    for name in DENSE_ARRAYS:  # a partial map always holds known cells: no chunk is all fill
+        artifact.append(name, np.stack([p[name] for p in packed]), never_empty=True)
     columns = {"cells": [p["cells"] for p in packed], "goal_offset": [np.asarray(p[GOAL_ARRAY]).T for p in packed],
                **{name: [p[name] for p in packed] for name in _SPARSE_ARRAYS}}
     for name, (shape, dtype) in CELL_ARRAYS.items():

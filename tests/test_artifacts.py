@@ -166,6 +166,26 @@ def test_append_grows_axis_zero_with_sample_chunks(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", BACKENDS)
+def test_append_never_empty_stores_every_chunk_and_the_same_values(tmp_path, name):
+    """Zarr leaves out a chunk that holds only the fill value, unless appended ``never_empty``
+    (which skips that test); the values read back are the same either way, in both backends."""
+    path = tmp_path / name
+    data = np.zeros((3, 2, 2), np.uint8)
+    data[1] = 7  # chunks 0 and 2 hold only the fill value
+    with write_artifact(path, "dataset") as artifact:
+        for array in ("tested", "written"):
+            artifact.create_array(array, shape=(0, 2, 2), dtype=np.uint8, chunks=(1, 2, 2))
+        artifact.append("tested", data)
+        artifact.append("written", data, never_empty=True)
+    with open_artifact(path, "dataset") as artifact:
+        for array in ("tested", "written"):
+            np.testing.assert_array_equal(artifact.read(array), data)
+    if name.endswith(".zarr"):
+        stored = {array: sorted(p.name for p in (path / array / "c").iterdir()) for array in ("tested", "written")}
+        assert stored == {"tested": ["1"], "written": ["0", "1", "2"]}
+
+
+@pytest.mark.parametrize("name", BACKENDS)
 def test_read_only_and_missing_array_errors(tmp_path, name):
     path = tmp_path / name
     write_sample(path)
