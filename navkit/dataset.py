@@ -172,20 +172,32 @@ def pack_sample(sample: dict) -> dict:
     return packed
 
 
-def unpack_sample(packed: dict) -> dict:
-    """The dense sample (every array of :data:`SAMPLE_ARRAYS`, and the vectors) of a :func:`pack_sample`."""
-    shape = packed["occupancy"].shape
-    rows, cols = packed["cells"].T
-    sample = {"occupancy": packed["occupancy"], "semantic": packed["semantic"]}
+def unpack_sample(packed: dict, window: tuple[slice, slice] | None = None) -> dict:
+    """The dense sample (every array of :data:`SAMPLE_ARRAYS`, and the vectors) of a
+    :func:`pack_sample`; with ``window`` (a (rows, cols) pair of slices with explicit bounds),
+    only that part of the map: the maps cut to it and the labels of the cells inside it, as
+    ``unpack_sample(packed)`` cut to ``window`` would be, without the whole map's label arrays."""
+    occupancy, semantic = packed["occupancy"], packed["semantic"]
+    cells = np.asarray(packed["cells"]).reshape(-1, 2)
+    inside = slice(None)
+    if window is not None:
+        window_rows, window_cols = window
+        occupancy, semantic = occupancy[window_rows, window_cols], semantic[window_rows, window_cols]
+        cells = cells - [window_rows.start, window_cols.start]
+        inside = np.flatnonzero((cells >= 0).all(axis=1) & (cells < occupancy.shape).all(axis=1))
+        cells = cells[inside]
+    shape = occupancy.shape
+    rows, cols = cells.T
+    sample = {"occupancy": occupancy, "semantic": semantic}
     mask = np.zeros(shape, bool)
     mask[rows, cols] = True
     sample["mask_ps"] = mask
     for name in _SPARSE_ARRAYS:
         dense = np.zeros(shape, MAP_ARRAYS[name])
-        dense[rows, cols] = packed[name]
+        dense[rows, cols] = np.asarray(packed[name])[inside]
         sample[name] = dense
     goal_map = np.zeros((2,) + shape, np.float32)
-    goal_map[:, rows, cols] = packed[GOAL_ARRAY]
+    goal_map[:, rows, cols] = np.asarray(packed[GOAL_ARRAY]).reshape(2, -1)[:, inside]
     sample[GOAL_ARRAY] = goal_map
     sample.update({name: packed[name] for name in VECTOR_ARRAYS if name in packed})
     return sample
@@ -390,6 +402,12 @@ class FrontierDataset:
     def __getitem__(self, item: int) -> dict:
         shard, i = self.index[item]
         return self._reader(shard).sample(i)
+
+    def packed(self, item: int) -> dict:
+        """Sample ``item`` packed (:meth:`DatasetReader.packed`): its maps and its frontier cells'
+        labels, for a reader that wants part of the map only (:func:`unpack_sample`)."""
+        shard, i = self.index[item]
+        return self._reader(shard).packed(i)
 
     def mask_ps(self, item: int) -> np.ndarray:
         """Sample ``item``'s frontier mask alone (bool (R, C)), without reading its maps."""

@@ -5,9 +5,11 @@ The train stage (:mod:`navkit.stages.train`) runs the epochs with these; the cal
 validates with them.
 
 Batches. Samples (:class:`navkit.dataset.FrontierDataset`) from different scenes differ in
-(R, C): :func:`collate_samples` cuts each to the window around its labelled frontiers that the
-network's output there depends on (:func:`crop_to_frontiers`),
-pads the batch to its largest window, with unknown / void cells,
+(R, C): each is cut to the window around its labelled frontiers that the network's output
+there depends on (:func:`crop_to_frontiers`; :func:`data_loader` reads them through
+:class:`FrontierWindows`, which builds only the window and turns it under the sample's
+symmetry, the same arrays as turning the whole map and cutting it), and
+:func:`collate_samples` pads the batch to its largest window, with unknown / void cells,
 zero goal offsets and false masks, and encodes it (:func:`navkit.model_inputs.encode_inputs`).
 
 Resolution. The network works on coarse cells (``ModelConfig.downsample``). Labels are
@@ -42,7 +44,7 @@ from torch.nn import functional as F
 from torch.utils.data import DataLoader, Dataset
 
 from navkit.artifacts import atomic_path
-from navkit.dataset import SAMPLE_ARRAYS
+from navkit.dataset import SAMPLE_ARRAYS, unpack_sample
 from navkit.errors import NavkitError
 from navkit.model import FrontierUNet, ModelConfig, symmetric_forward
 from navkit.model_inputs import downsample_labels, encode_inputs, frontier_means
@@ -127,14 +129,18 @@ def crop_to_frontiers(sample: dict, config: ModelConfig) -> dict:
     whole map's, and a pass costs the window's area, not the map's (the frontiers of a 30 m
     episode on a 58 x 58 m floor need about 30 % of it). In training mode the batch-norm
     statistics come from the windows: cells near frontiers rather than the far unknown. A
-    sample without frontier cells, which adds nothing to the loss, keeps one stride block."""
-    window = frontier_window(sample["mask_ps"], config)
-    if window is None:
-        shape = sample["mask_ps"].shape
-        stride = int(config.downsample) * 2 ** int(config.depth)
-        window = slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
-    rows, cols = window
+    sample without frontier cells, which adds nothing to the loss, keeps one stride block.
+    Cutting a sample twice gives the first cut (its corners stay on the stride's multiples)."""
+    rows, cols = _window(np.argwhere(sample["mask_ps"]), sample["mask_ps"].shape, config)
     return {name: value[..., rows, cols] if name in SAMPLE_ARRAYS else value for name, value in sample.items()}
+
+
+def _window(cells, shape, config: ModelConfig) -> tuple[slice, slice]:
+    """:func:`crop_to_frontiers`'s window of a map of ``shape`` whose frontier cells are ``cells``."""
+    if len(cells):
+        return receptive_crop(cells, shape, config)
+    stride = int(config.downsample) * 2 ** int(config.depth)
+    return slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
 
 
 def frontier_window(mask_ps, config: ModelConfig) -> tuple[slice, slice] | None:
@@ -142,6 +148,61 @@ def frontier_window(mask_ps, config: ModelConfig) -> tuple[slice, slice] | None:
     frontier mask, or None when it has no frontier cell."""
     cells = np.argwhere(mask_ps)
     return receptive_crop(cells, mask_ps.shape, config) if len(cells) else None
+
+
+def symmetric_window(cells, shape, k: int, config: ModelConfig) -> tuple[slice, slice]:
+    """The window, in a sample's own frame (a map of ``shape`` with frontier cells ``cells``),
+    whose image under symmetry ``k`` (:func:`dihedral`) is the window :func:`crop_to_frontiers`
+    cuts from the sample under ``k``: so cutting it and then applying ``k`` gives what applying
+    ``k`` and then cutting gives, at the window's cost."""
+    cells = np.asarray(cells, np.int64).reshape(-1, 2)
+    rows, cols = int(shape[0]), int(shape[1])
+    if k & 4:
+        cells, rows, cols = cells[:, ::-1], cols, rows
+    if k & 2:
+        cells = np.column_stack([rows - 1 - cells[:, 0], cells[:, 1]])
+    if k & 1:
+        cells = np.column_stack([cells[:, 0], cols - 1 - cells[:, 1]])
+    window_rows, window_cols = _window(cells, (rows, cols), config)
+    (r0, r1), (c0, c1) = (window_rows.start, window_rows.stop), (window_cols.start, window_cols.stop)
+    # Back to the sample's frame, the steps undone in reverse order.
+    if k & 1:
+        c0, c1 = cols - c1, cols - c0
+    if k & 2:
+        r0, r1 = rows - r1, rows - r0
+    if k & 4:
+        (r0, r1), (c0, c1) = (c0, c1), (r0, r1)
+    return slice(r0, r1), slice(c0, c1)
+
+
+def frontier_sample(dataset, item: int, config: ModelConfig, k: int = 0) -> dict:
+    """``crop_to_frontiers(dihedral(dataset[item], k), config)``. Where ``dataset`` reads
+    packed samples (a :class:`navkit.dataset.FrontierDataset`, or ``Subset`` views of one), only
+    the window is built and turned: on a campus floor a third of the map, without the whole
+    map's label arrays (the same arrays, to the bit)."""
+    base, index = dataset, item
+    while isinstance(base, torch.utils.data.Subset):
+        base, index = base.dataset, base.indices[index]
+    if not hasattr(base, "packed"):
+        return crop_to_frontiers(dihedral(dataset[item], k), config)
+    packed = base.packed(index)
+    window = symmetric_window(packed["cells"], packed["occupancy"].shape, k, config)
+    return dihedral(unpack_sample(packed, window), k)
+
+
+class FrontierWindows(Dataset):
+    """``base``'s samples as :func:`frontier_sample` gives them: cut to their frontier window,
+    each under the symmetry ``symmetry(item)`` (none by default; an :class:`AugmentedDataset`'s
+    draw for augmented training). :func:`data_loader` reads every dataset through one."""
+
+    def __init__(self, base, config: ModelConfig, symmetry=None):
+        self.base, self.config, self.symmetry = base, config, symmetry
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def __getitem__(self, item: int) -> dict:
+        return frontier_sample(self.base, item, self.config, self.symmetry(item) if self.symmetry else 0)
 
 
 def collate_samples(samples: list[dict], *, config: ModelConfig, crop: bool = True) -> dict:
@@ -237,6 +298,11 @@ def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None
     """A DataLoader of ``dataset``'s samples in batches made by :func:`collate_samples` for
     ``config``; shuffled with ``areas`` (:func:`window_areas`), in :class:`SizeGroupedBatches`."""
     collate = functools.partial(collate_samples, config=config)
+    # Each sample cut to its window as it is read (collate's own cut then keeps it whole).
+    if isinstance(dataset, AugmentedDataset):
+        dataset = FrontierWindows(dataset.base, config, symmetry=dataset.symmetry)
+    elif not isinstance(dataset, FrontierWindows):
+        dataset = FrontierWindows(dataset, config)
     if shuffle and areas is not None:
         return DataLoader(dataset, batch_sampler=SizeGroupedBatches(areas, batch_size, generator=generator),
                           num_workers=workers, collate_fn=collate)

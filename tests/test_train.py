@@ -857,3 +857,75 @@ def test_training_records_the_rank_weight_and_a_resumed_run_keeps_it(tmp_path):
     assert info["training"]["rank_weight"] == 0.5 and "train_rank" in resumed["history"][1]
     plain = train([data], out=tmp_path / "p.pt", epochs=1, batch_size=3, config=TINY, progress=False)
     assert "train_rank" not in plain["history"][0]
+
+
+# --------------------------------------------------------------------------- windows cut as read
+
+
+def _far_frontier_samples(rng, rows=70, cols=95):
+    """Maps several windows wide, whose frontier cells sit off-centre (so that each symmetry
+    moves the window to another part of the map), and one sample with no frontier cell."""
+    samples = []
+    for top, left in ((3, 5), (40, 60), (20, 71)):
+        sample = make_sample(rng, rows, cols, True)
+        sample = {k: np.zeros_like(v) if k.startswith(("mask", "label", "goal")) else v for k, v in sample.items()}
+        mask = np.zeros((rows, cols), bool)
+        mask[top:top + 6, left] = True
+        mask[top + 5, left:left + 9] = True
+        success = mask & (np.arange(cols)[None, :] % 2 == 0)
+        sample.update(mask_ps=mask, mask_rs=success, mask_re=mask & ~success,
+                      label_ps=success.astype(np.float32), label_rs=np.where(success, 4.5, 0).astype(np.float32),
+                      label_re=np.where(mask & ~success, 2.25, 0).astype(np.float32))
+        sample["goal_map"] = np.where(mask, rng.uniform(-3, 3, (2, rows, cols)), 0).astype(np.float32)
+        samples.append(sample)
+    empty = make_sample(rng, rows, cols, False)
+    samples.append({k: np.zeros_like(v) if k.startswith(("mask", "label", "goal")) else v for k, v in empty.items()})
+    return samples
+
+
+@pytest.mark.parametrize("schema", [2, 1])
+def test_windows_cut_as_read_equal_the_whole_sample_turned_and_cut(tmp_path, schema):
+    """frontier_sample builds only the window and turns it: the same arrays, to the bit, as
+    turning the whole sample and then cutting it, for every symmetry, through a Subset; the
+    window is a proper part of the map, and cutting it again changes nothing."""
+    from navkit.training import crop_to_frontiers, dihedral, frontier_sample, symmetric_window
+
+    samples = _far_frontier_samples(np.random.default_rng(21))
+    path = write_dataset(tmp_path / "w.zarr", samples, schema=schema)
+    dataset = torch.utils.data.Subset(FrontierDataset([path]), [3, 1, 0, 2])
+    for item in range(4):
+        for k in range(8):
+            want = crop_to_frontiers(dihedral(dataset[item], k), TINY)
+            got = frontier_sample(dataset, item, TINY, k)
+            assert set(got) == set(want)
+            for name in want:
+                assert got[name].dtype == want[name].dtype, name
+                np.testing.assert_array_equal(got[name], want[name], err_msg=f"{name}, item {item}, symmetry {k}")
+            assert got["occupancy"].size < samples[0]["occupancy"].size  # the window is a part of the map
+            again = crop_to_frontiers(got, TINY)
+            assert all(np.array_equal(again[name], got[name]) for name in got)
+    # The window in the sample's frame, worked out by hand for the transpose: the transposed
+    # map is 95 x 70 and sample 0's cells rows 5..13, cols 3..8 there; a margin of 20 cells and
+    # the stride of 4 give rows 0..36 and cols 0..32 in that frame, so cols 0..36, rows 0..32.
+    cells = np.argwhere(samples[0]["mask_ps"])
+    assert symmetric_window(cells, (70, 95), 4, TINY) == (slice(0, 32), slice(0, 36))
+
+
+def test_loaders_give_the_batches_of_the_whole_sample_path(tmp_path):
+    """data_loader reads through FrontierWindows: its batches equal collating the whole,
+    turned samples (AugmentedDataset's symmetries for the epoch)."""
+    from navkit.training import AugmentedDataset, data_loader
+
+    samples = _far_frontier_samples(np.random.default_rng(22))
+    dataset = FrontierDataset([write_dataset(tmp_path / "w.zarr", samples)])
+    augmented = AugmentedDataset(dataset, seed=3)
+    augmented.epoch = 2
+    for view in (dataset, augmented):
+        got = list(data_loader(view, batch_size=2, workers=0, config=TINY, shuffle=False))
+        want = [collate_samples([view[i] for i in range(j, min(j + 2, len(view)))], config=TINY)
+                for j in range(0, len(view), 2)]
+        assert len(got) == len(want) == 2
+        for a, b in zip(got, want):
+            assert set(a) == set(b)
+            for name in a:
+                np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]), err_msg=name)
