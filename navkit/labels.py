@@ -469,7 +469,10 @@ class SceneLabeller:
         # most), so the full matrix is cheap, cheaper than one call per sampled node (each call
         # costs about 50 us before it starts). Both directions are stored once, so that the
         # call reads the graph as it is (``directed=False`` builds its transpose each time).
-        distance = csgraph.dijkstra((metric_graph + metric_graph.T).tocsr(), directed=True)
+        # Not as ``graph + graph.T``: sparse addition drops stored zeros, and an attachment
+        # edge weighs 0 where a piece's nearest pixel is the subgoal itself.
+        edges = metric_graph.tocoo()
+        distance = csgraph.dijkstra(symmetric_graph(edges.row, edges.col, edges.data, n), directed=True)
         if n <= self.max_tsp_nodes:
             order = np.r_[start, np.arange(start)]
             return order, distance[np.ix_(order, order)]

@@ -664,3 +664,28 @@ def test_large_map_rs_from_a_coarse_field_is_within_a_coarse_cell(monkeypatch):
     np.testing.assert_array_equal(coarse.re, fine.re)
     ok = fine.ps == 1
     assert np.all(np.abs(coarse.rs[ok] - fine.rs[ok]) <= 0.15), (coarse.rs[ok], fine.rs[ok])
+
+
+@pytest.mark.parametrize("cap", [10, 3])
+def test_node_distances_keep_zero_weight_edges(cap):
+    """An attachment edge may weigh 0 (a skeleton piece whose nearest pixel shares the
+    subgoal's coarse cell on a large map). The TSP's distance matrix must still see it: equal
+    to a Floyd-Warshall over the same edges, and finite (a campus floor's labelling once
+    stopped with 'distance must be a finite square matrix' when sparse addition dropped it)."""
+    from navkit.skeleton import graph_from_edges
+
+    # Nodes 0-1-2 a chain, 3 hangs off 1; the start (4) is attached to 2 at 0 m and to 3 at 0.3 m.
+    head, tail, weight = np.array([0, 1, 1, 4, 4]), np.array([1, 2, 3, 2, 3]), np.array([1.0, 0.5, 2.0, 0.0, 0.3])
+    graph = graph_from_edges([(head, tail, weight)], 5)
+    labeller = SceneLabeller(np.ones((3, 3), bool), resolution=RES, max_tsp_nodes=cap)
+    chosen, distance = labeller._choose_nodes(graph, 4, 5)
+    brute = np.full((5, 5), np.inf)
+    np.fill_diagonal(brute, 0.0)
+    for a, b, w in zip(head, tail, weight):
+        brute[a, b] = brute[b, a] = min(brute[a, b], w)
+    for k in range(5):
+        brute = np.minimum(brute, brute[:, [k]] + brute[[k], :])
+    assert chosen[0] == 4 and len(chosen) == min(cap, 5)
+    assert np.isfinite(distance).all()
+    np.testing.assert_allclose(distance, brute[np.ix_(chosen, chosen)])
+    assert brute[4, 2] == 0.0 and brute[4, 0] == 1.5  # through the 0 m edge
