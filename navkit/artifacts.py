@@ -232,7 +232,16 @@ class Artifact:
             raise self._damaged(f"array {name!r}", exc) from None
 
     def __contains__(self, name) -> bool:
-        return name in self.array_names()
+        """Whether ``name`` is an array of the artifact (a group is not). Looks up that name
+        alone: listing every array reads each one's metadata (in Zarr 3 about 30 ms for a
+        dataset's 16 arrays, where one lookup costs about 1 ms)."""
+        try:
+            node = self._root[name]
+        except KeyError:
+            return False
+        except Exception as exc:  # the backends raise many types for damaged metadata
+            raise self._damaged(f"array {name!r}", exc) from None
+        return hasattr(node, "shape") and hasattr(node, "dtype")
 
     def read(self, name, index=Ellipsis) -> np.ndarray:
         """``artifact[name][index]`` as a numpy array; a damaged chunk raises ArtifactError."""

@@ -94,6 +94,8 @@ def test_round_trip_arrays_and_attrs(tmp_path, name):
             np.testing.assert_array_equal(back, data)
             assert key in artifact
         assert "missing" not in artifact
+        assert "sub" not in artifact and "sub/deeper" not in artifact  # groups are not arrays
+        assert "sub/missing" not in artifact
         np.testing.assert_array_equal(artifact["depth"][1, 2], arrays["depth"][1, 2])  # lazy slicing
         attrs = artifact.attrs
         assert {k: attrs[k] for k in EXPECTED_ATTRS} == EXPECTED_ATTRS
