@@ -409,14 +409,12 @@ class FrontierDataset:
         shard, i = self.index[item]
         return self._reader(shard).packed(i)
 
-    def mask_ps(self, item: int) -> np.ndarray:
-        """Sample ``item``'s frontier mask alone (bool (R, C)), without reading its maps."""
+    def frontier_cells(self, item: int) -> tuple[np.ndarray, tuple[int, int]]:
+        """Sample ``item``'s labelled frontier cells ((k, 2) rows and columns) and its map's
+        shape, without reading its maps."""
         shard, i = self.index[item]
         reader = self._reader(shard)
-        rows, cols = reader.frontier_cells(i).T
-        mask = np.zeros(reader.arrays["occupancy"].shape[1:], bool)
-        mask[rows, cols] = True
-        return mask
+        return reader.frontier_cells(i), tuple(reader.arrays["occupancy"].shape[1:])
 
     def __getstate__(self):
         state = dict(self.__dict__)

@@ -143,13 +143,6 @@ def _window(cells, shape, config: ModelConfig) -> tuple[slice, slice]:
     return slice(0, min(stride, shape[0])), slice(0, min(stride, shape[1]))
 
 
-def frontier_window(mask_ps, config: ModelConfig) -> tuple[slice, slice] | None:
-    """The receptive window (:func:`navkit.prediction_cache.receptive_crop`) of a sample's
-    frontier mask, or None when it has no frontier cell."""
-    cells = np.argwhere(mask_ps)
-    return receptive_crop(cells, mask_ps.shape, config) if len(cells) else None
-
-
 def symmetric_window(cells, shape, k: int, config: ModelConfig) -> tuple[slice, slice]:
     """The window, in a sample's own frame (a map of ``shape`` with frontier cells ``cells``),
     whose image under symmetry ``k`` (:func:`dihedral`) is the window :func:`crop_to_frontiers`
@@ -180,14 +173,24 @@ def frontier_sample(dataset, item: int, config: ModelConfig, k: int = 0) -> dict
     packed samples (a :class:`navkit.dataset.FrontierDataset`, or ``Subset`` views of one), only
     the window is built and turned: on a campus floor a third of the map, without the whole
     map's label arrays (the same arrays, to the bit)."""
-    base, index = dataset, item
-    while isinstance(base, torch.utils.data.Subset):
-        base, index = base.dataset, base.indices[index]
+    base, index = _source(dataset, item)
     if not hasattr(base, "packed"):
         return crop_to_frontiers(dihedral(dataset[item], k), config)
     packed = base.packed(index)
     window = symmetric_window(packed["cells"], packed["occupancy"].shape, k, config)
     return dihedral(unpack_sample(packed, window), k)
+
+
+def _source(dataset, item: int, *, through=()) -> tuple:
+    """The dataset under ``dataset``'s ``Subset`` views (and under wrappers of the types
+    ``through``, by their ``base``), and the index ``item`` has there."""
+    while True:
+        if isinstance(dataset, torch.utils.data.Subset):
+            dataset, item = dataset.dataset, dataset.indices[item]
+        elif through and isinstance(dataset, through):
+            dataset = dataset.base
+        else:
+            return dataset, item
 
 
 class FrontierWindows(Dataset):
@@ -243,22 +246,19 @@ def holdout_split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, str]:
 
 
 def window_areas(dataset, config: ModelConfig) -> np.ndarray:
-    """Map cells of each sample's frontier window (:func:`crop_to_frontiers`), read from its
-    ``mask_ps`` alone; ``dataset`` a :class:`navkit.dataset.FrontierDataset`, or a ``Subset`` or
-    :class:`AugmentedDataset` of one (a symmetry moves the window with the map, same area)."""
-    indices = None
-    while not hasattr(dataset, "mask_ps"):
-        if isinstance(dataset, AugmentedDataset):
-            dataset = dataset.base
-        else:  # torch.utils.data.Subset
-            indices = [dataset.indices[i] for i in indices] if indices is not None else list(dataset.indices)
-            dataset = dataset.dataset
-    if indices is None:
-        indices = range(len(dataset))
+    """Map cells of each sample's frontier window (:func:`crop_to_frontiers`; 0 without a
+    frontier cell), read from its frontier cells alone; ``dataset`` a
+    :class:`navkit.dataset.FrontierDataset`, or ``Subset`` or :class:`AugmentedDataset` views
+    of one (a symmetry moves the window with the map, same area)."""
     areas = []
-    for item in indices:
-        window = frontier_window(dataset.mask_ps(item), config)
-        areas.append(0 if window is None else (window[0].stop - window[0].start) * (window[1].stop - window[1].start))
+    for item in range(len(dataset)):
+        base, index = _source(dataset, item, through=AugmentedDataset)
+        cells, shape = base.frontier_cells(index)
+        if len(cells):
+            rows, cols = receptive_crop(cells, shape, config)
+            areas.append((rows.stop - rows.start) * (cols.stop - cols.start))
+        else:
+            areas.append(0)
     return np.asarray(areas, dtype=np.int64)
 
 
@@ -297,8 +297,8 @@ class SizeGroupedBatches:
 def data_loader(dataset, *, batch_size, workers, config, shuffle, generator=None, areas=None):
     """A DataLoader of ``dataset``'s samples in batches made by :func:`collate_samples` for
     ``config``; shuffled with ``areas`` (:func:`window_areas`), in :class:`SizeGroupedBatches`."""
-    collate = functools.partial(collate_samples, config=config)
-    # Each sample cut to its window as it is read (collate's own cut then keeps it whole).
+    # Each sample is cut to its window as it is read, so collate need not cut it again.
+    collate = functools.partial(collate_samples, config=config, crop=False)
     if isinstance(dataset, AugmentedDataset):
         dataset = FrontierWindows(dataset.base, config, symmetry=dataset.symmetry)
     elif not isinstance(dataset, FrontierWindows):

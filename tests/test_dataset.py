@@ -91,7 +91,9 @@ def test_schema2_reads_back_every_sample_it_was_given(tmp_path, suffix):
         np.testing.assert_array_equal(reader.positive(), [bool(v["frontier_positive"]) for _, v in pairs])
     dataset = FrontierDataset([path])
     for i, (sample, _) in enumerate(pairs):
-        np.testing.assert_array_equal(dataset.mask_ps(i), sample["mask_ps"])
+        cells, shape = dataset.frontier_cells(i)
+        assert shape == GRID.shape
+        np.testing.assert_array_equal(cells, np.argwhere(sample["mask_ps"]))
 
 
 def test_schema1_datasets_read_as_before(tmp_path):
@@ -103,7 +105,9 @@ def test_schema1_datasets_read_as_before(tmp_path):
     for i in range(len(pairs)):
         for name in SAMPLE_ARRAYS:
             np.testing.assert_array_equal(a[i][name], b[i][name], err_msg=name)
-        np.testing.assert_array_equal(a.mask_ps(i), b.mask_ps(i))
+        (cells_a, shape_a), (cells_b, shape_b) = a.frontier_cells(i), b.frontier_cells(i)
+        assert shape_a == shape_b
+        np.testing.assert_array_equal(cells_a, cells_b)
     assert a.has_positive() and b.has_positive()
     with open_artifact(old, "dataset") as x, open_artifact(new, "dataset") as y:
         assert not DatasetReader(x).sparse
