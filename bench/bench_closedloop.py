@@ -148,7 +148,7 @@ class _Timed:
 
 class LabelSampler:
     """An ``on_step`` that makes the label stage's training sample at randomly saved steps
-    (:func:`navkit.stages.label._run_trial`'s) and times each, and :meth:`flush`, called after
+    (:func:`navkit.stages.label.step_sample`) and times each, and :meth:`flush`, called after
     each trial, that appends the trial's samples to a dataset in ``folder`` as the stage does
     (one append for the trial) and shares the write's time among them."""
 
@@ -157,7 +157,7 @@ class LabelSampler:
         from navkit.dataset import create_dataset
         from navkit.labels import SceneLabeller
 
-        self.scene, self.grid = scene, scene.gt.grid
+        self.grid = scene.gt.grid
         self.labeller = SceneLabeller(scene.gt.navigable, resolution=self.grid.resolution, seed=seed)
         self.rng = np.random.default_rng(seed)
         self.save_prob, self.inflation_cells, self.min_size = save_prob, inflation_cells, min_size
@@ -166,30 +166,14 @@ class LabelSampler:
         self.seconds, self.write_seconds, self._pending = [], [], []
 
     def __call__(self, step, mapper, agent, setup):
-        from navkit.dataset import make_packed_sample
-        from navkit.frontiers import extract_frontiers
-        from navkit.grid import known_traversable, nearest_cell
-        from navkit.labels import beyond_known
+        from navkit.stages.label import step_sample
 
         if self.rng.random() >= self.save_prob:
             return
-        grid = self.grid
         t0 = time.perf_counter()
-        occupancy = mapper.occupancy
-        robot = grid.world_to_cell(agent.position[0], agent.position[2])
-        start = nearest_cell(known_traversable(occupancy, self.inflation_cells), robot) or robot
-        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=self.inflation_cells,
-                                         min_size=self.min_size)
-        reachable = [f for f in frontier_set.frontiers if f.reachable]
-        if reachable:
-            goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
-            labels = self.labeller.label(mapper.observed, frontier_set.frontiers, goal_cell,
-                                         beyond=beyond_known(occupancy, frontier_set.reach_mask))
-            packed = make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
-                                        labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
-            packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
-                          episode=0, step=step, frontier_count=len(reachable),
-                          frontier_positive=int(np.nansum(labels.ps)))
+        packed = step_sample(self.labeller, self.grid, mapper, agent, setup, step=step, trial=0,
+                             inflation_cells=self.inflation_cells, min_frontier_size=self.min_size)
+        if packed is not None:
             self._pending.append(packed)
             self.seconds.append(time.perf_counter() - t0)
 

@@ -114,38 +114,50 @@ def _trial_planner(options: LabelOptions):
     return make_planner("optimistic")
 
 
+def step_sample(labeller, grid, mapper, agent, setup, *, step: int, trial: int, inflation_cells: int,
+                min_frontier_size: int) -> dict | None:
+    """The training sample of one saved closed-loop step: the frontiers of the map ``mapper``
+    holds, labelled by ``labeller`` against the trial's goal, packed
+    (:func:`navkit.dataset.make_packed_sample`) with the per-sample vectors; None when no
+    frontier is reachable (no sample is saved then)."""
+    from navkit.frontiers import extract_frontiers
+    from navkit.grid import known_traversable, nearest_cell
+    from navkit.labels import beyond_known
+
+    occupancy = mapper.occupancy
+    robot = grid.world_to_cell(agent.position[0], agent.position[2])
+    start = nearest_cell(known_traversable(occupancy, inflation_cells), robot) or robot
+    frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation_cells,
+                                     min_size=min_frontier_size)
+    reachable = [f for f in frontier_set.frontiers if f.reachable]
+    if not reachable:
+        return None
+    goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
+    labels = labeller.label(mapper.observed, frontier_set.frontiers, goal_cell,
+                            beyond=beyond_known(occupancy, frontier_set.reach_mask))
+    packed = make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
+                                labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
+    packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
+                  episode=trial, step=step, frontier_count=len(reachable),
+                  frontier_positive=int(np.nansum(labels.ps)))
+    return packed
+
+
 def _run_trial(trial: int) -> list[dict]:
     from navkit.closedloop import InvalidEpisode, LoopOptions, run_episode
-    from navkit.frontiers import extract_frontiers
-    from navkit.labels import beyond_known
-    from navkit.grid import known_traversable, nearest_cell
 
     scene, options = _WORKER["scene"], _WORKER["options"]
     episode = trial_episode(scene, trial, options.seed)
-    grid = scene.gt.grid
     rng = np.random.default_rng([options.seed, trial])
     samples: list[dict] = []
 
     def on_step(step, mapper, agent, setup):
         if rng.random() >= options.save_prob:
             return
-        occupancy = mapper.occupancy
-        robot = grid.world_to_cell(agent.position[0], agent.position[2])
-        start = nearest_cell(known_traversable(occupancy, options.inflation_cells), robot) or robot
-        frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=options.inflation_cells,
-                                         min_size=options.min_frontier_size)
-        reachable = [f for f in frontier_set.frontiers if f.reachable]
-        if not reachable:
-            return
-        goal_cell = grid.world_to_cell(setup.goal[0], setup.goal[2])
-        labels = _WORKER["labeller"].label(mapper.observed, frontier_set.frontiers, goal_cell,
-                                           beyond=beyond_known(occupancy, frontier_set.reach_mask))
-        packed = make_packed_sample(occupancy=occupancy, semantic=mapper.semantic, frontier_set=frontier_set,
-                                    labels=labels, goal_xz=(setup.goal[0], setup.goal[2]), grid=grid)
-        packed.update(robot=agent.position.astype(np.float32), goal=np.asarray(setup.goal, np.float32),
-                      episode=trial, step=step, frontier_count=len(reachable),
-                      frontier_positive=int(np.nansum(labels.ps)))
-        samples.append(packed)
+        packed = step_sample(_WORKER["labeller"], scene.gt.grid, mapper, agent, setup, step=step, trial=trial,
+                             inflation_cells=options.inflation_cells, min_frontier_size=options.min_frontier_size)
+        if packed is not None:
+            samples.append(packed)
 
     loop = LoopOptions(max_steps=options.max_steps, oracle_map=options.map == "oracle", seed=trial)
     try:
