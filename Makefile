@@ -45,8 +45,8 @@ demo: setup
 	  "What the demo shows: the whole pipeline on 8 small scenes, with 12 test episodes a row, so the" \
 	  "intervals are wide. Its own LSP-UNet rows use a model trained on about a thousand samples, far" \
 	  "too few to beat optimism; the 'shipped model' rows run navkit's default model (38,300 generated" \
-	  "samples, then 7,159 from real floors) on the same episodes. The full benchmark is" \
-	  "results/table1.md (README, Results)."
+	  "samples, then 14,001 from real floors and generated homes and campus floors) on the same" \
+	  "episodes. The full benchmark is results/table1.md (README, Results)."
 
 smoke: setup
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(VENV)/bin/snakemake -s pipelines/Snakefile --configfile pipelines/config/smoke.yaml -c $(CORES) --quiet rules

@@ -1,7 +1,8 @@
 # What `make demo` runs: a small but complete benchmark, about 20 minutes on 2 cores. Its own
 # model is trained on about a thousand samples, far too few to beat optimism (the shipped model
-# saw 38,300 generated samples, then 7,159 from real floors); the two rows marked "shipped model" run the model navkit ships on the same
-# episodes, so the table shows both what the pipeline does and what a full-scale model does.
+# saw 38,300 generated samples, then 14,001 from real floors and generated homes and campus
+# floors); the two rows marked "shipped model" run the model navkit ships on the same episodes,
+# so the table shows both what the pipeline does and what a full-scale model does.
 out: out/demo
 scenes: {count: 8, split: [5, 1, 2], seed: 3, style: mixed}   # test split: one apartment, one office
 episodes: {per_scene: 6, seed: 0}
