@@ -123,7 +123,9 @@ def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
     except BaseException:
         _remove(tmp)
         raise
-    if path.exists():
+    if path.exists() and (path.is_dir() or tmp.is_dir()):
+        # A folder (a Zarr store) cannot be renamed over a non-empty one, nor over a file, or a
+        # file over a folder: move the old one aside first. A file over a file is one rename.
         old = path.with_name(f".{path.name}.old-{os.getpid()}")
         os.replace(path, old)
         os.replace(tmp, path)
@@ -323,8 +325,17 @@ class Artifact:
         return new_shape[0]
 
     def set_attrs(self, **attrs) -> None:
-        for key, value in attrs.items():
-            self._root.attrs[key] = _encode_attr(value, self.hdf5)
+        """Set root attributes together, a commit point: on Zarr one atomic rewrite of the
+        root's metadata (never one of them without the others), on HDF5 flushed to the file
+        (a killed process keeps what was set; HDF5 has no journal, so a kill during a write
+        may still damage the file, which Zarr's file-per-chunk layout rules out)."""
+        encoded = {key: _encode_attr(value, self.hdf5) for key, value in attrs.items()}
+        if self.hdf5:
+            for key, value in encoded.items():
+                self._root.attrs[key] = value
+            self._root.flush()
+        else:
+            self._root.update_attributes(encoded)
 
     def set_group_attrs(self, name: str, **attrs) -> None:
         group = self._root.require_group(name)

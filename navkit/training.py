@@ -249,7 +249,9 @@ def window_areas(dataset, config: ModelConfig) -> np.ndarray:
     """Map cells of each sample's frontier window (:func:`crop_to_frontiers`; 0 without a
     frontier cell), read from its frontier cells alone; ``dataset`` a
     :class:`navkit.dataset.FrontierDataset`, or ``Subset`` or :class:`AugmentedDataset` views
-    of one (a symmetry moves the window with the map, same area)."""
+    of one. The area is the unturned sample's: under a symmetry the window's corners snap to
+    the network's stride in the turned frame, so near a map edge its area may differ a little.
+    Only the batch sampler's grouping of similar sizes reads it."""
     areas = []
     for item in range(len(dataset)):
         base, index = _source(dataset, item, through=AugmentedDataset)

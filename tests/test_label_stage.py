@@ -264,3 +264,94 @@ def test_a_schema1_dataset_is_read_but_not_extended(runs, small_scene, tmp_path)
     assert again["trials_done"] == 4
     for name in SAMPLE_ARRAYS:
         np.testing.assert_array_equal(kept[name], data[name], err_msg=name)
+
+
+#: Run in a child process: label the two trials of OPTIONS into OUT and die (``os._exit``, no
+#: clean-up) on the second trial at the moment KILL names: ``commit`` (as the root metadata
+#: marking it done is written, Zarr), ``append`` (half-way through appending its samples) or
+#: ``between`` (while it is labelled, before anything of it is written).
+KILLED_RUN = """
+import json, os, sys
+import navkit.artifacts
+import navkit.stages.label
+from navkit.stages.label import LabelOptions, label_scene
+
+scene, out, kill = sys.argv[1:]
+if kill == "commit":
+    import zarr.storage
+
+    original_set = zarr.storage.LocalStore.set
+
+    async def set_(self, key, value):
+        if key == "zarr.json" and json.loads(value.to_bytes()).get("attributes", {}).get("trials_done") == 2:
+            os._exit(9)
+        return await original_set(self, key, value)
+
+    zarr.storage.LocalStore.set = set_
+elif kill == "append":
+    original_append = navkit.artifacts.Artifact.append
+    calls = []
+
+    def append(self, name, data, **kwargs):
+        if name == "label_rs":
+            calls.append(name)
+            if len(calls) == 2:
+                os._exit(9)
+        return original_append(self, name, data, **kwargs)
+
+    navkit.artifacts.Artifact.append = append
+else:
+    original_trial = navkit.stages.label._run_trial
+
+    def run_trial(trial):
+        if trial == 1:
+            os._exit(9)
+        return original_trial(trial)
+
+    navkit.stages.label._run_trial = run_trial
+label_scene(scene, out, LabelOptions(trials=2, save_prob=0.6, max_steps=10, seed=0), progress=False)
+"""
+
+
+def killed_run(small_scene, out, kill):
+    import subprocess
+    import sys
+
+    child = subprocess.run([sys.executable, "-c", KILLED_RUN, str(small_scene), str(out), kill],
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == 9, child.stderr[-2000:]
+
+
+@pytest.mark.parametrize("suffix, kill", [(".zarr", "commit"), (".zarr", "append"), (".zarr", "between"),
+                                          (".h5", "between")])
+def test_a_killed_run_keeps_its_committed_trials_and_resumes_to_a_clean_run(runs, small_scene, tmp_path,
+                                                                             suffix, kill):
+    """A run killed during trial 1 keeps trial 0, committed, whole (num_samples and trials_done
+    written as one; on HDF5, flushed), and the rerun gives the uninterrupted run's dataset."""
+    out = tmp_path / f"killed{suffix}"
+    killed_run(small_scene, out, kill)
+    attrs_two, two = runs["two"]
+    first_trial = int((two["episode"] == 0).sum())
+    assert 0 < first_trial < attrs_two["num_samples"]
+    with open_artifact(out, "dataset") as artifact:
+        assert (artifact.attrs["trials_done"], artifact.attrs["num_samples"]) == (1, first_trial)
+    result = label_scene(small_scene, out, OPTIONS, progress=False)
+    assert result["new_samples"] == attrs_two["num_samples"] - first_trial
+    attrs, resumed = read_dataset(out)
+    assert (attrs["num_samples"], attrs["trials_done"]) == (attrs_two["num_samples"], 2)
+    for name in ARRAYS:
+        np.testing.assert_array_equal(resumed["raw"][name], two["raw"][name], err_msg=name)
+
+
+def test_an_hdf5_dataset_killed_while_writing_is_refused_unchanged(small_scene, tmp_path):
+    """HDF5 keeps no journal: a kill in the middle of an append can leave even committed chunks
+    pointing at other data, so such a file is refused (one line, what to do), not resumed."""
+    out = tmp_path / "killed.h5"
+    killed_run(small_scene, out, "append")
+    before = out.read_bytes()
+    with pytest.raises(NavkitError, match="was being written when its run was killed.*overwrite.*zarr"):
+        label_scene(small_scene, out, OPTIONS, progress=False)
+    assert out.read_bytes() == before
+    label_scene(small_scene, out, OPTIONS, overwrite=True, progress=False)
+    with open_artifact(out, "dataset") as artifact:
+        assert artifact.attrs["trials_done"] == 2 and not artifact.attrs["writing"]

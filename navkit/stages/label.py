@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import describe_differences, describe_input, open_artifact
-from navkit.dataset import append_samples, create_dataset, make_packed_sample, require_growable, truncate_dataset
+from navkit.artifacts import describe_differences, describe_input, is_hdf5, open_artifact
+from navkit.dataset import (WRITING, append_samples, create_dataset, make_packed_sample, require_growable,
+                            truncate_dataset)
 from navkit.errors import NavkitError
 from navkit.workers import task_results
 from navkit.geometry import AgentSpec
@@ -217,20 +218,34 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
     trials = range(done, options.trials)
     with open_artifact(out, "dataset") as existing:
         require_growable(existing)
+    hdf5 = is_hdf5(out)
+    if hdf5 and attrs.get(WRITING):
+        raise NavkitError(f"{out} was being written when its run was killed, and an HDF5 file cannot be trusted "
+                          "after that (HDF5 keeps no journal); relabel it with {overwrite}, or label into a .zarr "
+                          "output, which resumes after a kill", flags=["overwrite"])
     artifact = open_artifact(out, "dataset", mode="a")
     n = int(attrs["num_samples"])
-    truncate_dataset(artifact, n)
     new = 0
     bar = tqdm(total=options.trials, initial=done, desc=f"label {scene.name}", unit="trial", disable=not progress)
+    # HDF5 only: each write is flagged, on disk, before it starts, and the flag cleared with the
+    # commit that ends it (Artifact.set_attrs flushes), so that a kill between writes (nearly
+    # always: labelling takes far longer than writing) leaves a file that resumes in place.
+    writing = {WRITING: False} if hdf5 else {}
     try:
+        if hdf5:
+            artifact.set_attrs(**{WRITING: True})
+        truncate_dataset(artifact, n)
+        artifact.set_attrs(**writing)
         with task_results(_run_trial, trials, workers=workers, initializer=_init_worker,
                           initargs=(str(scene.path), options)) as results:
             for trial, samples in zip(trials, results):
+                if hdf5:
+                    artifact.set_attrs(**{WRITING: True})
                 append_samples(artifact, samples)
                 n += len(samples)
                 new += len(samples)
                 # Commit point: everything up to this trial is now part of the dataset.
-                artifact.set_attrs(num_samples=n, trials_done=trial + 1)
+                artifact.set_attrs(num_samples=n, trials_done=trial + 1, **writing)
                 bar.update(1)
                 bar.set_postfix(samples=n)
     finally:
