@@ -201,9 +201,33 @@ def test_interrupted_suite_resumes_keeping_the_scenes_written(tmp_path, capsys, 
     assert (out / "gen-office-0000" / "mesh.ply").stat().st_mtime_ns == first
     assert sorted((out / "train.txt").read_text().split() + (out / "test.txt").read_text().split()) == \
         ["gen-office-0000", "gen-office-0001"]
-    # Another seed does not mix its scenes into this suite.
-    line = cli_error(capsys, *args[:-2], "--seed", 1, "-o", out, prefix=None)
-    assert "gen-office-0000 holds a scene of another suite (other --seed or --style)" in line
+    # Other settings would deal the lists anew (scenes moving between splits): refused, nothing
+    # changed; another seed would also mix its scenes into this suite.
+    lists = {name: (out / name).read_text() for name in ("train.txt", "val.txt", "test.txt")}
+    for other in (["--seed", 1], ["--count", 3], ["--split", "1:1:0"], ["--style", "apartment"]):
+        changed = list(args[:-2])
+        if other[0] in changed:
+            changed[changed.index(other[0]) + 1] = other[1]
+        else:
+            changed += other
+        line = cli_error(capsys, *changed, "-o", out, prefix=None)
+        assert f"{out} holds a suite generated with other settings" in line and "--overwrite" in line, line
+        assert other[0].lstrip("-") in line
+    assert {name: (out / name).read_text() for name in lists} == lists
+    assert sorted(p.name for p in out.iterdir()) == sorted(["gen-office-0000", "gen-office-0001", "suite.json", *lists])
+    # The same command once more keeps everything.
+    code, stdout, err = run_main(capsys, *args)
+    assert code == 0 and "2 kept from an earlier run" in stdout, err
+    # A folder holding lists that navkit scene generate did not write (an imported suite) is refused.
+    imported = tmp_path / "imported"
+    imported.mkdir()
+    (imported / "test.txt").write_text("floor-1\n")
+    line = cli_error(capsys, *args[:-1], imported, prefix=None)
+    assert "already holds a suite (test.txt) that navkit scene generate did not write" in line, line
+    assert sorted(p.name for p in imported.iterdir()) == ["test.txt"]
+    # With --overwrite a suite of other settings replaces it.
+    code, _, err = run_main(capsys, *args[:-2], "--seed", 1, "-o", out, "--overwrite")
+    assert code == 0, err
 
 
 # --------------------------------------------------------------------------- Ctrl-C and --debug

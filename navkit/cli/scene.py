@@ -25,7 +25,8 @@ def scene():
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed; the same seed gives the same building.")
 @click.option("--count", type=click.IntRange(min=1), default=None,
               help="Write a suite of this many scenes into the output folder, with train/val/test lists; "
-                   "rerun with the same arguments to resume an interrupted suite.")
+                   "rerun with the same arguments to resume an interrupted suite (other ones are refused: "
+                   "they would deal the lists anew).")
 @click.option("--split", default=None, help="Suite split TRAIN:VAL:TEST (scaled to --count). [default: 61:11:18]")
 @output_opt("Scene directory (or, with --count, the folder of scenes).")
 @overwrite_opt

@@ -9,18 +9,24 @@ here read their inputs, check the outputs can be written, and write them.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output
+from navkit.artifacts import check_output, write_json
 from navkit.errors import BadArgument, NavkitError
 from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene, scene_location
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
 
 #: The train:val:test split of a suite unless one is given.
 DEFAULT_SPLIT = (61, 11, 18)
+#: A generated suite's settings (count, split, seed, style, generator options), in its folder:
+#: a rerun resumes the suite only with the same ones.
+SUITE_JSON = "suite.json"
+SPLIT_LISTS = ("train.txt", "val.txt", "test.txt")
 
 
 def parse_split(value) -> tuple[int, int, int] | None:
@@ -132,7 +138,14 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
         raise NavkitError(f"unknown suite style {style!r}; choose one of {', '.join(SUITE_STYLES)}")
     sizes = split_sizes(int(count), split)
     out_dir = Path(out_dir)
+    identity = json.loads(json.dumps({"count": int(count), "split": [int(n) for n in split], "seed": int(seed),
+                                      "style": style,
+                                      "options": None if options is None else dataclasses.asdict(options)}))
+    if not overwrite:
+        _check_resumable_suite(out_dir, identity)
     out_dir.mkdir(parents=True, exist_ok=True)
+    # Recorded before any scene, so that an interrupted run is resumed only by the same command.
+    write_json(out_dir / SUITE_JSON, {"generator": "navkit scene generate", **identity}, overwrite=True)
     names, seconds = [], []
     for index in range(int(count)):
         scene_style = SUITE_MIXES[style][index % 2] if style in SUITE_MIXES else style
@@ -156,6 +169,32 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
     result["seconds"] = seconds
     result["kept"] = sum(1 for t in seconds if t == 0.0)
     return result
+
+
+def _check_resumable_suite(out_dir: Path, identity: dict) -> None:
+    """Refuse to write a generated suite into ``out_dir`` over one of other settings: its
+    train/val/test lists would be dealt anew, moving scenes between splits (a test scene into
+    training). The same command resumes; an empty or missing folder is new."""
+    from navkit.artifacts import describe_differences, read_json
+
+    if not out_dir.exists():
+        return
+    if not out_dir.is_dir():
+        raise NavkitError(f"{out_dir} is a file; write the suite to a folder")
+    if (out_dir / SUITE_JSON).is_file():
+        recorded = read_json(out_dir / SUITE_JSON)
+        recorded = {key: recorded.get(key) for key in identity}
+        if recorded != identity:
+            raise NavkitError(f"{out_dir} holds a suite generated with other settings "
+                              f"({describe_differences(recorded, identity)}); rerun with the same ones to resume it, "
+                              "write to another folder, or pass {overwrite} to regenerate it",
+                              flags=["overwrite"])
+        return
+    lists = [name for name in SPLIT_LISTS if (out_dir / name).exists()]
+    if lists:
+        raise NavkitError(f"{out_dir} already holds a suite ({', '.join(lists)}) that navkit scene generate did not "
+                          "write there; write to another folder, or pass {overwrite} to regenerate its lists and "
+                          "scenes", flags=["overwrite"])
 
 
 def _kept_scene(path: Path, style: str, seed: int) -> bool:
