@@ -347,3 +347,28 @@ def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tm
     with pytest.raises(NavkitError, match="another configuration"):
         evaluate_planner(replace(bounded, **{field: None}), out, progress=False)
     _assert_refused_for_other_planners(config, tmp_path, other, field, refusal)
+
+
+def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp_path):
+    """The summary covers the first --limit episodes and compare pairs every finished one, so a
+    rerun with a smaller limit than the folder's finished episodes reach is refused, untouched; a
+    larger one (or none) resumes."""
+    import shutil
+
+    from navkit.errors import BadArgument
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    rows = (out / "episodes.jsonl").read_bytes()
+    with pytest.raises(BadArgument, match="holds 5 finished episodes, reaching past the first 2; pass a limit "
+                                          "of at least 5 .or none. to resume it") as raised:
+        evaluate_planner(config, out, workers=1, limit=2, progress=False)
+    assert raised.value.argument == "limit"
+    assert (out / "episodes.jsonl").read_bytes() == rows
+    assert read_json(out / "summary.json") == json.loads(json.dumps(first_run[1]))
+    assert evaluate_planner(config, out, workers=1, limit=5, progress=False) == first_run[1]
+    # A run of the first 2 grows to 3 with a larger limit.
+    part = tmp_path / "part"
+    evaluate_planner(config, part, workers=1, limit=2, progress=False)
+    grown = evaluate_planner(config, part, workers=1, limit=3, progress=False)
+    assert grown["num_episodes"] == 3 and len(read_rows(part / "episodes.jsonl")) == 3

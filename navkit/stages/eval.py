@@ -456,6 +456,14 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if stale is not None and not replace_stale:
         raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
                           "or pass {overwrite} (or {replace_stale}) to start over", flags=["overwrite", "replace_stale"])
+    if limit is not None and stale is None and not overwrite:
+        # The summary covers the first `limit` episodes, while compare pairs every finished
+        # one: a smaller limit than the folder's would leave the two disagreeing.
+        indices = [int(r.get("index", 0)) for r in read_rows(rows_path)]
+        if indices and max(indices) >= limit:
+            raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first {limit}; "
+                              f"pass a limit of at least {max(indices) + 1} (or none) to resume it, or {{overwrite}} "
+                              "to start over", "limit", flags=["overwrite"])
     if out_dir.exists() and (overwrite or stale is not None):
         import shutil
 
