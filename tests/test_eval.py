@@ -372,3 +372,24 @@ def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp
     evaluate_planner(config, part, workers=1, limit=2, progress=False)
     grown = evaluate_planner(config, part, workers=1, limit=3, progress=False)
     assert grown["num_episodes"] == 3 and len(read_rows(part / "episodes.jsonl")) == 3
+
+
+def test_seen_scenes_names_the_real_buildings_a_model_was_trained_or_validated_on(tmp_path):
+    """A floor plan's or a scan's scene named like one of the model's training or validation
+    datasets is reported; a generated scene of the same name (names repeat across suites) is not."""
+    import torch
+
+    from navkit.model import FrontierUNet, save_checkpoint
+    from navkit.stages.eval import seen_scenes
+
+    for name, source in (("33-3", "floorplan"), ("W11-1", "floorplan"), ("17DRP5sb8fy", "mp3d"),
+                         ("gen-home-0000", "generated"), ("54-6", "floorplan")):
+        (tmp_path / "scenes" / name).mkdir(parents=True)
+        (tmp_path / "scenes" / name / "scene.json").write_text(json.dumps({"name": name, "source": source}))
+    torch.manual_seed(0)
+    model = tmp_path / "model.pt"
+    save_checkpoint(model, FrontierUNet(), datasets=["/data/train/33-3.zarr", "/data/train/gen-home-0000.zarr"],
+                    training={"val": ["/data/val/17DRP5sb8fy.h5", "/data/val/W11-2.zarr"]})
+    ids = ["33-3", "54-6", "mp3d/17DRP5sb8fy/17DRP5sb8fy.glb", "gen-home-0000", "missing", "33-3"]
+    assert seen_scenes(model, ids, tmp_path / "scenes") == ["17DRP5sb8fy", "33-3"]
+    assert seen_scenes(model, ["54-6", "W11-1"], tmp_path / "scenes") == []

@@ -144,6 +144,12 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
     click.echo(format_summary(summary))
     for line in format_invalid(summary, scenes_dir, cli=True):
         click.echo(f"navkit: warning: {line}", err=True)
+    seen = summary.get("seen_scenes") or []
+    if seen:
+        names = ", ".join(seen[:6]) + (", ..." if len(seen) > 6 else "")
+        click.echo(f"navkit: warning: the model's training or validation datasets are named after {len(seen)} of "
+                   f"these scenes ({names}): it has probably seen them, so its scores there do not measure "
+                   "transfer (navkit inspect MODEL --json lists its datasets)", err=True)
     if summary["num_invalid"] and not summary["num_valid"]:
         raise NavkitError(f"no episode was valid ({summary['num_invalid']} invalid, reasons above and in "
                           f"{Path(output) / 'summary.json'}); fix the episodes or --scenes-dir and rerun with "

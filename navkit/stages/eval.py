@@ -307,6 +307,34 @@ def check_scenes(episodes: list, scenes_dir) -> None:
                           options=["scenes_dir"])
 
 
+#: Scene sources whose names are those of real buildings (a floor plan's, a scan's): a model's
+#: dataset of the same name was labelled on the same building. Generated scenes' names repeat
+#: in every suite (gen-home-0000), whatever their seed, so they are not compared.
+REAL_SOURCES = ("floorplan", "mp3d")
+
+
+def seen_scenes(model, scene_ids, scenes_dir) -> list[str]:
+    """The real buildings among the episodes' scenes whose name a training or validation
+    dataset of ``model`` bears (its file's stem, as ``navkit label -o DATA/SCENE.zarr`` names
+    it): scenes the model has probably seen, on which its scores do not measure transfer."""
+    from navkit.model import load_checkpoint
+    from navkit.pointnav import resolve_scene
+    from navkit.scene.io import SCENE_JSON
+
+    _, info = load_checkpoint(model, device="cpu")
+    paths = [*(info.get("datasets") or []), *((info.get("training") or {}).get("val") or [])]
+    stems = {Path(str(path)).stem for path in paths}
+    seen = []
+    for scene_id in dict.fromkeys(str(s) for s in scene_ids if s is not None):
+        try:
+            meta = read_json(resolve_scene(scene_id, scenes_dir) / SCENE_JSON)
+        except NavkitError:
+            continue
+        if meta.get("source") in REAL_SOURCES and str(meta.get("name")) in stems:
+            seen.append(str(meta["name"]))
+    return sorted(seen)
+
+
 def scenes_dir_hint(scenes_dir) -> str:
     """`` (did you mean {scenes_dir} scenes/? ...)`` when ``scenes_dir`` is a scene directory (the
     ``{scenes_dir}`` field names the argument, as :class:`navkit.errors.NavkitError` shows it)."""
@@ -510,6 +538,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             summary["tuned_map"] = config.tuned_map
     if config.estimate_once:
         summary["estimate_once"] = True
+    if config.model:
+        summary["seen_scenes"] = seen_scenes(config.model, [r.get("scene_id") for r in rows], config.scenes_dir)
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,
