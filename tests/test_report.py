@@ -98,3 +98,24 @@ def test_add_needs_a_table_and_names_must_match_the_summaries(tmp_path):
     with pytest.raises(BadArgument, match=r"one name per summary \(1 summaries, 2 names\)"):
         write_report([one], tmp_path / "out", names=["a", "b"])
     assert not (tmp_path / "empty").exists() and not (tmp_path / "out").exists()
+
+
+def test_what_is_not_a_run_with_valid_episodes_is_refused_before_anything_is_written(tmp_path):
+    from navkit.errors import NavkitError
+
+    good = _summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0)
+    episodes = tmp_path / "test.json"
+    episodes.write_text(json.dumps({"episodes": [{"episode_id": "0"}]}))
+    empty = tmp_path / "empty" / "summary.json"
+    empty.parent.mkdir()
+    empty.write_text(json.dumps({"planner": "optimistic", "map": "built", "num_valid": 0, "num_invalid": 3,
+                                 "success": None, "spl": None, "softspl": None}))
+    (tmp_path / "bare").mkdir()
+    cases = [([good, episodes], "test.json is not an eval summary; pass the results folder"),
+             ([empty], r"holds no valid episode \(3 invalid"),
+             ([tmp_path / "bare"], "bare holds no summary.json"),
+             ([good, tmp_path / "opt"], "opt/summary.json is given twice")]
+    for paths, message in cases:
+        with pytest.raises(NavkitError, match=message):
+            write_report(paths, tmp_path / "out")
+        assert not (tmp_path / "out").exists()

@@ -138,18 +138,21 @@ def markdown(rows: list[dict], *, model_note: str = "") -> str:
 
 def y_range(rows: list[dict], metrics=("success", "spl", "softspl"), *, step=5.0) -> tuple[float, float]:
     """The percent range a plot of ``rows`` needs: from the lowest interval end (or mean) less a
-    margin, rounded down to ``step``, to 100 and a little. Starting at 0 when every value lies in
-    the 80s and 90s would flatten the differences the table is about.
+    margin, rounded down to ``step``, to 100 and room for a marker there. Starting at 0 when
+    every value lies in the 80s and 90s would flatten the differences the table is about.
 
     >>> y_range([{"spl": 86.7, "spl_ci": [84.7, 88.6], "success": 100.0, "success_ci": [100.0, 100.0]}])
     (80.0, 101.0)
+    >>> y_range([{"spl": 48.3, "spl_ci": [20.2, 70.0], "success": 100.0}])
+    (15.0, 102.5)
     """
     lows = [v for row in rows for m in metrics
             for v in ((row.get(f"{m}_ci") or [None])[0], row.get(m)) if v is not None]
     if not lows:
-        return 0.0, 101.0
+        return 0.0, 103.0
     low = max(0.0, float(np.floor((min(lows) - 1.0) / step) * step))
-    return low, 101.0
+    # Room above 100 for a marker there: 1 point, or 3 % of the range where it is wider.
+    return low, 100.0 + max(1.0, round(0.03 * (100.0 - low), 1))
 
 
 def bar_plot(rows: list[dict], out, *, overwrite=False):
@@ -199,6 +202,25 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     plt.close(fig)
 
 
+def _read_summary(path) -> dict:
+    """The eval summary at ``path`` (a summary.json, or a results folder holding one), refused
+    with what to pass when it is not one or holds no valid episode."""
+    from navkit.errors import NavkitError
+
+    path = Path(path)
+    file = path / "summary.json" if path.is_dir() else path
+    if path.is_dir() and not file.exists():
+        raise NavkitError(f"{path} holds no summary.json; pass the results folder of a navkit eval run")
+    summary = read_json(file)
+    if not isinstance(summary, dict) or not {"planner", "map", "num_valid", "spl"} <= set(summary):
+        raise NavkitError(f"{file} is not an eval summary; pass the results folder (or its summary.json) of a "
+                          "navkit eval run")
+    if not summary["num_valid"]:
+        raise NavkitError(f"{file} holds no valid episode ({summary.get('num_invalid', 0)} invalid; see its "
+                          "'invalid' reasons); fix the episodes or --scenes-dir and rerun that eval first")
+    return summary
+
+
 def tuned_note(summaries: list[dict]) -> str:
     """The table's sentence on settings the LSP rows took from their model (navkit tune), or ""."""
     distinct = sorted({tuned_settings(s) for s in summaries} - {""})
@@ -220,7 +242,11 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
     the table's rows, and the table's note stays unless ``model`` gives a new one."""
     from navkit.errors import BadArgument, NavkitError
 
-    summaries = [read_json(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)) for p in summary_paths]
+    summaries = [_read_summary(p) for p in summary_paths]
+    paths = [(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)).resolve() for p in summary_paths]
+    twice = sorted({str(p) for p in paths if paths.count(p) > 1})
+    if twice:
+        raise NavkitError(f"{twice[0]} is given twice; give each run once")
     if names is not None:
         names = list(names)
         if len(names) != len(summaries):
