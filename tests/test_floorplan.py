@@ -311,6 +311,21 @@ def test_split_keeps_buildings_whole_and_meets_the_counts():
     assert [len(lists[k]) for k in ("train", "val", "test")] == [7, 1, 1]
 
 
+def test_a_split_that_would_leave_a_requested_split_empty_is_refused():
+    """Three floors of two buildings cannot fill 1:1:1 without splitting a building: refused,
+    naming the empty split, rather than a suite without the test floor asked for."""
+    for seed in range(4):
+        with pytest.raises(NavkitError, match=r"3 floors of 2 buildings cannot be split 1:1:1 with no building "
+                                              r"in two splits: (train|val|test) would be empty"):
+            split_by_building(["54-16", "54-6", "33-3"], (1, 1, 1), seed=seed)
+    with pytest.raises(NavkitError, match="4 floors of 1 building cannot be split 2:1:1 .*: val and test would "
+                                          "be empty"):
+        split_by_building(["54-16", "54-6", "54-7", "54-8"], (2, 1, 1), seed=1)
+    # 0 asks for no such split; it may stay empty.
+    assert split_by_building(["54-16", "54-6", "33-3"], (2, 0, 1)) == \
+        {"train": ["54-16", "54-6"], "val": [], "test": ["33-3"]}
+
+
 def test_cli_suite_writes_scenes_and_split_lists(tmp_path):
     image, labels = hand_plan()
     small = image[:10, :12].copy()  # hallway corner: a wall row and column, free inside
@@ -419,3 +434,40 @@ def test_clutter_heights_follow_the_seed(tmp_path):
     top = [m.vertices[m.faces[m.face_category == FURNITURE]][..., 1].max() for m in (a, c)]
     assert top[0] != top[1] and all(0.5 <= t <= 1.2 for t in top)
     assert summary["clutter_objects"] == 1 and summary["door_frames"] == 2
+
+
+def test_an_empty_split_list_is_named_when_scenes_are_chosen_by_split(tmp_path):
+    from navkit.stages.scene import scene_dirs
+
+    (tmp_path / "suite").mkdir()
+    (tmp_path / "suite" / "test.txt").write_text("# no floor\n\n")
+    with pytest.raises(NavkitError, match=r"suite/test.txt lists no scenes: the suite's test split is empty"):
+        scene_dirs([tmp_path / "suite"], "test")
+
+
+def test_a_folder_of_plans_imports_its_yamls(tmp_path, capsys):
+    image, _ = hand_plan()
+    small = image[:10, :12].copy()
+    small[9, :] = 0
+    small[:, 11] = 0
+    for name in ("a-0", "a-1", "b-0"):
+        write_plan(tmp_path / "plans", name, small)
+    (tmp_path / "plans" / "README.md").write_text("not a plan\n")
+    out = tmp_path / "suite"
+    assert main(["scene", "import-floorplan", str(tmp_path / "plans"), "--split-by-building", "2:0:1",
+                 "-o", str(out)]) == 0
+    assert "wrote 3 scenes (2 train, 0 val, 1 test)" in capsys.readouterr().out
+    assert {p.name for p in list_scenes(out)} == {"a-0", "a-1", "b-0"}
+    (tmp_path / "empty").mkdir()
+    assert main(["scene", "import-floorplan", str(tmp_path / "empty"), "-o", str(tmp_path / "x")]) == 1
+    assert "empty holds no map_server YAML" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_yaml_named_otherwise_than_its_image_finds_the_images_labels(tmp_path):
+    plan = write_hand_plan(tmp_path / "plans", "hall-1")
+    renamed = tmp_path / "plans" / "copy-of-hall.yaml"
+    renamed.write_text(plan.read_text())  # image: hall-1.png; no copy-of-hall.labels.png
+    original, copy = read_floorplan(plan), read_floorplan(renamed)
+    assert copy.labels is not None
+    np.testing.assert_array_equal(copy.labels, original.labels)

@@ -66,7 +66,7 @@ def import_mp3d_command(scan_dir, level, output, overwrite):
 
 
 @scene.command("import-floorplan")
-@click.argument("plans", nargs=-1, required=True, metavar="MAP.yaml...")
+@click.argument("plans", nargs=-1, required=True, metavar="MAP.yaml|FOLDER...")
 @click.option("--labels", type=click.Path(dir_okay=False), default=None,
               help="Label image of a single plan. [default: NAME.labels.png beside NAME.yaml, if there]")
 @click.option("--label-names", type=click.Path(dir_okay=False), default=None,
@@ -81,7 +81,8 @@ def import_mp3d_command(scan_dir, level, output, overwrite):
 @output_opt("Scene directory (or, with several plans or --split-by-building, the suite folder).")
 @overwrite_opt
 def import_floorplan_command(plans, labels, label_names, wall_height, split, seed, source_note, output, overwrite):
-    """Import 2D floor plans in the ROS map_server layout (NAME.yaml + NAME.png).
+    """Import 2D floor plans in the ROS map_server layout (NAME.yaml + NAME.png; a folder
+    stands for the YAMLs in it).
 
     Occupied cells become walls, free cells floor under a ceiling; with a label image,
     clutter cells become furniture boxes and door cells get door frames. Image row 0 is the
@@ -101,7 +102,8 @@ def import_floorplan_command(plans, labels, label_names, wall_height, split, see
         click.echo(f"wrote {output}")
         return
     counts = ", ".join(f"{len(result[k])} {k}" for k in ("train", "val", "test"))
-    click.echo(f"wrote {len(plans)} scenes ({counts}) and train/val/test lists to {output}")
+    total = sum(len(result[k]) for k in ("train", "val", "test"))
+    click.echo(f"wrote {total} scene{'s' if total != 1 else ''} ({counts}) and train/val/test lists to {output}")
 
 
 @scene.command("stats")

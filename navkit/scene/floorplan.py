@@ -331,16 +331,20 @@ def read_label_names(path) -> dict:
     return names
 
 
-def find_labels(yaml_path) -> tuple[Path | None, Path | None]:
+def find_labels(yaml_path, image_path=None) -> tuple[Path | None, Path | None]:
     """The label image and label names beside a plan's YAML, where they exist.
 
-    ``NAME.labels.png`` beside ``NAME.yaml``; ``labels.json`` beside the label image (the
-    same folder). Either is None when absent.
+    ``NAME.labels.png`` beside ``NAME.yaml``, else, for a YAML named otherwise than its image
+    (``IMAGE.png``), ``IMAGE.labels.png`` beside the image; ``labels.json`` beside the YAML.
+    Either is None when absent.
     """
     yaml_path = Path(yaml_path)
-    labels = yaml_path.with_name(f"{yaml_path.stem}.labels.png")
+    candidates = [yaml_path.with_name(f"{yaml_path.stem}.labels.png")]
+    if image_path is not None:
+        candidates.append(Path(image_path).with_name(f"{Path(image_path).stem}.labels.png"))
+    labels = next((c for c in candidates if c.is_file()), None)
     names = yaml_path.with_name("labels.json")
-    return (labels if labels.is_file() else None), (names if names.is_file() else None)
+    return labels, (names if names.is_file() else None)
 
 
 def read_floorplan(yaml_path, *, labels=None, label_names=None, find: bool = True) -> FloorPlan:
@@ -376,7 +380,7 @@ def read_floorplan(yaml_path, *, labels=None, label_names=None, find: bool = Tru
         image = image.mean(axis=2)
     occupancy = occupancy_from_image(image, negate=params["negate"], occupied_thresh=params["occupied_thresh"],
                                      free_thresh=params["free_thresh"], mode=params["mode"], alpha=alpha)
-    found_labels, found_names = find_labels(yaml_path) if find else (None, None)
+    found_labels, found_names = find_labels(yaml_path, image_path) if find else (None, None)
     labels_path = Path(labels) if labels is not None else found_labels
     names_path = Path(label_names) if label_names is not None else None
     if names_path is None and labels_path is not None:
@@ -832,4 +836,10 @@ def split_by_building(names, split=(61, 11, 18), *, seed: int = 0) -> dict:
                 assigned[split_name] += buildings[keys[i]]
                 t, v = pt, pv
                 break
+    empty = [name for name, target in zip(("train", "val", "test"), targets) if target and not assigned[name]]
+    if empty:
+        raise NavkitError(f"{total} floors of {len(keys)} building{'s' if len(keys) != 1 else ''} cannot be split "
+                          f"{':'.join(str(n) for n in split)} with no building in two splits: {' and '.join(empty)} "
+                          f"would be empty; ask for fewer splits (0 for one you do not need) or add plans of other "
+                          "buildings")
     return {k: sorted(v) for k, v in assigned.items()}

@@ -71,6 +71,10 @@ def scene_dirs(entries, split: str | None = None) -> list[Path]:
             if not found and not split:
                 raise NavkitError(f"{entry} is neither a scene nor a folder of scenes (no {SCENE_JSON} in it or in "
                                   "its subfolders); pass scene directories or suite folders")
+            if not found:
+                raise NavkitError(f"{entry / (split + '.txt')} lists no scenes: the suite's {split} split is empty; "
+                                  "choose another {split}, or remake the suite with a split that fills it",
+                                  options=["split"])
         else:
             load_scene(entry)  # raises the usual "does not exist" / "not a scene" error
             found = [entry]
@@ -247,6 +251,22 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
     return save_scene(out, mesh, meta, gt, overwrite=overwrite)
 
 
+def _expand_plan_folders(plans) -> list[Path]:
+    """The plans, a folder among them standing for the map_server YAMLs directly in it (sorted)."""
+    expanded = []
+    for plan in map(Path, plans):
+        if plan.is_dir():
+            found = sorted(p for p in plan.glob("*.yaml") if p.is_file()) + \
+                sorted(p for p in plan.glob("*.yml") if p.is_file())
+            if not found:
+                raise NavkitError(f"{plan} holds no map_server YAML (NAME.yaml beside NAME.png); pass the plans' YAML "
+                                  "files or the folder holding them")
+            expanded += found
+        else:
+            expanded.append(plan)
+    return expanded
+
+
 def import_floorplans(plans, out, *, labels=None, label_names=None, wall_height: float = 2.5, split=None,
                       seed: int = 0, source_note: str | None = None, overwrite: bool = False, progress=None):
     """``navkit scene import-floorplan``: one plan into a scene directory at ``out``, or several
@@ -255,7 +275,7 @@ def import_floorplans(plans, out, *, labels=None, label_names=None, wall_height:
     Returns the scene's path (:func:`import_floorplan`) or the suite's lists
     (:func:`import_floorplan_suite`, which calls ``progress`` with each scene's name).
     """
-    plans = list(plans)
+    plans = _expand_plan_folders(plans)
     split = parse_split(split)
     if len(plans) == 1 and split is None:
         return import_floorplan(plans[0], out, labels=labels, label_names=label_names, wall_height=wall_height,
