@@ -365,6 +365,24 @@ def _open_root(path: Path, mode: str, hdf5: bool):
     return zarr.open_group(store=str(path), mode={"r": "r", "a": "r+"}[mode]), False
 
 
+def _not_a_zarr_store(path: Path) -> str | None:
+    """What ``path`` is, when plainly something other than a Zarr store (which a folder with
+    a ``zarr.json`` or ``.zgroup`` is): "a file", "a scene directory", "a folder of scenes"."""
+    if path.is_file():
+        with open(path, "rb") as handle:
+            if handle.read(8) == b"\x89HDF\r\n\x1a\n":
+                return None  # HDF5 under another name: left to the backends' own message
+        return "a file" + (" (JSON)" if path.name.endswith((".json", ".json.gz")) else "")
+    if (path / "zarr.json").exists() or (path / ".zgroup").exists() or (path / ".zarray").exists():
+        return None
+    if (path / "scene.json").is_file():
+        return "a scene directory"
+    if any((path / f"{split}.txt").is_file() for split in ("train", "val", "test")) or \
+            any((child / "scene.json").is_file() for child in path.iterdir() if child.is_dir()):
+        return "a folder of scenes"
+    return None
+
+
 def open_artifact(path, kind=None, *, mode: str = "r") -> Artifact:
     """Open an existing artifact, checking that it is a finished navkit artifact of ``kind``.
 
@@ -374,6 +392,11 @@ def open_artifact(path, kind=None, *, mode: str = "r") -> Artifact:
     path = Path(path)
     if not path.exists():
         raise ArtifactError(f"{path} does not exist; check the path or run the stage that writes it")
+    if not is_hdf5(path):
+        what = _not_a_zarr_store(path)
+        if what:
+            raise ArtifactError(f"{path} is {what}, not a navkit artifact (a .zarr folder or an .h5 file); "
+                                "check the path")
     try:
         root, hdf5 = _open_root(path, mode, is_hdf5(path))
     except Exception as exc:  # the backends raise many types for damaged stores

@@ -499,3 +499,24 @@ def test_write_json_and_atomic_path_killed_leave_no_target(tmp_path):
     with atomic_path(plain) as tmp:
         tmp.write_text("done")
     assert plain.read_text() == "done"
+
+
+def test_what_is_plainly_not_a_store_is_named_not_called_damaged(tmp_path):
+    """A JSON file, a scene directory or a folder of scenes given where an artifact is expected
+    is named for what it is (not "damaged ... regenerate it", which would be wrong advice)."""
+    write_json(tmp_path / "test.json.gz", {"episodes": []})
+    (tmp_path / "notes.txt").write_text("x")
+    (tmp_path / "suite" / "apt0").mkdir(parents=True)
+    (tmp_path / "suite" / "apt0" / "scene.json").write_text("{}")
+    (tmp_path / "lists").mkdir()
+    (tmp_path / "lists" / "val.txt").write_text("apt0\n")
+    cases = {"test.json.gz": r"is a file \(JSON\), not a navkit artifact", "notes.txt": "is a file, not a navkit",
+             "suite": "is a folder of scenes, not a navkit artifact", "suite/apt0": "is a scene directory, not a",
+             "lists": "is a folder of scenes"}
+    for name, message in cases.items():
+        with pytest.raises(ArtifactError, match=message):
+            open_artifact(tmp_path / name)
+    # A folder of nothing navkit knows is still tried as Zarr (and called unreadable).
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ArtifactError, match="cannot be read as Zarr"):
+        open_artifact(tmp_path / "empty")

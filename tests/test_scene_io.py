@@ -150,3 +150,18 @@ def test_list_scenes_all_and_by_split(tmp_path):
         list_scenes(tmp_path, "test")
     with pytest.raises(NavkitError, match="unknown split 'dev'"):
         list_scenes(tmp_path, "dev")
+
+
+def test_a_folder_of_scenes_given_as_a_scene_says_so(tmp_path):
+    from navkit.errors import ArtifactError
+    from navkit.scene.io import load_scene
+    from navkit.stages.inspect import describe
+
+    (tmp_path / "suite" / "b-0").mkdir(parents=True)
+    (tmp_path / "suite" / "b-0" / "scene.json").write_text("{}")
+    (tmp_path / "suite" / "test.txt").write_text("b-0\n")
+    with pytest.raises(ArtifactError, match=r"suite is a folder of scenes, not a scene; pass one of its scenes "
+                                            r"\(.*suite/b-0\)"):
+        load_scene(tmp_path / "suite")
+    summary = describe(tmp_path / "suite")
+    assert summary["kind"] == "suite" and summary["scenes"] == 1 and summary["splits"] == {"test": 1}

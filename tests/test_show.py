@@ -175,5 +175,5 @@ def test_results_plot_starts_its_axis_where_the_values_are(tmp_path, figures):
     lowest = min(row[f"{m}_ci"][0] for row in rows for m in ("success", "spl", "softspl"))
     assert 70 <= low < lowest and low > lowest - 10 and high > 100
     assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1  # beside, not on, the points
-    # Low values keep the axis low.
-    assert y_range([{"spl": 40.0, "spl_ci": [35.0, 45.0]}]) == (30.0, 101.0)
+    # Low values keep the axis low, with room above 100 for a marker there (3 % of the range).
+    assert y_range([{"spl": 40.0, "spl_ci": [35.0, 45.0]}]) == (30.0, 102.1)

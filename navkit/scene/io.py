@@ -268,6 +268,12 @@ def load_scene(path) -> Scene:
     if not path.is_dir():
         raise ArtifactError(f"{path} is not a scene directory (expected a folder holding {SCENE_JSON}, "
                             f"{MESH_PLY}, {GT_MAPS})")
+    if not (path / SCENE_JSON).exists() and (
+            any((path / f"{split}.txt").is_file() for split in SPLITS)
+            or any((child / SCENE_JSON).is_file() for child in path.iterdir() if child.is_dir())):
+        example = next((child.name for child in sorted(path.iterdir()) if (child / SCENE_JSON).is_file()), "NAME")
+        raise ArtifactError(f"{path} is a folder of scenes, not a scene; pass one of its scenes "
+                            f"({path / example}), one at a time")
     for part in (SCENE_JSON, MESH_PLY, GT_MAPS):
         if not (path / part).exists():
             raise ArtifactError(f"scene {path} has no {part}; it is incomplete or not a scene, regenerate it")
