@@ -364,7 +364,11 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     if not path.is_file():
         raise NavkitError(f"{path} does not exist; train a model first (navkit train)")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        import warnings
+
+        with warnings.catch_warnings():  # torch warns of a plain pickle before refusing it: the error says it
+            warnings.simplefilter("ignore", UserWarning)
+            payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types (UnpicklingError, RuntimeError, EOFError) for bad files
         raise NavkitError(f"{path} is not a navkit model checkpoint (torch cannot load it: {exc.__class__.__name__}); "
                           "pass a .pt file written by navkit train") from None

@@ -393,3 +393,12 @@ def test_seen_scenes_names_the_real_buildings_a_model_was_trained_or_validated_o
     ids = ["33-3", "54-6", "mp3d/17DRP5sb8fy/17DRP5sb8fy.glb", "gen-home-0000", "missing", "33-3"]
     assert seen_scenes(model, ids, tmp_path / "scenes") == ["17DRP5sb8fy", "33-3"]
     assert seen_scenes(model, ["54-6", "W11-1"], tmp_path / "scenes") == []
+
+
+def test_episodes_none_of_which_is_well_formed_are_refused_before_any_output(config, tmp_path):
+    path = tmp_path / "bad.json"
+    write_json(path, {"episodes": [{"foo": 1}, {"episode_id": "0"}]})
+    with pytest.raises(NavkitError, match=r"none of the 2 episodes of .*bad.json is well formed \(the first: "
+                                          r"missing key 'episode_id'\)"):
+        evaluate_planner(replace(config, episodes=str(path)), tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()

@@ -58,7 +58,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
               help="Torch CPU threads (default: torch's choice; 1 when the cores are shared).")
 @seed_opt
 @click.option("--workers", type=click.IntRange(min=0), default=0, show_default=True,
-              help="DataLoader worker processes.")
+              help="DataLoader worker processes (0: samples are read in this process).")
 @click.option("--augment/--no-augment", default=True, show_default=True,
               help="Show each training sample under a random rotation / reflection of the grid.")
 @click.option("--skip-no-success", is_flag=True,

@@ -49,7 +49,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
     written = run_stage(generate_episodes, scenes, output, num=num, split=split, min_geodesic=min_geodesic,
                         max_geodesic=max_geodesic, scene_id_form=scene_id_form, scenes_dir=scenes_dir, seed=seed,
                         overwrite=overwrite)
-    click.echo(f"wrote {written['episodes']} episodes over {written['scenes']} scenes to {output}")
+    n, m = written["episodes"], written["scenes"]
+    click.echo(f"wrote {n} episode{'s' if n != 1 else ''} over {m} scene{'s' if m != 1 else ''} to {output}")
 
 
 @click.command("eval")

@@ -17,7 +17,7 @@ import click
 
 overwrite_opt = click.option("--overwrite", is_flag=True, help="Replace the output if it already exists.")
 workers_opt = click.option("--workers", type=click.IntRange(min=0), default=1, show_default=True,
-                           help="Parallel worker processes.")
+                           help="Parallel worker processes (0 or 1: all in this process).")
 seed_opt = click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
 
 

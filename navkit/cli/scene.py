@@ -44,7 +44,7 @@ def generate(style, seed, count, split, output, overwrite):
         click.echo(f"wrote {output}")
     else:
         kept = f" ({result['kept']} kept from an earlier run)" if result.get("kept") else ""
-        click.echo(f"wrote {count} scenes{kept} and train/val/test lists to {output}")
+        click.echo(f"wrote {count} scene{'s' if count != 1 else ''}{kept} and train/val/test lists to {output}")
 
 
 @scene.command("import-mp3d")

@@ -186,7 +186,11 @@ def draw_episode(scene, episode, record, out, row):
     from navkit.drawing import grid_extent, metric_axes, occupancy_image
 
     grid = scene.gt.grid
-    fig, ax = plt.subplots(figsize=(6, 6))
+    # Sized to the map's shape, so that a long floor is not drawn a few hundred pixels wide.
+    rows, cols = grid.shape
+    aspect = rows / max(cols, 1)
+    width = float(np.clip(8.0 / max(aspect, 1.0), 4.0, 8.0))
+    fig, ax = plt.subplots(figsize=(width, float(np.clip(width * aspect, 4.0, 11.0))))
     occupancy = record.final_occupancy if record.final_occupancy is not None else scene.gt.occupancy
     ax.imshow(occupancy_image(occupancy), extent=grid_extent(grid), interpolation="nearest")
     path = np.asarray(record.positions)
@@ -204,7 +208,7 @@ def draw_episode(scene, episode, record, out, row):
     metric_axes(ax)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out, overwrite=True) as tmp:
-        fig.savefig(tmp, format="png", dpi=80, bbox_inches="tight")
+        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -476,6 +480,12 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     episodes = read_episodes(config.episodes, validate=False)
     if limit is not None:
         episodes = episodes[:limit]
+    from navkit.pointnav import validate_episode
+
+    problems = [validate_episode(e) for e in episodes]
+    if problems and all(problems):  # before any output exists; some malformed ones are recorded as invalid
+        raise NavkitError(f"none of the {len(episodes)} episodes of {config.episodes} is well formed (the first: "
+                          f"{problems[0]}); fix the file, or write one with navkit episodes")
     check_scenes(episodes, config.scenes_dir)  # before any output exists
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"

@@ -210,8 +210,8 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
         differences = describe_differences({"scene": attrs.get("scene"), **params},
                                            {"scene": scene.name, **options.identity()})
         raise NavkitError(f"{out} was labelled with other settings ({differences}); "
-                          "use the same {seed}/{save_prob}/{map}/{planner}/{model}, another output, or {overwrite}",
-                          options=["seed", "save_prob", "map", "planner", "model"], flags=["overwrite"])
+                          "label with the ones it records, into another output, or pass {overwrite}",
+                          flags=["overwrite"])
     done = int(attrs["trials_done"])
     if done >= options.trials:
         return {"samples": int(attrs["num_samples"]), "trials_done": done, "new_samples": 0}

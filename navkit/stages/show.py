@@ -51,7 +51,11 @@ def show_scene(path, out, *, overwrite=False):
     for ax in axes[0]:
         metric_axes(ax)
         crop(ax, grid, inside, margin=0.3)
-    rooms = scene.meta.get("generator", {}).get("rooms", [])
+    from navkit.scene.stats import layout_section
+
+    # Rooms from the generator's metadata or a floor plan's labels (an MP3D import has none).
+    _, layout = layout_section(scene.meta)
+    rooms = [room for room in (layout["rooms"] if layout else []) if room.get("bounds")]
     fig.canvas.draw()  # final limits and layout before the labels measure themselves
     label_regions(nav_ax, [(_room_label(room["type"]), room["bounds"]) for room in rooms])
     semantic_legend(semantic_ax, gt.semantic)
