@@ -100,11 +100,19 @@ def _remove(path: Path) -> None:
         path.unlink()
 
 
-def check_output(path, overwrite: bool) -> Path:
-    """Refuse to replace an existing output unless ``overwrite``; create the parent folder."""
+#: What a navkit artifact's path ends in: a Zarr store or an HDF5 file (the suffix picks the backend).
+ARTIFACT_SUFFIXES = (".zarr", *HDF5_SUFFIXES)
+
+
+def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output") -> Path:
+    """Refuse to replace an existing output unless ``overwrite``, and (with ``suffixes``) a
+    name that does not end in one of them; create the parent folder."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
+    if suffixes and not str(path).lower().endswith(tuple(suffixes)):
+        raise ArtifactError(f"{path}: {what} is written as {' or '.join(suffixes)}; name it so "
+                            f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -430,6 +438,7 @@ def write_artifact(path, kind: str, *, params: dict | None = None, inputs: list 
     """
     if kind not in SCHEMA_VERSIONS:
         raise ValueError(f"unknown artifact kind {kind!r}")
+    check_output(path, overwrite, suffixes=ARTIFACT_SUFFIXES, what=f"a {kind} artifact")
     with atomic_path(path, overwrite=overwrite) as tmp:
         root, hdf5 = _open_root(tmp, "w", is_hdf5(path))
         artifact = Artifact(tmp, root, hdf5, writable=True)

@@ -170,6 +170,9 @@ def read_episodes(path, *, validate: bool = True) -> list[dict]:
 
 def write_episodes(path, episodes, *, overwrite: bool = False) -> None:
     """Write episodes atomically as a PointNav-v1 file (gzip when ``path`` ends in ``.gz``)."""
+    from navkit.artifacts import check_output
+
+    check_output(path, overwrite, suffixes=(".json.gz", ".json"), what="an episodes file")
     episodes = list(episodes)
     for index, episode in enumerate(episodes):
         problem = validate_episode(episode)

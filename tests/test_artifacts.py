@@ -520,3 +520,24 @@ def test_what_is_plainly_not_a_store_is_named_not_called_damaged(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ArtifactError, match="cannot be read as Zarr"):
         open_artifact(tmp_path / "empty")
+
+
+def test_outputs_must_be_named_for_what_is_written(tmp_path):
+    """A Zarr store named .txt, PNG data in a .jpg or plain JSON in a .txt would mislead every
+    later reader: refused before anything is written, saying what to name the output."""
+    from navkit.pointnav import write_episodes
+    from navkit.stages.show import show
+
+    with pytest.raises(ArtifactError, match=r"l6.txt: a maps artifact is written as .zarr or .h5 or .hdf5; name it "
+                                            r"so \(e.g. l6.zarr\)"):
+        with write_artifact(tmp_path / "l6.txt", "maps") as artifact:
+            artifact.create_array("occupancy", np.ones((2, 2), np.uint8))
+    with pytest.raises(ArtifactError, match=r"x.jpg: a picture is written as .png"):
+        show(tmp_path / "anything", tmp_path / "x.jpg")
+    with pytest.raises(ArtifactError, match=r"e7.txt: an episodes file is written as .json.gz or .json"):
+        write_episodes(tmp_path / "e7.txt", [])
+    assert listing(tmp_path) == []
+    for name in ("a.zarr", "b.H5", "c.hdf5"):
+        with write_artifact(tmp_path / name, "maps") as artifact:
+            artifact.create_array("occupancy", np.ones((2, 2), np.uint8))
+    assert listing(tmp_path) == ["a.zarr", "b.H5", "c.hdf5"]

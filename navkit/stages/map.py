@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output, describe_input, open_artifact, write_artifact
+from navkit.artifacts import ARTIFACT_SUFFIXES, check_output, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
 from navkit.geometry import MAX_DEPTH, AgentSpec
 from navkit.grid import OCCUPIED, RESOLUTION, GridSpec
@@ -77,7 +77,7 @@ def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, o
         scene = recorded_scene(frames_path)
     scene = _open_scene(scene) if scene is not None else None
     oracle = oracle is not None
-    check_output(out, overwrite)  # refuse an existing output before mapping, not after
+    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a maps artifact")  # before mapping, not after
     frames = load_frames(frames_path)
     with frames:
         poses = frames.read("pose").astype(np.float64)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output, describe_input, open_artifact, read_json, write_artifact
+from navkit.artifacts import ARTIFACT_SUFFIXES, check_output, describe_input, open_artifact, read_json, write_artifact
 from navkit.errors import NavkitError
 from navkit.geometry import AgentSpec, CameraIntrinsics, yaw_to_quat
 
@@ -86,7 +86,7 @@ def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsic
 
     from navkit.raycast import Renderer
 
-    check_output(out, overwrite)  # refuse an existing output before rendering, not after
+    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a frames artifact")  # before rendering, not after
     check_poses_in_scene(scene, positions)
     renderer = Renderer(scene.mesh, intrinsics, camera_height=AgentSpec.from_scene(scene).camera_height)
     n = len(positions)

@@ -237,7 +237,7 @@ def show_dataset(artifact, out, *, index=0, overwrite=False):
 def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
     """Draw the artifact at ``path`` into the PNG ``out`` according to its kind."""
     path = Path(path)
-    check_output(out, overwrite)  # refuse an existing picture before drawing it
+    check_output(out, overwrite, suffixes=(".png",), what="a picture")  # before drawing it
     if path.is_dir() and (path / "scene.json").exists():
         return show_scene(path, out, overwrite=overwrite)
     with open_artifact(path) as artifact:
