@@ -278,6 +278,8 @@ def truncate_dataset(artifact, n: int) -> None:
 def num_samples(artifact) -> int:
     """How many samples of a dataset artifact are valid: ``num_samples``, at most what its maps hold."""
     stored = artifact["occupancy"].shape[0]
+    if CELL_COUNT in artifact:  # a killed append may have grown the maps further than the counts
+        stored = min(stored, artifact[CELL_COUNT].shape[0])
     return min(int(artifact.attrs.get("num_samples", stored)), stored)
 
 
@@ -305,6 +307,13 @@ class DatasetReader:
     def __len__(self) -> int:
         return self.count
 
+    def _check(self, i: int) -> int:
+        """``i`` as a committed sample's index: a sample past ``num_samples`` (a killed run's
+        leftovers) or a negative index is refused, not read."""
+        if not 0 <= int(i) < self.count:
+            raise IndexError(f"sample {i} of {self.artifact.path}, which holds {self.count} (0 to {self.count - 1})")
+        return int(i)
+
     def _cells(self, i: int, names) -> dict:
         part = slice(int(self.starts[i]), int(self.starts[i + 1]))
         return {name: np.asarray(self.arrays[name][part]) for name in names}
@@ -312,6 +321,7 @@ class DatasetReader:
     def packed(self, i: int, *, maps: bool = True) -> dict:
         """Sample ``i`` as :func:`pack_sample` gives it (``cells``, the labels on them, the goal
         channels (2, k)), with its ``occupancy`` and ``semantic`` unless ``maps`` is False."""
+        i = self._check(i)
         if not self.sparse:
             dense = {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
             packed = pack_sample(dense)
@@ -325,12 +335,14 @@ class DatasetReader:
 
     def sample(self, i: int) -> dict:
         """Sample ``i``'s dense arrays (:data:`SAMPLE_ARRAYS`)."""
+        i = self._check(i)
         if not self.sparse:
             return {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
         return unpack_sample(self.packed(i))
 
     def frontier_cells(self, i: int) -> np.ndarray:
         """(k, 2) int64: sample ``i``'s labelled frontier cells (row, col), without its maps."""
+        i = self._check(i)
         if not self.sparse:
             return np.argwhere(np.asarray(self.arrays["mask_ps"][i]))
         return self._cells(i, ["cells"])["cells"].astype(np.int64)

@@ -8,7 +8,8 @@ import pytest
 
 from navkit.artifacts import open_artifact, write_artifact
 from navkit.dataset import (ARRAYS, CELL_ARRAYS, MAP_ARRAYS, SAMPLE_ARRAYS, VECTOR_ARRAYS, DatasetReader,
-                            FrontierDataset, append_samples, create_dataset, pack_sample, truncate_dataset)
+                            FrontierDataset, append_samples, create_dataset, num_samples, pack_sample,
+                            truncate_dataset)
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
 from navkit.stages.inspect import summarize_dataset
@@ -161,6 +162,26 @@ def test_resumed_writer_cuts_back_to_the_committed_samples(tmp_path):
     with open_artifact(killed, "dataset") as a, open_artifact(clean, "dataset") as b:
         for name in ARRAYS:
             np.testing.assert_array_equal(a.read(name), b.read(name), err_msg=name)
+
+
+def test_the_reader_serves_committed_samples_only(tmp_path):
+    """A killed run's leftovers past num_samples, and negative indices, are refused, not read;
+    without the attribute the count is what both the maps and the cell counts hold."""
+    pairs = samples(seed=6)
+    path = write_schema2(tmp_path / "d.zarr", pairs[:4], batches=(2, 2), commit=2)
+    with open_artifact(path, "dataset") as artifact:
+        reader = DatasetReader(artifact)
+        assert len(reader) == 2
+        assert [len(reader.frontier_cells(i)) for i in range(2)] == [5, 0]
+        for bad in (2, 3, -1):
+            for read in (reader.sample, reader.packed, reader.frontier_cells):
+                with pytest.raises(IndexError, match=f"sample {bad} of .*d.zarr, which holds 2"):
+                    read(bad)
+    with open_artifact(path, "dataset", mode="a") as artifact:
+        artifact["occupancy"].resize((5,) + artifact["occupancy"].shape[1:])  # a map appended, no counts
+        del artifact._root.attrs["num_samples"]
+    with open_artifact(path, "dataset") as artifact:
+        assert num_samples(artifact) == 4
 
 
 def test_a_schema1_dataset_is_not_grown(tmp_path):
