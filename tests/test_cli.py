@@ -14,7 +14,7 @@ import pytest
 from click.testing import CliRunner
 from scipy import ndimage
 
-from conftest import FOUR_YAWS, PNG_MAGIC, ROOM_CENTRES, cli_error, run_cli, write_poses
+from conftest import FOUR_YAWS, PNG_MAGIC, ROOM_CENTRES, cli_error, run_cli, run_main, write_poses
 from navkit import __version__
 from navkit.artifacts import open_artifact
 from navkit.cli.main import cli, main
@@ -433,3 +433,19 @@ def test_missing_inputs_are_usage_errors(capsys, tmp_path):
     assert "does not exist" in err
     err = cli_error(capsys, "frobnicate", code=2)
     assert "No such command 'frobnicate'" in err
+
+
+def test_inspect_names_every_dataset_of_a_model(tmp_path, capsys):
+    """A model's long dataset list is printed whole, by the stems that name its scenes, not cut."""
+    import torch
+
+    from navkit.model import FrontierUNet, save_checkpoint
+
+    torch.manual_seed(0)
+    names = [f"gen-campus-{i:04d}" for i in range(20)] + ["33-3", "W11-1"]
+    save_checkpoint(tmp_path / "m.pt", FrontierUNet(), datasets=[f"/data/train/{n}.zarr" for n in names])
+    code, out, _ = run_main(capsys, "inspect", tmp_path / "m.pt")
+    assert code == 0
+    assert "datasets: 22 datasets (their paths: navkit inspect --json)" in out
+    block = out.split("datasets: 22 datasets")[1].split("\nmetrics")[0]
+    assert [n.strip() for n in " ".join(block.splitlines()[1:]).split(",")] == names

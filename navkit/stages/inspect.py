@@ -105,6 +105,12 @@ def _number(value) -> str:
     return f"{value:.2f}" if isinstance(value, float) else str(value)
 
 
+def _dataset_paths(value) -> bool:
+    """Whether ``value`` is a list of label-dataset paths (a model's ``datasets``, ``val``)."""
+    return isinstance(value, list) and bool(value) and all(
+        isinstance(v, str) and v.lower().endswith((".zarr", ".h5", ".hdf5")) for v in value)
+
+
 def format_description(description: dict, indent: int = 0) -> str:
     """Render :func:`describe` output as an indented tree."""
     lines: list[str] = []
@@ -130,6 +136,14 @@ def format_description(description: dict, indent: int = 0) -> str:
         elif isinstance(value, dict):
             lines.append(f"{pad}{key}:")
             lines.append(format_description(value, indent + 1))
+        elif _dataset_paths(value) and len(repr(value)) > 160:
+            # A model's datasets: every one named (by its file's stem, the scene it was labelled
+            # on), wrapped, rather than the list cut off; the paths are in the JSON.
+            import textwrap
+
+            lines.append(f"{pad}{key}: {len(value)} datasets (their paths: navkit inspect --json)")
+            lines.extend(textwrap.wrap(", ".join(Path(v).stem for v in value), width=100, break_on_hyphens=False,
+                                       initial_indent=pad + "  ", subsequent_indent=pad + "  "))
         else:
             text = repr(value) if not isinstance(value, str) else value
             if len(text) > 160:
