@@ -225,8 +225,10 @@ def test_lsp_trials_plan_with_the_models_tuned_settings(small_scene, untrained_m
 
 
 def test_lsp_trial_settings_are_checked(small_scene, untrained_model_path, tmp_path):
-    with pytest.raises(NavkitError, match="need a model"):
-        LabelOptions(planner="lsp")
+    from navkit.model import shipped_model_path
+
+    # As eval --planner lsp: without a model, the shipped one drives the trials.
+    assert LabelOptions(planner="lsp").model == str(shipped_model_path())
     with pytest.raises(NavkitError, match="lsp trials only"):
         LabelOptions(model=str(untrained_model_path))
     with pytest.raises(NavkitError, match="optimistic or the lsp"):

@@ -18,7 +18,8 @@ from navkit.metrics import MAX_STEPS
 @click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
               help="Planner that drives the trials; lsp (with --model) labels the states LSP itself reaches.")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Checkpoint of the lsp planner that drives the trials (with its tuned settings, as eval runs it).")
+              help="Checkpoint of the lsp planner that drives the trials (with its tuned settings, as eval runs it). "
+                   "[default: the model shipped with navkit]")
 @seed_opt
 @workers_opt
 @output_opt("Dataset (.zarr, or .h5 for HDF5); resumed or extended when it exists.")

@@ -41,13 +41,16 @@ class LabelOptions:
     #: scene's agent radius in cells of its grid (:meth:`for_scene`; 2 for Habitat's on 5 cm).
     inflation_cells: int | None = None
     planner: str = "optimistic"  # optimistic | lsp (then ``model`` is required)
-    model: str | None = None  # checkpoint driving an lsp planner
+    model: str | None = None  # checkpoint driving an lsp planner (default: the shipped model)
 
     def __post_init__(self):
         if self.planner not in ("optimistic", "lsp"):
             raise NavkitError(f"label trials run the optimistic or the lsp planner, not {self.planner!r}")
         if self.planner == "lsp" and self.model is None:
-            raise NavkitError("lsp trials need a model: pass {model} model.pt", options=["model"])
+            # As navkit eval --planner lsp: the shipped model (the dataset records its sha256).
+            from navkit.model import shipped_model_path
+
+            object.__setattr__(self, "model", str(shipped_model_path()))
         if self.planner == "optimistic" and self.model is not None:
             raise NavkitError("{model} drives lsp trials only; pass {planner} lsp or drop {model}",
                               options=["model", "planner"])
