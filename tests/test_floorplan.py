@@ -471,3 +471,26 @@ def test_a_yaml_named_otherwise_than_its_image_finds_the_images_labels(tmp_path)
     original, copy = read_floorplan(plan), read_floorplan(renamed)
     assert copy.labels is not None
     np.testing.assert_array_equal(copy.labels, original.labels)
+
+
+def test_show_names_a_plans_rooms_from_its_labels(hand_scene, tmp_path, monkeypatch):
+    """The panel promises rooms: a floor plan's come from its labels (two rooms, the hallway),
+    each label inside its room's bounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.stages.show import show
+
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    show(hand_scene.path, tmp_path / "plan.png")
+    nav_ax = kept[-1].axes[1]
+    labels = [t for t in nav_ax.texts if t.get_text().strip()]
+    assert sorted(t.get_text() for t in labels) == ["hallway", "room", "room"]
+    for text in labels:
+        x, z = text.get_position()
+        assert any(r["bounds"][0] <= x <= r["bounds"][2] and r["bounds"][1] <= z <= r["bounds"][3]
+                   for r in hand_scene.meta["import"]["rooms"] if r["type"] == text.get_text())
+    plt.close("all")
