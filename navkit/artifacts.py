@@ -383,12 +383,11 @@ def _not_a_zarr_store(path: Path) -> str | None:
         return "a file" + (" (JSON)" if path.name.endswith((".json", ".json.gz")) else "")
     if (path / "zarr.json").exists() or (path / ".zgroup").exists() or (path / ".zarray").exists():
         return None
-    if (path / "scene.json").is_file():
+    from navkit.scene.io import SCENE_JSON, is_scene_folder  # (scene.io builds on this module)
+
+    if (path / SCENE_JSON).is_file():
         return "a scene directory"
-    if any((path / f"{split}.txt").is_file() for split in ("train", "val", "test")) or \
-            any((child / "scene.json").is_file() for child in path.iterdir() if child.is_dir()):
-        return "a folder of scenes"
-    return None
+    return "a folder of scenes" if is_scene_folder(path) else None
 
 
 def open_artifact(path, kind=None, *, mode: str = "r") -> Artifact:

@@ -206,23 +206,18 @@ def unpack_sample(packed: dict, window: tuple[slice, slice] | None = None) -> di
 # --------------------------------------------------------------------------- writer
 
 
-def _create_arrays(artifact, grid: GridSpec) -> None:
-    """A schema-2 dataset's arrays, empty, on ``grid``."""
-    r, c = grid.shape
-    for name in DENSE_ARRAYS:
-        artifact.create_array(name, shape=(0, r, c), dtype=MAP_ARRAYS[name], chunks=(1, r, c))
-    for name, (shape, dtype) in CELL_ARRAYS.items():
-        artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(CELL_CHUNK,) + shape)
-    for name, (shape, dtype) in {**VECTOR_ARRAYS, CELL_COUNT: ((), np.int32)}.items():
-        artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(VECTOR_CHUNK,) + shape)
-
-
 def create_dataset(out, grid: GridSpec, *, scene: str, scene_path: str, params: dict, inputs: list,
                    overwrite: bool = False) -> None:
     """Create the dataset artifact ``out`` on ``grid`` atomically, with no samples and every
     attribute set (``num_samples`` and ``trials_done`` 0)."""
+    r, c = grid.shape
     with write_artifact(out, "dataset", params=params, inputs=inputs, overwrite=overwrite) as artifact:
-        _create_arrays(artifact, grid)
+        for name in DENSE_ARRAYS:
+            artifact.create_array(name, shape=(0, r, c), dtype=MAP_ARRAYS[name], chunks=(1, r, c))
+        for name, (shape, dtype) in CELL_ARRAYS.items():
+            artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(CELL_CHUNK,) + shape)
+        for name, (shape, dtype) in {**VECTOR_ARRAYS, CELL_COUNT: ((), np.int32)}.items():
+            artifact.create_array(name, shape=(0,) + shape, dtype=dtype, chunks=(VECTOR_CHUNK,) + shape)
         artifact.set_attrs(grid=grid.to_attrs(), scene=scene, scene_path=scene_path, num_samples=0, trials_done=0)
 
 

@@ -252,6 +252,16 @@ class Scene:
         return f"Scene({str(self.path)!r}, name={self.name!r}, source={self.source!r})"
 
 
+def is_scene_folder(path) -> bool:
+    """Whether ``path`` is a folder of scenes (a suite: split lists, or scene directories in
+    it) rather than a scene or an artifact: what a stage given it by mistake names it."""
+    path = Path(path)
+    if not path.is_dir() or (path / SCENE_JSON).exists() or (path / "zarr.json").exists():
+        return False
+    return any((path / f"{split}.txt").is_file() for split in SPLITS) or \
+        any((child / SCENE_JSON).is_file() for child in path.iterdir() if child.is_dir())
+
+
 def load_scene(path) -> Scene:
     """Open a scene directory written by :func:`save_scene`.
 
@@ -268,9 +278,7 @@ def load_scene(path) -> Scene:
     if not path.is_dir():
         raise ArtifactError(f"{path} is not a scene directory (expected a folder holding {SCENE_JSON}, "
                             f"{MESH_PLY}, {GT_MAPS})")
-    if not (path / SCENE_JSON).exists() and (
-            any((path / f"{split}.txt").is_file() for split in SPLITS)
-            or any((child / SCENE_JSON).is_file() for child in path.iterdir() if child.is_dir())):
+    if is_scene_folder(path):
         example = next((child.name for child in sorted(path.iterdir()) if (child / SCENE_JSON).is_file()), "NAME")
         raise ArtifactError(f"{path} is a folder of scenes, not a scene; pass one of its scenes "
                             f"({path / example}), one at a time")

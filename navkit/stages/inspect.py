@@ -68,15 +68,11 @@ def describe(path) -> dict:
         if (path / "mesh.ply").exists():
             out["mesh_bytes"] = (path / "mesh.ply").stat().st_size
         return out
-    if path.is_dir() and not (path / "zarr.json").exists() and (
-            any((path / f"{split}.txt").is_file() for split in ("train", "val", "test"))
-            or any((child / "scene.json").is_file() for child in path.iterdir() if child.is_dir())):
-        from navkit.scene.io import list_scenes
+    from navkit.scene.io import SPLITS, is_scene_folder, list_scenes
 
-        splits = {split: [p.name for p in list_scenes(path, split)] for split in ("train", "val", "test")
-                  if (path / f"{split}.txt").is_file()}
-        return {"path": str(path), "kind": "suite", "scenes": len(list_scenes(path)),
-                "splits": {split: len(names) for split, names in splits.items()},
+    if is_scene_folder(path):
+        splits = {split: len(list_scenes(path, split)) for split in SPLITS if (path / f"{split}.txt").is_file()}
+        return {"path": str(path), "kind": "suite", "scenes": len(list_scenes(path)), "splits": splits,
                 "hint": "navkit scene stats for its statistics; navkit inspect SCENE for one scene"}
     if path.is_dir() and (path / "summary.json").exists():
         return {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}

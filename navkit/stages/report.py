@@ -202,13 +202,19 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     plt.close(fig)
 
 
+def _summary_file(path) -> Path:
+    """A summary.json, or the one in the results folder ``path``."""
+    path = Path(path)
+    return path / "summary.json" if path.is_dir() else path
+
+
 def _read_summary(path) -> dict:
     """The eval summary at ``path`` (a summary.json, or a results folder holding one), refused
     with what to pass when it is not one or holds no valid episode."""
     from navkit.errors import NavkitError
 
     path = Path(path)
-    file = path / "summary.json" if path.is_dir() else path
+    file = _summary_file(path)
     if path.is_dir() and not file.exists():
         raise NavkitError(f"{path} holds no summary.json; pass the results folder of a navkit eval run")
     summary = read_json(file)
@@ -243,7 +249,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
     from navkit.errors import BadArgument, NavkitError
 
     summaries = [_read_summary(p) for p in summary_paths]
-    paths = [(Path(p) / "summary.json" if Path(p).is_dir() else Path(p)).resolve() for p in summary_paths]
+    paths = [_summary_file(p).resolve() for p in summary_paths]
     twice = sorted({str(p) for p in paths if paths.count(p) > 1})
     if twice:
         raise NavkitError(f"{twice[0]} is given twice; give each run once")

@@ -18,7 +18,7 @@ import numpy as np
 
 from navkit.artifacts import check_output, write_json
 from navkit.errors import BadArgument, NavkitError
-from navkit.scene.io import SCENE_JSON, list_scenes, load_scene, save_scene, scene_location
+from navkit.scene.io import SCENE_JSON, SPLITS, list_scenes, load_scene, save_scene, scene_location
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
 
 #: The train:val:test split of a suite unless one is given.
@@ -26,7 +26,7 @@ DEFAULT_SPLIT = (61, 11, 18)
 #: A generated suite's settings (count, split, seed, style, generator options), in its folder:
 #: a rerun resumes the suite only with the same ones.
 SUITE_JSON = "suite.json"
-SPLIT_LISTS = ("train.txt", "val.txt", "test.txt")
+SPLIT_LISTS = tuple(f"{split}.txt" for split in SPLITS)
 
 
 def parse_split(value) -> tuple[int, int, int] | None:
