@@ -111,6 +111,27 @@ def known_traversable(occupancy: np.ndarray, inflation_cells: int) -> np.ndarray
     return (occupancy == FREE) & ~inflate(occupancy == OCCUPIED, inflation_cells)
 
 
+def traversable_start(occupancy: np.ndarray, cell, inflation_cells: int) -> tuple[int, int] | None:
+    """``nearest_cell(known_traversable(occupancy, inflation_cells), cell)``, without the whole
+    map's inflation when ``cell`` itself is traversable (nearly every step of a robot that
+    drives on traversable cells): then only the disk around it is looked at.
+
+    >>> occ = np.full((5, 7), FREE, np.uint8); occ[:, 0] = OCCUPIED
+    >>> traversable_start(occ, (2, 4), 2), traversable_start(occ, (2, 1), 2)
+    ((2, 4), (2, 3))
+    """
+    row, col = int(cell[0]), int(cell[1])
+    r = max(int(inflation_cells), 0)
+    rows, cols = occupancy.shape
+    if 0 <= row < rows and 0 <= col < cols and occupancy[row, col] == FREE:
+        r0, c0 = max(row - r, 0), max(col - r, 0)
+        near = occupancy[r0:row + r + 1, c0:col + r + 1] == OCCUPIED
+        kernel = disk(r).astype(bool)[r0 - (row - r):, c0 - (col - r):][:near.shape[0], :near.shape[1]]
+        if not (near & kernel).any():
+            return row, col
+    return nearest_cell(known_traversable(occupancy, inflation_cells), (row, col))
+
+
 def nearest_cell(mask, cell) -> tuple[int, int] | None:
     """The cell of ``mask`` nearest ``cell`` (Euclidean; ``cell`` itself when set), or None if
     the mask is empty.

@@ -52,3 +52,29 @@ def test_edge_components_of_a_window_and_of_nothing():
     assert count == 0 and labels.shape == (0, 5)
     with pytest.raises(ValueError, match="2-D"):
         edge_components(np.ones(4, bool))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_traversable_start_is_the_nearest_traversable_cell(seed):
+    # Brute force: a cell is traversable when it is known free and no occupied cell lies within
+    # the disk of the inflation radius; the start is the robot's cell when that holds, else the
+    # nearest (Euclidean) such cell, on every cell of random maps, borders included.
+    from navkit.grid import FREE, OCCUPIED, traversable_start
+
+    rng = np.random.default_rng(seed)
+    occ = rng.choice(np.array([0, 1, 2], np.uint8), size=(9, 11), p=[0.2, 0.1, 0.7])
+    radius = int(rng.integers(0, 3))
+    occupied = np.argwhere(occ == OCCUPIED)
+    ok = np.zeros(occ.shape, bool)
+    for r, c in np.ndindex(occ.shape):
+        far = ((occupied - (r, c)) ** 2).sum(axis=1) > radius * radius if len(occupied) else np.ones(0, bool)
+        ok[r, c] = occ[r, c] == FREE and bool(far.all())
+    cells = np.argwhere(ok)
+    for r, c in np.ndindex(occ.shape):
+        got = traversable_start(occ, (r, c), radius)
+        if ok[r, c]:
+            assert got == (r, c)
+        else:
+            d = ((cells - (r, c)) ** 2).sum(axis=1)
+            assert got is not None and d[cells.tolist().index(list(got))] == d.min()
+    assert traversable_start(np.full((3, 3), OCCUPIED, np.uint8), (1, 1), 1) is None

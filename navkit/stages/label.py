@@ -125,12 +125,12 @@ def step_sample(labeller, grid, mapper, agent, setup, *, step: int, trial: int, 
     (:func:`navkit.dataset.make_packed_sample`) with the per-sample vectors; None when no
     frontier is reachable (no sample is saved then)."""
     from navkit.frontiers import extract_frontiers
-    from navkit.grid import known_traversable, nearest_cell
+    from navkit.grid import traversable_start
     from navkit.labels import beyond_known
 
     occupancy = mapper.occupancy
     robot = grid.world_to_cell(agent.position[0], agent.position[2])
-    start = nearest_cell(known_traversable(occupancy, inflation_cells), robot) or robot
+    start = traversable_start(occupancy, robot, inflation_cells) or robot
     frontier_set = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation_cells,
                                      min_size=min_frontier_size)
     reachable = [f for f in frontier_set.frontiers if f.reachable]
