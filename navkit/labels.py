@@ -84,8 +84,8 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
-from scipy import ndimage
 from scipy.sparse import csgraph
 
 from navkit.errors import NavkitError
@@ -244,20 +244,20 @@ class SceneLabeller:
             raise NavkitError(f"observed must be a bool grid of the scene's shape {self.shape}, got "
                               f"{observed.dtype} of shape {observed.shape}")
         goal = _cell(goal_cell, self.shape, "goal_cell")
-        unknown = self.gt_free & ~observed
         if beyond is not None:
             beyond = np.asarray(beyond)
             if beyond.shape != self.shape or beyond.dtype != bool:
                 raise NavkitError(f"beyond must be a bool grid of the scene's shape {self.shape}, got "
                                   f"{beyond.dtype} of shape {beyond.shape}")
-            unknown |= self.gt_free & beyond
+            observed = observed & ~beyond  # observed floor beyond the robot's reach counts as unknown
+        unknown = self.gt_free & ~observed
         components, _ = edge_components(unknown)
-        boxes = ndimage.find_objects(components)
-        goal_components = set(_touching(components, np.array([goal])).tolist())
+        scene = _Scratch(components=components, region=unknown.view(np.uint8),
+                         skeleton_labels=components[self._skeleton_cells])
+        goal_components = set(scene.touching(goal[None]).tolist())
         if components[goal[0], goal[1]]:
             goal_components.add(int(components[goal[0], goal[1]]))
-        scene = _Scratch(components=components, boxes=boxes,
-                         skeleton_labels=components[self._skeleton_cells])
+            scene.seeds.setdefault(int(components[goal[0], goal[1]]), (int(goal[0]), int(goal[1])))
 
         k = len(frontiers)
         kept, success = {}, []
@@ -269,7 +269,7 @@ class SceneLabeller:
                 continue
             cells = frontier_cells(frontier.cells, self.shape)
             subgoal = _cell(frontier.subgoal_cell, self.shape, "subgoal_cell")
-            touched = [int(c) for c in _touching(components, cells)]
+            touched = [int(c) for c in scene.touching(cells)]
             if goal_components.intersection(touched):
                 ps[i] = 1.0
                 success.append((i, cells))
@@ -326,7 +326,7 @@ class SceneLabeller:
         if scene.goal_field is None:
             # One field from the goal through its components serves every frontier: geodesic
             # distance is symmetric, and on a large map one march per frontier would dominate.
-            box = _union_box([scene.boxes[c - 1] for c in goal_components], goal[None], self.shape)
+            box = _union_box([scene.box(c) for c in goal_components], goal[None], self.shape)
             offset = np.array([box[0].start, box[1].start])
             passable = _member(scene.components[box], sorted(goal_components))
             passable[goal[0] - offset[0], goal[1] - offset[1]] = True
@@ -366,7 +366,7 @@ class SceneLabeller:
         rest = [c for c in touched if not scene.single(c)]
         if not rest:
             return cost, None, 0
-        box = _union_box([scene.boxes[c - 1] for c in rest], np.vstack([cells, subgoal]), self.shape)
+        box = _union_box([scene.box(c) for c in rest], np.vstack([cells, subgoal]), self.shape)
         offset = np.array([box[0].start, box[1].start])
         comp = scene.components[box]
         inside = _member(comp, rest)
@@ -385,7 +385,7 @@ class SceneLabeller:
             # Each bare component's farthest reached cell, read on its own box only.
             far = []
             for c in bare:
-                own = tuple(slice(b.start - o, b.stop - o) for b, o in zip(scene.boxes[c - 1], offset))
+                own = tuple(slice(b.start - o, b.stop - o) for b, o in zip(scene.box(c), offset))
                 values = field[own][comp[own] == c]
                 values = values[np.isfinite(values)]
                 far.append(float(values.max()) if values.size else 0.0)
@@ -465,24 +465,29 @@ class SceneLabeller:
 
     def _choose_nodes(self, metric_graph, start, n):
         """Indices of the nodes entering the TSP (start first) and their distance matrix."""
-        # One Dijkstra call from every node: nodes are junctions and ends only (hundreds at
-        # most), so the full matrix is cheap, cheaper than one call per sampled node (each call
-        # costs about 50 us before it starts). Both directions are stored once, so that the
-        # call reads the graph as it is (``directed=False`` builds its transpose each time).
-        # Not as ``graph + graph.T``: sparse addition drops stored zeros, and an attachment
-        # edge weighs 0 where a piece's nearest pixel is the subgoal itself.
+        # Both directions are stored once, so that Dijkstra reads the graph as it is
+        # (``directed=False`` builds its transpose each call). Not as ``graph + graph.T``: sparse
+        # addition drops stored zeros, and an attachment edge weighs 0 where a piece's nearest
+        # pixel is the subgoal itself.
         edges = metric_graph.tocoo()
-        distance = csgraph.dijkstra(symmetric_graph(edges.row, edges.col, edges.data, n), directed=True)
+        graph = symmetric_graph(edges.row, edges.col, edges.data, n)
         if n <= self.max_tsp_nodes:
+            # One call from every node: nodes are junctions and ends only, so the full matrix is
+            # cheap, cheaper than one call a node (each costs about 50 us before it starts).
+            distance = csgraph.dijkstra(graph, directed=True)
             order = np.r_[start, np.arange(start)]
             return order, distance[np.ix_(order, order)]
+        # Farthest-point sampling needs the distances from the chosen nodes only: one call for
+        # each, against the whole matrix of a few hundred nodes (a fifth less time).
         chosen = [start]
-        nearest = distance[start].copy()
+        rows = [csgraph.dijkstra(graph, directed=True, indices=start)]
+        nearest = rows[0].copy()
         while len(chosen) < self.max_tsp_nodes:
             chosen.append(int(np.argmax(nearest)))
-            nearest = np.minimum(nearest, distance[chosen[-1]])
+            rows.append(csgraph.dijkstra(graph, directed=True, indices=chosen[-1]))
+            nearest = np.minimum(nearest, rows[-1])
         chosen = np.asarray(chosen)
-        return chosen, distance[np.ix_(chosen, chosen)]
+        return chosen, np.array(rows)[:, chosen]
 
 
 @dataclass
@@ -490,21 +495,52 @@ class _Scratch:
     """What one partial map's frontiers share."""
 
     components: np.ndarray
-    boxes: list
+    region: np.ndarray  # uint8 (R, C): the unknown region the components label, 1 on it
     skeleton_labels: np.ndarray  # the component of each skeleton pixel (0: none)
     goal_field: np.ndarray | None = None
     goal_limit: float | None = None  # metres the goal field was marched (None: all the way)
     digests: dict = field(default_factory=dict)
+    seeds: dict = field(default_factory=dict)  # a cell of each component met so far
+    boxes: dict = field(default_factory=dict)
+    _filled: np.ndarray | None = None
+
+    def touching(self, cells) -> np.ndarray:
+        """Labels (> 0) of components sharing an edge with any of ``cells``; a cell of each is
+        kept, to find the component's box from."""
+        rows, cols = self.components.shape
+        around = (cells[:, None, :] + _EDGE_OFFSETS[None]).reshape(-1, 2)
+        around = around[(around[:, 0] >= 0) & (around[:, 0] < rows) & (around[:, 1] >= 0) & (around[:, 1] < cols)]
+        labels = self.components[around[:, 0], around[:, 1]]
+        found, first = np.unique(labels, return_index=True)
+        for label, k in zip(found.tolist(), first.tolist()):
+            if label > 0 and label not in self.seeds:
+                self.seeds[label] = (int(around[k, 0]), int(around[k, 1]))
+        return found[found > 0]
+
+    def box(self, label: int) -> tuple[slice, slice]:
+        """The bounding box of component ``label`` (one the frontiers or the goal touch), as
+        ``ndimage.find_objects`` gives it: by a flood fill of the component from a cell of it,
+        which costs the component's cells only (the frontiers touch few of a map's components,
+        and ``find_objects`` scans every cell of the map)."""
+        if label not in self.boxes:
+            if self._filled is None:
+                self._filled = np.zeros((self.region.shape[0] + 2, self.region.shape[1] + 2), np.uint8)
+            row, col = self.seeds[label]
+            # Edge-connected (4), cells of the seed's value only, marking the fill mask alone.
+            flags = 4 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8)
+            _, _, _, (x, y, w, h) = cv2.floodFill(self.region, self._filled, (col, row), 0, 0, 0, flags)
+            self.boxes[label] = (slice(y, y + h), slice(x, x + w))
+        return self.boxes[label]
 
     def single(self, label: int) -> bool:
         """Whether component ``label`` is a single cell (its box is one cell)."""
-        box = self.boxes[label - 1]
+        box = self.box(label)
         return box[0].stop - box[0].start == 1 and box[1].stop - box[1].start == 1
 
     def digest(self, label: int) -> bytes:
         """A digest of component ``label``'s cells (equal digests: the same cells)."""
         if label not in self.digests:
-            box = self.boxes[label - 1]
+            box = self.box(label)
             # The component's mask over its box, a bit a cell, defines its cells exactly.
             cells = np.packbits(self.components[box] == label)
             shape = (box[0].start, box[1].start, box[0].stop - box[0].start, box[1].stop - box[1].start)
@@ -525,15 +561,6 @@ def _member(labels, wanted) -> np.ndarray:
     table = np.zeros(int(labels.max(initial=0)) + 1, dtype=bool)
     table[wanted[wanted < table.size]] = True
     return table[labels]
-
-
-def _touching(components, cells) -> np.ndarray:
-    """Labels (> 0) of components sharing an edge with any of ``cells``."""
-    rows, cols = components.shape
-    around = (cells[:, None, :] + _EDGE_OFFSETS[None]).reshape(-1, 2)
-    ok = (around[:, 0] >= 0) & (around[:, 0] < rows) & (around[:, 1] >= 0) & (around[:, 1] < cols)
-    labels = components[around[ok, 0], around[ok, 1]]
-    return np.unique(labels[labels > 0])
 
 
 def _union_box(boxes, cells, shape):

@@ -377,6 +377,28 @@ def test_member_is_isin():
         np.testing.assert_array_equal(_member(labels, wanted), np.isin(labels, wanted))
 
 
+def test_component_boxes_are_scipys_find_objects():
+    """The labeller finds a component's box by a flood fill from a cell it met; the boxes must
+    be ``ndimage.find_objects``'s, in any order of asking, on maps full of small and winding
+    components (diagonal neighbours belong to different components)."""
+    from scipy import ndimage
+
+    from navkit.grid import edge_components
+    from navkit.labels import _Scratch
+
+    rng = np.random.default_rng(11)
+    for density in (0.3, 0.55, 0.7):
+        unknown = rng.random((37, 53)) < density
+        components, count = edge_components(unknown)
+        scene = _Scratch(components=components, region=unknown.view(np.uint8), skeleton_labels=np.zeros(0))
+        scene.touching(np.argwhere(np.ones_like(unknown)))  # every component meets some cell
+        expected = ndimage.find_objects(ndimage.label(unknown)[0])
+        assert count == len(expected) > 10
+        for label in rng.permutation(count) + 1:
+            assert scene.box(int(label)) == expected[label - 1], (density, label)
+            assert scene.single(int(label)) == ((components == label).sum() == 1)
+
+
 def test_heuristic_tour_is_optimal_on_a_tree_metric():
     rng = np.random.default_rng(5)
     from scipy.sparse.csgraph import shortest_path
