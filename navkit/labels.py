@@ -252,7 +252,7 @@ class SceneLabeller:
             observed = observed & ~beyond  # observed floor beyond the robot's reach counts as unknown
         unknown = self.gt_free & ~observed
         components, _ = edge_components(unknown)
-        scene = _Scratch(components=components, region=unknown.view(np.uint8),
+        scene = _Scratch(components=components, region=np.ascontiguousarray(unknown).view(np.uint8),
                          skeleton_labels=components[self._skeleton_cells])
         goal_components = set(scene.touching(goal[None]).tolist())
         if components[goal[0], goal[1]]:
