@@ -149,7 +149,9 @@ def write_json(path, data, *, overwrite: bool = False) -> None:
     text = json.dumps(data, indent=None if str(path).endswith(".gz") else 2).encode()
     with atomic_path(path, overwrite=overwrite) as tmp:
         if str(path).endswith(".gz"):
-            with gzip.open(tmp, "wb") as handle:
+            # No time stamp or name in the gzip header: the same data gives the same bytes, so
+            # that a regenerated file keeps the hash the runs that read it recorded.
+            with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as handle:
                 handle.write(text)
         else:
             tmp.write_bytes(text)

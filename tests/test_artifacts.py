@@ -379,6 +379,12 @@ def test_atomic_path_and_json(tmp_path):
     assert (tmp_path / "e.json.gz").read_bytes()[:2] == b"\x1f\x8b"
     assert json.loads(gzip.decompress((tmp_path / "e.json.gz").read_bytes())) == data
     assert read_json(tmp_path / "e.json.gz") == data == read_json(tmp_path / "e.json")
+    # The same data gives the same bytes (no time stamp or name in the header), so a regenerated
+    # episodes file keeps the hash an eval run recorded of it.
+    first = (tmp_path / "e.json.gz").read_bytes()
+    assert first[3] & 0x08 == 0 and first[4:8] == bytes(4)  # RFC 1952: no FNAME flag, MTIME 0
+    write_json(tmp_path / "other-name.json.gz", data)
+    assert (tmp_path / "other-name.json.gz").read_bytes() == first
     with pytest.raises(ArtifactError, match="already exists"):
         write_json(tmp_path / "e.json", {})
     write_json(tmp_path / "e.json", [1, 2], overwrite=True)

@@ -157,6 +157,27 @@ def test_overwrite_replaces_the_run(first_run, config, tmp_path):
     assert not (out / "episodes").exists()
 
 
+def test_an_output_that_holds_something_else_is_refused_and_left_alone(config, tmp_path):
+    """A results folder is written into only when it is empty or holds an eval run: a map's
+    store, a scene or a file given as -o by mistake stays as it was."""
+    other = tmp_path / "maps.zarr"
+    other.mkdir()
+    (other / "zarr.json").write_text("{}")
+    with pytest.raises(NavkitError, match="holds no eval run.*overwrite"):
+        evaluate_planner(config, other, limit=0, progress=False)
+    assert sorted(p.name for p in other.iterdir()) == ["zarr.json"]
+    a_file = tmp_path / "walk.json"
+    a_file.write_text("{}")
+    with pytest.raises(NavkitError, match="is a file"):
+        evaluate_planner(config, a_file, limit=0, progress=False)
+    assert a_file.read_text() == "{}"
+    # An empty folder is taken, and overwrite replaces the file.
+    (tmp_path / "empty").mkdir()
+    assert evaluate_planner(config, tmp_path / "empty", limit=0, progress=False)["num_episodes"] == 0
+    evaluate_planner(config, a_file, limit=0, overwrite=True, progress=False)
+    assert (a_file / "run.json").is_file()
+
+
 def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):
     import cv2
 

@@ -489,6 +489,10 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     check_scenes(episodes, config.scenes_dir)  # before any output exists
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
+    if not overwrite and (out_dir.is_file() or (out_dir.is_dir() and not run_path.exists() and any(out_dir.iterdir()))):
+        what = "a file" if out_dir.is_file() else "a folder that holds no eval run"
+        raise NavkitError(f"{out_dir} exists and is {what}; use another output folder, or pass {{overwrite}} "
+                          "to replace it", flags=["overwrite"])
     inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
     stale = _stale_reason(read_json(run_path), config, inputs) if run_path.exists() and not overwrite else None
     if stale is not None and not replace_stale:
@@ -505,7 +509,10 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if out_dir.exists() and (overwrite or stale is not None):
         import shutil
 
-        shutil.rmtree(out_dir)
+        if out_dir.is_dir():
+            shutil.rmtree(out_dir)
+        else:
+            out_dir.unlink()
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)
