@@ -478,13 +478,13 @@ def test_write_json_and_atomic_path_killed_leave_no_target(tmp_path):
     code = f"""
         import gzip, os, signal
         from navkit import artifacts
-        real_open = gzip.open
+        real_gzip = gzip.GzipFile
         class Dying:
-            def __init__(self, *a, **k): self.f = real_open(*a, **k)
+            def __init__(self, *a, **k): self.f = real_gzip(*a, **k)
             def __enter__(self): return self
             def write(self, data): self.f.write(data); self.f.close(); os.kill(os.getpid(), signal.SIGKILL)
             def __exit__(self, *exc): pass
-        gzip.open = Dying
+        gzip.GzipFile = Dying
         artifacts.write_json({str(target)!r}, {{"episodes": list(range(1000))}})
     """
     assert run_child(code) == -signal.SIGKILL

@@ -237,6 +237,43 @@ def test_show_frames_and_maps_with_frontiers(pipeline, runner):
     assert_png(picture)
 
 
+def test_show_names_the_command_for_what_it_does_not_draw(pipeline, capsys, tmp_path):
+    png = tmp_path / "x.png"
+    line = cli_error(capsys, "show", pipeline["frontiers"], "-o", png)
+    assert f"navkit show MAPS --frontiers {pipeline['frontiers']}" in line
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "run.json").write_text("{}")
+    line = cli_error(capsys, "show", results, "-o", png)
+    assert "an eval results folder" in line and "navkit report" in line and "damaged" not in line
+    (tmp_path / "m.pt").write_bytes(b"PK")
+    assert "navkit inspect" in cli_error(capsys, "show", tmp_path / "m.pt", "-o", png)
+    assert not png.exists()
+
+
+def test_a_step_of_a_map_that_keeps_only_its_last_is_refused(pipeline, capsys, tmp_path):
+    """The maps keep the last step only (no --every-step): that step is drawn, any other is
+    refused in one line (an index past the poses once raised an IndexError)."""
+    last = len(YAWS) - 1
+    for step in (-1, last):
+        code, _, err = run_main(capsys, "show", pipeline["maps"], "--step", step, "-o", tmp_path / f"{step}.png")
+        assert code == 0, err
+    for step in (0, last + 5, -7):
+        assert "--every-step" in cli_error(capsys, "show", pipeline["maps"], "--step", step, "-o", tmp_path / "x.png")
+
+
+def test_inspect_of_an_unfinished_eval_run_says_to_resume_it(capsys, tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "run.json").write_text(json.dumps({"kind": "eval_run", "config": {"planner": "optimistic"}}))
+    (results / "episodes.jsonl").write_text(json.dumps({"episode_id": "0"}) + "\n" + json.dumps({"episode_id": "1"}) + "\n")
+    code, out, _ = run_main(capsys, "inspect", results, "--json")
+    assert code == 0
+    description = json.loads(out)
+    assert description["kind"] == "eval_results" and description["finished_episodes"] == 2
+    assert "resume" in description["hint"]
+
+
 def test_inspect_text_and_json(pipeline, runner):
     text = run_cli(runner, "inspect", pipeline["frames"]).output
     assert "kind: frames" in text and "format: zarr" in text
@@ -377,7 +414,7 @@ def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):
     line = cli_error(capsys, "frontiers", pipeline["frames"], "-o", tmp_path / "f.zarr")
     assert "is a 'frames' artifact, expected 'maps'" in line
     line = cli_error(capsys, "show", pipeline["frontiers"], "-o", tmp_path / "f.png")
-    assert "'frontiers' artifact" in line
+    assert "holds frontiers, drawn on their map" in line
     assert not any(tmp_path.iterdir())
 
 

@@ -76,6 +76,13 @@ def describe(path) -> dict:
                 "hint": "navkit scene stats for its statistics; navkit inspect SCENE for one scene"}
     if path.is_dir() and (path / "summary.json").exists():
         return {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}
+    if path.is_dir() and (path / "run.json").is_file():
+        from navkit.stages.eval import read_rows
+
+        run = read_json(path / "run.json")
+        return {"path": str(path), "kind": "eval_results", "finished_episodes": len(read_rows(path / "episodes.jsonl")),
+                "summary": None, "config": run.get("config"),
+                "hint": "unfinished: rerun the navkit eval command that wrote it to resume it"}
     if path.suffix == ".pt":
         from navkit.model import checkpoint_info
 

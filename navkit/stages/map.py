@@ -128,8 +128,12 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
         attrs = artifact.attrs
         grid = GridSpec.from_attrs(attrs["grid"])
         arrays = []
+        pose = artifact.read("pose")
         for name in ("occupancy", "semantic", "observed"):
             array = artifact[name]
+            if array.ndim == 2 and step not in (-1, len(pose) - 1):
+                raise NavkitError(f"{path} keeps only its last step's map (built without --every-step); drop "
+                                  f"{{step}} to use it, or rebuild the map with --every-step", options=["step"])
             if array.ndim == 3:
                 if not -array.shape[0] <= step < array.shape[0]:
                     raise NavkitError(f"{path} has {array.shape[0]} steps; {{step}} {step} is out of range",
@@ -137,7 +141,6 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
                 arrays.append(artifact.read(name, step))
             else:
                 arrays.append(artifact.read(name))
-        pose = artifact.read("pose")
     occupancy, semantic, observed = arrays
     if occupancy.shape != grid.shape:
         raise NavkitError(f"{path}: occupancy {occupancy.shape} does not match its grid {grid.shape}; regenerate it")

@@ -240,6 +240,9 @@ def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
     check_output(out, overwrite, suffixes=(".png",), what="a picture")  # before drawing it
     if path.is_dir() and (path / "scene.json").exists():
         return show_scene(path, out, overwrite=overwrite)
+    other = _drawn_elsewhere(path)
+    if other:
+        raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is {other}")
     with open_artifact(path) as artifact:
         kind = artifact.kind
         if kind == "frames":
@@ -248,4 +251,20 @@ def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
             return show_maps(artifact, out, frontiers_path=frontiers, step=step, overwrite=overwrite)
         if kind == "dataset":
             return show_dataset(artifact, out, index=index, overwrite=overwrite)
+    if kind == "frontiers":
+        raise NavkitError(f"{path} holds frontiers, drawn on their map: navkit show MAPS --frontiers {path} -o "
+                          f"{out}")
     raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is a {kind!r} artifact")
+
+
+def _drawn_elsewhere(path: Path) -> str | None:
+    """What ``path`` is, and which command draws or describes it, when it is a navkit output
+    that is not an artifact ``show`` draws: an eval results folder, a model, a plan."""
+    if path.is_dir() and ((path / "run.json").is_file() or (path / "summary.json").is_file()):
+        return (f"an eval results folder (navkit report {path} -o DIR draws its table and plot; navkit inspect "
+                f"{path} prints its summary)")
+    if path.is_file() and path.suffix == ".pt":
+        return f"a model checkpoint (navkit inspect {path} describes it)"
+    if path.is_file() and path.name.endswith((".json", ".json.gz")):
+        return f"a JSON file (navkit inspect {path} prints it; a plan is drawn by navkit plan --png)"
+    return None
