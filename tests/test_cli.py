@@ -8,6 +8,7 @@ room A (x 1.5, z 1.5), whose walls stand 1.5 m away on every side.
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -450,6 +451,22 @@ def test_bad_split_is_a_usage_error(capsys, tmp_path, split):
     err = cli_error(capsys, "scene", "generate", "--count", "3", "--split", split, "-o", tmp_path / "s", code=2)
     assert "Invalid value for '--split'" in err and "TRAIN:VAL:TEST" in err
     assert not (tmp_path / "s").exists()
+
+
+def test_a_split_that_leaves_a_named_split_empty_is_refused(capsys, tmp_path):
+    """2 scenes cannot fill 1:1:1, nor one building's plan 1:1:1 (its floors stay together):
+    refused before anything is written, where an empty list would stop a workflow later."""
+    err = cli_error(capsys, "scene", "generate", "--count", "2", "--split", "1:1:1", "-o", tmp_path / "s", code=2)
+    assert "leaves test empty with 2 scenes" in err and "--count" in err
+    plan = Path(__file__).resolve().parents[1] / "examples" / "plans" / "office.yaml"
+    err = cli_error(capsys, "scene", "import-floorplan", plan, "--split-by-building", "1:1:1", "-o", tmp_path / "p",
+                    code=2)
+    assert "leaves val and test empty with 1 building" in err and "--split-by-building" in err
+    assert not any(tmp_path.iterdir())
+    # A split that names only what it can fill is taken.
+    code, _, err = run_main(capsys, "scene", "generate", "--count", "2", "--split", "1:0:1", "--style", "office",
+                            "-o", tmp_path / "s")
+    assert code == 0, err
 
 
 def test_split_without_count_is_a_usage_error(capsys, tmp_path):

@@ -109,7 +109,23 @@ def generate_scenes(out, *, style: str = "apartment", seed: int = 0, count: int 
                               options=["count"])
         mesh, meta, gt = generate_scene_with_maps(style=style, seed=seed)
         return save_scene(out, mesh, meta, gt, overwrite=overwrite)
+    if split is not None:
+        from navkit.scene.generate import split_sizes
+
+        sizes = split if sum(split) == count else split_sizes(count, split)
+        refuse_empty_splits(split, sizes, f"{count} scene{'s' if count != 1 else ''}", "raise {count}")
     return generate_suite(out, count=count, split=split or DEFAULT_SPLIT, seed=seed, style=style, overwrite=overwrite)
+
+
+def refuse_empty_splits(split, sizes, what: str, more: str) -> None:
+    """Refuse a split asked for (``split``) that leaves a split it names empty (``sizes``):
+    one building cannot fill 1:1:1, and an empty list would stop a workflow late, at its
+    first stage that reads that split."""
+    empty = [name for name, wanted, got in zip(("train", "val", "test"), split, sizes) if wanted > 0 and got == 0]
+    if empty:
+        text = ":".join(str(v) for v in split)
+        raise BadArgument(f"the split {text} leaves {' and '.join(empty)} empty with {what}; {more}, or "
+                          f"put 0 for {' and '.join(empty)} in {{split}}", "split", options=["split", "count"])
 
 
 def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, style: str = "mixed",
@@ -283,6 +299,16 @@ def import_floorplans(plans, out, *, labels=None, label_names=None, wall_height:
     if labels is not None:
         raise BadArgument("{labels} names the label image of one plan; with several plans, put "
                           "NAME.labels.png beside each NAME.yaml", "labels", options=["labels"])
+    if split is not None:
+        from navkit.scene.floorplan import building_of, split_by_building
+
+        stems = [Path(p).stem for p in plans]
+        if len(set(stems)) == len(stems):  # (the suite names the duplicate)
+            lists = split_by_building(stems, split, seed=seed)
+            buildings = len({building_of(s) for s in stems})
+            refuse_empty_splits(split, [len(lists[k]) for k in SPLITS], f"{buildings} building"
+                                f"{'s' if buildings != 1 else ''} (a building's floors stay in one split)",
+                                "give plans of more buildings")
     return import_floorplan_suite(plans, out, split=split or DEFAULT_SPLIT, label_names=label_names,
                                   wall_height=wall_height, seed=seed, source_note=source_note, overwrite=overwrite,
                                   progress=progress)
