@@ -1,5 +1,6 @@
 import itertools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -250,6 +251,20 @@ def test_resume_continues_from_the_saved_epoch_and_matches_an_uninterrupted_run(
     assert [h["epoch"] for h in first["history"]] == [1, 2]
     with pytest.raises(NavkitError, match="already exists"):
         train([data], out=part, epochs=3, **options)
+    # Other data or settings would make it another run than the one it continues: refused, the
+    # checkpoint left as it was.
+    with pytest.raises(NavkitError, match=r"written as \.pt; name it so \(e\.g\. part\.pt\)"):
+        train([data], out=tmp_path / "part.zarr", epochs=1, **options)
+    assert not (tmp_path / "part.zarr").exists()
+    before = part.read_bytes()
+    other = tiny_dataset(tmp_path / "other.h5", 6, seed=3)
+    for changed, expected in (({"lr": 0.5}, "lr 0.01 (now 0.5)"), ({"batch_size": 3}, "batch_size 2 (now 3)"),
+                              ({"seed": 6}, "seed 5 (now 6)"), ({"data": [data, other]}, "the training datasets"),
+                              ({"val": [other]}, "the validation datasets")):
+        kwargs = {**options, **changed}
+        with pytest.raises(NavkitError, match=re.escape(expected)):
+            train(kwargs.pop("data", [data]), out=part, epochs=3, resume=True, **kwargs)
+    assert part.read_bytes() == before
     resumed = train([data], out=part, epochs=3, resume=True, **options)
     assert [h["epoch"] for h in resumed["history"]] == [1, 2, 3]
     assert resumed["history"][2]["lr"] == pytest.approx(1e-2 * 0.25)

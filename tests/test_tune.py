@@ -230,10 +230,13 @@ def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypat
     with pytest.raises(Stop):
         train_stage.train(["train.zarr"], out=tmp_path / "fine.pt", init=tuned, epochs=1)
     assert seen["model"].planner_settings == {} and seen["model"].planner_tuning is None
-    # Resuming it for more epochs: the same.
+    # Resuming it for more epochs (on its own data and settings): the same.
+    began = load_checkpoint(tuned, device="cpu")[1]
+    settings = {k: v for k, v in (began.get("training") or {}).items()
+                if k in ("val", "batch_size", "lr", "lr_step", "lr_gamma", "seed")}
     spy_on("load_checkpoint", "resumed")
     with pytest.raises(Stop):
-        train_stage.train(["train.zarr"], out=tuned, resume=True, epochs=2)
+        train_stage.train(began.get("datasets") or ["train.zarr"], out=tuned, resume=True, epochs=2, **settings)
     assert seen["resumed"].planner_settings == {} and seen["resumed"].planner_tuning is None
 
 

@@ -113,7 +113,8 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     final = (metrics or {}).get("final") or {}
     shown = {k: v for k, v in final.items() if isinstance(v, float)}
     if shown:
-        click.echo(", ".join(f"{k} {v:.3f}" for k, v in shown.items()))
+        # Three significant digits: a learning rate of 3e-4 is not "0.000".
+        click.echo(", ".join(f"{k} {v:.3g}" for k, v in shown.items()))
 
 
 #: Below this many validation frontiers, calibrate warns that the fit is uncertain: the

@@ -58,6 +58,27 @@ from navkit.training import (
 )
 
 
+def changed_on_resume(previous: dict, *, datasets, val, **settings) -> list[str]:
+    """What a resumed run would change of the run saved in ``previous`` (a checkpoint's info):
+    its training or validation datasets, or a setting that shapes its batches or steps (a
+    changed learning rate would be recorded while the saved optimizer kept the old one)."""
+    import os
+
+    began = previous.get("training") or {}
+    changed = [f"{name} {began[name]} (now {value})" for name, value in settings.items()
+               if name in began and float(began[name]) != float(value)]
+
+    def paths(items):
+        return [os.path.abspath(str(p)) for p in ([items] if isinstance(items, (str, Path)) else items)]
+
+    if previous.get("datasets") and paths(previous["datasets"]) != paths(datasets):
+        changed.append(f"the training datasets {', '.join(map(str, previous['datasets']))} (now other ones)")
+    if "val" in began and paths(began["val"]) != paths(val):
+        changed.append(f"the validation datasets {', '.join(map(str, began['val'])) or '(none: a held-out part)'} "
+                       "(now other ones)")
+    return changed
+
+
 def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: float = 1e-3, lr_step: int = 2,
           lr_gamma: float = 0.1, workers: int = 0, resume: bool = False, seed: int = 0,
           config: ModelConfig | None = None, progress: bool = True, overwrite: bool = False,
@@ -147,6 +168,9 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         raise NavkitError(f"lr must be > 0, got {lr}")
     symmetries = check_symmetries(symmetries)
     given, out = out, Path(out)
+    if out.suffix.lower() != ".pt":
+        raise NavkitError(f"{given}: a model checkpoint is written as .pt; name it so (e.g. "
+                          f"{out.name.split('.')[0] or 'model'}.pt)")
     device = select_device(device)
 
     previous = started = None
@@ -189,6 +213,13 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             torch.manual_seed(seed)
             model = FrontierUNet(config).to(device)
 
+    if previous is not None:
+        changed = changed_on_resume(previous, datasets=datasets, val=val or [], batch_size=batch_size, lr=lr,
+                                    lr_step=lr_step, lr_gamma=lr_gamma, seed=seed)
+        if changed:
+            raise NavkitError(f"{given} began with {'; '.join(changed)}; a resumed run keeps what it began with: "
+                              "pass the same, or {overwrite} to start over (or {init} it with another output to "
+                              "fine-tune it)", options=["init"], flags=["overwrite"])
     full = FrontierDataset(datasets, resolution=config.resolution, skip_no_success=skip_no_success)
     if len(full) == 0:
         if full.skipped:
