@@ -296,11 +296,19 @@ class DatasetReader:
         self.arrays = {name: artifact[name] for name in needed}
         self.count = num_samples(artifact)
         if self.sparse:
-            counts = np.asarray(self.arrays[CELL_COUNT][:self.count], np.int64)
+            counts = self._get(CELL_COUNT, slice(0, self.count)).astype(np.int64)
             self.starts = np.concatenate([[0], np.cumsum(counts)])
 
     def __len__(self) -> int:
         return self.count
+
+    def _get(self, name, index) -> np.ndarray:
+        """``arrays[name][index]`` as a numpy array; a chunk that no longer decompresses (a
+        damaged store) raises the artifact's one-line error, not the codec's."""
+        try:
+            return np.asarray(self.arrays[name][index])
+        except Exception as exc:
+            raise self.artifact._damaged(f"array {name!r}", exc) from None
 
     def _check(self, i: int) -> int:
         """``i`` as a committed sample's index: a sample past ``num_samples`` (a killed run's
@@ -311,35 +319,35 @@ class DatasetReader:
 
     def _cells(self, i: int, names) -> dict:
         part = slice(int(self.starts[i]), int(self.starts[i + 1]))
-        return {name: np.asarray(self.arrays[name][part]) for name in names}
+        return {name: self._get(name, part) for name in names}
 
     def packed(self, i: int, *, maps: bool = True) -> dict:
         """Sample ``i`` as :func:`pack_sample` gives it (``cells``, the labels on them, the goal
         channels (2, k)), with its ``occupancy`` and ``semantic`` unless ``maps`` is False."""
         i = self._check(i)
         if not self.sparse:
-            dense = {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
+            dense = {name: self._get(name, i) for name in SAMPLE_ARRAYS}
             packed = pack_sample(dense)
             return packed if maps else {k: v for k, v in packed.items() if k not in DENSE_ARRAYS}
         packed = self._cells(i, CELL_ARRAYS)
         packed["cells"] = packed["cells"].astype(np.int64)
         packed[GOAL_ARRAY] = packed.pop("goal_offset").T
         if maps:
-            packed.update({name: np.asarray(self.arrays[name][i]) for name in DENSE_ARRAYS})
+            packed.update({name: self._get(name, i) for name in DENSE_ARRAYS})
         return packed
 
     def sample(self, i: int) -> dict:
         """Sample ``i``'s dense arrays (:data:`SAMPLE_ARRAYS`)."""
         i = self._check(i)
         if not self.sparse:
-            return {name: np.asarray(self.arrays[name][i]) for name in SAMPLE_ARRAYS}
+            return {name: self._get(name, i) for name in SAMPLE_ARRAYS}
         return unpack_sample(self.packed(i))
 
     def frontier_cells(self, i: int) -> np.ndarray:
         """(k, 2) int64: sample ``i``'s labelled frontier cells (row, col), without its maps."""
         i = self._check(i)
         if not self.sparse:
-            return np.argwhere(np.asarray(self.arrays["mask_ps"][i]))
+            return np.argwhere(self._get("mask_ps", i))
         return self._cells(i, ["cells"])["cells"].astype(np.int64)
 
     def label_blocks(self):
@@ -355,7 +363,7 @@ class DatasetReader:
         end = int(self.starts[-1])
         for start in range(0, end, CELL_CHUNK):
             part = slice(start, min(start + CELL_CHUNK, end))
-            yield {name: np.asarray(self.arrays[name][part]) for name in names}
+            yield {name: self._get(name, part) for name in names}
 
     def positive(self) -> np.ndarray:
         """(count,) bool: which samples have a frontier labelled P_S = 1."""

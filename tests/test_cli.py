@@ -275,6 +275,41 @@ def test_inspect_of_an_unfinished_eval_run_says_to_resume_it(capsys, tmp_path):
     assert "resume" in description["hint"]
 
 
+def test_frames_are_not_mapped_on_another_scene(pipeline, capsys, tmp_path):
+    """The frames record their scene's scene.json hash: mapping them with another scene's grid
+    and ground truth is refused; the same scene copied elsewhere is taken."""
+    from conftest import build_small_scene
+
+    copy = tmp_path / "copy"
+    shutil.copytree(pipeline["scene"], copy)
+    code, _, err = run_main(capsys, "map", pipeline["frames"], "--oracle", copy, "-o", tmp_path / "ok.zarr")
+    assert code == 0, err
+    other = build_small_scene(tmp_path / "other")
+    meta = json.loads((other / "scene.json").read_text())
+    meta["name"] = "other"
+    (other / "scene.json").write_text(json.dumps(meta))
+    for flag in ("--oracle", "--scene"):
+        line = cli_error(capsys, "map", pipeline["frames"], flag, other, "-o", tmp_path / "m.zarr")
+        assert "was rendered in another scene" in line
+    assert not (tmp_path / "m.zarr").exists()
+
+
+def test_frontiers_of_another_map_are_not_drawn_on_this_one(pipeline, capsys, tmp_path):
+    from navkit.artifacts import write_artifact
+
+    with open_artifact(pipeline["frontiers"]) as fr:
+        names = {n: fr.read(n) for n in fr.array_names()}
+        attrs = fr.attrs
+    names["id_map"] = names["id_map"][:-3]  # a map three rows shorter
+    other = tmp_path / "other-frontiers.zarr"
+    with write_artifact(other, "frontiers", params=attrs.get("params")) as out:
+        for name, value in names.items():
+            out.create_array(name, value)
+    line = cli_error(capsys, "show", pipeline["maps"], "--frontiers", other, "-o", tmp_path / "x.png")
+    assert "pass the frontiers of this map" in line
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_inspect_text_and_json(pipeline, runner):
     text = run_cli(runner, "inspect", pipeline["frames"]).output
     assert "kind: frames" in text and "format: zarr" in text

@@ -164,6 +164,22 @@ def test_resumed_writer_cuts_back_to_the_committed_samples(tmp_path):
             np.testing.assert_array_equal(a.read(name), b.read(name), err_msg=name)
 
 
+def test_a_chunk_that_no_longer_decompresses_is_the_artifacts_error(tmp_path):
+    """A damaged map chunk (a truncated file) stops train and show with the artifact's one-line
+    error, naming the array, not the codec's RuntimeError; the other samples still read."""
+    from navkit.errors import ArtifactError
+
+    path = write_schema2(tmp_path / "d.zarr", samples(seed=7)[:3], batches=(3,))
+    chunks = sorted(p for p in (path / "occupancy").rglob("*") if p.is_file() and p.name != "zarr.json")
+    assert len(chunks) == 3  # one map a chunk
+    chunks[1].write_bytes(chunks[1].read_bytes()[:7])
+    with open_artifact(path, "dataset") as artifact:
+        reader = DatasetReader(artifact)
+        reader.sample(0)
+        with pytest.raises(ArtifactError, match="array 'occupancy' cannot be read .*damaged"):
+            reader.sample(1)
+
+
 def test_the_reader_serves_committed_samples_only(tmp_path):
     """A killed run's leftovers past num_samples, and negative indices, are refused, not read;
     without the attribute the count is what both the maps and the cell counts hold."""

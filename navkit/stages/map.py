@@ -51,6 +51,19 @@ def recorded_scene(frames_path) -> str | None:
     return recorded if recorded and (Path(recorded) / "scene.json").exists() else None
 
 
+def _refuse_another_scene(frames, frames_path, scene) -> None:
+    """Refuse mapping frames on a scene other than the one they were rendered in (their
+    recorded scene.json differs): its grid and ground truth would give a wrong map silently."""
+    recorded = next((entry for entry in frames.attrs.get("inputs") or []
+                     if isinstance(entry, dict) and str(entry.get("path", "")).endswith("scene.json")), None)
+    if not recorded or "sha256" not in recorded:
+        return  # frames written without provenance (or by hand): nothing to compare
+    now = describe_input(Path(scene.path) / "scene.json").get("sha256")
+    if now is not None and now != recorded["sha256"]:
+        raise NavkitError(f"{frames_path} was rendered in another scene ({Path(recorded['path']).parent}) than "
+                          f"{scene.path}; map it with that scene, or render the poses in this one")
+
+
 def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, overwrite=False,
                progress=True) -> MapState:
     """Map every frame of ``frames_path`` in order; write the final map (or every step's).
@@ -87,6 +100,8 @@ def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, o
         if not np.all(np.isfinite(poses)):
             raise NavkitError(f"{frames_path} has NaN poses; re-render the frames")
         intrinsics = frames_intrinsics(frames)
+        if scene is not None:
+            _refuse_another_scene(frames, frames_path, scene)
         grid = grid_for_frames(poses[:, :3], scene=scene)
         floor_y = float(scene.floor_y) if scene is not None else float(np.median(poses[:, 1]))
         # The scene's robot (its camera height and obstacle band) where the scene is known.

@@ -153,6 +153,10 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
             id_map = fr.read("id_map")
             subgoals = fr.read("subgoal_xz")
             robot = tuple(fr.attrs.get("robot_xz") or robot)
+        if id_map.shape != grid.shape:
+            raise NavkitError(f"{frontiers_path} was found on a map of {id_map.shape[0]} x {id_map.shape[1]} cells, "
+                              f"{artifact.path} is {grid.rows} x {grid.cols}; pass the frontiers of this map "
+                              f"(navkit frontiers {artifact.path} -o FRONTIERS)")
         min_size = planner_min_frontier_size()
         shown = sizes >= min_size
         id_map = np.where(np.isin(id_map, ids[shown]), id_map, 0)
