@@ -16,7 +16,10 @@ $NAVKIT episodes "$OUT/scenes" --split val -n 4 --seed 1 -o "$OUT/val.json.gz" -
 $NAVKIT tune "$OUT/model.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/val.json.gz" --ps-bias none,1,3 \
   -o "$OUT/model-tuned.pt" --overwrite
 $NAVKIT episodes "$OUT/scenes" --split test -n 4 --seed 0 -o "$OUT/test.json.gz" --overwrite
-$NAVKIT eval --planner optimistic --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" -o "$OUT/results/optimistic"
+# A rerun resumes each run where its inputs are unchanged, and starts over where they changed
+# (the model is retrained above).
+$NAVKIT eval --planner optimistic --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
+  -o "$OUT/results/optimistic" --replace-stale
 $NAVKIT eval --planner lsp --model "$OUT/model-tuned.pt" --scenes-dir "$OUT/scenes" --episodes "$OUT/test.json.gz" \
-  -o "$OUT/results/lsp"
+  -o "$OUT/results/lsp" --replace-stale
 $NAVKIT report "$OUT"/results/*/summary.json --model "$OUT/model-tuned.pt" -o "$OUT/results" --overwrite
