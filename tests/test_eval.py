@@ -423,3 +423,33 @@ def test_episodes_none_of_which_is_well_formed_are_refused_before_any_output(con
                                           r"missing key 'episode_id'\)"):
         evaluate_planner(replace(config, episodes=str(path)), tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_sigterm_stops_a_pooled_run_as_ctrl_c_does(small_scene, tmp_path):
+    """``kill`` (SIGTERM) during ``eval --workers 2``: exit 143 and one line saying the run
+    resumes, the pool terminated by navkit rather than left to the resource tracker ("leaked
+    semaphore objects"), no worker tracebacks, and only whole episode lines on disk."""
+    import signal
+    import subprocess
+    import sys
+
+    many = [pointnav_episode(str(i), *((B, A, FACING_MINUS_X) if i % 2 else (A, B, FACING_PLUS_X)))
+            for i in range(400)]  # far more than run before the signal
+    write_json(tmp_path / "episodes.json", {"episodes": many})
+    out = tmp_path / "run"
+    child = subprocess.Popen([sys.executable, "-c", "from navkit.cli.main import entry; entry()", "eval",
+                              "--planner", "optimistic", "--scenes-dir", str(small_scene.parent), "--episodes",
+                              str(tmp_path / "episodes.json"), "--max-steps", "60", "--workers", "2",
+                              "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = out / "episodes.jsonl"
+    deadline = time.monotonic() + 120
+    while not (lines.exists() and lines.read_text().count("\n") >= 2) and time.monotonic() < deadline:
+        assert child.poll() is None, child.communicate()
+        time.sleep(0.05)
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == 128 + signal.SIGTERM, err
+    assert "navkit: terminated;" in err and "resume" in err
+    assert "leaked" not in err and "Traceback" not in err, err
+    rows = [json.loads(line) for line in lines.read_text().splitlines()]  # raises on a torn line
+    assert 2 <= len(rows) < len(many)

@@ -148,6 +148,20 @@ def test_frames_picture_has_a_depth_colour_bar_and_a_semantic_legend(artifacts, 
     assert "hfov" in fig.axes[0].get_ylabel()
 
 
+def test_show_index_draws_that_frame_and_is_refused_where_it_picks_nothing(artifacts, tmp_path, figures, capsys):
+    from conftest import run_main
+
+    frames = artifacts / "frames.zarr"
+    assert main(["show", str(frames), "--index", "2", "-o", str(tmp_path / "one.png")]) == 0
+    titles = [ax.get_title() for ax in figures[-1].axes if ax.get_title()]
+    assert len(titles) == 1 and titles[0].startswith("frame 2\n")
+    code, _, err = run_main(capsys, "show", frames, "--index", "4", "-o", tmp_path / "out.png")
+    assert code != 0 and "4 frames" in err and "--index must be in 0..3" in err
+    code, _, err = run_main(capsys, "show", artifacts / "maps.zarr", "--index", "1", "-o", tmp_path / "map.png")
+    assert code != 0 and "--step" in err and "drop --index" in err
+    assert not (tmp_path / "out.png").exists() and not (tmp_path / "map.png").exists()
+
+
 def test_plan_picture_numbers_frontiers_readably_and_tabulates_them(artifacts, untrained_model_path, tmp_path,
                                                                    figures):
     assert main(["plan", str(artifacts / "maps.zarr"), "--goal", "4.6,3.9", "--model", str(untrained_model_path),

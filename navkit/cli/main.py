@@ -1,11 +1,12 @@
 """Entry point: ``navkit [--debug] COMMAND ... [--debug]``.
 
 Exit codes: 0 success, 1 failure (a user error prints one line), 2 usage error, 130
-interrupted (Ctrl-C). ``--debug`` (show tracebacks) is accepted before the command and by
+interrupted (Ctrl-C), 143 terminated (SIGTERM, as a job scheduler or ``kill`` sends it). ``--debug`` (show tracebacks) is accepted before the command and by
 every command, so ``navkit map --debug ...`` works as well as ``navkit --debug map ...``.
 """
 
 import os
+import signal
 import sys
 import traceback
 
@@ -68,12 +69,22 @@ def _register():
 _register()
 
 
-INTERRUPTED = ("navkit: interrupted; outputs are written whole or not at all, and eval, label and "
+INTERRUPTED = ("navkit: {how}; outputs are written whole or not at all, and eval, label and "
                "scene generate --count resume when rerun with the same arguments")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the process is, so that it stops as it does on Ctrl-C: worker pools
+    terminated and joined, partial outputs removed, and a resumable run left resumable."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None):
-    """Run the CLI, turning user errors into one line on stderr and exit code 1 (130 on Ctrl-C)."""
+    """Run the CLI, turning user errors into one line on stderr and exit code 1 (130 on Ctrl-C,
+    143 on SIGTERM)."""
     args = list(argv if argv is not None else sys.argv[1:])
     before = os.environ.get("NAVKIT_DEBUG")
     try:
@@ -94,8 +105,7 @@ def _run(args):
     except click.Abort as exc:
         # click turns Ctrl-C (and EOF at a prompt) into Abort when not in standalone mode.
         if isinstance(exc.__cause__, KeyboardInterrupt):
-            click.echo(INTERRUPTED, err=True)
-            return 130
+            return _interrupted(exc.__cause__)
         click.echo("navkit: aborted", err=True)
         return 1
     except click.ClickException as exc:
@@ -106,9 +116,8 @@ def _run(args):
             traceback.print_exc()
         click.echo(f"navkit: error: {exc.render(cli=True)}", err=True)
         return 1
-    except KeyboardInterrupt:
-        click.echo(INTERRUPTED, err=True)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
     except Exception as exc:  # a bug: say so in one line unless asked for the traceback
         if debug:
             raise
@@ -118,5 +127,14 @@ def _run(args):
     return 0
 
 
+def _interrupted(exc):
+    terminated = isinstance(exc, Terminated)
+    click.echo(INTERRUPTED.format(how="terminated" if terminated else "interrupted"), err=True)
+    return 128 + signal.SIGTERM if terminated else 130
+
+
 def entry():
+    # Python's default SIGTERM ends the process at once: worker pools were left to the
+    # resource tracker ("leaked semaphore objects") and their workers wrote broken-pipe tracebacks.
+    signal.signal(signal.SIGTERM, _terminate)
     sys.exit(main())

@@ -86,7 +86,8 @@ def frontiers_command(maps, robot, min_size, inflation, step, output, overwrite)
 
 @click.command("show")
 @click.argument("path", type=click.Path(exists=True))
-@click.option("--index", type=click.IntRange(min=0), default=0, show_default=True, help="Dataset sample to draw.")
+@click.option("--index", type=click.IntRange(min=0), default=None,
+              help="Dataset sample (default 0) or frame (default: 8 spread over the run) to draw.")
 @click.option("--frontiers", type=click.Path(exists=True), default=None, help="Frontiers to overlay on a map.")
 @click.option("--step", type=int, default=-1, show_default=True, help="Step of an --every-step maps artifact.")
 @output_opt("PNG to write.")

@@ -66,11 +66,17 @@ def show_scene(path, out, *, overwrite=False):
 # --------------------------------------------------------------------------- frames
 
 
-def show_frames(artifact, out, *, overwrite=False, max_frames=8):
+def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
+    """Frame ``index``, or ``max_frames`` frames spread over the run when it is None."""
     from navkit.geometry import quat_to_yaw
 
     n = artifact["depth"].shape[0]
-    picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
+    if index is None:
+        picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
+    elif 0 <= index < n:
+        picks = np.array([index])
+    else:
+        raise NavkitError(f"{artifact.path} has {n} frames; {{index}} must be in 0..{n - 1}", options=["index"])
     poses = np.asarray(artifact.read("pose"))
     depths = [np.asarray(artifact["depth"][i]) for i in picks]
     finite = np.concatenate([d[np.isfinite(d) & (d > 0)] for d in depths]) if depths else np.zeros(0)
@@ -184,7 +190,7 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
 # --------------------------------------------------------------------------- dataset samples
 
 
-def show_dataset(artifact, out, *, index=0, overwrite=False):
+def show_dataset(artifact, out, *, index=None, overwrite=False):
     from matplotlib.lines import Line2D
     from scipy import ndimage
 
@@ -193,6 +199,7 @@ def show_dataset(artifact, out, *, index=0, overwrite=False):
 
     reader = DatasetReader(artifact)
     n = len(reader)
+    index = 0 if index is None else index
     if not 0 <= index < n:
         raise NavkitError(f"{artifact.path} has {n} samples; {{index}} must be in 0..{n - 1}",
                           options=["index"])
@@ -238,11 +245,16 @@ def show_dataset(artifact, out, *, index=0, overwrite=False):
     save_png(fig, out, overwrite)
 
 
-def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
-    """Draw the artifact at ``path`` into the PNG ``out`` according to its kind."""
+def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
+    """Draw the artifact at ``path`` into the PNG ``out`` according to its kind.
+
+    ``index`` picks a dataset sample (default 0) or one frame (default: frames spread over the
+    run); it is refused for the kinds it does not apply to, rather than ignored.
+    """
     path = Path(path)
     check_output(out, overwrite, suffixes=(".png",), what="a picture")  # before drawing it
     if path.is_dir() and (path / "scene.json").exists():
+        _refuse_index(index, "a scene")
         return show_scene(path, out, overwrite=overwrite)
     other = _drawn_elsewhere(path)
     if other:
@@ -250,8 +262,9 @@ def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
     with open_artifact(path) as artifact:
         kind = artifact.kind
         if kind == "frames":
-            return show_frames(artifact, out, overwrite=overwrite)
+            return show_frames(artifact, out, index=index, overwrite=overwrite)
         if kind == "maps":
+            _refuse_index(index, "a maps artifact, whose step {step} picks", ("step",))
             return show_maps(artifact, out, frontiers_path=frontiers, step=step, overwrite=overwrite)
         if kind == "dataset":
             return show_dataset(artifact, out, index=index, overwrite=overwrite)
@@ -259,6 +272,12 @@ def show(path, out, *, index=0, frontiers=None, step=-1, overwrite=False):
         raise NavkitError(f"{path} holds frontiers, drawn on their map: navkit show MAPS --frontiers {path} -o "
                           f"{out}")
     raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is a {kind!r} artifact")
+
+
+def _refuse_index(index, what, options=()):
+    if index is not None:
+        raise NavkitError(f"{{index}} picks a dataset sample or a frame, and the path is {what}: drop {{index}}",
+                          options=["index", *options])
 
 
 def _drawn_elsewhere(path: Path) -> str | None:
