@@ -113,8 +113,30 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
     if suffixes and not str(path).lower().endswith(tuple(suffixes)):
         raise ArtifactError(f"{path}: {what} is written as {' or '.join(suffixes)}; name it so "
                             f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
+    _refuse_file_parent(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def make_folder(path) -> Path:
+    """Create the output folder ``path`` (and its parents), refusing one that is, or lies
+    under, an existing file with one line rather than an OSError."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ArtifactError(f"{path} is a file, and this output is a folder; choose another output path")
+    _refuse_file_parent(path)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _refuse_file_parent(path: Path) -> None:
+    """Refuse an output whose folder, or a folder above it, is an existing file."""
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ArtifactError(f"{parent} is a file, not a folder, so {path} cannot be written there; "
+                                    f"choose another output path")
+            return
 
 
 @contextlib.contextmanager
@@ -389,7 +411,19 @@ def _not_a_zarr_store(path: Path) -> str | None:
 
     if (path / SCENE_JSON).is_file():
         return "a scene directory"
-    return "a folder of scenes" if is_scene_folder(path) else None
+    if is_scene_folder(path):
+        return "a folder of scenes"
+    if (path / "table1.json").is_file():
+        return "a report folder (navkit report wrote it: its table is table1.md)"
+    children = [child for child in path.iterdir() if not child.name.startswith(".")]
+    if any((child / "run.json").is_file() for child in children if child.is_dir()):
+        return (f"a folder of eval runs (navkit inspect {path}/RUN for one; navkit report {path}/*/summary.json "
+                "tabulates them)")
+    if any(child.name.endswith(ARTIFACT_SUFFIXES) for child in children):
+        return f"a folder of artifacts (give them one by one, e.g. {path}/*.zarr)"
+    if path.suffix == ".zarr":
+        return None  # a store without its metadata: left to the damaged-store message
+    return "a folder"
 
 
 def open_artifact(path, kind=None, *, mode: str = "r") -> Artifact:

@@ -17,6 +17,7 @@ from navkit import __version__
 from navkit.artifacts import (
     SCHEMA_VERSIONS,
     atomic_path,
+    check_output,
     describe_input,
     is_hdf5,
     open_artifact,
@@ -522,10 +523,21 @@ def test_what_is_plainly_not_a_store_is_named_not_called_damaged(tmp_path):
     for name, message in cases.items():
         with pytest.raises(ArtifactError, match=message):
             open_artifact(tmp_path / name)
-    # A folder of nothing navkit knows is still tried as Zarr (and called unreadable).
+    # Folders navkit writes that are not artifacts: a report, a folder of eval runs, of datasets.
+    (tmp_path / "tables").mkdir()
+    write_json(tmp_path / "tables" / "table1.json", [])
+    (tmp_path / "results" / "optimistic").mkdir(parents=True)
+    write_json(tmp_path / "results" / "optimistic" / "run.json", {})
+    (tmp_path / "data" / "apt0.zarr").mkdir(parents=True)
     (tmp_path / "empty").mkdir()
-    with pytest.raises(ArtifactError, match="cannot be read as Zarr"):
-        open_artifact(tmp_path / "empty")
+    cases = {"tables": "is a report folder", "results": "is a folder of eval runs",
+             "data": r"is a folder of artifacts \(give them one by one", "empty": "is a folder, not a navkit artifact"}
+    for name, message in cases.items():
+        with pytest.raises(ArtifactError, match=message):
+            open_artifact(tmp_path / name)
+    # A store's folder without its metadata is damaged.
+    with pytest.raises(ArtifactError, match="cannot be read as Zarr.*damaged"):
+        open_artifact(tmp_path / "data" / "apt0.zarr")
 
 
 def test_outputs_must_be_named_for_what_is_written(tmp_path):
@@ -547,3 +559,20 @@ def test_outputs_must_be_named_for_what_is_written(tmp_path):
         with write_artifact(tmp_path / name, "maps") as artifact:
             artifact.create_array("occupancy", np.ones((2, 2), np.uint8))
     assert listing(tmp_path) == ["a.zarr", "b.H5", "c.hdf5"]
+
+
+def test_an_output_under_a_file_is_refused_in_one_line(tmp_path):
+    """An output path through an existing file (``-o notes.txt/out.zarr``) is a user error,
+    not an OSError, for files and folders alike; nothing is created."""
+    from navkit.artifacts import make_folder
+
+    (tmp_path / "notes.txt").write_text("x")
+    for path in (tmp_path / "notes.txt" / "out.zarr", tmp_path / "notes.txt" / "deeper" / "out.png"):
+        with pytest.raises(ArtifactError, match=r"notes.txt is a file, not a folder, so .* cannot be written there"):
+            check_output(path, False)
+        with pytest.raises(ArtifactError, match="notes.txt is a file, not a folder"):
+            make_folder(path)
+    with pytest.raises(ArtifactError, match="notes.txt is a file, and this output is a folder"):
+        make_folder(tmp_path / "notes.txt")
+    assert (tmp_path / "notes.txt").read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    assert make_folder(tmp_path / "a" / "b").is_dir()

@@ -431,9 +431,25 @@ def test_inspect_of_a_non_artifact(capsys, tmp_path):
     assert "is not a navkit artifact" in line
     (tmp_path / "folder").mkdir()
     line = cli_error(capsys, "inspect", tmp_path / "folder")
-    assert "cannot be read as Zarr" in line
+    assert "is a folder, not a navkit artifact" in line and "damaged" not in line
+    (tmp_path / "empty.zarr").mkdir()
+    assert "cannot be read as Zarr" in cli_error(capsys, "inspect", tmp_path / "empty.zarr")
     (tmp_path / "junk.h5").write_bytes(b"\0" * 100)
     assert "cannot be read as HDF5" in cli_error(capsys, "inspect", tmp_path / "junk.h5")
+
+
+def test_inspect_of_malformed_episodes(capsys, tmp_path):
+    from navkit.artifacts import write_json
+
+    write_json(tmp_path / "text.json.gz", {"episodes": "x"})
+    assert "is not a PointNav-v1 dataset" in cli_error(capsys, "inspect", tmp_path / "text.json.gz")
+    good = {"episode_id": "0", "scene_id": "apt0", "start_position": [0, 0, 0], "start_rotation": [0, 0, 0, 1],
+            "goals": [{"position": [1, 0, 0], "radius": 0.2}], "info": {"geodesic_distance": 1.0}}
+    write_json(tmp_path / "mixed.json.gz", {"episodes": [1, {"info": 3}, good]})
+    code, out, _ = run_main(capsys, "inspect", tmp_path / "mixed.json.gz", "--json")
+    description = json.loads(out)
+    assert code == 0 and description["episodes"] == 3 and description["malformed"] == 2
+    assert description["scenes"] == ["apt0"] and description["geodesic_m"]["max"] == 1.0
 
 
 def test_damaged_artifact_is_a_user_error(pipeline, capsys, tmp_path):

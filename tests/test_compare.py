@@ -139,3 +139,12 @@ def test_short_names():
 
     assert short_names(["a/opt", "b/lsp"]) == ["opt", "lsp"]
     assert short_names(["exp1/lsp", "exp2/lsp"]) == ["exp1/lsp", "exp2/lsp"]  # same folder names: paths
+
+
+@pytest.mark.parametrize("margin", [float("nan"), float("inf"), 1.0, 5.0, -0.01])
+def test_a_margin_that_is_not_a_fraction_of_spl_is_refused(runs, margin):
+    from navkit.errors import BadArgument
+
+    base, lsp = runs[:2]
+    with pytest.raises(BadArgument, match="SPL being a fraction"):
+        compare_runs([base, lsp], margin=margin)

@@ -453,3 +453,11 @@ def test_sigterm_stops_a_pooled_run_as_ctrl_c_does(small_scene, tmp_path):
     assert "leaked" not in err and "Traceback" not in err, err
     rows = [json.loads(line) for line in lines.read_text().splitlines()]  # raises on a torn line
     assert 2 <= len(rows) < len(many)
+
+
+def test_an_episodes_file_without_episodes_is_refused_before_any_output(config, tmp_path):
+    write_json(tmp_path / "none.json", {"episodes": []})
+    with pytest.raises(NavkitError, match="holds no episodes; write some with navkit episodes"):
+        evaluate_planner(replace(config, episodes=str(tmp_path / "none.json")), tmp_path / "run", workers=1,
+                         progress=False)
+    assert not (tmp_path / "run").exists()

@@ -122,3 +122,28 @@ def test_plan_takes_the_models_tuned_settings_for_its_one_decision(room, untrain
     for key in plain:
         assert tuned[key]["ps"] == pytest.approx(float(shift_logit(plain[key]["ps"], 2.0, clip=BIAS_CLIP)))
         assert tuned[key]["re"] == pytest.approx(min(plain[key]["re"], 1.0))
+
+
+def test_plan_checks_both_outputs_before_writing_either(room, untrained_model_path, capsys):
+    """An existing picture, one name for both outputs, an output that is an input, or a name
+    of another format: refused, with nothing written and the inputs untouched."""
+    from conftest import run_main
+
+    folder, _, _ = room
+    maps = folder / "maps.zarr"
+    common = ["plan", maps, "--goal", "2.0,1.5", "--model", untrained_model_path]
+    (folder / "old.png").write_bytes(b"kept")
+    code, _, err = run_main(capsys, *common, "-o", folder / "new.json", "--png", folder / "old.png")
+    assert code == 1 and "old.png already exists" in err and not (folder / "new.json").exists()
+    code, _, err = run_main(capsys, *common, "-o", folder / "same.json", "--png", folder / "same.json",
+                            "--overwrite")
+    assert code == 2 and "names the same file as --png" in err and not (folder / "same.json").exists()
+    code, _, err = run_main(capsys, *common, "-o", maps, "--overwrite")
+    assert code == 2 and "is the maps the plan reads" in err and (maps / "zarr.json").is_file()
+    code, _, err = run_main(capsys, *common, "--png", untrained_model_path, "--overwrite")
+    assert code == 2 and "is the model the plan reads" in err
+    code, _, err = run_main(capsys, *common, "-o", folder / "plan.png")
+    assert code == 1 and "a plan is written as .json or .json.gz" in err and not (folder / "plan.png").exists()
+    assert (folder / "old.png").read_bytes() == b"kept"
+    assert run_main(capsys, *common, "-o", folder / "plan.json")[0] == 0
+    assert json.loads((folder / "plan.json").read_text())["step"] == -1

@@ -203,6 +203,8 @@ def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypat
     monkeypatch.setattr("navkit.stages.calibrate.calibrate", lambda *a, **k: {"frontiers": 0, "nll_before": None})
     report = calibrate_checkpoint(tuned, ["val.zarr"], out=tmp_path / "cal.pt")
     assert report["dropped_planner_settings"] == {"ps_bias": 3.0}
+    with pytest.raises(NavkitError, match=r"cal.json: a model checkpoint is written as \.pt"):
+        calibrate_checkpoint(tuned, ["val.zarr"], out=tmp_path / "cal.json")
     assert load_checkpoint(tmp_path / "cal.pt", device="cpu")[0].planner_settings == {}
     # Fine-tuning from it: the model that starts the run has no settings.
     seen = {}
@@ -258,3 +260,17 @@ def test_the_report_names_the_tuned_settings_once_or_per_row():
     names = [row["name"] for row in table_rows([same[1], other])]
     assert names == ["LSP-UNet, tuned: detour bound 1, P_S logit +3", "LSP-UNet*, tuned: P_S logit +2"]
     assert tuned_note([summary("lsp", "built")]) == ""
+
+
+def test_tune_refuses_a_choice_among_candidates_that_all_score_zero(setup, tmp_path):
+    """Two steps reach no goal: every candidate's SPL is 0, and no tuned checkpoint is written.
+    A checkpoint named for another format is refused before any run."""
+    out = tmp_path / "tuned.pt"
+    with pytest.raises(NavkitError, match="every candidate scored SPL 0"):
+        tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                        grid={"ps_bias": ("none", 3.0)}, max_steps=2, progress=False)
+    assert not out.exists()
+    with pytest.raises(NavkitError, match=r"a model checkpoint is written as \.pt"):
+        tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
+                        output=tmp_path / "other.tune", grid={"ps_bias": ("none",)}, max_steps=2, progress=False)
+    assert not (tmp_path / "other.tune").exists()

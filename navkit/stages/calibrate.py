@@ -30,7 +30,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     path = Path(model)
     network, _ = require_checkpoint(path, "model", device=device)
     if out is not None:
-        check_output(out, overwrite)
+        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
     out = Path(out) if out is not None else path
     val_set = validation_dataset(val, resolution=network.config.resolution, skip_no_success=skip_no_success,
                                  stage="calibrate")

@@ -97,13 +97,14 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
         A path that is no eval run, no episode valid in every run, or an episode that starts
         at another distance from its goal in two runs (other episodes under the same ids).
     BadArgument
-        Fewer than two runs, ``group`` not a regular expression, or ``margin`` negative.
+        Fewer than two runs, ``group`` not a regular expression, or ``margin`` outside [0, 1).
     """
     paths = list(paths)
     if len(paths) < 2:
         raise BadArgument("give at least two eval runs: the base first, then the runs to compare with it", "runs")
-    if margin < 0:
-        raise BadArgument(f"must be at least 0, got {margin}", "margin")
+    if not 0 <= margin < 1:  # NaN too
+        raise BadArgument(f"must be at least 0 and below 1, SPL being a fraction (0.01: one point), got {margin}",
+                          "margin")
     pattern = None
     if group is not None:
         try:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit import __version__
-from navkit.artifacts import atomic_path, describe_differences, describe_input, read_json, write_json
+from navkit.artifacts import atomic_path, describe_differences, describe_input, make_folder, read_json, write_json
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
@@ -478,6 +478,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             raise NavkitError(f"only the lsp-truth planner takes true estimates, not {config.planner}")
         check_truth(tuple(config.truth), has_model=config.model is not None)
     episodes = read_episodes(config.episodes, validate=False)
+    if not episodes:  # before any output exists
+        raise NavkitError(f"{config.episodes} holds no episodes; write some with navkit episodes")
     if limit is not None:
         episodes = episodes[:limit]
     from navkit.pointnav import validate_episode
@@ -513,7 +515,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             shutil.rmtree(out_dir)
         else:
             out_dir.unlink()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)
     _drop_torn_tail(rows_path)

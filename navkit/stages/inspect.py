@@ -90,13 +90,22 @@ def describe(path) -> dict:
     if path.name.endswith((".json", ".json.gz")):
         data = read_json(path)
         if isinstance(data, dict) and "episodes" in data:
-            episodes = data["episodes"]
-            geodesic = [e.get("info", {}).get("geodesic_distance") for e in episodes]
+            from navkit.pointnav import _episodes_list, validate_episode
+
+            episodes = _episodes_list(data, path)  # refused, in one line, unless a list
+            objects = [e for e in episodes if isinstance(e, dict)]
+            info = [e.get("info") if isinstance(e.get("info"), dict) else {} for e in objects]
+            geodesic = [i.get("geodesic_distance") for i in info]
             geodesic = [g for g in geodesic if isinstance(g, (int, float))]
-            scenes = sorted({str(e.get("scene_id")) for e in episodes})
-            return {"path": str(path), "kind": "episodes", "episodes": len(episodes), "scenes": scenes,
-                    "geodesic_m": {"min": float(min(geodesic)), "mean": float(np.mean(geodesic)),
-                                   "max": float(max(geodesic))} if geodesic else None}
+            scenes = sorted({str(e["scene_id"]) for e in objects if "scene_id" in e})
+            out = {"path": str(path), "kind": "episodes", "episodes": len(episodes), "scenes": scenes,
+                   "geodesic_m": {"min": float(min(geodesic)), "mean": float(np.mean(geodesic)),
+                                  "max": float(max(geodesic))} if geodesic else None}
+            malformed = sum(validate_episode(e) is not None for e in episodes)
+            if malformed:
+                out["malformed"] = malformed
+                out["hint"] = "eval records malformed episodes as invalid; regenerate the file with navkit episodes"
+            return out
         return {"path": str(path), "kind": data.get("kind", "json") if isinstance(data, dict) else "json", "data": data}
     if path.is_dir() or is_hdf5(path):
         return describe_artifact(path)

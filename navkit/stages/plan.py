@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from navkit.artifacts import atomic_path, write_json
+from navkit.artifacts import atomic_path, check_output, write_json
 from navkit.errors import BadArgument, NavkitError
 
 
@@ -38,6 +40,7 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
         raise BadArgument("give {output} plan.json and/or {png} plan.png", "output", options=["output", "png"])
     if model is None:
         model = shipped_model_path()
+    _check_outputs(maps, model, output, png, overwrite)
     state, attrs = load_map(maps, step=step)
     if robot is None:
         if attrs.get("last_pose") is None:
@@ -55,7 +58,7 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
     position = np.array([robot[0], attrs.get("floor_y", 0.0), robot[1]])
     context = PlanningContext(state.occupancy, state.semantic, state.grid, position, 0.0, tuple(goal))
     result = planner.estimate(context, report=True)
-    plan = {"kind": "plan", "maps": str(maps), "model": str(model), "robot_xz": list(robot),
+    plan = {"kind": "plan", "maps": str(maps), "step": int(step), "model": str(model), "robot_xz": list(robot),
             "goal_xz": list(goal), "mode": result["mode"], "settings": settings, "frontiers": []}
     if result["mode"] == "goal":
         plan["summary"] = f"goal reachable through known space ({result['goal_distance']:.2f} m): go to the goal"
@@ -86,6 +89,27 @@ def plan_on_maps(maps, *, goal, robot=None, model=None, step=-1, output=None, pn
     if png is not None:
         draw_plan(state, plan, png, overwrite=overwrite)
     return plan
+
+
+def _check_outputs(maps, model, output, png, overwrite) -> None:
+    """Both outputs checked before either is written: their names, that neither exists (unless
+    ``overwrite``), that they are two files, and that neither is an input."""
+    def same(a, b):
+        return Path(a).resolve() == Path(b).resolve()
+
+    if output is not None and png is not None and same(output, png):
+        raise BadArgument(f"names the same file as {{png}} ({output}); give the plan and its picture two names",
+                          "output", options=["png"])
+    for name, path in (("output", output), ("png", png)):
+        if path is None:
+            continue
+        for what, given in (("the maps", maps), ("the model", model)):
+            if same(path, given):
+                raise BadArgument(f"is {what} the plan reads ({path}); write the plan elsewhere", name)
+    if output is not None:
+        check_output(output, overwrite, suffixes=(".json", ".json.gz"), what="a plan")
+    if png is not None:
+        check_output(png, overwrite, suffixes=(".png",), what="a picture")
 
 
 def draw_plan(state, plan, out, *, overwrite=False):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output, write_json
+from navkit.artifacts import check_output, make_folder, write_json
 from navkit.errors import BadArgument, NavkitError
 from navkit.scene.io import SCENE_JSON, SPLITS, list_scenes, load_scene, save_scene, scene_location
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
@@ -163,7 +163,7 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
                                       "options": None if options is None else dataclasses.asdict(options)}))
     if not overwrite:
         _check_resumable_suite(out_dir, identity)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_folder(out_dir)
     # Recorded before any scene, so that an interrupted run is resumed only by the same command.
     write_json(out_dir / SUITE_JSON, {"generator": "navkit scene generate", **identity}, overwrite=True)
     names, seconds = [], []

@@ -98,7 +98,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     require_checkpoint(model, "model", device="cpu")
     out = Path(output)
     if out.resolve() != model.resolve():
-        check_output(out, overwrite)
+        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
     elif not overwrite:
         raise NavkitError(f"{{output}} {out} is the model itself; pass {{overwrite}} to rewrite it in place",
                           options=["output"], flags=["overwrite"])
@@ -119,6 +119,10 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
                      "success": summary["success"]["mean"], "spl": summary["spl"]["mean"],
                      "spl_ci": [summary["spl"]["ci_low"], summary["spl"]["ci_high"]],
                      "episodes": summary["num_valid"], "run": str(work / _folder(settings))})
+    if not any(row["spl"] > 0 for row in rows):
+        raise NavkitError(f"every candidate scored SPL 0 on {episodes}, so no choice among them means anything "
+                          f"(runs in {work}); give the planner more {{max_steps}} or other validation episodes",
+                          options=["max_steps"])
     best = choose(rows)
     record = {"criterion": "mean SPL", "map": "oracle" if oracle_map else "built",
               "episodes": describe_input(episodes), "scenes_dir": str(scenes_dir), "limit": limit,
