@@ -464,6 +464,10 @@ def validation_dataset(val, *, resolution: float, skip_no_success: bool = False,
     paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
     if not paths:
         raise NavkitError(f"no validation datasets given; pass the dataset artifacts to {stage} on")
+    resolved = [p.resolve() for p in paths]
+    twice = next((p for p, r in zip(paths, resolved) if resolved.count(r) > 1), None)
+    if twice is not None:  # its samples would count twice in every figure
+        raise NavkitError(f"{twice} is given twice; give each validation dataset once")
     data = FrontierDataset(paths, resolution=resolution, skip_no_success=skip_no_success)
     if len(data) == 0:
         if data.skipped:

@@ -241,3 +241,13 @@ def test_resolve_scene(tmp_path):
         resolve_scene("nowhere", tmp_path)
     with pytest.raises(NavkitError, match=r"'\.\.'"):
         resolve_scene("../apartment_0003", tmp_path)
+
+
+@pytest.mark.parametrize("option,value", [("--max-geodesic", "inf"), ("--max-geodesic", "nan"),
+                                          ("--min-geodesic", "nan")])
+def test_geodesic_bounds_must_be_finite_distances(small_scene, tmp_path, capsys, option, value):
+    from conftest import run_main
+
+    code, _, err = run_main(capsys, "episodes", small_scene, "-n", "1", option, value, "-o", tmp_path / "e.json.gz")
+    assert code == 2 and option in err and "finite distance of at least 0 m" in err
+    assert not (tmp_path / "e.json.gz").exists()

@@ -119,3 +119,31 @@ def test_what_is_not_a_run_with_valid_episodes_is_refused_before_anything_is_wri
         with pytest.raises(NavkitError, match=message):
             write_report(paths, tmp_path / "out")
         assert not (tmp_path / "out").exists()
+
+
+def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
+    """Two runs of one planner on one map make two rows of one name, which --add could not tell
+    apart: refused, as is an empty --name. A --model that none of the runs recorded (run.json)
+    would describe a checkpoint that made no row: refused; one of several models is kept."""
+    from navkit.artifacts import describe_input, write_json
+    from navkit.errors import NavkitError
+
+    twice = [_summary(tmp_path / "a" / "summary.json", "optimistic", "built", 90.0),
+             _summary(tmp_path / "b" / "summary.json", "optimistic", "built", 91.0)]
+    with pytest.raises(NavkitError, match="two runs make rows named 'Optimistic'"):
+        write_report(twice, tmp_path / "out")
+    with pytest.raises(NavkitError, match="must not be empty"):
+        write_report(twice, tmp_path / "out", names=["Optimistic, val", " "])
+    assert not (tmp_path / "out").exists()
+    write_report(twice, tmp_path / "out", names=["Optimistic, test", "Optimistic, val"])
+
+    used = save_checkpoint(tmp_path / "used.pt", FrontierUNet(ModelConfig(base_channels=4, depth=1, downsample=2)))
+    other = save_checkpoint(tmp_path / "other.pt", FrontierUNet(ModelConfig(base_channels=2, depth=1, downsample=2)))
+    lsp = _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.0)
+    write_json(tmp_path / "lsp" / "run.json", {"config": {"model": str(used)}, "inputs": [describe_input(used)]})
+    opt = _summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0)
+    with pytest.raises(NavkitError, match=r"other.pt made none of these rows \(the run in .*lsp used .*used.pt\)"):
+        write_report([lsp, opt], tmp_path / "t1", model=other)
+    assert not (tmp_path / "t1").exists()
+    write_report([lsp, opt], tmp_path / "t2", model=used)
+    assert "Model: " in (tmp_path / "t2" / "table1.md").read_text()

@@ -371,6 +371,9 @@ def test_validate_command_gives_each_models_validation_metrics_side_by_side(tmp_
     assert main(["validate", str(data[0]), "--model", str(bogus)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("navkit: error: --model") and err.count("\n") == 1
+    # A dataset given twice would count its samples twice in every figure.
+    assert main(["validate", str(data[0]), str(tmp_path / "." / "a.zarr"), "--model", str(first)]) == 1
+    assert "a.zarr is given twice; give each validation dataset once" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- augmentation

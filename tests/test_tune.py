@@ -179,7 +179,7 @@ def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
         [line.strip() for line in marked]
     assert load_checkpoint(out, device="cpu")[0].planner_tuning["candidates"][1]["settings"] == {"ps_bias": 2.0}
     for option, value, message in (("--ps-bias", "2,x", "a number or 'none'"), ("--max-re", "-1", "at least 0"),
-                                   ("--fallback-after", "0.5", "at least 1"), ("--ps-bias", ",", "comma-separated"),
+                                   ("--fallback-after", "0.5", "at least 1"), ("--ps-bias", ",", "comma-separated"), ("--ps-bias", "2,,", "comma-separated"),
                                    ("--max-re", "20,inf", "finite"), ("--ps-bias", "nan", "finite"),
                                    ("--replan-every", "2,2.5", "whole number"), ("--replan-every", "0", "at least 1")):
         result = CliRunner().invoke(cli, base + [option, value, "-o", str(tmp_path / "x.pt")])

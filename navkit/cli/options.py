@@ -101,8 +101,8 @@ class SettingList(click.ParamType):
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
             return value
-        items = [item for item in str(value).split(",") if item.strip()]
-        if not items:
+        items = str(value).split(",")
+        if not all(item.strip() for item in items):  # "2,," or ",": an empty item is a typo
             self.fail(f"expected comma-separated numbers or 'none', got {value!r}", param, ctx)
         return tuple(self.setting.convert(item.strip(), param, ctx) for item in items)
 

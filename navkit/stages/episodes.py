@@ -7,6 +7,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from navkit.errors import BadArgument
 
 #: How the episodes' ``scene_id`` names a scene: its directory's name, or the path of its
@@ -49,6 +51,9 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
 
     if num < 1:
         raise BadArgument(f"must be at least 1, got {num}", "num")
+    for name, value in (("min_geodesic", min_geodesic), ("max_geodesic", max_geodesic)):
+        if not (np.isfinite(value) and value >= 0):  # NaN and inf too
+            raise BadArgument(f"must be a finite distance of at least 0 m, got {value}", name)
     if min_geodesic >= max_geodesic:
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:

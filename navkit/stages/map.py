@@ -151,7 +151,8 @@ def load_map(path, *, step=-1) -> tuple[MapState, dict]:
                                   f"{{step}} to use it, or rebuild the map with --every-step", options=["step"])
             if array.ndim == 3:
                 if not -array.shape[0] <= step < array.shape[0]:
-                    raise NavkitError(f"{path} has {array.shape[0]} steps; {{step}} {step} is out of range",
+                    raise NavkitError(f"{path} has {array.shape[0]} steps; {{step}} {step} is out of range "
+                                      f"(0 to {array.shape[0] - 1}, or -1 to -{array.shape[0]} from the last)",
                                       options=["step"])
                 arrays.append(artifact.read(name, step))
             else:

@@ -21,7 +21,8 @@ def goal_on_map(state, goal_xz, *, argument="goal") -> None:
     gx, gz = goal_xz
     beyond = float(np.hypot(max(x0 - gx, 0.0, gx - x1), max(z0 - gz, 0.0, gz - z1)))
     if beyond > 0:
-        raise NavkitError(f"{{{argument}}} {gx:.2f},{gz:.2f} is off the map, {beyond:.1f} m beyond its edge (the map "
+        how_far = f"{beyond:.1f} m beyond its edge" if beyond >= 0.05 else "at or just beyond its far edge"
+        raise NavkitError(f"{{{argument}}} {gx:.2f},{gz:.2f} is off the map, {how_far} (the map "
                           f"covers x {x0:.2f} to {x1:.2f}, z {z0:.2f} to {z1:.2f} m); give a goal on the map",
                           options=[argument])
 

@@ -202,6 +202,30 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     plt.close(fig)
 
 
+def _check_model_of_runs(model, summary_paths) -> None:
+    """Refuse ``model`` for the table's note when the runs record their models (run.json beside
+    each summary) and none of them is it: the note would describe a checkpoint that made none of
+    the rows. A table may hold rows of several models (the demo's own and the shipped one)."""
+    from navkit.artifacts import describe_input
+    from navkit.errors import NavkitError
+
+    if not Path(model).is_file():
+        return
+    own = describe_input(model).get("sha256")
+    used = {}  # sha256 -> (path as recorded, run folder)
+    for path in summary_paths:
+        run_file = _summary_file(path).parent / "run.json"
+        run = read_json(run_file) if run_file.is_file() else None
+        recorded = (run.get("config") or {}).get("model") if isinstance(run, dict) else None
+        for entry in (run.get("inputs") or ()) if recorded else ():
+            if isinstance(entry, dict) and entry.get("path") == recorded and entry.get("sha256"):
+                used.setdefault(entry["sha256"], (recorded, run_file.parent))
+    if used and own not in used:
+        recorded, folder = next(iter(used.values()))
+        raise NavkitError(f"{model} made none of these rows (the run in {folder} used {recorded}); pass the model "
+                          "the LSP rows used to {model}, or leave it out", options=["model"])
+
+
 def _summary_file(path) -> Path:
     """A summary.json, or the one in the results folder ``path``."""
     path = Path(path)
@@ -257,9 +281,18 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         names = list(names)
         if len(names) != len(summaries):
             raise BadArgument(f"give one name per summary ({len(summaries)} summaries, {len(names)} names)", "names")
+        if not all(str(name).strip() for name in names):
+            raise BadArgument("a row name must not be empty", "names")
         for summary, name in zip(summaries, names):
             summary["name"] = name
     rows = table_rows(summaries)
+    named = [row["name"] for row in rows]
+    clash = sorted({name for name in named if named.count(name) > 1})
+    if clash:
+        raise BadArgument(f"two runs make rows named {clash[0]!r}, which --add could not tell apart; give each "
+                          "row its own name (eval --name, or one report --name per run)", "names")
+    if model is not None:
+        _check_model_of_runs(model, summary_paths)
     out_dir = Path(out_dir)
     tuned = tuned_note(summaries)
     note = tuned
