@@ -262,14 +262,19 @@ def test_the_report_names_the_tuned_settings_once_or_per_row():
     assert tuned_note([summary("lsp", "built")]) == ""
 
 
-def test_tune_refuses_a_choice_among_candidates_that_all_score_zero(setup, tmp_path):
-    """Two steps reach no goal: every candidate's SPL is 0, and no tuned checkpoint is written.
-    A checkpoint named for another format is refused before any run."""
+def test_tune_warns_when_every_candidate_scores_zero(setup, tmp_path):
+    """Two steps reach no goal: every candidate's SPL is 0, and the record (kept in the
+    checkpoint) says the choice means nothing. A checkpoint named for another format is refused
+    before any run."""
     out = tmp_path / "tuned.pt"
-    with pytest.raises(NavkitError, match="every candidate scored SPL 0"):
-        tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
-                        grid={"ps_bias": ("none", 3.0)}, max_steps=2, progress=False)
-    assert not out.exists()
+    record = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                             grid={"ps_bias": ("none", 3.0)}, max_steps=2, progress=False)
+    assert [row["spl"] for row in record["candidates"]] == [0.0, 0.0]
+    assert "every candidate scored SPL 0" in record["warning"]
+    assert load_checkpoint(out, device="cpu")[0].planner_tuning["warning"] == record["warning"]
+    good = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
+                           output=tmp_path / "good.pt", grid={"ps_bias": ("none",)}, max_steps=60, progress=False)
+    assert good["candidates"][0]["spl"] > 0 and "warning" not in good
     with pytest.raises(NavkitError, match=r"a model checkpoint is written as \.pt"):
         tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
                         output=tmp_path / "other.tune", grid={"ps_bias": ("none",)}, max_steps=2, progress=False)

@@ -119,16 +119,15 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
                      "success": summary["success"]["mean"], "spl": summary["spl"]["mean"],
                      "spl_ci": [summary["spl"]["ci_low"], summary["spl"]["ci_high"]],
                      "episodes": summary["num_valid"], "run": str(work / _folder(settings))})
-    if not any(row["spl"] > 0 for row in rows):
-        raise NavkitError(f"every candidate scored SPL 0 on {episodes}, so no choice among them means anything "
-                          f"(runs in {work}); give the planner more {{max_steps}} or other validation episodes",
-                          options=["max_steps"])
     best = choose(rows)
     record = {"criterion": "mean SPL", "map": "oracle" if oracle_map else "built",
               "episodes": describe_input(episodes), "scenes_dir": str(scenes_dir), "limit": limit,
               "max_steps": int(max_steps), "candidates": rows, "chosen": dict(rows[best]["settings"]),
               "chosen_spl": rows[best]["spl"], "navkit_version": __version__,
               "tuned_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if not any(row["spl"] > 0 for row in rows):
+        record["warning"] = (f"every candidate scored SPL 0 on {episodes}, so the choice (the first) means nothing; "
+                             "tune with more max_steps or other validation episodes")
     payload = torch.load(model, map_location="cpu", weights_only=True)
     payload["planner"] = dict(rows[best]["settings"])
     payload["planner_tuning"] = record
