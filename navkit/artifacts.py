@@ -105,8 +105,9 @@ ARTIFACT_SUFFIXES = (".zarr", *HDF5_SUFFIXES)
 
 
 def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output") -> Path:
-    """Refuse to replace an existing output unless ``overwrite``, and (with ``suffixes``) a
-    name that does not end in one of them; create the parent folder."""
+    """Refuse to replace an existing output unless ``overwrite``, (with ``suffixes``) a name
+    that does not end in one of them, and a path through an existing file. The parent folder
+    is created by the write (:func:`atomic_path`), so a command refused later leaves none."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
@@ -114,7 +115,6 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
         raise ArtifactError(f"{path}: {what} is written as {' or '.join(suffixes)}; name it so "
                             f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
     _refuse_file_parent(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     return path
 
 
@@ -146,6 +146,7 @@ def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
     On an exception the temporary is removed and ``path`` is untouched.
     """
     path = check_output(path, overwrite)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temporary_sibling(path)
     _remove(tmp)
     try:

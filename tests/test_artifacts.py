@@ -576,3 +576,9 @@ def test_an_output_under_a_file_is_refused_in_one_line(tmp_path):
         make_folder(tmp_path / "notes.txt")
     assert (tmp_path / "notes.txt").read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
     assert make_folder(tmp_path / "a" / "b").is_dir()
+    # Checking an output creates nothing: a command refused after the check leaves no folder.
+    check_output(tmp_path / "new" / "x.zarr", False)
+    assert not (tmp_path / "new").exists()
+    with atomic_path(tmp_path / "new" / "x.json") as tmp:
+        tmp.write_text("{}")
+    assert (tmp_path / "new" / "x.json").read_text() == "{}"
