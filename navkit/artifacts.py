@@ -93,7 +93,8 @@ def _temporary_sibling(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def _remove(path: Path) -> None:
+def remove_path(path: Path) -> None:
+    """Remove a file or a folder (a Zarr store) at ``path``, if there is one."""
     if path.is_dir() and not path.is_symlink():
         shutil.rmtree(path)
     elif path.exists() or path.is_symlink():
@@ -111,11 +112,26 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
     path = Path(path)
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
-    if suffixes and not str(path).lower().endswith(tuple(suffixes)):
-        raise ArtifactError(f"{path}: {what} is written as {' or '.join(suffixes)}; name it so "
-                            f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
+    if suffixes:
+        check_suffix(path, suffixes, what)
     _refuse_file_parent(path)
     return path
+
+
+def check_suffix(path, suffixes, what: str = "this output") -> None:
+    """Refuse an output named ``path`` that does not end in one of ``suffixes``."""
+    path = Path(path)
+    if not str(path).lower().endswith(tuple(suffixes)):
+        raise ArtifactError(f"{path}: {what} is written as {' or '.join(suffixes)}; name it so "
+                            f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
+
+
+def first_repeated(paths) -> Path | None:
+    """The first of ``paths`` that names the same file as another of them (after resolving
+    each), or None: an input given twice would count twice."""
+    paths = [Path(p) for p in paths]
+    resolved = [p.resolve() for p in paths]
+    return next((p for p, r in zip(paths, resolved) if resolved.count(r) > 1), None)
 
 
 def make_folder(path) -> Path:
@@ -148,11 +164,11 @@ def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
     path = check_output(path, overwrite)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temporary_sibling(path)
-    _remove(tmp)
+    remove_path(tmp)
     try:
         yield tmp
     except BaseException:
-        _remove(tmp)
+        remove_path(tmp)
         raise
     if path.exists() and (path.is_dir() or tmp.is_dir()):
         # A folder (a Zarr store) cannot be renamed over a non-empty one, nor over a file, or a
@@ -160,7 +176,7 @@ def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
         old = path.with_name(f".{path.name}.old-{os.getpid()}")
         os.replace(path, old)
         os.replace(tmp, path)
-        _remove(old)
+        remove_path(old)
     else:
         os.replace(tmp, path)
 

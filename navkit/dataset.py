@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from navkit.artifacts import open_artifact, write_artifact
+from navkit.artifacts import first_repeated, open_artifact, write_artifact
 from navkit.errors import NavkitError
 from navkit.frontiers import frontier_cells
 from navkit.grid import GridSpec
@@ -464,8 +464,7 @@ def validation_dataset(val, *, resolution: float, skip_no_success: bool = False,
     paths = [Path(p) for p in ([val] if isinstance(val, (str, Path)) else val)]
     if not paths:
         raise NavkitError(f"no validation datasets given; pass the dataset artifacts to {stage} on")
-    resolved = [p.resolve() for p in paths]
-    twice = next((p for p, r in zip(paths, resolved) if resolved.count(r) > 1), None)
+    twice = first_repeated(paths)
     if twice is not None:  # its samples would count twice in every figure
         raise NavkitError(f"{twice} is given twice; give each validation dataset once")
     data = FrontierDataset(paths, resolution=resolution, skip_no_success=skip_no_success)

@@ -1,8 +1,9 @@
 """Entry point: ``navkit [--debug] COMMAND ... [--debug]``.
 
 Exit codes: 0 success, 1 failure (a user error prints one line), 2 usage error, 130
-interrupted (Ctrl-C), 143 terminated (SIGTERM, as a job scheduler or ``kill`` sends it). ``--debug`` (show tracebacks) is accepted before the command and by
-every command, so ``navkit map --debug ...`` works as well as ``navkit --debug map ...``.
+interrupted (Ctrl-C), 143 terminated (SIGTERM, as a job scheduler or ``kill`` sends it).
+``--debug`` (show tracebacks) is accepted before the command and by every command, so
+``navkit map --debug ...`` works as well as ``navkit --debug map ...``.
 """
 
 import os

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from navkit import __version__
-from navkit.artifacts import atomic_path, describe_differences, describe_input, make_folder, read_json, write_json
+from navkit.artifacts import (atomic_path, describe_differences, describe_input, make_folder, read_json,
+                              remove_path, write_json)
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError
@@ -508,13 +509,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first {limit}; "
                               f"pass a limit of at least {max(indices) + 1} (or none) to resume it, or {{overwrite}} "
                               "to start over", "limit", flags=["overwrite"])
-    if out_dir.exists() and (overwrite or stale is not None):
-        import shutil
-
-        if out_dir.is_dir():
-            shutil.rmtree(out_dir)
-        else:
-            out_dir.unlink()
+    if overwrite or stale is not None:
+        remove_path(out_dir)
     make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs}, overwrite=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import atomic_path, read_json, write_json
+from navkit.artifacts import atomic_path, first_repeated, read_json, write_json
 
 #: The paper's Table 1 (Success / SPL / SoftSPL in percent; None where not published).
 PAPER_ROWS = [
@@ -273,10 +273,9 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
     from navkit.errors import BadArgument, NavkitError
 
     summaries = [_read_summary(p) for p in summary_paths]
-    paths = [_summary_file(p).resolve() for p in summary_paths]
-    twice = sorted({str(p) for p in paths if paths.count(p) > 1})
-    if twice:
-        raise NavkitError(f"{twice[0]} is given twice; give each run once")
+    twice = first_repeated(_summary_file(p) for p in summary_paths)
+    if twice is not None:
+        raise NavkitError(f"{twice.resolve()} is given twice; give each run once")
     if names is not None:
         names = list(names)
         if len(names) != len(summaries):

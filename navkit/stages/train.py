@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import describe_input, write_json
+from navkit.artifacts import check_suffix, describe_input, write_json
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -168,9 +168,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         raise NavkitError(f"lr must be > 0, got {lr}")
     symmetries = check_symmetries(symmetries)
     given, out = out, Path(out)
-    if out.suffix.lower() != ".pt":
-        raise NavkitError(f"{given}: a model checkpoint is written as .pt; name it so (e.g. "
-                          f"{out.name.split('.')[0] or 'model'}.pt)")
+    check_suffix(out, (".pt",), "a model checkpoint")  # (an existing one may be resumed: no check_output)
     device = select_device(device)
 
     previous = started = None
