@@ -89,7 +89,7 @@ def main(argv=None):
     args = list(argv if argv is not None else sys.argv[1:])
     before = os.environ.get("NAVKIT_DEBUG")
     try:
-        return _run(args)
+        return _outcome(args)
     finally:  # --debug sets NAVKIT_DEBUG for this run only (main may be called again in-process)
         if before is None:
             os.environ.pop("NAVKIT_DEBUG", None)
@@ -97,10 +97,27 @@ def main(argv=None):
             os.environ["NAVKIT_DEBUG"] = before
 
 
+def _end_progress_bars() -> None:
+    """Close the progress bars a failed stage left open, so that its error starts a line of its
+    own: a bar is redrawn on one line without a newline until it closes, and one the error
+    left behind would otherwise close (and be drawn again) after the message."""
+    module = sys.modules.get("tqdm")
+    for bar in list(getattr(getattr(module, "tqdm", None), "_instances", ())):
+        bar.close()
+
+
 def _run(args):
-    debug = os.environ.get("NAVKIT_DEBUG") == "1" or "--debug" in args
     try:
         cli.main(args=args, prog_name="navkit", standalone_mode=False)
+    except BaseException:
+        _end_progress_bars()
+        raise
+
+
+def _outcome(args):
+    debug = os.environ.get("NAVKIT_DEBUG") == "1" or "--debug" in args
+    try:
+        _run(args)
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.Abort as exc:
