@@ -55,8 +55,9 @@ def _scene_rng(seed: int, scene_id: str) -> np.random.Generator:
 def sample_scene_episodes(scene_id: str, navigable, grid: GridSpec, floor_y: float, *, n: int, seed: int,
                           min_geodesic: float = 1.0, max_geodesic: float = 30.0, ratio_threshold: float = 1.1,
                           goals_per_start: int = 10, max_starts: int | None = None,
-                          goal_radius: float | None = GOAL_RADIUS, first_id: int = 0) -> list[dict]:
+                          goal_radius: float | None = GOAL_RADIUS, first_id: int = 0, on_episode=None) -> list[dict]:
     """``n`` episodes of one scene (see the module docstring); deterministic for ``seed``.
+    ``on_episode``: called with no arguments after each episode is drawn (a progress bar's update).
 
     Raises
     ------
@@ -109,6 +110,8 @@ def sample_scene_episodes(scene_id: str, navigable, grid: GridSpec, floor_y: flo
                     episode_id=first_id + len(episodes), scene_id=scene_id,
                     start_position=(sx, floor_y, sz), start_yaw=yaw, goal_position=(gx, floor_y, gz),
                     geodesic=geodesic, goal_radius=goal_radius))
+                if on_episode is not None:
+                    on_episode()
                 break
     if len(episodes) < n:
         raise NavkitError(f"scene {scene_id!r}: only {len(episodes)} of {n} episodes with geodesic distance in "

@@ -251,3 +251,15 @@ def test_geodesic_bounds_must_be_finite_distances(small_scene, tmp_path, capsys,
     code, _, err = run_main(capsys, "episodes", small_scene, "-n", "1", option, value, "-o", tmp_path / "e.json.gz")
     assert code == 2 and option in err and "finite distance of at least 0 m" in err
     assert not (tmp_path / "e.json.gz").exists()
+
+
+def test_episodes_command_shows_its_progress(small_scene, tmp_path, capsys):
+    # A bar over the episodes drawn, ending at all of them; the summary line still goes to stdout.
+    from conftest import run_main
+
+    code, out, err = run_main(capsys, "episodes", small_scene, "-n", "7", "-o", tmp_path / "e.json.gz")
+    assert code == 0
+    assert "episodes: 100%" in err and "7/7" in err
+    assert "7/7" not in out
+    with gzip.open(tmp_path / "e.json.gz", "rt") as f:
+        assert len(json.load(f)["episodes"]) == 7

@@ -18,7 +18,7 @@ SCENE_ID_FORMS = ("name", "habitat")
 
 def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, min_geodesic: float = 1.0,
                       max_geodesic: float = 30.0, scene_id_form: str = "name", scenes_dir=None, seed: int = 0,
-                      overwrite: bool = False) -> dict:
+                      overwrite: bool = False, progress: bool = True) -> dict:
     """Sample ``num`` episodes per scene and write them to ``out`` (``.json.gz``).
 
     Parameters
@@ -38,12 +38,16 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         ``scene_id`` is then the scene directory's path relative to it (``"real/10-0"``, or
         ``"real/10-0/mesh.glb"`` in the habitat form), so that one file can hold the scenes of
         several suites. Without it the scenes must lie in one folder and have distinct names.
+    progress : bool
+        Show a tqdm bar over the episodes drawn.
 
     Returns
     -------
     dict
         ``{"episodes": number written, "scenes": number of scenes}``.
     """
+    from tqdm import tqdm
+
     from navkit.episode_sampling import sample_scene_episodes
     from navkit.pointnav import habitat_scene_id, write_episodes
     from navkit.scene.io import load_scene
@@ -61,14 +65,16 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
     paths = scene_dirs(scenes, split)  # a scene named twice (itself and in its suite) is sampled once
     ids = scene_ids(paths, scenes_dir)
     episodes = []
-    for path, scene_id in zip(paths, ids):
-        scene = load_scene(path)
-        # Sampled under the scene's name, so a scene's episodes are the same in a file of its own
-        # suite and in one that mixes suites (only the id written differs).
-        drawn = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=num, seed=seed,
-                                      min_geodesic=min_geodesic, max_geodesic=max_geodesic, first_id=len(episodes))
-        written_id = habitat_scene_id(scene.path, scene_id) if scene_id_form == "habitat" else scene_id
-        episodes += [{**episode, "scene_id": written_id} for episode in drawn]
+    with tqdm(total=num * len(paths), desc="episodes", unit="episode", disable=not progress) as bar:
+        for path, scene_id in zip(paths, ids):
+            scene = load_scene(path)
+            # Sampled under the scene's name, so a scene's episodes are the same in a file of its own
+            # suite and in one that mixes suites (only the id written differs).
+            drawn = sample_scene_episodes(scene.name, scene.gt.navigable, scene.gt.grid, scene.floor_y, n=num,
+                                          seed=seed, min_geodesic=min_geodesic, max_geodesic=max_geodesic,
+                                          first_id=len(episodes), on_episode=bar.update)
+            written_id = habitat_scene_id(scene.path, scene_id) if scene_id_form == "habitat" else scene_id
+            episodes += [{**episode, "scene_id": written_id} for episode in drawn]
     write_episodes(out, episodes, overwrite=overwrite)
     return {"episodes": len(episodes), "scenes": len(paths)}
 
