@@ -147,3 +147,40 @@ def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
     assert not (tmp_path / "t1").exists()
     write_report([lsp, opt], tmp_path / "t2", model=used)
     assert "Model: " in (tmp_path / "t2" / "table1.md").read_text()
+
+
+def _run_record(folder, episodes_path, sha):
+    (folder / "run.json").write_text(json.dumps({"kind": "eval_run", "config": {"episodes": str(episodes_path)},
+                                                 "inputs": [{"path": str(episodes_path), "sha256": sha}]}))
+
+
+def test_rows_run_on_different_episode_files_are_warned_of(tmp_path, capsys):
+    """Each row records the episodes file its run.json names (and its hash); a table whose rows
+    were run on different files says so, naming each file's rows, also when --add brings them
+    together; rows of one file (or runs that record none) do not."""
+    from conftest import run_main
+
+    opt = _summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0)
+    lsp = _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.0)
+    old = _summary(tmp_path / "old" / "summary.json", "known", "known", 96.0)  # records no run.json
+    _run_record(opt.parent, "test.json.gz", "a" * 64)
+    _run_record(lsp.parent, "test.json.gz", "a" * 64)
+    code, _, err = run_main(capsys, "report", opt, lsp, old, "-o", tmp_path / "same")
+    assert code == 0 and "warning" not in err
+    rows = json.loads((tmp_path / "same" / "table1.json").read_text())
+    by_name = {row["name"]: row for row in rows}
+    assert by_name["Optimistic"]["episodes_file"] == "test.json.gz"
+    assert by_name["LSP-UNet"]["episodes_sha256"] == "a" * 64
+    assert "episodes_sha256" not in by_name["Known map (upper bound)"]
+
+    _run_record(lsp.parent, "val.json.gz", "b" * 64)
+    code, _, err = run_main(capsys, "report", opt, lsp, "-o", tmp_path / "mixed")
+    assert code == 0
+    assert ("navkit: warning: the rows were run on 2 different episode files: test.json.gz (Optimistic); "
+            "val.json.gz (LSP-UNet)") in err
+    # --add: the new row's file differs from the kept rows' file.
+    other = _summary(tmp_path / "ft" / "summary.json", "lsp", "oracle", 85.0)
+    _run_record(other.parent, "val.json.gz", "b" * 64)
+    code, _, err = run_main(capsys, "report", other, "--add", "-o", tmp_path / "same")
+    assert code == 0
+    assert "2 different episode files: test.json.gz (Optimistic, LSP-UNet); val.json.gz (LSP-UNet*)" in err

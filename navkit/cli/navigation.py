@@ -201,11 +201,14 @@ def report_command(summaries, model, names, add, output, overwrite):
       navkit report runs/lsp-ft --name "LSP-UNet, fine-tuned" --add -o results/
     """
     from navkit.cli.options import run_stage
-    from navkit.stages.report import markdown, write_report
+    from navkit.stages.report import markdown, mixed_episodes, write_report
 
     rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite, add=add,
                      names=list(names) if names else None)
     click.echo(markdown(rows))
+    warning = mixed_episodes(rows)
+    if warning:
+        click.echo(f"navkit: warning: {warning}", err=True)
 
 
 @click.command("compare")

@@ -95,6 +95,9 @@ def table_rows(summaries: list[dict]) -> list[dict]:
             row["from_model"] = list(summary["from_model"])
         if summary.get("estimate_once"):
             row["estimate_once"] = True
+        for key in ("episodes_file", "episodes_sha256"):
+            if summary.get(key):
+                row[key] = summary[key]
         for metric in ("success", "spl", "softspl"):
             entry = summary.get(metric) or {}
             row[metric] = entry.get("mean")
@@ -214,16 +217,50 @@ def _check_model_of_runs(model, summary_paths) -> None:
     own = describe_input(model).get("sha256")
     used = {}  # sha256 -> (path as recorded, run folder)
     for path in summary_paths:
-        run_file = _summary_file(path).parent / "run.json"
-        run = read_json(run_file) if run_file.is_file() else None
-        recorded = (run.get("config") or {}).get("model") if isinstance(run, dict) else None
-        for entry in (run.get("inputs") or ()) if recorded else ():
-            if isinstance(entry, dict) and entry.get("path") == recorded and entry.get("sha256"):
-                used.setdefault(entry["sha256"], (recorded, run_file.parent))
+        recorded, sha = _recorded_input(path, "model")
+        if sha:
+            used.setdefault(sha, (recorded, _summary_file(path).parent))
     if used and own not in used:
         recorded, folder = next(iter(used.values()))
         raise NavkitError(f"{model} made none of these rows (the run in {folder} used {recorded}); pass the model "
                           "the LSP rows used to {model}, or leave it out", options=["model"])
+
+
+def run_episodes(path) -> dict:
+    """The episodes file the eval run of summary ``path`` was made on, as the run.json beside it
+    records it: ``{"episodes_file": path as given to eval, "episodes_sha256": its hash}``, or {}
+    for a run that records none."""
+    recorded, sha = _recorded_input(path, "episodes")
+    return {"episodes_file": str(recorded), "episodes_sha256": str(sha)} if sha else {}
+
+
+def _recorded_input(path, option) -> tuple:
+    """(the path given as ``option``, its sha256) as the run.json beside summary ``path``
+    records them, or (None, None) for a run that records none."""
+    run_file = _summary_file(path).parent / "run.json"
+    run = read_json(run_file) if run_file.is_file() else None
+    recorded = (run.get("config") or {}).get(option) if isinstance(run, dict) else None
+    for entry in (run.get("inputs") or ()) if recorded else ():
+        if isinstance(entry, dict) and entry.get("path") == recorded and entry.get("sha256"):
+            return recorded, entry["sha256"]
+    return None, None
+
+
+def mixed_episodes(rows: list[dict]) -> str | None:
+    """A warning when the table's rows were run on different episode files (by their hash, where
+    the runs record it), naming the rows of each; None when they share one. Their figures then
+    measure different episodes, and a difference between rows is not the planners' alone."""
+    groups: dict[str, list[dict]] = {}
+    for row in rows:
+        if row.get("episodes_sha256"):
+            groups.setdefault(row["episodes_sha256"], []).append(row)
+    if len(groups) < 2:
+        return None
+    parts = [f"{members[0].get('episodes_file', '?')} ({', '.join(r['name'] for r in members)})"
+             for members in groups.values()]
+    return (f"the rows were run on {len(groups)} different episode files: {'; '.join(parts)}; their figures "
+            "measure different episodes, so compare rows run on one file (navkit compare pairs the episodes "
+            "two runs share)")
 
 
 def _summary_file(path) -> Path:
@@ -284,6 +321,8 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
             raise BadArgument("a row name must not be empty", "names")
         for summary, name in zip(summaries, names):
             summary["name"] = name
+    for summary, path in zip(summaries, summary_paths):
+        summary.update(run_episodes(path))
     rows = table_rows(summaries)
     named = [row["name"] for row in rows]
     clash = sorted({name for name in named if named.count(name) > 1})
