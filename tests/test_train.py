@@ -376,6 +376,28 @@ def test_validate_command_gives_each_models_validation_metrics_side_by_side(tmp_
     assert "a.zarr is given twice; give each validation dataset once" in capsys.readouterr().err
 
 
+def test_validate_and_calibrate_warn_on_the_models_own_training_data(tmp_path, capsys, monkeypatch):
+    """A dataset the checkpoint lists among its training datasets (by the path it was trained
+    on, however the argument spells it) is named in a warning; a held-out one is not."""
+    from navkit.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    trained = tiny_dataset(tmp_path / "train.zarr", 4, seed=8)
+    held_out = tiny_dataset(tmp_path / "held.zarr", 3, seed=9)
+    model = save_checkpoint(tmp_path / "m.pt", FrontierUNet(TINY), datasets=["train.zarr"])
+    capsys.readouterr()
+    assert main(["validate", str(held_out), "--model", str(model)]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main(["validate", str(held_out), "./train.zarr", "--model", str(model), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)[0]["trained_on"] == ["train.zarr"]
+    assert f"navkit: warning: {model} was trained on 1 of these datasets (train.zarr)" in captured.err
+    assert main(["calibrate", str(model), str(trained), "-o", "cal.pt"]) == 0
+    assert f"{model} was trained on 1 of these datasets ({trained})" in capsys.readouterr().err
+    assert main(["calibrate", str(model), str(held_out), "-o", "cal2.pt"]) == 0
+    assert "was trained on" not in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- augmentation
 
 

@@ -143,9 +143,12 @@ def validate_command(val, models, skip_no_success, as_json):
     """
     import json
 
-    from navkit.stages.validate import PRINTED, validate_checkpoints
+    from navkit.stages.validate import PRINTED, training_data_warning, validate_checkpoints
 
     rows = run_stage(validate_checkpoints, list(val), models=list(models), skip_no_success=skip_no_success)
+    for row in rows:
+        if row["trained_on"]:
+            click.echo(f"navkit: warning: {training_data_warning(row['model'], row['trained_on'])}", err=True)
     if as_json:
         click.echo(json.dumps(rows, indent=2))
         return
@@ -195,6 +198,10 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
                                  f"to rewrite {model} in place", param_hint="'-o'")
     report = run_stage(calibrate_checkpoint, model, list(val), out=output, overwrite=overwrite,
                        skip_no_success=skip_no_success, symmetries=None if symmetries is None else int(symmetries))
+    if report["trained_on"]:
+        from navkit.stages.validate import training_data_warning
+
+        click.echo(f"navkit: warning: {training_data_warning(model, report['trained_on'])}", err=True)
     if report["frontiers"] < FEW_CALIBRATION_FRONTIERS:
         click.echo(f"navkit: warning: the calibration was fitted on {report['frontiers']} frontiers, fewer than "
                    f"{FEW_CALIBRATION_FRONTIERS}; its two parameters are uncertain, calibrate on more validation "

@@ -13,6 +13,7 @@ from navkit.artifacts import atomic_path, check_output
 from navkit.calibration import calibrate
 from navkit.dataset import validation_dataset
 from navkit.model import check_symmetries, require_checkpoint
+from navkit.stages.validate import trained_on
 from navkit.training import data_loader, json_safe
 
 
@@ -26,9 +27,10 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     ``symmetries`` (1, 4 or 8; default: the checkpoint's) sets how many grid symmetries the
     model averages its predictions over, and the calibration is fitted on those averaged
     predictions. Returns :func:`~navkit.calibration.calibration_report`, with ``val``,
-    ``skip_no_success`` and ``symmetries``."""
+    ``skip_no_success``, ``symmetries`` and ``trained_on`` (the datasets of ``val`` the model
+    was trained on, :func:`navkit.stages.validate.trained_on`)."""
     path = Path(model)
-    network, _ = require_checkpoint(path, "model", device=device)
+    network, info = require_checkpoint(path, "model", device=device)
     if out is not None:
         check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
     out = Path(out) if out is not None else path
@@ -39,6 +41,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     report = calibrate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
                                             shuffle=False), device=device)
     report["val"] = [str(p) for p in val_set.paths]
+    report["trained_on"] = trained_on(info, val_set.paths)
     report["skip_no_success"] = bool(skip_no_success)
     report["symmetries"] = int(network.symmetries)
     payload = torch.load(path, map_location="cpu", weights_only=True)

@@ -5,6 +5,7 @@ same samples before any closed-loop run (docs/artifacts.md, the metrics of a mod
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from navkit.dataset import validation_dataset
@@ -17,22 +18,43 @@ PRINTED = (("ps_auc", "P_S AUC"), ("ps_top1", "P_S top-1 per decision"), ("ps_au
            ("loss", "loss"), ("decisions", "decisions"), ("frontiers", "frontiers"))
 
 
+def trained_on(info: dict, paths) -> list[str]:
+    """The datasets among ``paths`` that are training datasets of the checkpoint whose
+    :func:`navkit.model.load_checkpoint` info is ``info`` (its ``datasets``, the paths it was
+    trained on, read from the working directory as every relative path is): on those the
+    model's metrics measure how well it fits, not how well it generalises. Its validation
+    datasets are not among them; a dataset elsewhere under the same path is missed."""
+    trained = {os.path.realpath(str(p)) for p in info.get("datasets") or ()}
+    return [str(p) for p in paths if os.path.realpath(str(p)) in trained]
+
+
+def training_data_warning(model, seen) -> str:
+    """The warning line of ``navkit validate`` and ``calibrate`` for datasets ``seen`` that
+    ``model`` was trained on (:func:`trained_on`)."""
+    names = ", ".join(seen[:4]) + (", ..." if len(seen) > 4 else "")
+    return (f"{model} was trained on {len(seen)} of these datasets ({names}): its figures there measure how well it "
+            "fits its training data, not how well it generalises; use held-out datasets (navkit inspect MODEL "
+            "--json lists its training datasets)")
+
+
 def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, skip_no_success: bool = False) -> list[dict]:
     """:func:`navkit.training.validate` of each checkpoint in ``models`` (default: the shipped
     model) on the dataset artifacts ``val``, the metrics ``navkit train`` reports for its
     validation data (of the raw network, before calibration). With ``skip_no_success`` only
     the samples in which a frontier leads to the goal count. Returns one dict a model, with
-    ``model`` (its path), ``samples`` and the metrics (``*_by_band`` included)."""
+    ``model`` (its path), ``samples``, the metrics (``*_by_band`` included) and
+    ``trained_on``, the datasets of ``val`` the model was trained on (:func:`trained_on`)."""
     models = [Path(m) for m in models] or [shipped_model_path()]
-    networks = [require_checkpoint(path, "models", device=device)[0] for path in models]
+    loaded = [require_checkpoint(path, "models", device=device) for path in models]
     datasets = {}  # by resolution: models of one resolution read one dataset
     rows = []
-    for path, network in zip(models, networks):
+    for path, (network, info) in zip(models, loaded):
         resolution = network.config.resolution
         if resolution not in datasets:
             datasets[resolution] = validation_dataset(val, resolution=resolution, skip_no_success=skip_no_success)
         val_set = datasets[resolution]
         metrics = validate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
                                                 shuffle=False), device=device)
-        rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics}))
+        rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics,
+                               "trained_on": trained_on(info, val_set.paths)}))
     return rows
