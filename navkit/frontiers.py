@@ -82,6 +82,9 @@ class FrontierSet:
         of its cells lies here): where the robot gets to through known space at its
         inflation. Free cells outside it are seen but not yet got to
         (:func:`navkit.labels.beyond_known`).
+    cramped : bool
+        Whether the inflation left no cell of the robot's free space clear of obstacles, so that
+        the reachable region is all of ``free_mask`` (:func:`reachable_region`).
     """
 
     frontiers: list = field(default_factory=list)
@@ -90,6 +93,7 @@ class FrontierSet:
     robot_cell: tuple[int, int] | None = None
     free_mask: np.ndarray | None = None
     reach_mask: np.ndarray | None = None
+    cramped: bool = False
 
     @property
     def reachable_frontiers(self) -> list:
@@ -144,7 +148,7 @@ def _validate(occupancy, robot_cell, inflation_cells, min_size):
 
 
 def reachable_region(occupancy, *, robot_cell, inflation_cells: int = INFLATION_CELLS,
-                     reach_cells: int | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int], np.ndarray]:
+                     reach_cells: int | None = None) -> tuple[np.ndarray, np.ndarray, tuple[int, int], np.ndarray, bool]:
     """The robot's reachable region, the cells it can touch from there, and its free space.
 
     Returns
@@ -157,6 +161,9 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = INFLATION_
         The cell the region was grown from.
     own : bool ndarray (R, C)
         The robot's edge-connected free space (:func:`free_component`), which holds ``region``.
+    cramped : bool
+        Whether the inflation left no cell of ``own`` clear of obstacles, so that ``region``
+        is the whole of ``own`` (the robot still stands somewhere free).
     """
     occupancy, robot = _validate(occupancy, robot_cell, inflation_cells, 1)
     free = occupancy == FREE
@@ -166,19 +173,20 @@ def reachable_region(occupancy, *, robot_cell, inflation_cells: int = INFLATION_
         # Unknown cell under the robot: stand in the nearest free cell.
         stand_in = nearest_cell(free, robot)
         if stand_in is None:
-            return empty, empty.copy(), robot, empty.copy()
+            return empty, empty.copy(), robot, empty.copy(), False
         robot = stand_in
     own = free_component(occupancy, robot)
     traversable = own & ~inflate(occupancy == OCCUPIED, int(inflation_cells))
     seed = robot if traversable[robot] else nearest_cell(traversable, robot)
-    if seed is None:
+    cramped = seed is None
+    if cramped:
         # Everything around is inside the inflation: the robot still stands somewhere free.
         region, seed = own, robot
     else:
         labels, _ = edge_components(traversable)
         region = labels == labels[seed]
     reach = inflate(region, reach_cells) & free
-    return region, reach, seed, own
+    return region, reach, seed, own, cramped
 
 
 def entry_cell(frontier, reachable) -> tuple[int, int] | None:
@@ -281,7 +289,7 @@ def extract_frontiers(occupancy, *, robot_cell, inflation_cells: int = INFLATION
         reach = np.zeros(occupancy.shape, bool)
         reach[window] = inner.reach_mask
         return FrontierSet(frontiers=inner.frontiers, id_map=id_map, reachable_mask=region,
-                           robot_cell=inner.robot_cell, free_mask=own, reach_mask=reach)
+                           robot_cell=inner.robot_cell, free_mask=own, reach_mask=reach, cramped=inner.cramped)
     return _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells)
 
 
@@ -293,8 +301,8 @@ def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells,
     mask = frontier_mask(occupancy)
     labels, count = ndimage.label(mask, structure=_EIGHT)
     id_map = np.zeros(occupancy.shape, dtype=np.int32)
-    region, reach, seed, own = reachable_region(occupancy, robot_cell=robot, inflation_cells=inflation_cells,
-                                                reach_cells=reach_cells)
+    region, reach, seed, own, cramped = reachable_region(occupancy, robot_cell=robot, inflation_cells=inflation_cells,
+                                                         reach_cells=reach_cells)
     frontiers = []
     if count:
         # value_indices gives each label's cells in row-major order in one pass.
@@ -313,7 +321,7 @@ def _extract_frontiers(occupancy, robot, inflation_cells, min_size, reach_cells,
                                       reachable=bool(reach[rows, cols].any())))
     return FrontierSet(frontiers=frontiers, id_map=id_map, reachable_mask=region,
                        robot_cell=(int(seed[0]) + offset[0], int(seed[1]) + offset[1]), free_mask=own,
-                       reach_mask=reach)
+                       reach_mask=reach, cramped=cramped)
 
 
 def frontier_cells(cells, shape) -> np.ndarray:

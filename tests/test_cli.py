@@ -460,6 +460,22 @@ def test_damaged_artifact_is_a_user_error(pipeline, capsys, tmp_path):
     assert "damaged" in cli_error(capsys, "frontiers", maps, "-o", tmp_path / "f.zarr")
 
 
+def test_an_error_mid_progress_bar_starts_its_own_line(capsys, tmp_path):
+    # scene stats draws a bar over its scenes and fails on the second: the bar is closed (its
+    # line ended) before the error is printed, and is not drawn again after it.
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    assert main(["scene", "generate", "--style", "apartment", "--seed", "0", "-o", str(good)]) == 0
+    shutil.copytree(good, bad)
+    (bad / "scene.json").write_text("{")
+    code, _, err = run_main(capsys, "scene", "stats", good, bad, good, "--pairs", "5")
+    assert code == 1
+    assert "scene stats:" in err  # the bar was drawn
+    before, error = err.split("navkit: error: ")
+    assert before.endswith("\n"), err
+    assert error.count("\n") == 1 and error.endswith("\n"), err
+    assert "scene.json is not valid JSON" in error
+
+
 def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):
     line = cli_error(capsys, "map", pipeline["maps"], "-o", tmp_path / "m.zarr")
     assert "is a 'maps' artifact, expected 'frames'" in line
@@ -485,6 +501,18 @@ def test_frontiers_robot_off_the_map_or_in_an_obstacle(pipeline, capsys, tmp_pat
     assert main(["frontiers", str(pipeline["maps"]), "--robot", "1.5,1.0", "-o", str(out)]) == 0
     with open_artifact(out, "frontiers") as fr:
         assert fr.attrs["robot_xz"] == [1.5, 1.0]
+
+
+def test_frontiers_warn_when_the_inflation_leaves_no_clear_cell(pipeline, capsys, tmp_path):
+    # Room A's walls stand 1.5 m (30 cells) from the robot: an inflation of 40 cells covers it all.
+    code, out, err = run_main(capsys, "frontiers", pipeline["maps"], "--inflation", "40", "-o", tmp_path / "f.zarr")
+    assert code == 0 and "navkit: warning: the inflation leaves no cell of the robot's free space clear" in err
+    with open_artifact(tmp_path / "f.zarr", "frontiers") as fr:
+        assert fr.attrs["params"]["cramped"] is True
+    code, out, err = run_main(capsys, "frontiers", pipeline["maps"], "-o", tmp_path / "g.zarr")
+    assert code == 0 and "warning" not in err
+    with open_artifact(tmp_path / "g.zarr", "frontiers") as fr:
+        assert fr.attrs["params"]["cramped"] is False
 
 
 def test_user_errors_through_cli_runner_raise_navkit_error(pipeline, runner, tmp_path):

@@ -153,6 +153,21 @@ def test_robot_in_a_tight_spot_uses_the_nearest_free_cell():
     assert fs.reachable_mask[20, 10]
 
 
+def test_an_inflation_that_leaves_no_clear_cell_reaches_the_whole_free_space():
+    # The room's free cells lie at most 5 cells from its walls (rows and columns 9 and 10):
+    # an inflation of 4 leaves them clear, one of 5 leaves none, and the reachable region is
+    # then the robot's whole free space, which the set says.
+    occ = _room_with_openings()
+    clear = extract_frontiers(occ, robot_cell=(9, 9), inflation_cells=4)
+    assert not clear.cramped
+    assert clear.reachable_mask.sum() < clear.free_mask.sum()
+    cramped = extract_frontiers(occ, robot_cell=(9, 9), inflation_cells=5)
+    assert cramped.cramped
+    assert np.array_equal(cramped.reachable_mask, cramped.free_mask)
+    assert [f.reachable for f in cramped.frontiers] == [True, True]
+    assert cramped.robot_cell == (9, 9)
+
+
 def test_bad_robot_cell_raises():
     occ = _room_with_openings()
     with pytest.raises(NavkitError, match="off"):

@@ -82,6 +82,10 @@ def frontiers_command(maps, robot, min_size, inflation, step, output, overwrite)
                              inflation_cells=inflation, step=step, overwrite=overwrite)
     reachable = sum(f.reachable for f in frontier_set.frontiers)
     click.echo(f"wrote {output}: {len(frontier_set.frontiers)} frontiers, {reachable} reachable")
+    if frontier_set.cramped:
+        click.echo("navkit: warning: the inflation leaves no cell of the robot's free space clear of obstacles, so "
+                   "every cell of that free space counted as reachable; give a smaller --inflation for a "
+                   "reachability test at the robot's size", err=True)
 
 
 @click.command("show")

@@ -32,7 +32,10 @@ def compute_frontiers(maps_path, out, *, robot=None, min_size=1, inflation_cells
     """Extract the frontiers of one step of a maps artifact and write a frontiers artifact.
 
     ``robot`` is the robot's position x, z (default: the last pose in the maps);
-    ``inflation_cells`` None: the map's robot's radius in cells of its grid (2 on 5 cm cells)."""
+    ``inflation_cells`` None: the map's robot's radius in cells of its grid (2 on 5 cm cells).
+    Returns the :class:`~navkit.frontiers.FrontierSet`; where the inflation left no cell of the
+    robot's free space clear of obstacles (its ``cramped``, also ``params.cramped``), every
+    cell of that free space counted as reachable."""
     from navkit.frontiers import extract_frontiers
 
     check_output(out, overwrite)
@@ -48,6 +51,7 @@ def compute_frontiers(maps_path, out, *, robot=None, min_size=1, inflation_cells
     frontier_set = extract_frontiers(state.occupancy, robot_cell=cell, inflation_cells=inflation_cells,
                                      min_size=min_size)
     write_frontiers(out, frontier_set, state.grid, robot_xz=robot_xz,
-                    params={"min_size": min_size, "inflation_cells": inflation_cells, "step": step},
+                    params={"min_size": min_size, "inflation_cells": inflation_cells, "step": step,
+                            "cramped": frontier_set.cramped},
                     inputs=[describe_input(maps_path)], overwrite=overwrite)
     return frontier_set
