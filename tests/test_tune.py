@@ -128,7 +128,7 @@ def test_eval_takes_the_models_settings_unless_told_otherwise(setup, tmp_path):
         format_summary(summary)
 
 
-def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path):
+def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path, monkeypatch):
     out = tmp_path / "tuned.pt"
     grid = {"ps_bias": ("none", 3.0), "max_re": (20.0,)}
     record = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
@@ -149,10 +149,21 @@ def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path):
     assert all(torch.equal(a, b) for a, b in zip(source.state_dict().values(), model.state_dict().values()))
     # A rerun into the same work folder resumes every candidate instead of running it again.
     stamps = [os.stat(os.path.join(row["run"], "episodes.jsonl")).st_mtime_ns for row in record["candidates"]]
+    before = out.read_bytes()
+    import datetime as real
+
+    class Later(real.datetime):  # the rerun happens a day later
+        @classmethod
+        def now(cls, tz=None):
+            return real.datetime.fromisoformat(record["tuned_at"]) + real.timedelta(days=1)
+
+    monkeypatch.setattr("navkit.stages.tune.datetime", Later)
     again = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
                             grid=grid, work=out.with_suffix(".tune"), max_steps=60, progress=False, overwrite=True)
     assert again["candidates"] == record["candidates"]
     assert stamps == [os.stat(os.path.join(row["run"], "episodes.jsonl")).st_mtime_ns for row in record["candidates"]]
+    # The same choice writes the same bytes (the earlier time stamp kept), so evals with it resume.
+    assert again["tuned_at"] == record["tuned_at"] and out.read_bytes() == before
     with pytest.raises(NavkitError, match="already exists"):
         tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
                         grid=grid, max_steps=60, progress=False)

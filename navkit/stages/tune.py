@@ -93,7 +93,9 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     those settings (``planner``) and how they were chosen (``planner_tuning``) to ``output``.
 
     Tune on validation episodes, never the test split the model is reported on. Returns the
-    ``planner_tuning`` record: every candidate's settings, success and SPL, and the choice."""
+    ``planner_tuning`` record: every candidate's settings, success and SPL, and the choice. A
+    rerun into an existing ``output`` (another file than ``model``) whose record comes out as
+    before keeps its ``tuned_at`` and so writes the same bytes: eval runs with it resume."""
     model = Path(model)
     require_checkpoint(model, "model", device="cpu")
     out = Path(output)
@@ -128,6 +130,12 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     if not any(row["spl"] > 0 for row in rows):
         record["warning"] = (f"every candidate scored SPL 0 on {episodes}, so the choice (the first) means nothing; "
                              "tune with more max_steps or other validation episodes")
+    if out.is_file() and out.resolve() != model.resolve():
+        # A rerun that chose as before keeps the earlier time stamp, so that it writes the same
+        # bytes and eval runs that recorded the output's sha256 resume instead of starting over.
+        earlier = _tuning_of(out)
+        if earlier is not None and _without_time(earlier) == _without_time(record):
+            record["tuned_at"] = earlier["tuned_at"]
     payload = torch.load(model, map_location="cpu", weights_only=True)
     payload["planner"] = dict(rows[best]["settings"])
     payload["planner_tuning"] = record
@@ -135,6 +143,19 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
         torch.save(payload, tmp)
     require_checkpoint(out, "output", device="cpu")  # reads back as every stage will read it
     return record
+
+
+def _tuning_of(path) -> dict | None:
+    """The ``planner_tuning`` record of the checkpoint at ``path``, or None (none, or no checkpoint)."""
+    try:
+        record = torch.load(path, map_location="cpu", weights_only=True).get("planner_tuning")
+    except Exception:  # not a checkpoint: it is replaced, as --overwrite asked
+        return None
+    return record if isinstance(record, dict) and "tuned_at" in record else None
+
+
+def _without_time(record: dict) -> dict:
+    return {key: value for key, value in record.items() if key != "tuned_at"}
 
 
 def format_tuning(record: dict) -> list[str]:
