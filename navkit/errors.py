@@ -71,3 +71,13 @@ class BadArgument(NavkitError):
 
 class ArtifactError(NavkitError):
     """An artifact is missing, of the wrong kind, from a newer schema, or damaged."""
+
+
+def counted(n: int, noun: str, plural: str | None = None) -> str:
+    """``n`` and ``noun`` in the number it takes, for messages.
+
+    >>> counted(1, "trial"), counted(3, "trial"), counted(0, "valid episode")
+    ('1 trial', '3 trials', '0 valid episodes')
+    """
+    return f"{n} {noun if n == 1 else (plural or noun + 's')}"
+

@@ -65,7 +65,7 @@ def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path,
     code, out, err = run_main(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent,
                               "--episodes", episodes, "--max-steps", 60, "-o", tmp_path / "results")
     assert code == 0, err
-    assert "1 valid episodes, 4 invalid" in out
+    assert "1 valid episode, 4 invalid" in out
     warnings = [line for line in err.splitlines() if line.startswith("navkit: warning: ")]
     assert len(warnings) == 3, err
     # The two starts in the wall are one kind, counted, shown by the first.

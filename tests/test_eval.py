@@ -198,7 +198,7 @@ def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):
     assert height == 256 and width > 256  # the 256 px camera view with the map beside it
 
 
-def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tmp_path):
+def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tmp_path, capsys):
     episodes_path = tmp_path / "episodes.json"
     write_json(episodes_path, {"episodes": episodes()[:2]})
     ours = replace(config, episodes=str(episodes_path))
@@ -206,9 +206,12 @@ def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tm
     evaluate_planner(ours, out, limit=1, progress=False)
     first_rows = read_rows(out / "episodes.jsonl")
     assert [r["episode_id"] for r in first_rows] == ["0"]
-    # Same settings, same contents: replace_stale resumes (nothing rerun, the row kept as it was).
-    evaluate_planner(ours, out, limit=1, replace_stale=True, progress=False)
+    # Same settings, same contents: replace_stale resumes (nothing rerun, the row kept as it was),
+    # and says so when it shows its progress.
+    capsys.readouterr()
+    evaluate_planner(ours, out, limit=1, replace_stale=True, progress=True)
     assert read_rows(out / "episodes.jsonl") == first_rows
+    assert f"eval: resuming {out}: 1 of 1 episodes already done" in capsys.readouterr().err
     # Same path, other contents: the old rows would be stale, so the run is refused ...
     changed = episodes()[:2]
     changed[0]["goals"][0]["position"] = [1.6, 0.0, 1.5]
@@ -216,8 +219,10 @@ def test_a_changed_input_is_not_resumed_and_replace_stale_starts_over(config, tm
     with pytest.raises(NavkitError, match="content has changed"):
         evaluate_planner(ours, out, limit=1, progress=False)
     assert read_rows(out / "episodes.jsonl") == first_rows  # untouched
-    # ... or, with replace_stale, started over on the new contents.
-    summary = evaluate_planner(ours, out, limit=1, replace_stale=True, progress=False)
+    # ... or, with replace_stale, started over on the new contents, which it says.
+    summary = evaluate_planner(ours, out, limit=1, replace_stale=True, progress=True)
+    assert (f"eval: starting over in {out}: it held a run with inputs whose content has changed since it began"
+            in capsys.readouterr().err)
     rows = read_rows(out / "episodes.jsonl")
     assert len(rows) == 1 and rows[0]["d0"] != first_rows[0]["d0"]
     assert summary["num_episodes"] == 1

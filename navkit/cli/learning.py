@@ -37,7 +37,9 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
     options = LabelOptions(trials=trials, save_prob=save_prob, seed=seed, map=map_kind, max_steps=max_steps,
                            planner=planner, model=model)
     result = run_stage(label_scene, scene_dir, output, options, workers=workers, overwrite=overwrite)
-    click.echo(f"{output}: {result['samples']} samples after {result['trials_done']} trials "
+    from navkit.errors import counted
+
+    click.echo(f"{output}: {counted(result['samples'], 'sample')} after {counted(result['trials_done'], 'trial')} "
                f"({result['new_samples']} new)")
 
 
@@ -139,7 +141,8 @@ def validate_command(val, models, skip_no_success, as_json):
 
     \b
     Example:
-      navkit validate data/val/*.zarr --model model.pt --model navkit/data/model.pt
+      navkit validate data/val/*.zarr                                  # the shipped model
+      navkit validate data/val/*.zarr --model model.pt --model old.pt  # two models side by side
     """
     import json
 

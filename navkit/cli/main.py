@@ -70,8 +70,8 @@ def _register():
 _register()
 
 
-INTERRUPTED = ("navkit: {how}; outputs are written whole or not at all, and eval, label and "
-               "scene generate --count resume when rerun with the same arguments")
+INTERRUPTED = ("navkit: {how}; outputs are written whole or not at all; eval, label, tune and "
+               "scene generate --count resume when rerun with the same arguments, train when rerun with --resume")
 
 
 class Terminated(KeyboardInterrupt):

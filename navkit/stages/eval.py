@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from navkit.artifacts import (atomic_path, describe_differences, describe_input,
                               remove_path, write_json)
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
-from navkit.errors import NavkitError
+from navkit.errors import NavkitError, counted
 from navkit.stages.report import BOUND_LABELS, robustness_suffix, tuned_settings
 from navkit.workers import task_results
 
@@ -519,6 +520,11 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)
              if not (isinstance(e, dict) and episode_key(e) in done)]
     tasks.sort(key=lambda t: (str(t[1].get("scene_id")) if isinstance(t[1], dict) else "", t[0]))
+    if progress and stale is not None:
+        print(f"eval: starting over in {out_dir}: it held a run with {stale}", file=sys.stderr, flush=True)
+    elif progress and len(tasks) < len(episodes):
+        print(f"eval: resuming {out_dir}: {len(episodes) - len(tasks)} of {len(episodes)} episodes already done",
+              file=sys.stderr, flush=True)
     bar = tqdm(total=len(episodes), initial=len(episodes) - len(tasks), desc=f"eval {config.planner}",
                unit="episode", disable=not progress)
     # The bar shows the running means over the valid episodes so far (resumed ones included).
@@ -574,7 +580,7 @@ def format_summary(summary: dict) -> str:
     if summary.get("turn_angle", 30.0) != AGENT.turn_angle_deg:
         truth += f", {summary['turn_angle']:g} degree turns"
     truth += robustness_suffix(summary)
-    lines = [f"{summary['planner']}{truth} ({summary['map']} map): {summary['num_valid']} valid episodes, "
+    lines = [f"{summary['planner']}{truth} ({summary['map']} map): {counted(summary['num_valid'], 'valid episode')}, "
              f"{summary['num_invalid']} invalid",
              f"{'metric':<10}{'mean %':>9}{'95% CI':>18}"]
     if summary.get("from_model"):
