@@ -273,6 +273,15 @@ def test_inspect_of_an_unfinished_eval_run_says_to_resume_it(capsys, tmp_path):
     description = json.loads(out)
     assert description["kind"] == "eval_results" and description["finished_episodes"] == 2
     assert "resume" in description["hint"]
+    # Finished, it shows its summary and what it was run with.
+    (results / "summary.json").write_text(json.dumps({"planner": "optimistic", "num_valid": 2}))
+    inputs = [{"path": "test.json.gz", "sha256": "a" * 64}]
+    (results / "run.json").write_text(json.dumps({"kind": "eval_run", "inputs": inputs,
+                                                  "config": {"planner": "optimistic", "max_steps": 500}}))
+    code, out, _ = run_main(capsys, "inspect", results, "--json")
+    description = json.loads(out)
+    assert description["summary"]["num_valid"] == 2 and description["config"]["max_steps"] == 500
+    assert description["inputs"] == inputs
 
 
 def test_frames_are_not_mapped_on_another_scene(pipeline, capsys, tmp_path):
@@ -308,6 +317,19 @@ def test_frontiers_of_another_map_are_not_drawn_on_this_one(pipeline, capsys, tm
     line = cli_error(capsys, "show", pipeline["maps"], "--frontiers", other, "-o", tmp_path / "x.png")
     assert "pass the frontiers of this map" in line
     assert not (tmp_path / "x.png").exists()
+    # Of a map of the same size (here the frontiers moved 7 cells over): their cells are no
+    # frontier of this map.
+    names["id_map"] = np.roll(names["id_map"], 7, axis=1)
+    names["id_map"] = np.concatenate([names["id_map"], np.zeros((3, names["id_map"].shape[1]), np.int32)])
+    shifted = tmp_path / "shifted-frontiers.zarr"
+    with write_artifact(shifted, "frontiers", params=attrs.get("params")) as out:
+        for name, value in names.items():
+            out.create_array(name, value)
+    line = cli_error(capsys, "show", pipeline["maps"], "--frontiers", shifted, "-o", tmp_path / "x.png")
+    assert "was not found on this map" in line and "pass the frontiers of this map and step" in line
+    assert not (tmp_path / "x.png").exists()
+    assert main(["show", str(pipeline["maps"]), "--frontiers", str(pipeline["frontiers"]),
+                 "-o", str(tmp_path / "ok.png")]) == 0
 
 
 def test_inspect_text_and_json(pipeline, runner):

@@ -75,7 +75,11 @@ def describe(path) -> dict:
         return {"path": str(path), "kind": "suite", "scenes": len(list_scenes(path)), "splits": splits,
                 "hint": "navkit scene stats for its statistics; navkit inspect SCENE for one scene"}
     if path.is_dir() and (path / "summary.json").exists():
-        return {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}
+        out = {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}
+        if (path / "run.json").is_file():  # what it was run with: planner, model, episodes, steps
+            run = read_json(path / "run.json")
+            out["config"], out["inputs"] = run.get("config"), run.get("inputs")
+        return out
     if path.is_dir() and (path / "run.json").is_file():
         from navkit.stages.eval import read_rows
 

@@ -163,6 +163,18 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
             raise NavkitError(f"{frontiers_path} was found on a map of {id_map.shape[0]} x {id_map.shape[1]} cells, "
                               f"{artifact.path} is {grid.rows} x {grid.cols}; pass the frontiers of this map "
                               f"(navkit frontiers {artifact.path} -o FRONTIERS)")
+        # Frontiers of another map of this size, or of another step of this one, hold cells
+        # that are no frontier here (free cells next to unknown ones): drawn, they would cross
+        # free or unknown space.
+        from navkit.frontiers import frontier_mask
+
+        cells = id_map > 0
+        stray = int(np.count_nonzero(cells & ~frontier_mask(state.occupancy)))
+        if stray:
+            at = "" if step == -1 else f" --step {step}"
+            raise NavkitError(f"{frontiers_path} was not found on this map: {stray} of its {int(cells.sum())} cells "
+                              f"are no frontier of {artifact.path}{' at step ' + str(step) if at else ''}; pass the "
+                              f"frontiers of this map and step (navkit frontiers {artifact.path}{at} -o FRONTIERS)")
         min_size = planner_min_frontier_size()
         shown = sizes >= min_size
         id_map = np.where(np.isin(id_map, ids[shown]), id_map, 0)
