@@ -263,3 +263,20 @@ def test_episodes_command_shows_its_progress(small_scene, tmp_path, capsys):
     assert "7/7" not in out
     with gzip.open(tmp_path / "e.json.gz", "rt") as f:
         assert len(json.load(f)["episodes"]) == 7
+
+
+def test_an_existing_episodes_file_is_refused_before_any_sampling(small_scene, tmp_path, capsys, monkeypatch):
+    from conftest import run_main
+
+    out = tmp_path / "e.json.gz"
+    assert run_main(capsys, "episodes", small_scene, "-n", "2", "-o", out)[0] == 0
+    before = out.read_bytes()
+
+    def no_sampling(*args, **kwargs):
+        raise AssertionError("sampled before refusing the output")
+
+    monkeypatch.setattr("navkit.episode_sampling.sample_scene_episodes", no_sampling)
+    code, _, err = run_main(capsys, "episodes", small_scene, "-n", "2", "-o", out)
+    assert code == 1 and "already exists; pass --overwrite" in err
+    assert out.read_bytes() == before
+

@@ -184,3 +184,18 @@ def test_rows_run_on_different_episode_files_are_warned_of(tmp_path, capsys):
     code, _, err = run_main(capsys, "report", other, "--add", "-o", tmp_path / "same")
     assert code == 0
     assert "2 different episode files: test.json.gz (Optimistic, LSP-UNet); val.json.gz (LSP-UNet*)" in err
+
+
+def test_an_existing_table_is_refused_before_anything_is_written(tmp_path, capsys):
+    from conftest import run_main
+
+    opt = _summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "table1.png").write_bytes(b"an earlier picture")
+    code, stdout, err = run_main(capsys, "report", opt, "-o", out)
+    assert code == 1 and "table1.png already exists; pass --overwrite" in err
+    assert stdout == ""  # no table printed for a refused run
+    assert sorted(p.name for p in out.iterdir()) == ["table1.png"]
+    assert run_main(capsys, "report", opt, "-o", out, "--overwrite")[0] == 0
+

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import atomic_path, first_repeated, read_json, write_json
+from navkit.artifacts import atomic_path, check_output, first_repeated, read_json, write_json
 
 #: The paper's Table 1 (Success / SPL / SoftSPL in percent; None where not published).
 PAPER_ROWS = [
@@ -332,6 +332,9 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
     if model is not None:
         _check_model_of_runs(model, summary_paths)
     out_dir = Path(out_dir)
+    if not add:  # before anything is read further or written (--add rewrites the table it extends)
+        for name in ("table1.json", "table1.md", "table1.png"):
+            check_output(out_dir / name, overwrite)
     tuned = tuned_note(summaries)
     note = tuned
     if add:
