@@ -22,7 +22,9 @@ set -euo pipefail
 PLANS=${1:?usage: finetune_on_floorplans.sh PLANS_DIR [OUT]}
 OUT=${2:-out/floorplans-ft}
 NAVKIT=${NAVKIT:-navkit}
-INIT=${INIT:-navkit/data/model-apartments-offices.pt}
+# The default model files lie in the repository this script is part of, wherever it is run from.
+INIT=${INIT:-$(cd "$(dirname "$0")/.." && pwd)/navkit/data/model-apartments-offices.pt}
+[ -f "$INIT" ] || { echo "finetune_on_floorplans.sh: INIT=$INIT is not a file; give a model checkpoint" >&2; exit 2; }
 SPLIT=${SPLIT:-29:4:8}
 TRIALS=${TRIALS:-8}
 VAL_TRIALS=${VAL_TRIALS:-4}
