@@ -249,6 +249,17 @@ def test_show_names_the_command_for_what_it_does_not_draw(pipeline, capsys, tmp_
     assert "an eval results folder" in line and "navkit report" in line and "damaged" not in line
     (tmp_path / "m.pt").write_bytes(b"PK")
     assert "navkit inspect" in cli_error(capsys, "show", tmp_path / "m.pt", "-o", png)
+    # An episodes file and an eval summary are named for what they are, with what draws them.
+    (tmp_path / "e.json").write_text(json.dumps({"episodes": []}))
+    line = cli_error(capsys, "show", tmp_path / "e.json", "-o", png)
+    assert "is an episodes file" in line and "RUN/episodes/" in line and "navkit plan" not in line
+    (results / "summary.json").write_text(json.dumps({"planner": "optimistic", "spl": None}))
+    line = cli_error(capsys, "show", results / "summary.json", "-o", png)
+    assert "is an eval summary" in line and f"navkit report {results}" in line
+    # --frontiers on anything but maps is refused rather than ignored.
+    for path, what in ((pipeline["scene"], "a scene"), (pipeline["frames"], "a frames artifact")):
+        line = cli_error(capsys, "show", path, "--frontiers", pipeline["frontiers"], "-o", png)
+        assert f"the path is {what}: drop --frontiers" in line
     assert not png.exists()
 
 

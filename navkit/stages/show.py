@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output, open_artifact
+from navkit.artifacts import check_output, open_artifact, read_json
 from navkit.drawing import (DISPLAY_COLOURS, DOOR, NAVIGABLE_COLOUR, UNKNOWN_COLOUR, crop, display_colourize,
                             draw_frontiers, draw_robot, figure, frontier_overlay, grid_extent, label_points,
                             label_regions, legend_below, legend_patch, metric_axes, occupancy_handles,
@@ -267,12 +267,15 @@ def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
     check_output(out, overwrite, suffixes=(".png",), what="a picture")  # before drawing it
     if path.is_dir() and (path / "scene.json").exists():
         _refuse_index(index, "a scene")
+        _refuse_frontiers(frontiers, "a scene")
         return show_scene(path, out, overwrite=overwrite)
     other = _drawn_elsewhere(path)
     if other:
         raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is {other}")
     with open_artifact(path) as artifact:
         kind = artifact.kind
+        if kind in ("frames", "dataset"):
+            _refuse_frontiers(frontiers, "a frames artifact" if kind == "frames" else "a dataset")
         if kind == "frames":
             return show_frames(artifact, out, index=index, overwrite=overwrite)
         if kind == "maps":
@@ -284,6 +287,12 @@ def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
         raise NavkitError(f"{path} holds frontiers, drawn on their map: navkit show MAPS --frontiers {path} -o "
                           f"{out}")
     raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is a {kind!r} artifact")
+
+
+def _refuse_frontiers(frontiers, what):
+    if frontiers is not None:
+        raise NavkitError(f"{{frontiers}} are drawn on the maps they were found on, and the path is {what}: drop "
+                          "{frontiers}, or show the maps (navkit show MAPS --frontiers FRONTIERS)", options=["frontiers"])
 
 
 def _refuse_index(index, what, options=()):
@@ -301,5 +310,15 @@ def _drawn_elsewhere(path: Path) -> str | None:
     if path.is_file() and path.suffix == ".pt":
         return f"a model checkpoint (navkit inspect {path} describes it)"
     if path.is_file() and path.name.endswith((".json", ".json.gz")):
+        try:
+            data = read_json(path)
+        except NavkitError:
+            data = None
+        if isinstance(data, dict) and "episodes" in data:
+            return (f"an episodes file (navkit inspect {path} describes it; navkit eval draws each episode it runs "
+                    "in RUN/episodes/)")
+        if isinstance(data, dict) and {"planner", "spl"} <= set(data):
+            return (f"an eval summary (navkit report {path.parent} -o DIR draws its table and plot; navkit eval "
+                    f"drew each episode in {path.parent / 'episodes'}/)")
         return f"a JSON file (navkit inspect {path} prints it; a plan is drawn by navkit plan --png)"
     return None
