@@ -281,6 +281,6 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
         click.echo(line)
     if record.get("warning"):
         click.echo(f"navkit: warning: {record['warning']}", err=True)
-    chosen = describe(record["chosen"]) if record["chosen"] else "no setting"
+    chosen = describe(record["chosen"]) if record["chosen"] else "its defaults (none of the settings tried)"
     click.echo(f"wrote {output}: lsp plans with {chosen} (mean SPL {record['chosen_spl']:.1f} on "
                f"{record['candidates'][0]['episodes']} episodes, {record['map']} map)")
