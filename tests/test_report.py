@@ -199,3 +199,14 @@ def test_an_existing_table_is_refused_before_anything_is_written(tmp_path, capsy
     assert sorted(p.name for p in out.iterdir()) == ["table1.png"]
     assert run_main(capsys, "report", opt, "-o", out, "--overwrite")[0] == 0
 
+
+def test_inspect_reads_a_table_a_row_a_line(tmp_path, capsys):
+    from conftest import run_main
+
+    write_report([_summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0),
+                  _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.5)], tmp_path / "out")
+    code, out, _ = run_main(capsys, "inspect", tmp_path / "out" / "table1.json")
+    assert code == 0 and "kind: report_table" in out
+    assert "  LSP-UNet: success 100.0, SPL 80.5, SoftSPL 80.5 (%) on 20 episodes" in out
+    assert "table1.md holds the table" in out
+

@@ -110,11 +110,22 @@ def describe(path) -> dict:
                 out["malformed"] = malformed
                 out["hint"] = "eval records malformed episodes as invalid; regenerate the file with navkit episodes"
             return out
+        if isinstance(data, list) and data and all(isinstance(r, dict) and {"name", "spl"} <= set(r) for r in data):
+            # navkit report's table1.json: a row a line, as the table reads
+            return {"path": str(path), "kind": "report_table", "rows": {
+                str(r["name"]): ", ".join(f"{label} {_percent(r.get(key))}" for key, label in
+                                          (("success", "success"), ("spl", "SPL"), ("softspl", "SoftSPL")))
+                + f" (%) on {r.get('episodes', '?')} episodes" for r in data},
+                "hint": f"{path.with_name('table1.md')} holds the table with its intervals and note"}
         return {"path": str(path), "kind": data.get("kind", "json") if isinstance(data, dict) else "json", "data": data}
     if path.is_dir() or is_hdf5(path):
         return describe_artifact(path)
     raise ArtifactError(f"{path} is not a navkit artifact (expected a Zarr/HDF5 artifact, a scene directory, "
                         "a .pt model, an episodes .json.gz or a results folder)")
+
+
+def _percent(value) -> str:
+    return "-" if not isinstance(value, (int, float)) else f"{value:.1f}"
 
 
 def _number(value) -> str:
