@@ -108,6 +108,15 @@ def test_label_rerun_with_other_settings_names_the_keys_that_differ(small_scene,
     assert "other settings (save_prob 0.2 (recorded) vs 0.5 (now); map 'built' (recorded) vs 'oracle' (now))" in line
 
 
+def test_label_asked_for_fewer_trials_than_its_dataset_holds_says_so(small_scene, tmp_path, capsys):
+    args = ["label", small_scene, "--max-steps", 5, "-o", tmp_path / "d.zarr"]
+    code, out, err = run_main(capsys, *args, "--trials", 2)
+    assert code == 0 and "after 2 trials (" in out and "warning" not in err
+    code, out, err = run_main(capsys, *args, "--trials", 1)
+    assert code == 0 and "after 2 trials (0 new)" in out
+    assert "navkit: warning: " in err and "already held 2 trials, more than the 1 asked for" in err
+
+
 # --------------------------------------------------------------------------- plan goal, calibrate in place
 
 

@@ -41,6 +41,10 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
 
     click.echo(f"{output}: {counted(result['samples'], 'sample')} after {counted(result['trials_done'], 'trial')} "
                f"({result['new_samples']} new)")
+    if result["trials_done"] > trials:
+        click.echo(f"navkit: warning: {output} already held {counted(result['trials_done'], 'trial')}, more than the "
+                   f"{trials} asked for; they are all kept (label into another output, or pass --overwrite, for "
+                   "fewer)", err=True)
 
 
 @click.command("train")
