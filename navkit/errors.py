@@ -80,4 +80,3 @@ def counted(n: int, noun: str, plural: str | None = None) -> str:
     ('1 trial', '3 trials', '0 valid episodes')
     """
     return f"{n} {noun if n == 1 else (plural or noun + 's')}"
-

@@ -168,11 +168,17 @@ def read_episodes(path, *, validate: bool = True) -> list[dict]:
     return episodes
 
 
-def write_episodes(path, episodes, *, overwrite: bool = False) -> None:
-    """Write episodes atomically as a PointNav-v1 file (gzip when ``path`` ends in ``.gz``)."""
+def check_episodes_output(path, overwrite: bool = False) -> None:
+    """Refuse ``path`` as an episodes file to write (:func:`navkit.artifacts.check_output`):
+    one that exists without ``overwrite``, or a name not ending in .json.gz or .json."""
     from navkit.artifacts import check_output
 
     check_output(path, overwrite, suffixes=(".json.gz", ".json"), what="an episodes file")
+
+
+def write_episodes(path, episodes, *, overwrite: bool = False) -> None:
+    """Write episodes atomically as a PointNav-v1 file (gzip when ``path`` ends in ``.gz``)."""
+    check_episodes_output(path, overwrite)
     episodes = list(episodes)
     for index, episode in enumerate(episodes):
         problem = validate_episode(episode)

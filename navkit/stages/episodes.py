@@ -49,7 +49,7 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
     from tqdm import tqdm
 
     from navkit.episode_sampling import sample_scene_episodes
-    from navkit.pointnav import habitat_scene_id, write_episodes
+    from navkit.pointnav import check_episodes_output, habitat_scene_id, write_episodes
     from navkit.scene.io import load_scene
     from navkit.stages.scene import scene_dirs
 
@@ -62,9 +62,7 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    from navkit.artifacts import check_output
-
-    check_output(out, overwrite, suffixes=(".json.gz", ".json"), what="an episodes file")  # before the sampling
+    check_episodes_output(out, overwrite)  # before the sampling, not after
     paths = scene_dirs(scenes, split)  # a scene named twice (itself and in its suite) is sampled once
     ids = scene_ids(paths, scenes_dir)
     episodes = []

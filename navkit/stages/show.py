@@ -171,10 +171,10 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
         cells = id_map > 0
         stray = int(np.count_nonzero(cells & ~frontier_mask(state.occupancy)))
         if stray:
-            at = "" if step == -1 else f" --step {step}"
+            at_step, step_option = ("", "") if step == -1 else (f" at step {step}", f" --step {step}")
             raise NavkitError(f"{frontiers_path} was not found on this map: {stray} of its {int(cells.sum())} cells "
-                              f"are no frontier of {artifact.path}{' at step ' + str(step) if at else ''}; pass the "
-                              f"frontiers of this map and step (navkit frontiers {artifact.path}{at} -o FRONTIERS)")
+                              f"are no frontier of {artifact.path}{at_step}; pass the frontiers of this map and step "
+                              f"(navkit frontiers {artifact.path}{step_option} -o FRONTIERS)")
         min_size = planner_min_frontier_size()
         shown = sizes >= min_size
         id_map = np.where(np.isin(id_map, ids[shown]), id_map, 0)
