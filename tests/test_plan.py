@@ -89,6 +89,21 @@ def test_plan_refuses_a_robot_inside_an_obstacle(room, untrained_model_path, cap
     assert code == 1 and len(err) == 1 and err[0].startswith("navkit: error:") and "obstacle" in err[0]
 
 
+def test_plan_refuses_a_robot_in_unknown_space_far_from_free_space(room, untrained_model_path, capsys):
+    """The robot's own cell may be unseen (the planners start from the nearest free cell), but a
+    position more than a metre from free space is not one a robot mapped from: refused."""
+    folder, _, _ = room
+    near = GRID.cell_centre(30, 55)  # 14 cells (0.70 m) east of the east opening's free cell (30, 41)
+    far = GRID.cell_centre(30, 70)  # 29 cells: 1.45 m
+    args = ["plan", str(folder / "maps.zarr"), "--goal", "4.0,1.5", "--model", str(untrained_model_path)]
+    code = main(args + ["--robot", f"{far[0]},{far[1]}", "-o", str(folder / "far.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1, err
+    assert "lies in unknown space on the map, 1.45 m from the nearest free cell" in err[0]
+    assert not (folder / "far.json").exists()
+    assert main(args + ["--robot", f"{near[0]},{near[1]}", "-o", str(folder / "near.json")]) == 0
+
+
 def test_plan_refuses_a_damaged_model(room, tmp_path, capsys):
     folder, _, _ = room
     bad = tmp_path / "bad.pt"

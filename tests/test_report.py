@@ -126,12 +126,15 @@ def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
     apart: refused, as is an empty --name. A --model that none of the runs recorded (run.json)
     would describe a checkpoint that made no row: refused; one of several models is kept."""
     from navkit.artifacts import describe_input, write_json
-    from navkit.errors import NavkitError
+    from navkit.errors import BadArgument, NavkitError
 
     twice = [_summary(tmp_path / "a" / "summary.json", "optimistic", "built", 90.0),
              _summary(tmp_path / "b" / "summary.json", "optimistic", "built", 91.0)]
-    with pytest.raises(NavkitError, match="two runs make rows named 'Optimistic'"):
+    with pytest.raises(NavkitError, match=r"the runs .*a and .*b would both make the row 'Optimistic'") as info:
         write_report(twice, tmp_path / "out")
+    assert not isinstance(info.value, BadArgument)  # no --name was given, so none is blamed
+    with pytest.raises(BadArgument, match="two runs make rows named 'Same'"):
+        write_report(twice, tmp_path / "out", names=["Same", "Same"])
     with pytest.raises(NavkitError, match="must not be empty"):
         write_report(twice, tmp_path / "out", names=["Optimistic, val", " "])
     assert not (tmp_path / "out").exists()

@@ -11,7 +11,11 @@ import numpy as np
 from navkit.artifacts import ARTIFACT_SUFFIXES, check_output, describe_input, open_artifact, write_artifact
 from navkit.errors import NavkitError
 from navkit.geometry import MAX_DEPTH, AgentSpec
-from navkit.grid import OCCUPIED, RESOLUTION, GridSpec
+from navkit.grid import FREE, OCCUPIED, RESOLUTION, UNKNOWN, GridSpec, nearest_cell
+
+# A robot position given on unknown ground farther than this from free space is refused: the
+# robot's own cell may be unseen, but not a metre round it.
+UNSEEN_ROBOT_CELL_M = 1.0
 
 
 @dataclass
@@ -178,4 +182,12 @@ def robot_cell_on_map(state: MapState, robot_xz, *, argument="robot") -> tuple[i
     if state.occupancy[row, col] == OCCUPIED:
         raise NavkitError(f"{where} lies inside an obstacle on the map; give the robot's position on free space",
                           options=[argument])
+    if state.occupancy[row, col] == UNKNOWN:
+        # The planners start from the nearest free cell (the robot's own may be unseen).
+        free = nearest_cell(state.occupancy == FREE, (row, col))
+        away = None if free is None else float(np.hypot(free[0] - row, free[1] - col)) * state.grid.resolution
+        if away is None or away > UNSEEN_ROBOT_CELL_M:
+            distance = "with no free cell on the map" if away is None else f"{away:.2f} m from the nearest free cell"
+            raise NavkitError(f"{where} lies in unknown space on the map, {distance}; give the robot's position "
+                              "on free space (navkit show draws the map)", options=[argument])
     return int(row), int(col)

@@ -327,8 +327,12 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
     named = [row["name"] for row in rows]
     clash = sorted({name for name in named if named.count(name) > 1})
     if clash:
-        raise BadArgument(f"two runs make rows named {clash[0]!r}, which --add could not tell apart; give each "
-                          "row its own name (eval --name, or one report --name per run)", "names")
+        runs = [str(_summary_file(p).parent) for p, name in zip(summary_paths, named) if name == clash[0]]
+        fix = "give each row its own name (eval --name, or one report --name per run)"
+        if names is not None:
+            raise BadArgument(f"two runs make rows named {clash[0]!r}, which --add could not tell apart; {fix}", "names")
+        raise NavkitError(f"the runs {' and '.join(runs)} would both make the row {clash[0]!r}, which --add could "
+                          f"not tell apart; {fix}")
     if model is not None:
         _check_model_of_runs(model, summary_paths)
     out_dir = Path(out_dir)
