@@ -277,13 +277,15 @@ def test_a_step_of_a_map_that_keeps_only_its_last_is_refused(pipeline, capsys, t
 def test_inspect_of_an_unfinished_eval_run_says_to_resume_it(capsys, tmp_path):
     results = tmp_path / "results"
     results.mkdir()
-    (results / "run.json").write_text(json.dumps({"kind": "eval_run", "config": {"planner": "optimistic"}}))
+    (results / "run.json").write_text(json.dumps({"kind": "eval_run", "config": {"planner": "optimistic"},
+                                                  "num_episodes": 5}))
     (results / "episodes.jsonl").write_text(json.dumps({"episode_id": "0"}) + "\n" + json.dumps({"episode_id": "1"}) + "\n")
     code, out, _ = run_main(capsys, "inspect", results, "--json")
     assert code == 0
     description = json.loads(out)
     assert description["kind"] == "eval_results" and description["finished_episodes"] == 2
-    assert "resume" in description["hint"]
+    assert description["num_episodes"] == 5
+    assert description["hint"].startswith("unfinished (2 of 5 episodes): rerun") and "resume" in description["hint"]
     # Finished, it shows its summary and what it was run with.
     (results / "summary.json").write_text(json.dumps({"planner": "optimistic", "num_valid": 2}))
     inputs = [{"path": "test.json.gz", "sha256": "a" * 64}]

@@ -66,7 +66,7 @@ def test_outputs(first_run, config):
     assert by_id["0"]["spl"] == pytest.approx(1.0)  # turns cost no path length
     # The run's configuration is stored beside the results.
     run = read_json(out / "run.json")
-    assert run["config"] == config.comparable()
+    assert run["config"] == config.comparable() and run["num_episodes"] == 5  # the valid and the invalid
     # One PNG per valid episode, named scene__id.
     pngs = sorted(p.name for p in (out / "episodes").iterdir())
     assert pngs == ["small__0.png", "small__1.png"]
@@ -175,7 +175,7 @@ def test_an_output_that_holds_something_else_is_refused_and_left_alone(config, t
     (tmp_path / "empty").mkdir()
     assert evaluate_planner(config, tmp_path / "empty", limit=0, progress=False)["num_episodes"] == 0
     evaluate_planner(config, a_file, limit=0, overwrite=True, progress=False)
-    assert (a_file / "run.json").is_file()
+    assert read_json(a_file / "run.json")["num_episodes"] == 0  # the --limit's, not the file's
 
 
 def test_video_shows_the_egocentric_view_beside_the_map(config, tmp_path):

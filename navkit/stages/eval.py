@@ -514,7 +514,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         remove_path(out_dir)
     make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
-                          "video": config.video, "inputs": inputs}, overwrite=True)
+                          "video": config.video, "inputs": inputs, "num_episodes": len(episodes)}, overwrite=True)
     _drop_torn_tail(rows_path)
     done = {episode_key(r) for r in read_rows(rows_path)}
     tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)

@@ -84,9 +84,12 @@ def describe(path) -> dict:
         from navkit.stages.eval import read_rows
 
         run = read_json(path / "run.json")
-        return {"path": str(path), "kind": "eval_results", "finished_episodes": len(read_rows(path / "episodes.jsonl")),
+        finished = len(read_rows(path / "episodes.jsonl"))
+        total = run.get("num_episodes")  # recorded since 2026-12-25
+        return {"path": str(path), "kind": "eval_results", "finished_episodes": finished, "num_episodes": total,
                 "summary": None, "config": run.get("config"),
-                "hint": "unfinished: rerun the navkit eval command that wrote it to resume it"}
+                "hint": f"unfinished{'' if total is None else f' ({finished} of {total} episodes)'}: rerun the "
+                        "navkit eval command that wrote it to resume it"}
     if path.suffix == ".pt":
         from navkit.model import checkpoint_info
 
