@@ -530,6 +530,7 @@ def plot_curves(history: list[dict], path) -> None:
 
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     def series(key):
         return [np.nan if h.get(key) is None else h[key] for h in history]
@@ -548,6 +549,7 @@ def plot_curves(history: list[dict], path) -> None:
     axes[3].set_title("MAE (m, validation)")
     for axis in axes:
         axis.set_xlabel("epoch")
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))  # no epoch 0.5
         axis.grid(alpha=0.3)
     axes[0].legend()
     axes[3].legend()
