@@ -185,7 +185,7 @@ def draw_episode(scene, episode, record, out, row):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navkit.drawing import grid_extent, metric_axes, occupancy_image
+    from navkit.drawing import grid_extent, legend_below, metric_axes, occupancy_image
 
     grid = scene.gt.grid
     # Sized to the map's shape, so that a long floor is not drawn a few hundred pixels wide.
@@ -206,8 +206,8 @@ def draw_episode(scene, episode, record, out, row):
     ax.plot(goal[0], goal[2], "*", color="tab:red", ms=12, label="goal")
     ax.set_title(f"{episode['scene_id']} #{episode['episode_id']}: success {row['success']:.0f}, "
                  f"SPL {row['spl']:.2f}, {row['end_reason']}", fontsize=9)
-    ax.legend(loc="lower right", fontsize=7)
     metric_axes(ax)
+    legend_below(ax, ax.get_legend_handles_labels()[0], ncol=4)  # off the map, which it hid a corner of
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out, overwrite=True) as tmp:
         fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
