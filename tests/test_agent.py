@@ -207,7 +207,7 @@ def test_depth_noise():
     assert far.max() <= 10.0 and far.min() >= 0.0
 
 
-def test_diagonal_past_a_single_corner_is_free():
+def test_a_diagonal_step_brushing_one_blocked_corner_counts_as_a_collision():
     # With only one of the two cells blocked the corner is open on one side; the ray brushes
     # the blocked cell's corner point, which counts as touching it (conservative).
     nav, grid = open_grid(10, 10)

@@ -63,7 +63,8 @@ def test_outputs(first_run, config):
     # 12 forward steps and STOP, after the initial scan: 9 left turns sweep the circle and leave
     # the agent facing 270 degrees round, 3 right turns face the door again.
     assert by_id["0"]["steps"] == 9 + 3 + 13
-    assert by_id["0"]["spl"] == pytest.approx(1.0)  # turns cost no path length
+    assert by_id["0"]["path_length"] == pytest.approx(12 * 0.25)  # turns cost no path length, so
+    assert by_id["0"]["spl"] == pytest.approx(1.0)  # d0 / max(d0, 3.0 m) = 1
     # The run's configuration is stored beside the results.
     run = read_json(out / "run.json")
     assert run["config"] == config.comparable() and run["num_episodes"] == 5  # the valid and the invalid

@@ -261,6 +261,22 @@ def test_colour_images_are_averaged_and_defaults_fill_in(tmp_path):
     assert plan.params["occupied_thresh"] == 0.65 and plan.params["mode"] == "trinary"
 
 
+@pytest.mark.parametrize("layout", ["grey+alpha", "BGRA"])
+def test_an_alpha_channel_makes_transparent_pixels_unknown_in_scale_mode_only(tmp_path, layout):
+    # Pixels: opaque 254 (free), transparent 254, opaque 0 (occupied). map_server reads a
+    # transparent pixel as unknown in scale mode and ignores alpha in trinary mode.
+    grey, alpha = np.array([[254, 254, 0]], np.uint8), np.array([[255, 0, 255]], np.uint8)
+    for mode, want in (("scale", [FREE, UNKNOWN, OCCUPIED]), ("trinary", [FREE, FREE, OCCUPIED])):
+        yaml_path = write_plan(tmp_path / mode, "a", np.zeros((1, 3), np.uint8), mode=mode)
+        if layout == "grey+alpha":  # PIL writes the two-channel PNG that cv2 cannot
+            from PIL import Image
+
+            Image.fromarray(np.dstack([grey, alpha]), "LA").save(yaml_path.with_suffix(".png"))
+        else:
+            assert cv2.imwrite(str(yaml_path.with_suffix(".png")), np.dstack([grey, grey, grey, alpha]))
+        assert read_floorplan(yaml_path).occupancy.tolist() == [want], mode
+
+
 # --------------------------------------------------------------------------- rectangles
 
 

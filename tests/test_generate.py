@@ -225,7 +225,6 @@ def test_split_sizes():
 
 
 def test_generate_suite_writes_scenes_and_splits(tmp_path):
-    pytest.importorskip("navkit.scene.io")
     from navkit.scene.io import list_scenes, load_scene
 
     result = generate_suite(tmp_path / "a", count=5, seed=7)
@@ -451,15 +450,25 @@ def _rounded(value):
     return value
 
 
-def test_apartment_and_office_output_unchanged(scenes):
-    """The smoke pipeline's buildings stay what they were when home and campus came in."""
+def _digest(mesh, meta) -> str:
+    text = json.dumps(_rounded(meta), sort_keys=True) + \
+        f"|{len(mesh.faces)}|{mesh.vertices.sum():.3f}|{mesh.colors.sum():.0f}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def test_the_shipped_results_buildings_are_generated_as_they_were(scenes, large_scenes):
+    """Not a check of correctness (the tests above are) but of reproducibility: the shipped
+    tables were measured on buildings of these generators and seeds (apartments and offices:
+    Table 1 and the smoke pipeline; homes and campus floors: the headroom split and the default
+    model's data). A change to a generator that moves these digests invalidates those results:
+    rerun them, or keep the old buildings under their seeds, before updating the digests."""
     expected = {("apartment", 0): "1c965043ce72336a", ("apartment", 5): "4ff5d50a0e740fea",
                 ("office", 0): "258de5d5829e0d66", ("office", 5): "3c048e3fa7b4ae04"}
     for key, digest in expected.items():
-        mesh, meta, _, _ = scenes[key]
-        text = json.dumps(_rounded(meta), sort_keys=True) + \
-            f"|{len(mesh.faces)}|{mesh.vertices.sum():.3f}|{mesh.colors.sum():.0f}"
-        assert hashlib.sha256(text.encode()).hexdigest()[:16] == digest, key
+        assert _digest(*scenes[key][:2]) == digest, key
+    expected = {("home", 0): "d5dd3693755d78ca", ("home", 1): "0d0a8a2a190f598c", ("campus", 8): "464d481135e8c01a"}
+    for key, digest in expected.items():
+        assert _digest(*large_scenes[key][:2]) == digest, key
 
 
 def test_suite_styles_and_cli_choice(tmp_path):

@@ -65,6 +65,10 @@ def test_corner_only_contact_does_not_pass():
     free[2:, 2:] = True
     d = distance_field(free, np.array([(0, 0)]), resolution=1.0)
     assert np.all(np.isinf(d[2:, 2:]))
+    # ... while the source's own block is reached: one cell to either side, the far corner by
+    # about the diagonal (first-order marching: 1 + 1/sqrt 2 rather than sqrt 2).
+    assert d[0, 0] == 0 and d[0, 1] == pytest.approx(1.0) and d[1, 0] == pytest.approx(1.0)
+    assert np.sqrt(2) <= d[1, 1] <= 1.71
 
 
 def test_mask_and_cell_sources_agree_and_multiple_sources_take_the_nearest():

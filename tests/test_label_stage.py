@@ -114,6 +114,68 @@ def test_masks_and_labels_are_consistent(runs):
         assert data["frontier_positive"][k] == ndimage.label(rs[k], structure=eight)[1]
 
 
+def test_saved_labels_are_those_of_the_saved_map_against_the_ground_truth(runs, small_scene):
+    """Each saved sample, relabelled from scratch: the frontiers of its partial map as seen from
+    its robot cell, labelled against the scene's navigable ground with the seen floor beyond
+    the robot's reach counted as unknown (navkit.labels) carry the values the dataset holds."""
+    from navkit.frontiers import extract_frontiers
+    from navkit.grid import UNKNOWN, traversable_start
+    from navkit.labels import beyond_known, label_frontiers
+
+    attrs, data = runs["four"]
+    scene = load_scene(small_scene)
+    grid, inflation = scene.gt.grid, attrs["params"]["inflation_cells"]
+    checked = 0
+    for k in range(0, len(data["occupancy"]), 3):
+        occupancy = data["occupancy"][k]
+        robot = grid.world_to_cell(data["robot"][k, 0], data["robot"][k, 2])
+        start = traversable_start(occupancy, robot, inflation) or robot
+        frontiers = extract_frontiers(occupancy, robot_cell=start, inflation_cells=inflation,
+                                      min_size=attrs["params"]["min_frontier_size"])
+        goal = grid.world_to_cell(data["goal"][k, 0], data["goal"][k, 2])
+        ps, rs, re = label_frontiers(gt_free=scene.gt.navigable, observed=occupancy != UNKNOWN,
+                                     frontiers=frontiers.frontiers, goal_cell=goal, resolution=grid.resolution,
+                                     beyond=beyond_known(occupancy, frontiers.reach_mask))
+        labelled = np.zeros(grid.shape, bool)
+        for frontier, p, r_s, r_e in zip(frontiers.frontiers, ps, rs, re):
+            if not frontier.reachable:
+                continue
+            rows, cols = frontier.cells[:, 0], frontier.cells[:, 1]
+            labelled[rows, cols] = True
+            np.testing.assert_allclose(data["label_ps"][k][rows, cols], p)
+            np.testing.assert_allclose(data["label_rs" if p == 1 else "label_re"][k][rows, cols],
+                                       r_s if p == 1 else r_e, rtol=1e-5)
+            checked += 1
+        np.testing.assert_array_equal(labelled, data["mask_ps"][k])  # no other cell labelled
+    assert checked >= 5
+
+
+def test_a_step_sample_counts_floor_seen_beyond_the_robots_reach_as_unknown():
+    """navkit.labels' pocket case, through the stage's own step: the robot's room (cols 0-3),
+    two unknown columns, floor seen beyond them (cols 6-8), the goal in unknown space at col 12.
+    Only through that seen floor does the robot's one frontier (col 3) lead to the goal, so its
+    saved P_S is 1, and R_S the 9 cells to the goal; labelled with the seen floor as known
+    ground, it would read P_S = 0."""
+    from types import SimpleNamespace
+
+    from navkit.labels import SceneLabeller
+    from navkit.stages.label import step_sample
+
+    grid = GridSpec(0.0, 0.0, 0.05, 5, 14)
+    occupancy = np.zeros(grid.shape, np.uint8)
+    occupancy[:, 0:4] = occupancy[:, 6:9] = 2
+    mapper = SimpleNamespace(occupancy=occupancy, semantic=np.zeros_like(occupancy), observed=occupancy != 0)
+    x, z = grid.cell_centre(2, 1)
+    gx, gz = grid.cell_centre(2, 12)
+    agent = SimpleNamespace(position=np.array([x, 0.0, z]))
+    labeller = SceneLabeller(np.ones(grid.shape, bool), resolution=grid.resolution)
+    packed = step_sample(labeller, grid, mapper, agent, SimpleNamespace(goal=np.array([gx, 0.0, gz])), step=4,
+                         trial=1, inflation_cells=0, min_frontier_size=1)
+    assert packed["cells"][:, 1].tolist() == [3] * 5  # the reachable frontier alone is labelled
+    assert (packed["label_ps"] == 1).all() and packed["frontier_positive"] == 1
+    assert np.all((9 * 0.05 - 1e-6 <= packed["label_rs"]) & (packed["label_rs"] <= 9.4 * 0.05))
+
+
 def test_goal_channels_point_from_each_subgoal_to_the_goal(runs):
     """goal - goal_map on a frontier cell is that frontier's subgoal point: a cell of the mask."""
     attrs, data = runs["four"]

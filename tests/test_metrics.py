@@ -18,6 +18,7 @@ def test_success_distance_is_strict():
     far = episode_metrics(called_stop=True, d0=5.0, path_length=6.0, d_final=0.21)
     assert near["success"] == 1.0 and far["success"] == 0.0
     assert near["spl"] == pytest.approx(5.0 / 6.0)
+    assert near["softspl"] == pytest.approx((1 - 0.19 / 5.0) * 5.0 / 6.0)
     assert far["spl"] == 0.0
     assert far["softspl"] == pytest.approx((1 - 0.21 / 5.0) * 5.0 / 6.0)
     assert episode_metrics(called_stop=True, d0=5.0, path_length=6.0, d_final=0.2)["success"] == 0.0

@@ -147,6 +147,8 @@ def test_every_frontier_gets_a_prediction_including_corners_and_odd_sizes():
     goal = np.zeros((2, rows, cols), dtype=np.float32)
     goal[:, id_map > 0] = rng.normal(size=(2, int((id_map > 0).sum())))
     model = tiny_model()
+    with torch.no_grad():  # distances mostly above the clamp at 0, and R_E unlike R_S
+        model.head.bias.copy_(torch.tensor([0.0, 0.3, 0.9]))
     ids = np.array([7, 1, 3, 2])
     ps, rs, re = predict_frontiers(model, occupancy, semantic, goal, id_map, ids)
     assert ps.shape == rs.shape == re.shape == (4,)
@@ -161,6 +163,10 @@ def test_every_frontier_gets_a_prediction_including_corners_and_odd_sizes():
         assert ps[k] == pytest.approx(float(np.mean(1 / (1 + np.exp(-fine[0][cells])))), rel=1e-5)
         assert rs[k] == pytest.approx(float(np.mean(np.maximum(fine[1][cells], 0))) * TINY.distance_scale,
                                       rel=1e-5, abs=1e-6)
+        assert re[k] == pytest.approx(float(np.mean(np.maximum(fine[2][cells], 0))) * TINY.distance_scale,
+                                      rel=1e-5, abs=1e-6)
+    # The check above can tell the channels apart: neither distance is all zero, nor the other's.
+    assert re.max() > 0 and rs.max() > 0 and not np.allclose(re, rs)
 
 
 def test_frontier_means_weighted_by_fine_cells_and_missing_ids():

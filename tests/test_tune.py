@@ -128,6 +128,24 @@ def test_eval_takes_the_models_settings_unless_told_otherwise(setup, tmp_path):
         format_summary(summary)
 
 
+@pytest.mark.parametrize("spl_of_bias", [{"none": 70.0, 3.0: 85.0, 2.0: 60.0}, {"none": 90.0, 3.0: 85.0, 2.0: 60.0}])
+def test_tune_writes_the_candidate_with_the_highest_spl_into_the_checkpoint(setup, tmp_path, monkeypatch, spl_of_bias):
+    # Given SPLs per candidate (the small scene's episodes score every setting alike): the
+    # checkpoint's planner settings are those of the candidate that scored highest.
+    def fake_eval(planner, *, output, ps_bias, **_):
+        spl = spl_of_bias[ps_bias]
+        return {"num_valid": 2, "success": {"mean": 100.0}, "spl": {"mean": spl, "ci_low": spl - 1, "ci_high": spl + 1}}
+
+    monkeypatch.setattr("navkit.stages.tune.run_eval", fake_eval)
+    out = tmp_path / "tuned.pt"
+    record = tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
+                             grid={"ps_bias": ("none", 3.0, 2.0)}, progress=False)
+    want = {} if spl_of_bias["none"] == 90.0 else {"ps_bias": 3.0}
+    assert [row["spl"] for row in record["candidates"]] == list(spl_of_bias.values())
+    assert record["chosen"] == want and record["chosen_spl"] == max(spl_of_bias.values())
+    assert load_checkpoint(out, device="cpu")[0].planner_settings == want
+
+
 def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path, monkeypatch):
     out = tmp_path / "tuned.pt"
     grid = {"ps_bias": ("none", 3.0), "max_re": (20.0,)}
