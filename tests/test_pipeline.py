@@ -69,6 +69,8 @@ def test_table_has_every_row_with_metrics_in_range(smoke):
             low, high = row[f"{metric}_ci"]
             assert low <= row[metric] <= high
         assert row["spl"] <= row["success"] + 1e-9  # SPL is success weighted by efficiency
+    # The known-map planner reaches every goal (its local planner passes every door).
+    assert next(row for row in rows if row["planner"] == "known")["success"] == 100.0
     assert "| Optimistic |" in (smoke / "results" / "table1.md").read_text()
     assert (smoke / "results" / "table1.png").stat().st_size > 1000
     assert (smoke / "model.pt").exists()

@@ -47,6 +47,9 @@ def test_save_then_load_round_trips_every_part(tmp_path):
     # everything the generator reported lands, unchanged, under "generator"
     assert meta["generator"] == {"style": "apartment", "seed": 7, "rooms": META["rooms"]}
     np.testing.assert_array_equal(scene.mesh.faces, mesh.faces)
+    np.testing.assert_allclose(scene.mesh.vertices, mesh.vertices, atol=1e-6)  # stored as float32
+    np.testing.assert_array_equal(scene.mesh.colors, mesh.colors)
+    np.testing.assert_array_equal(scene.mesh.face_object, mesh.face_object)
     np.testing.assert_array_equal(scene.mesh.face_category, [2, 2, 1])
     assert scene.mesh is scene.mesh  # cached after the first read
     assert scene.gt.grid == gt.grid
