@@ -123,6 +123,7 @@ def test_masked_loss_ignores_unmasked_cells_and_matches_hand_value():
     l1 = [torch.mean((output[:, c] * 10 - targets[:, c])[masks[:, c]].abs()).item() for c in (1, 2)]
     assert parts["bce"] == pytest.approx(float(bce), rel=1e-5)
     assert parts["l1_rs_m"] == pytest.approx(l1[0], rel=1e-5)
+    assert parts["l1_re_m"] == pytest.approx(l1[1], rel=1e-5)
     assert float(loss.detach()) == pytest.approx(float(bce) + 0.01 * sum(l1), rel=1e-5)
 
 
