@@ -139,6 +139,25 @@ def test_removing_one_eval_output_reruns_only_that_job(smoke):
     assert "lsp-oracle" in result.stdout
 
 
+def test_a_changed_scenes_block_reruns_the_suite_and_what_follows(smoke):
+    # Another seed is another suite: scenes, episodes, labels, the model and every eval are stale.
+    result = snakemake(smoke, "--dry-run", "--config", f"out={smoke}",
+                       "scenes={count: 3, split: [1, 1, 1], seed: 8, style: apartment}")
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    planned = planned_rules(result)
+    assert "scenes" in planned and "episodes" in planned and planned.count("eval") == 6, planned
+
+
+def test_snakemake_runs_the_navkit_of_its_own_environment_without_it_on_path(smoke):
+    env = dict(os.environ, PATH="/usr/bin:/bin")
+    command = [SNAKEMAKE, "-s", str(ROOT / "pipelines" / "Snakefile"), "--configfile",
+               str(ROOT / "pipelines" / "config" / "smoke.yaml"), "--config", f"out={smoke}", "-c", "1",
+               "--directory", str(smoke.parent), "--dry-run", "--printshellcmds", "--forcerun", "table"]
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=smoke.parent)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert f"{Path(sys.executable).parent / 'navkit'} report" in result.stdout
+
+
 def test_a_dry_run_before_anything_exists_plans_the_evals(tmp_path):
     """A user's first `snakemake -n`: the evals wait on the scenes checkpoint yet still print."""
     result = snakemake(tmp_path / "fresh", "--dry-run", "--printshellcmds")
