@@ -394,6 +394,12 @@ def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp
     assert (out / "episodes.jsonl").read_bytes() == rows
     assert read_json(out / "summary.json") == json.loads(json.dumps(first_run[1]))
     assert evaluate_planner(config, out, workers=1, limit=5, progress=False) == first_run[1]
+    # A workflow's --replace-stale starts over on the first 2 instead (a pipeline's lowered limit).
+    lowered = evaluate_planner(config, out, workers=1, limit=2, replace_stale=True, progress=False)
+    kept = [(r["episode_id"], r["success"], r["spl"]) for r in map(json.loads, rows.decode().splitlines())
+            if r["index"] < 2]
+    assert lowered["num_episodes"] == 2 and len(kept) == 2
+    assert [(r["episode_id"], r["success"], r["spl"]) for r in read_rows(out / "episodes.jsonl")] == kept
     # A run of the first 2 grows to 3 with a larger limit.
     part = tmp_path / "part"
     evaluate_planner(config, part, workers=1, limit=2, progress=False)

@@ -506,10 +506,12 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         # The summary covers the first `limit` episodes, while compare pairs every finished
         # one: a smaller limit than the folder's would leave the two disagreeing.
         indices = [int(r.get("index", 0)) for r in read_rows(rows_path)]
-        if indices and max(indices) >= limit:
+        if indices and max(indices) >= limit and replace_stale:  # a workflow's lowered limit: start over
+            stale = f"finished episodes beyond the first {limit}"
+        elif indices and max(indices) >= limit:
             raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first {limit}; "
                               f"pass a limit of at least {max(indices) + 1} (or none) to resume it, or {{overwrite}} "
-                              "to start over", "limit", flags=["overwrite"])
+                              "(or {replace_stale}) to start over", "limit", flags=["overwrite", "replace_stale"])
     if overwrite or stale is not None:
         remove_path(out_dir)
     make_folder(out_dir)
