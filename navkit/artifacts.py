@@ -114,7 +114,7 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
     if suffixes:
         check_suffix(path, suffixes, what)
-    _refuse_file_parent(path)
+    check_parent(path)
     return path
 
 
@@ -140,18 +140,23 @@ def make_folder(path) -> Path:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ArtifactError(f"{path} is a file, and this output is a folder; choose another output path")
-    _refuse_file_parent(path)
+    check_parent(path)
     path.mkdir(parents=True, exist_ok=True)
     return path
 
 
-def _refuse_file_parent(path: Path) -> None:
-    """Refuse an output whose folder, or a folder above it, is an existing file."""
-    for parent in path.parents:
+def check_parent(path) -> None:
+    """Refuse an output whose folder, or the nearest folder above it that exists, is a file or
+    cannot be written to: said up front, not by the OS at the final write."""
+    path = Path(path)
+    for parent in path.absolute().parents:
         if parent.exists():
             if not parent.is_dir():
                 raise ArtifactError(f"{parent} is a file, not a folder, so {path} cannot be written there; "
                                     f"choose another output path")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise ArtifactError(f"{parent} is not writable, so {path} cannot be written there; "
+                                    f"choose another output path, or make the folder writable")
             return
 
 

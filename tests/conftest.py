@@ -214,3 +214,28 @@ def cli_error(capsys, *args, code=1, prefix="navkit: error: "):
         assert lines[0].startswith(prefix), err
     assert "Traceback" not in err + out
     return lines[0]
+
+
+@pytest.fixture
+def make_read_only():
+    """``make_read_only(folder)``: make an existing folder one this process cannot write to
+    (mode 0o555, or for root, whom modes do not stop, immutable with ``chattr +i``), undone
+    after the test; the test is skipped where neither takes."""
+    import os
+    import subprocess
+
+    made = []
+
+    def make(folder):
+        folder.chmod(0o555)
+        made.append(folder)
+        if os.access(folder, os.W_OK):
+            if subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode != 0 \
+                    or os.access(folder, os.W_OK):
+                pytest.skip("cannot make a folder read-only here")
+        return folder
+
+    yield make
+    for folder in made:
+        subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+        folder.chmod(0o755)

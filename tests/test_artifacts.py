@@ -582,3 +582,18 @@ def test_an_output_under_a_file_is_refused_in_one_line(tmp_path):
     with atomic_path(tmp_path / "new" / "x.json") as tmp:
         tmp.write_text("{}")
     assert (tmp_path / "new" / "x.json").read_text() == "{}"
+
+
+def test_an_output_in_an_unwritable_folder_is_refused_in_one_line(tmp_path, make_read_only):
+    """A folder the user cannot write to is named up front, for an output in it or below it."""
+    from navkit.artifacts import make_folder
+
+    (tmp_path / "read-only").mkdir()
+    read_only_folder = make_read_only(tmp_path / "read-only")
+
+    for path in (read_only_folder / "out.zarr", read_only_folder / "deeper" / "out.png"):
+        with pytest.raises(ArtifactError, match=r"read-only is not writable, so .* cannot be written there"):
+            check_output(path, False)
+        with pytest.raises(ArtifactError, match="read-only is not writable"):
+            make_folder(path)
+    assert list(read_only_folder.iterdir()) == []

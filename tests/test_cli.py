@@ -7,6 +7,7 @@ room A (x 1.5, z 1.5), whose walls stand 1.5 m away on every side.
 """
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -509,6 +510,33 @@ def test_an_error_mid_progress_bar_starts_its_own_line(capsys, tmp_path):
     assert before.endswith("\n"), err
     assert error.count("\n") == 1 and error.endswith("\n"), err
     assert "scene.json is not valid JSON" in error
+
+
+def test_an_unwritable_output_folder_is_one_line_before_any_work(pipeline, capsys, tmp_path, make_read_only):
+    (tmp_path / "out").mkdir()
+    folder = make_read_only(tmp_path / "out")
+    line = cli_error(capsys, "frontiers", pipeline["maps"], "-o", folder / "f.zarr")
+    assert "out is not writable, so" in line and "make the folder writable" in line
+    assert list(folder.iterdir()) == []
+
+
+def test_the_machines_os_errors_are_user_errors_and_others_internal(capsys, monkeypatch):
+    """Permission, read-only and full-disk errors met mid-stage are one line saying what to do;
+    any other OSError is a bug, reported as an internal error."""
+    import errno
+
+    import navkit.cli.main as cli_main
+
+    for number, says in ((errno.EACCES, "check its permissions"), (errno.EROFS, "read-only"),
+                         (errno.ENOSPC, "free some space")):
+        def fail(args, number=number):
+            raise OSError(number, os.strerror(number), "/data/maps.zarr")
+
+        monkeypatch.setattr(cli_main, "_run", fail)
+        line = cli_error(capsys, "inspect", "x")
+        assert line.startswith(f"navkit: error: /data/maps.zarr: {os.strerror(number)}; ") and says in line
+    monkeypatch.setattr(cli_main, "_run", lambda args: (_ for _ in ()).throw(OSError(errno.EIO, "I/O error")))
+    assert "internal error: OSError" in cli_error(capsys, "inspect", "x", prefix="navkit: internal error")
 
 
 def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):

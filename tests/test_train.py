@@ -316,6 +316,29 @@ def test_calibrate_checkpoint_changes_only_the_calibration(tmp_path):
         calibrate_checkpoint(path, [data], out=out)
 
 
+def test_train_and_calibrate_refuse_an_unwritable_output_folder_before_any_work(tmp_path, make_read_only, monkeypatch):
+    """Said before the first epoch or the calibration's pass, not by torch at the final save."""
+    import navkit.stages.calibrate as calibrate_stage
+    import navkit.stages.train as train_stage
+
+    data = tiny_dataset(tmp_path / "d.zarr", 4, seed=3)
+    folder = tmp_path / "models"
+    folder.mkdir()
+    path = save_checkpoint(folder / "m.pt", FrontierUNet(TINY), epoch=1)
+    before = path.read_bytes()
+    make_read_only(folder)
+    monkeypatch.setattr(train_stage, "masked_loss", lambda *a, **k: pytest.fail("trained"))
+    monkeypatch.setattr(calibrate_stage, "calibrate", lambda *a, **k: pytest.fail("calibrated"))
+    for out in (folder / "new.pt", folder / "sub" / "new.pt"):
+        with pytest.raises(NavkitError, match="models is not writable"):
+            train([data], out=out, epochs=1, config=TINY, progress=False)
+    with pytest.raises(NavkitError, match="models is not writable"):
+        calibrate_checkpoint(path, [data])  # in place
+    with pytest.raises(NavkitError, match="models is not writable"):
+        calibrate_checkpoint(path, [data], out=folder / "cal.pt")
+    assert sorted(p.name for p in folder.iterdir()) == ["m.pt"] and path.read_bytes() == before
+
+
 def test_calibrate_command_with_overwrite_rewrites_the_model_and_prints_the_reliability_table(tmp_path, capsys):
     from click.testing import CliRunner
 

@@ -6,6 +6,7 @@ interrupted (Ctrl-C), 143 terminated (SIGTERM, as a job scheduler or ``kill`` se
 ``navkit map --debug ...`` works as well as ``navkit --debug map ...``.
 """
 
+import errno
 import os
 import signal
 import sys
@@ -114,6 +115,16 @@ def _run(args):
         raise
 
 
+#: OS errors that are the machine's state, not a bug: one line, with what to do.
+_USER_OS_ERRORS = {
+    errno.EACCES: "check its permissions, or choose another path",
+    errno.EPERM: "check its permissions, or choose another path",
+    errno.EROFS: "the file system is read-only; choose another path",
+    errno.ENOSPC: "free some space, or write to another disk",
+    errno.EDQUOT: "free some space, or write to another disk",
+}
+
+
 def _outcome(args):
     debug = os.environ.get("NAVKIT_DEBUG") == "1" or "--debug" in args
     try:
@@ -139,6 +150,10 @@ def _outcome(args):
     except Exception as exc:  # a bug: say so in one line unless asked for the traceback
         if debug:
             raise
+        if isinstance(exc, OSError) and exc.errno in _USER_OS_ERRORS:
+            where = f"{exc.filename}: " if exc.filename else ""
+            click.echo(f"navkit: error: {where}{exc.strerror}; {_USER_OS_ERRORS[exc.errno]}", err=True)
+            return 1
         click.echo(f"navkit: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug for the traceback)",
                    err=True)
         return 1

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import atomic_path, check_output
+from navkit.artifacts import atomic_path, check_output, check_parent
 from navkit.calibration import calibrate
 from navkit.dataset import validation_dataset
 from navkit.model import check_symmetries, require_checkpoint
@@ -34,6 +34,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     if out is not None:
         check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
     out = Path(out) if out is not None else path
+    check_parent(out)  # before the calibration, not at its write
     val_set = validation_dataset(val, resolution=network.config.resolution, skip_no_success=skip_no_success,
                                  stage="calibrate")
     if symmetries is not None:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import check_suffix, describe_input, write_json
+from navkit.artifacts import check_parent, check_suffix, describe_input, write_json
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -169,6 +169,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     symmetries = check_symmetries(symmetries)
     given, out = out, Path(out)
     check_suffix(out, (".pt",), "a model checkpoint")  # (an existing one may be resumed: no check_output)
+    check_parent(out)  # before the first epoch, not at its checkpoint
     device = select_device(device)
 
     previous = started = None
