@@ -12,6 +12,7 @@ and world z -3..0 m (z = -map y; image row i covers z -3.0 + [i, i + 1] * 0.1). 
 """
 
 import json
+import re
 
 import cv2
 import numpy as np
@@ -250,6 +251,32 @@ def test_yaml_mode_and_negate_are_read(tmp_path, mode, negate, pixels, want):
     plan = read_floorplan(write_plan(tmp_path, "tiny", image, mode=mode, negate=negate))
     assert plan.occupancy.tolist() == [want]
     assert plan.params["mode"] == mode and plan.params["negate"] == bool(negate)
+
+
+def test_yaml_numbers_are_read_as_map_server_reads_them_and_bad_ones_refused(tmp_path):
+    """yaml-cpp reads every scalar as text, so ``1e-1`` (a string to PyYAML), a quoted "0.05"
+    or ``negate: "1"`` are numbers to map_server, and to navkit; what spells no number is refused
+    in one line naming the key."""
+    from navkit.scene.floorplan import read_map_yaml
+
+    cv2.imwrite(str(tmp_path / "p.png"), np.zeros((2, 2), np.uint8))
+
+    def read(text):
+        (tmp_path / "p.yaml").write_text("image: p.png\n" + text)
+        return read_map_yaml(tmp_path / "p.yaml")
+
+    params = read('resolution: 1e-1\norigin: ["-2.5", 1e1, 0]\nnegate: "1"\noccupied_thresh: "0.7"\n')
+    assert params["resolution"] == 0.1 and params["origin"] == [-2.5, 10.0, 0.0]
+    assert params["negate"] is True and params["occupied_thresh"] == 0.7
+    assert read('resolution: "5e-2"\norigin: [0, 0, 0]\nnegate: 0\n')["negate"] is False
+    for text, says in (('resolution: fine\norigin: [0, 0, 0]\n', "'resolution' must be a number, got 'fine'"),
+                       ('resolution: "nan"\norigin: [0, 0, 0]\n', "'resolution' must be a number"),
+                       ('resolution: -1\norigin: [0, 0, 0]\n', "'resolution' must be positive"),
+                       ('resolution: 0.1\norigin: [0, "x", 0]\n', "'origin' must be [x, y, yaw]"),
+                       ('resolution: 0.1\norigin: [0, 0, 0]\nnegate: "2"\n', "'negate' must be 0 or 1, got 2"),
+                       ('resolution: 0.1\norigin: [0, 0, 0]\nnegate: "yes please"\n', "'negate' must be 0 or 1")):
+        with pytest.raises(NavkitError, match=re.escape(says)):
+            read(text)
 
 
 def test_colour_images_are_averaged_and_defaults_fill_in(tmp_path):

@@ -135,6 +135,14 @@ def test_import_converts_frame_maps_categories_and_builds_maps(tmp_path):
     assert gt.semantic[cell(1.25, 1.25)] == 2
 
 
+def test_a_scan_given_as_dot_is_named_after_its_folder(tmp_path, monkeypatch):
+    scan, _, objects, _ = _scan(tmp_path)
+    monkeypatch.chdir(scan)
+    import_mp3d(".", tmp_path / "out")
+    scene = load_scene(tmp_path / "out")
+    assert scene.name == "tinyScan" and len(scene.mesh.face_object) == len(objects)
+
+
 def _cell(gt, x_mp3d, y_mp3d):
     row, col = gt.grid.world_to_cell(x_mp3d, -y_mp3d)
     return int(row), int(col)

@@ -18,6 +18,8 @@ A plan is ``NAME.yaml`` with map_server's keys and meaning:
   thresholds (its in-between probabilities become unknown, as navkit's worlds are solid or
   empty; a transparent pixel is unknown too). ``raw`` takes v (after ``negate``) as the
   occupancy value itself, 0..100, thresholded as v / 100; values above 100 are unknown.
+- Numbers are read as map_server's yaml-cpp reads them: ``1e-1`` and a quoted ``"0.05"`` are
+  numbers too.
 
 Optional labels: ``NAME.labels.png`` (8-bit, the image's size, one label per cell) with
 ``labels.json`` (``{"0": "background", "1": "clutter", ...}``) naming each value. navkit
@@ -221,8 +223,19 @@ def _describe(path) -> dict | None:
     return None if path is None else {"path": str(path), "sha256": _sha256(Path(path))}
 
 
+def _as_number(value):
+    """A YAML scalar as map_server's yaml-cpp reads a number: a string that spells one (``1e-1``,
+    which PyYAML leaves a string, or a quoted ``"0.05"``) is that number; anything else is kept."""
+    if isinstance(value, str):
+        try:
+            return int(value.strip()) if value.strip().lstrip("+-").isdigit() else float(value.strip())
+        except ValueError:
+            return value
+    return value
+
+
 def _number(doc: dict, key: str, path: Path, default=None) -> float:
-    value = doc.get(key, default)
+    value = _as_number(doc.get(key, default))
     if value is None:
         raise NavkitError(f"{path} has no '{key}'; a map_server YAML needs '{key}: <number>'")
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -265,6 +278,8 @@ def read_map_yaml(path) -> dict:
     if resolution <= 0:
         raise NavkitError(f"{path}: 'resolution' must be positive (metres per cell), got {resolution:g}")
     origin = doc.get("origin")
+    if isinstance(origin, (list, tuple)):
+        origin = [_as_number(v) for v in origin]
     if (not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3)
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin)):
         raise NavkitError(f"{path}: 'origin' must be [x, y, yaw] in metres and radians, got {origin!r}")
@@ -272,7 +287,7 @@ def read_map_yaml(path) -> dict:
     if origin[2] != 0.0:
         raise NavkitError(f"{path}: origin yaw {origin[2]:g} rad is not supported; rotate the image so the "
                           "yaw is 0 and set 'origin: [x, y, 0]'")
-    negate = doc.get("negate", 0)
+    negate = _as_number(doc.get("negate", 0))
     if negate not in (0, 1) or (not isinstance(negate, (int, bool))):
         raise NavkitError(f"{path}: 'negate' must be 0 or 1, got {negate!r}")
     occupied = _number(doc, "occupied_thresh", path, DEFAULT_OCCUPIED_THRESH)

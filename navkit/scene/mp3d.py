@@ -185,7 +185,7 @@ def scan_files(scan_dir) -> tuple[str, Path, Path]:
     if not scan_dir.is_dir():
         raise NavkitError(f"MP3D scan folder {scan_dir} does not exist; pass the folder holding "
                           "<scan>_semantic.ply and <scan>.house")
-    scan = scan_dir.name
+    scan = scan_dir.resolve().name  # (`.` or `..` has no name of its own)
     ply_path, house_path = scan_dir / f"{scan}_semantic.ply", scan_dir / f"{scan}.house"
     for required in (ply_path, house_path):
         if not required.is_file():
