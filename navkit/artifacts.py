@@ -105,17 +105,33 @@ def remove_path(path: Path) -> None:
 ARTIFACT_SUFFIXES = (".zarr", *HDF5_SUFFIXES)
 
 
-def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output") -> Path:
+def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output", inputs=()) -> Path:
     """Refuse to replace an existing output unless ``overwrite``, (with ``suffixes``) a name
-    that does not end in one of them, and a path through an existing file. The parent folder
-    is created by the write (:func:`atomic_path`), so a command refused later leaves none."""
+    that does not end in one of them, a path through an existing file or in a folder that
+    cannot be written to, and (with ``inputs``, paths or None) an output that is one of the
+    stage's inputs or a folder holding one, which replacing it would delete. The parent
+    folder is created by the write (:func:`atomic_path`), so a command refused later leaves none."""
     path = Path(path)
+    check_not_an_input(path, inputs)
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
     if suffixes:
         check_suffix(path, suffixes, what)
     check_parent(path)
     return path
+
+
+def check_not_an_input(output, inputs) -> None:
+    """Refuse an ``output`` that is one of ``inputs`` (paths, None skipped) or a folder holding
+    one: the stage would delete its own input when replacing the output."""
+    target = Path(output).resolve()
+    for given in inputs:
+        if given is None:
+            continue
+        source = Path(given).resolve()
+        if source == target or target in source.parents:
+            how = "is" if source == target else "holds"
+            raise ArtifactError(f"the output {output} {how} the input {given}; write the output elsewhere")
 
 
 def check_suffix(path, suffixes, what: str = "this output") -> None:

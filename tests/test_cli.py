@@ -520,6 +520,22 @@ def test_an_unwritable_output_folder_is_one_line_before_any_work(pipeline, capsy
     assert list(folder.iterdir()) == []
 
 
+def test_an_output_that_is_or_holds_the_stages_input_is_refused_even_with_overwrite(pipeline, capsys, tmp_path):
+    """Replacing the output would delete the input: refused before anything is read or written."""
+    work = tmp_path / "work"
+    shutil.copytree(pipeline["dir"], work)
+    before = {p: p.stat().st_mtime_ns for p in work.rglob("*")}
+    for args, says in (
+            (["map", work / "frames.zarr", "-o", work / "frames.zarr"], "frames.zarr is the input"),
+            (["map", work / "frames.zarr", "--oracle", pipeline["scene"], "-o", pipeline["scene"]], "is the input"),
+            (["frontiers", work / "maps.zarr", "-o", work / "maps.zarr"], "maps.zarr is the input"),
+            (["render", pipeline["scene"], "--poses", work / "poses.json", "-o", work], "work holds the input")):
+        line = cli_error(capsys, *args, "--overwrite")
+        assert says in line and "write the output elsewhere" in line, line
+    assert {p: p.stat().st_mtime_ns for p in work.rglob("*")} == before
+    assert (pipeline["scene"] / "scene.json").is_file()
+
+
 def test_the_machines_os_errors_are_user_errors_and_others_internal(capsys, monkeypatch):
     """Permission, read-only and full-disk errors met mid-stage are one line saying what to do;
     any other OSError is a bug, reported as an internal error."""

@@ -2,6 +2,7 @@
 
 import json
 import time
+from pathlib import Path
 from dataclasses import replace
 
 import pytest
@@ -374,6 +375,27 @@ def test_lsp_truth_with_a_bound_runs_records_and_is_refused_elsewhere(config, tm
     with pytest.raises(NavkitError, match="another configuration"):
         evaluate_planner(replace(bounded, **{field: None}), out, progress=False)
     _assert_refused_for_other_planners(config, tmp_path, other, field, refusal)
+
+
+def test_an_output_folder_holding_an_input_is_refused_even_with_overwrite(config, tmp_path):
+    """--overwrite deletes the output folder first: one that holds the episodes file, or is the
+    scenes folder, would take the eval's own inputs with it."""
+    from dataclasses import replace
+
+    import shutil
+
+    from navkit.errors import ArtifactError
+
+    episodes = tmp_path / "inputs" / "episodes.json"
+    episodes.parent.mkdir()
+    shutil.copy(config.episodes, episodes)
+    moved = replace(config, episodes=str(episodes))
+    for out, what in ((episodes.parent, episodes), (Path(config.scenes_dir), config.scenes_dir)):
+        with pytest.raises(ArtifactError, match=f"the output {out} (holds|is) the input {what}; write the output "
+                                                "elsewhere"):
+            evaluate_planner(moved, out, overwrite=True, progress=False)
+    assert episodes.read_bytes() == Path(config.episodes).read_bytes()
+    assert (Path(config.scenes_dir) / "small" / "scene.json").is_file()
 
 
 def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp_path):

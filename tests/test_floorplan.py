@@ -505,6 +505,12 @@ def test_a_folder_of_plans_imports_its_yamls(tmp_path, capsys):
     assert main(["scene", "import-floorplan", str(tmp_path / "empty"), "-o", str(tmp_path / "x")]) == 1
     assert "empty holds no map_server YAML" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+    # The plans' own folder as the output would be deleted by --overwrite: refused, kept.
+    listing = sorted(p.name for p in (tmp_path / "plans").iterdir())
+    for args in ([tmp_path / "plans", "--split-by-building", "2:0:1"], [tmp_path / "plans" / "a-0.yaml"]):
+        line = cli_error(capsys, "scene", "import-floorplan", *args, "-o", tmp_path / "plans", "--overwrite")
+        assert "plans holds the input" in line and "write the output elsewhere" in line
+    assert sorted(p.name for p in (tmp_path / "plans").iterdir()) == listing
 
 
 def test_a_yaml_named_otherwise_than_its_image_finds_the_images_labels(tmp_path):

@@ -219,6 +219,12 @@ def test_finished_dataset_is_not_relabelled(runs, small_scene):
     assert read_dataset(runs["path_two"])[0]["num_samples"] == runs["extended"][0]["num_samples"]
 
 
+def test_the_scene_itself_as_the_output_is_refused_even_with_overwrite(small_scene):
+    with pytest.raises(NavkitError, match="is the input .*; write the output elsewhere"):
+        label_scene(small_scene, small_scene, OPTIONS, overwrite=True, progress=False)
+    assert (small_scene / "scene.json").is_file()
+
+
 @pytest.mark.parametrize("change", [dict(save_prob=0.3), dict(seed=1), dict(map="oracle"), dict(max_steps=11)])
 def test_mismatched_settings_raise(runs, small_scene, change):
     with pytest.raises(NavkitError, match="other settings"):

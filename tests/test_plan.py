@@ -162,3 +162,15 @@ def test_plan_checks_both_outputs_before_writing_either(room, untrained_model_pa
     assert (folder / "old.png").read_bytes() == b"kept"
     assert run_main(capsys, *common, "-o", folder / "plan.json")[0] == 0
     assert json.loads((folder / "plan.json").read_text())["step"] == -1
+
+
+def test_a_picture_in_an_unwritable_folder_leaves_the_plan_unwritten(room, untrained_model_path, capsys,
+                                                                     make_read_only, tmp_path):
+    from conftest import run_main
+
+    folder, _, _ = room
+    (tmp_path / "pictures").mkdir()
+    pictures = make_read_only(tmp_path / "pictures")
+    code, _, err = run_main(capsys, "plan", folder / "maps.zarr", "--goal", "2.0,1.5", "--model",
+                            untrained_model_path, "-o", tmp_path / "plan.json", "--png", pictures / "plan.png")
+    assert code == 1 and "pictures is not writable" in err and not (tmp_path / "plan.json").exists()

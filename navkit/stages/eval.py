@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from navkit import __version__
-from navkit.artifacts import (atomic_path, describe_differences, describe_input, make_folder, read_json,
-                              remove_path, write_json)
+from navkit.artifacts import (atomic_path, check_not_an_input, describe_differences, describe_input, make_folder,
+                              read_json, remove_path, write_json)
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError, counted
@@ -491,6 +491,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         raise NavkitError(f"none of the {len(episodes)} episodes of {config.episodes} is well formed (the first: "
                           f"{problems[0]}); fix the file, or write one with navkit episodes")
     check_scenes(episodes, config.scenes_dir)  # before any output exists
+    check_not_an_input(out_dir, (config.scenes_dir, config.episodes, config.model))
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
     if not overwrite and (out_dir.is_file() or (out_dir.is_dir() and not run_path.exists() and any(out_dir.iterdir()))):

@@ -38,7 +38,7 @@ def compute_frontiers(maps_path, out, *, robot=None, min_size=1, inflation_cells
     cell of that free space counted as reachable."""
     from navkit.frontiers import extract_frontiers
 
-    check_output(out, overwrite)
+    check_output(out, overwrite, inputs=(maps_path,))
     state, attrs = load_map(maps_path, step=step)
     robot_xz = robot
     if robot_xz is None:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import describe_differences, describe_input, is_hdf5, open_artifact
+from navkit.artifacts import check_not_an_input, describe_differences, describe_input, is_hdf5, open_artifact
 from navkit.dataset import (WRITING, append_samples, create_dataset, make_packed_sample, require_growable,
                             truncate_dataset)
 from navkit.errors import NavkitError
@@ -194,6 +194,7 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
 
     from navkit.scene.io import load_scene
 
+    check_not_an_input(out, (scene_path, options.model))
     if options.model is not None:
         from navkit.model import require_checkpoint
 

@@ -94,7 +94,8 @@ def build_maps(frames_path, out, *, oracle=None, scene=None, every_step=False, o
         scene = recorded_scene(frames_path)
     scene = _open_scene(scene) if scene is not None else None
     oracle = oracle is not None
-    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a maps artifact")  # before mapping, not after
+    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a maps artifact",  # before mapping, not after
+                 inputs=(frames_path, scene.path if scene is not None else None))
     frames = load_frames(frames_path)
     with frames:
         poses = frames.read("pose").astype(np.float64)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import ARTIFACT_SUFFIXES, check_output, describe_input, open_artifact, read_json, write_artifact
+from navkit.artifacts import (ARTIFACT_SUFFIXES, check_not_an_input, check_output, describe_input, open_artifact,
+                              read_json, write_artifact)
 from navkit.errors import NavkitError
 from navkit.geometry import AgentSpec, CameraIntrinsics, yaw_to_quat
 
@@ -112,6 +113,7 @@ def render_frames(scene_dir, poses_path, out, *, width: int = 256, height: int =
     ``poses_path`` (:func:`read_poses`) into the frames artifact ``out``; return the frame count."""
     from navkit.scene.io import load_scene
 
+    check_not_an_input(out, (scene_dir, poses_path))
     scene = load_scene(scene_dir)
     positions, rotations = read_poses(poses_path)
     render_poses(scene, positions, rotations, out, intrinsics=CameraIntrinsics(width, height, hfov),

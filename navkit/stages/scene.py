@@ -262,7 +262,7 @@ def import_mp3d(scan_dir, out, *, level: int | None = None, overwrite: bool = Fa
     from navkit.scene.mp3d import mp3d_scene, scan_files
 
     scan_files(scan_dir)
-    check_output(out, overwrite)  # fail before the (long) import rather than at the final rename
+    check_output(out, overwrite, inputs=(scan_dir,))  # fail before the (long) import rather than at the final rename
     mesh, meta, gt = mp3d_scene(scan_dir, level=level)
     return save_scene(out, mesh, meta, gt, overwrite=overwrite)
 
@@ -341,7 +341,7 @@ def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_heig
     """
     from navkit.scene.floorplan import floorplan_scene, read_floorplan
 
-    check_output(out, overwrite)
+    check_output(out, overwrite, inputs=(yaml_path, labels, label_names))
     plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
     mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
                                      source_note=source_note)
@@ -388,7 +388,7 @@ def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_na
         raise NavkitError(f"several plans are named {duplicate[0]!r}; scene names come from the YAML file names, "
                           "so rename one")
     out_dir = Path(out_dir)
-    check_output(out_dir, overwrite)
+    check_output(out_dir, overwrite, inputs=(*paths, label_names))
     plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
     lists = split_by_building(stems, split, seed=seed)
     seconds = {}

@@ -100,7 +100,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     require_checkpoint(model, "model", device="cpu")
     out = Path(output)
     if out.resolve() != model.resolve():
-        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
+        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint", inputs=(scenes_dir, episodes))
     elif not overwrite:
         raise NavkitError(f"{{output}} {out} is the model itself; pass {{overwrite}} to rewrite it in place",
                           options=["output"], flags=["overwrite"])
