@@ -219,6 +219,25 @@ def test_finished_dataset_is_not_relabelled(runs, small_scene):
     assert read_dataset(runs["path_two"])[0]["num_samples"] == runs["extended"][0]["num_samples"]
 
 
+def test_a_dataset_left_before_its_first_trial_is_relabelled_with_other_settings(small_scene, tmp_path, monkeypatch):
+    """A run that failed at its first trial leaves a dataset with no trial; a rerun with other
+    settings takes it over instead of refusing it (no work would be lost)."""
+    import navkit.stages.label as stage
+
+    out = tmp_path / "d.zarr"
+    monkeypatch.setattr(stage, "_run_trial", lambda trial: (_ for _ in ()).throw(RuntimeError("first trial")))
+    with pytest.raises(RuntimeError, match="first trial"):
+        label_scene(small_scene, out, OPTIONS, progress=False)
+    assert read_dataset(out)[0]["trials_done"] == 0
+    monkeypatch.undo()
+    other = replace(OPTIONS, trials=1, seed=5)
+    result = label_scene(small_scene, out, other, progress=False)
+    attrs, _ = read_dataset(out)
+    assert result["trials_done"] == attrs["trials_done"] == 1 and attrs["params"]["seed"] == 5
+    with pytest.raises(NavkitError, match="other settings"):  # now it holds a trial: refused as before
+        label_scene(small_scene, out, replace(other, seed=6), progress=False)
+
+
 def test_the_scene_itself_as_the_output_is_refused_even_with_overwrite(small_scene):
     with pytest.raises(NavkitError, match="is the input .*; write the output elsewhere"):
         label_scene(small_scene, small_scene, OPTIONS, overwrite=True, progress=False)

@@ -207,10 +207,19 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
     out = Path(out)
     if overwrite or not out.exists():
         _create_dataset(out, scene, options, overwrite=overwrite)
-    with open_artifact(out, "dataset") as existing:
-        attrs = existing.attrs
-    params = {k: v for k, v in attrs.get("params", {}).items() if k != "labeller"}
-    if params != options.identity() or attrs.get("scene") != scene.name:
+
+    def recorded():
+        with open_artifact(out, "dataset") as existing:
+            attrs = existing.attrs
+        params = {k: v for k, v in attrs.get("params", {}).items() if k != "labeller"}
+        return attrs, params, params == options.identity() and attrs.get("scene") == scene.name
+
+    attrs, params, same = recorded()
+    if not same and not int(attrs.get("trials_done", 0)):
+        # A run that failed or was stopped before its first trial holds no work: start afresh.
+        _create_dataset(out, scene, options, overwrite=True)
+        attrs, params, same = recorded()
+    if not same:
         differences = describe_differences({"scene": attrs.get("scene"), **params},
                                            {"scene": scene.name, **options.identity()})
         raise NavkitError(f"{out} was labelled with other settings ({differences}); "
