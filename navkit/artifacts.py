@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
 import warnings
@@ -269,6 +270,43 @@ def _decode_attrs(raw, hdf5: bool) -> dict:
     return out
 
 
+#: Root attribute of a Zarr artifact whose arrays were written with every chunk on disk, a
+#: chunk of fill values too (Zarr leaves those out by default, and testing for them costs
+#: several times the write of a large chunk: about 7 ms for 1.5 MB). A missing chunk of such
+#: a store is damage, not zeros: reading it raises (:class:`_ChunkStore`).
+EVERY_CHUNK = "every_chunk_stored"
+_EVERY_CHUNK_CONFIG = {"write_empty_chunks": True}
+
+
+def _is_chunk_key(key: str) -> bool:
+    """Whether a store key names a chunk: ``<array>/c/<i>/<j>...`` (``<array>/c`` for a 0-d
+    array), not metadata such as ``<array>/zarr.json``; an array may itself be named ``c``."""
+    parts = key.split("/")
+    if "c" not in parts:
+        return False
+    last = len(parts) - 1 - parts[::-1].index("c")
+    return all(part.isdigit() for part in parts[last + 1:])
+
+
+def _chunk_store(path: Path):
+    """A read-only Zarr directory store that, once ``strict``, raises ArtifactError for a chunk
+    it lacks instead of answering "absent" (which Zarr reads as fill values). Only the chunks a
+    read touches are looked up: a killed label run's uncommitted tail is never read."""
+    from zarr.storage import LocalStore
+
+    class _ChunkStore(LocalStore):
+        strict = False
+
+        async def get(self, key, prototype=None, byte_range=None):
+            value = await super().get(key, prototype=prototype, byte_range=byte_range)
+            if value is None and self.strict and _is_chunk_key(key):
+                raise ArtifactError(f"{path}: chunk {key} is missing (an incomplete copy?); copy the artifact "
+                                    "again, or regenerate it")
+            return value
+
+    return _ChunkStore(path, read_only=True)
+
+
 class Artifact:
     """An open artifact: named arrays (read lazily) and decoded attributes.
 
@@ -285,7 +323,8 @@ class Artifact:
     # -- reading
     @property
     def attrs(self) -> dict:
-        return _decode_attrs(dict(self._root.attrs), self.hdf5)
+        """The root attributes, decoded (without the storage mark :data:`EVERY_CHUNK`)."""
+        return _decode_attrs({k: v for k, v in self._root.attrs.items() if k != EVERY_CHUNK}, self.hdf5)
 
     @property
     def kind(self) -> str:
@@ -320,6 +359,8 @@ class Artifact:
         array = self[name]
         try:
             return np.asarray(array[index])
+        except ArtifactError:  # a missing chunk (_ChunkStore)
+            raise
         except Exception as exc:  # e.g. a chunk that no longer decompresses
             raise self._damaged(f"array {name!r}", exc) from None
 
@@ -371,22 +412,19 @@ class Artifact:
         else:
             # zarr wants "auto" rather than None for a 0-d array's chunks
             array = group.create_array(leaf, shape=shape, dtype=dtype, chunks=chunks if chunks else "auto",
-                                       fill_value=fill_value)
+                                       fill_value=fill_value, config=_EVERY_CHUNK_CONFIG)
         if data is not None and data.size:
             array[...] = data
+        elif data is None and not self.hdf5 and math.prod(shape):
+            array[...] = fill_value  # every chunk on disk (EVERY_CHUNK), of fill values
         return array
 
-    def append(self, name: str, data, *, never_empty: bool = False) -> int:
-        """Append ``data`` along axis 0 of array ``name``; return the new length.
-
-        ``never_empty``: write every chunk without first testing whether it holds only the fill
-        value (Zarr leaves such chunks out, and the test costs several times the write of a
-        large chunk: about 7 ms for 1.5 MB). For data whose chunks are never all fill, such as
-        one partial map a chunk.
-        """
+    def append(self, name: str, data) -> int:
+        """Append ``data`` along axis 0 of array ``name``; return the new length. Every chunk
+        is written, one of fill values too (:data:`EVERY_CHUNK`)."""
         array = self[name]
-        if never_empty and not self.hdf5:
-            array = array.with_config({"write_empty_chunks": True})
+        if not self.hdf5:
+            array = array.with_config(_EVERY_CHUNK_CONFIG)
         data = np.asarray(data, dtype=array.dtype)
         start = array.shape[0]
         new_shape = (start + data.shape[0],) + tuple(array.shape[1:])
@@ -432,7 +470,12 @@ def _open_root(path: Path, mode: str, hdf5: bool):
 
     if mode == "w":
         return zarr.open_group(store=str(path), mode="w", zarr_format=3), False
-    return zarr.open_group(store=str(path), mode={"r": "r", "a": "r+"}[mode]), False
+    if mode == "a":
+        return zarr.open_group(store=str(path), mode="r+"), False
+    store = _chunk_store(path)
+    root = zarr.open_group(store=store, mode="r")
+    store.strict = bool(root.attrs.get(EVERY_CHUNK))
+    return root, False
 
 
 def _not_a_zarr_store(path: Path) -> str | None:
@@ -518,7 +561,7 @@ def write_artifact(path, kind: str, *, params: dict | None = None, inputs: list 
         try:
             yield artifact
             artifact.set_attrs(params=params or {}, inputs=inputs or [], navkit_version=__version__,
-                               schema_version=SCHEMA_VERSIONS[kind])
+                               schema_version=SCHEMA_VERSIONS[kind], **({} if hdf5 else {EVERY_CHUNK: True}))
             artifact.set_attrs(kind=kind)
         finally:
             artifact.close()

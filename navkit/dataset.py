@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from navkit.artifacts import first_repeated, open_artifact, write_artifact
-from navkit.errors import NavkitError
+from navkit.errors import ArtifactError, NavkitError
 from navkit.frontiers import frontier_cells
 from navkit.grid import GridSpec
 from navkit.model_inputs import goal_offset_map
@@ -243,8 +243,8 @@ def append_samples(artifact, packed: list[dict]) -> None:
     if not packed:
         return
     require_growable(artifact)
-    for name in DENSE_ARRAYS:  # a partial map always holds known cells: no chunk is all fill
-        artifact.append(name, np.stack([p[name] for p in packed]), never_empty=True)
+    for name in DENSE_ARRAYS:
+        artifact.append(name, np.stack([p[name] for p in packed]))
     columns = {"cells": [p["cells"] for p in packed], "goal_offset": [np.asarray(p[GOAL_ARRAY]).T for p in packed],
                **{name: [p[name] for p in packed] for name in _SPARSE_ARRAYS}}
     for name, (shape, dtype) in CELL_ARRAYS.items():
@@ -307,6 +307,8 @@ class DatasetReader:
         damaged store) raises the artifact's one-line error, not the codec's."""
         try:
             return np.asarray(self.arrays[name][index])
+        except ArtifactError:  # a missing chunk
+            raise
         except Exception as exc:
             raise self.artifact._damaged(f"array {name!r}", exc) from None
 

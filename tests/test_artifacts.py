@@ -169,23 +169,59 @@ def test_append_grows_axis_zero_with_sample_chunks(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", BACKENDS)
-def test_append_never_empty_stores_every_chunk_and_the_same_values(tmp_path, name):
-    """Zarr leaves out a chunk that holds only the fill value, unless appended ``never_empty``
-    (which skips that test); the values read back are the same either way, in both backends."""
+def test_every_chunk_is_stored_and_a_missing_one_is_damage_not_zeros(tmp_path, name):
+    """Zarr leaves out a chunk of fill values by default, so a chunk lost in a copy would read as
+    zeros; navkit stores every chunk (created or appended), marks the store so, and reading an
+    array that lacks one says so. The values read back are the same in both backends."""
+    import shutil
+
+    import zarr
+
+    from navkit.artifacts import EVERY_CHUNK
+
     path = tmp_path / name
     data = np.zeros((3, 2, 2), np.uint8)
     data[1] = 7  # chunks 0 and 2 hold only the fill value
     with write_artifact(path, "dataset") as artifact:
-        for array in ("tested", "written"):
-            artifact.create_array(array, shape=(0, 2, 2), dtype=np.uint8, chunks=(1, 2, 2))
-        artifact.append("tested", data)
-        artifact.append("written", data, never_empty=True)
+        artifact.create_array("created", data, chunks=(1, 2, 2))
+        artifact.create_array("appended", shape=(0, 2, 2), dtype=np.uint8, chunks=(1, 2, 2))
+        artifact.append("appended", data)
+        artifact.create_array("scalar", np.float32(0))
     with open_artifact(path, "dataset") as artifact:
-        for array in ("tested", "written"):
+        for array in ("created", "appended"):
             np.testing.assert_array_equal(artifact.read(array), data)
-    if name.endswith(".zarr"):
-        stored = {array: sorted(p.name for p in (path / array / "c").iterdir()) for array in ("tested", "written")}
-        assert stored == {"tested": ["1"], "written": ["0", "1", "2"]}
+    if not name.endswith(".zarr"):
+        return
+    assert zarr.open_group(str(path), mode="r").attrs[EVERY_CHUNK] is True
+    for array in ("created", "appended"):
+        assert sorted(p.name for p in (path / array / "c").iterdir()) == ["0", "1", "2"]
+    copy = tmp_path / "copy.zarr"
+    shutil.copytree(path, copy)
+    shutil.rmtree(copy / "appended" / "c" / "2")
+    (copy / "scalar" / "c").unlink()
+    with open_artifact(copy, "dataset") as artifact:
+        np.testing.assert_array_equal(artifact.read("created"), data)
+        np.testing.assert_array_equal(artifact.read("appended", slice(0, 2)), data[:2])  # its chunks are there
+        with pytest.raises(ArtifactError, match=r"copy.zarr: chunk appended/c/2/0/0 is missing .an incomplete copy"):
+            artifact.read("appended")
+        with pytest.raises(ArtifactError, match="chunk appended/c/2/0/0 is missing"):
+            artifact["appended"][2]  # a direct read says so too
+        with pytest.raises(ArtifactError, match="chunk scalar/c is missing"):
+            artifact.read("scalar")
+    # A store written before the mark (chunks of fill values left out) reads as it always did.
+    group = zarr.open_group(str(copy), mode="r+")
+    group.attrs.pop(EVERY_CHUNK)
+    with open_artifact(copy, "dataset") as artifact:
+        np.testing.assert_array_equal(artifact.read("appended"), np.concatenate([data[:2], np.zeros((1, 2, 2))]))
+
+
+def test_chunk_keys_are_told_from_metadata_keys():
+    from navkit.artifacts import _is_chunk_key
+
+    for key in ("x/c/0/1", "x/c", "c/c/3", "g/c/c/0", "deep/er/c/12/0"):
+        assert _is_chunk_key(key), key
+    for key in ("zarr.json", "x/zarr.json", "c/zarr.json", ".zgroup", "x/.zarray", "c/x/zarr.json", "x/c/0/a"):
+        assert not _is_chunk_key(key), key
 
 
 @pytest.mark.parametrize("name", BACKENDS)
