@@ -153,10 +153,14 @@ def first_repeated(paths) -> Path | None:
 
 def make_folder(path) -> Path:
     """Create the output folder ``path`` (and its parents), refusing one that is, or lies
-    under, an existing file with one line rather than an OSError."""
+    under, an existing file, or that cannot be written to, with one line rather than an OSError."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ArtifactError(f"{path} is a file, and this output is a folder; choose another output path")
+    if path.is_dir():  # written inside: the folder itself must be writable, not its parent
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ArtifactError(f"{path} is not writable; choose another output path, or make the folder writable")
+        return path
     check_parent(path)
     path.mkdir(parents=True, exist_ok=True)
     return path
@@ -288,23 +292,36 @@ def _is_chunk_key(key: str) -> bool:
     return all(part.isdigit() for part in parts[last + 1:])
 
 
-def _chunk_store(path: Path):
-    """A read-only Zarr directory store that, once ``strict``, raises ArtifactError for a chunk
-    it lacks instead of answering "absent" (which Zarr reads as fill values). Only the chunks a
-    read touches are looked up: a killed label run's uncommitted tail is never read."""
+def _chunk_store_class():
+    """:class:`_ChunkStore`, built on first use (importing zarr takes about 0.6 s)."""
+    global _ChunkStore
+    if "_ChunkStore" in globals():
+        return _ChunkStore
     from zarr.storage import LocalStore
 
     class _ChunkStore(LocalStore):
+        """A Zarr directory store that, while ``strict``, raises ArtifactError for a chunk it
+        lacks instead of answering "absent" (which Zarr reads as fill values). Only the chunks
+        a read touches are looked up, so a killed label run's uncommitted tail still reads;
+        :meth:`Artifact._writing` lifts ``strict`` while a write reads a chunk it will fill."""
+
         strict = False
 
         async def get(self, key, prototype=None, byte_range=None):
             value = await super().get(key, prototype=prototype, byte_range=byte_range)
             if value is None and self.strict and _is_chunk_key(key):
-                raise ArtifactError(f"{path}: chunk {key} is missing (an incomplete copy?); copy the artifact "
-                                    "again, or regenerate it")
+                raise ArtifactError(f"{self.root}: chunk {key} is missing (an incomplete copy?); copy the "
+                                    "artifact again, or regenerate it")
             return value
 
-    return _ChunkStore(path, read_only=True)
+    _ChunkStore.__module__, _ChunkStore.__qualname__ = __name__, "_ChunkStore"  # picklable
+    return _ChunkStore
+
+
+def __getattr__(name):  # (PEP 562) navkit.artifacts._ChunkStore for pickle, built on first use
+    if name == "_ChunkStore":
+        return _chunk_store_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class Artifact:
@@ -356,7 +373,11 @@ class Artifact:
 
     def read(self, name, index=Ellipsis) -> np.ndarray:
         """``artifact[name][index]`` as a numpy array; a damaged chunk raises ArtifactError."""
-        array = self[name]
+        return self.read_array(self[name], name, index)
+
+    def read_array(self, array, name, index=Ellipsis) -> np.ndarray:
+        """``array[index]`` (an array of this artifact, looked up once by the caller, named
+        ``name``) as a numpy array; a damaged or missing chunk raises ArtifactError."""
         try:
             return np.asarray(array[index])
         except ArtifactError:  # a missing chunk (_ChunkStore)
@@ -413,10 +434,11 @@ class Artifact:
             # zarr wants "auto" rather than None for a 0-d array's chunks
             array = group.create_array(leaf, shape=shape, dtype=dtype, chunks=chunks if chunks else "auto",
                                        fill_value=fill_value, config=_EVERY_CHUNK_CONFIG)
-        if data is not None and data.size:
-            array[...] = data
-        elif data is None and not self.hdf5 and math.prod(shape):
-            array[...] = fill_value  # every chunk on disk (EVERY_CHUNK), of fill values
+        with self._writing():
+            if data is not None and data.size:
+                array[...] = data
+            elif data is None and not self.hdf5 and math.prod(shape):
+                array[...] = fill_value  # every chunk on disk (EVERY_CHUNK), of fill values
         return array
 
     def append(self, name: str, data) -> int:
@@ -428,9 +450,24 @@ class Artifact:
         data = np.asarray(data, dtype=array.dtype)
         start = array.shape[0]
         new_shape = (start + data.shape[0],) + tuple(array.shape[1:])
-        array.resize(new_shape)
-        array[start:] = data
+        with self._writing():
+            array.resize(new_shape)
+            array[start:] = data
         return new_shape[0]
+
+    @contextlib.contextmanager
+    def _writing(self):
+        """Lift the store's ``strict`` (:class:`_ChunkStore`) for a write: one that fills part
+        of a new chunk reads it first, and finds it absent."""
+        store = None if self.hdf5 else self._root.store
+        strict = bool(getattr(store, "strict", False))
+        if strict:
+            store.strict = False
+        try:
+            yield
+        finally:
+            if strict:
+                store.strict = True
 
     def set_attrs(self, **attrs) -> None:
         """Set root attributes together, a commit point: on Zarr one atomic rewrite of the
@@ -470,10 +507,8 @@ def _open_root(path: Path, mode: str, hdf5: bool):
 
     if mode == "w":
         return zarr.open_group(store=str(path), mode="w", zarr_format=3), False
-    if mode == "a":
-        return zarr.open_group(store=str(path), mode="r+"), False
-    store = _chunk_store(path)
-    root = zarr.open_group(store=store, mode="r")
+    store = _chunk_store_class()(path, read_only=(mode == "r"))
+    root = zarr.open_group(store=store, mode={"r": "r", "a": "r+"}[mode])
     store.strict = bool(root.attrs.get(EVERY_CHUNK))
     return root, False
 

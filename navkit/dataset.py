@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from navkit.artifacts import first_repeated, open_artifact, write_artifact
-from navkit.errors import ArtifactError, NavkitError
+from navkit.errors import NavkitError
 from navkit.frontiers import frontier_cells
 from navkit.grid import GridSpec
 from navkit.model_inputs import goal_offset_map
@@ -305,12 +305,7 @@ class DatasetReader:
     def _get(self, name, index) -> np.ndarray:
         """``arrays[name][index]`` as a numpy array; a chunk that no longer decompresses (a
         damaged store) raises the artifact's one-line error, not the codec's."""
-        try:
-            return np.asarray(self.arrays[name][index])
-        except ArtifactError:  # a missing chunk
-            raise
-        except Exception as exc:
-            raise self.artifact._damaged(f"array {name!r}", exc) from None
+        return self.artifact.read_array(self.arrays[name], name, index)
 
     def _check(self, i: int) -> int:
         """``i`` as a committed sample's index: a sample past ``num_samples`` (a killed run's

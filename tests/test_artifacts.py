@@ -208,6 +208,13 @@ def test_every_chunk_is_stored_and_a_missing_one_is_damage_not_zeros(tmp_path, n
             artifact["appended"][2]  # a direct read says so too
         with pytest.raises(ArtifactError, match="chunk scalar/c is missing"):
             artifact.read("scalar")
+    with open_artifact(copy, "dataset", mode="a") as artifact:  # a resume reads through the same store
+        with pytest.raises(ArtifactError, match="chunk appended/c/2/0/0 is missing"):
+            artifact.read("appended")
+        # A write into a new chunk reads it first and finds it absent, as it should.
+        assert artifact.append("created", np.full((1, 2, 2), 5, np.uint8)) == 4
+    with open_artifact(copy, "dataset") as artifact:
+        np.testing.assert_array_equal(artifact.read("created")[3], np.full((2, 2), 5))
     # A store written before the mark (chunks of fill values left out) reads as it always did.
     group = zarr.open_group(str(copy), mode="r+")
     group.attrs.pop(EVERY_CHUNK)

@@ -512,7 +512,11 @@ def test_an_error_mid_progress_bar_starts_its_own_line(capsys, tmp_path):
     assert "scene.json is not valid JSON" in error
 
 
-def test_an_unwritable_output_folder_is_one_line_before_any_work(pipeline, capsys, tmp_path, make_read_only):
+def test_an_unwritable_output_folder_is_one_line_before_any_work(pipeline, capsys, tmp_path, make_read_only,
+                                                                  monkeypatch):
+    import navkit.frontiers
+
+    monkeypatch.setattr(navkit.frontiers, "extract_frontiers", lambda *a, **k: pytest.fail("worked"))
     (tmp_path / "out").mkdir()
     folder = make_read_only(tmp_path / "out")
     line = cli_error(capsys, "frontiers", pipeline["maps"], "-o", folder / "f.zarr")

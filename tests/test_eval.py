@@ -398,6 +398,25 @@ def test_an_output_folder_holding_an_input_is_refused_even_with_overwrite(config
     assert (Path(config.scenes_dir) / "small" / "scene.json").is_file()
 
 
+def test_a_run_in_a_folder_whose_parent_is_read_only_resumes_and_is_never_half_removed(first_run, config,
+                                                                                       tmp_path, make_read_only):
+    """Resuming writes inside the run's folder only; starting over removes the folder, which its
+    parent must allow: refused up front, every file kept (rmtree would empty it, then fail)."""
+    import shutil
+
+    from navkit.errors import ArtifactError
+
+    run = tmp_path / "shared" / "run"
+    shutil.copytree(first_run[0], run.parent / "run")
+    files = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    make_read_only(run.parent)
+    assert evaluate_planner(config, run, progress=False) == first_run[1]
+    with pytest.raises(ArtifactError, match="shared is not writable"):
+        evaluate_planner(config, run, overwrite=True, progress=False)
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}.keys() == files.keys()
+    assert (run / "episodes.jsonl").read_bytes() == files[run / "episodes.jsonl"]
+
+
 def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp_path):
     """The summary covers the first --limit episodes and compare pairs every finished one, so a
     rerun with a smaller limit than the folder's finished episodes reach is refused, untouched; a

@@ -511,6 +511,14 @@ def test_a_folder_of_plans_imports_its_yamls(tmp_path, capsys):
         line = cli_error(capsys, "scene", "import-floorplan", *args, "-o", tmp_path / "plans", "--overwrite")
         assert "plans holds the input" in line and "write the output elsewhere" in line
     assert sorted(p.name for p in (tmp_path / "plans").iterdir()) == listing
+    # So is the folder of an image the YAML names elsewhere.
+    (tmp_path / "images").mkdir()
+    (tmp_path / "plans" / "a-0.png").rename(tmp_path / "images" / "a-0.png")
+    yaml_text = (tmp_path / "plans" / "a-0.yaml").read_text().replace('"a-0.png"', '"../images/a-0.png"')
+    (tmp_path / "plans" / "a-0.yaml").write_text(yaml_text)
+    line = cli_error(capsys, "scene", "import-floorplan", tmp_path / "plans" / "a-0.yaml", "-o", tmp_path / "images",
+                     "--overwrite")
+    assert "images holds the input" in line and (tmp_path / "images" / "a-0.png").is_file()
 
 
 def test_a_yaml_named_otherwise_than_its_image_finds_the_images_labels(tmp_path):

@@ -238,6 +238,22 @@ def test_a_dataset_left_before_its_first_trial_is_relabelled_with_other_settings
         label_scene(small_scene, out, replace(other, seed=6), progress=False)
 
 
+def test_a_resume_of_a_copy_that_lost_a_chunk_is_refused_untouched(runs, small_scene, tmp_path):
+    """A resume reads the committed cell counts to cut the per-cell arrays back: a lost chunk
+    read as zeros would cut every sample's cells away. It is refused, and nothing changes."""
+    import shutil
+
+    copy = tmp_path / "copy.zarr"
+    shutil.copytree(runs["path_two"], copy)
+    shutil.rmtree(copy / "cell_count" / "c")
+    with open_artifact(copy, "dataset") as artifact:
+        shapes = {name: artifact[name].shape for name in ARRAYS}
+    with pytest.raises(NavkitError, match="chunk cell_count/c/0 is missing"):
+        label_scene(small_scene, copy, replace(OPTIONS, trials=6), progress=False)
+    with open_artifact(copy, "dataset") as artifact:
+        assert {name: artifact[name].shape for name in ARRAYS} == shapes
+
+
 def test_the_scene_itself_as_the_output_is_refused_even_with_overwrite(small_scene):
     with pytest.raises(NavkitError, match="is the input .*; write the output elsewhere"):
         label_scene(small_scene, small_scene, OPTIONS, overwrite=True, progress=False)

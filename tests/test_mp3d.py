@@ -141,6 +141,13 @@ def test_a_scan_given_as_dot_is_named_after_its_folder(tmp_path, monkeypatch):
     import_mp3d(".", tmp_path / "out")
     scene = load_scene(tmp_path / "out")
     assert scene.name == "tinyScan" and len(scene.mesh.face_object) == len(objects)
+    # A link to a scan stored under another name is named by the link, as Habitat's layout has it.
+    blob = tmp_path / "store" / "blob"
+    blob.parent.mkdir()
+    scan.rename(blob)
+    (tmp_path / "tinyScan").symlink_to(blob)
+    import_mp3d(tmp_path / "tinyScan", tmp_path / "linked")
+    assert load_scene(tmp_path / "linked").name == "tinyScan"
 
 
 def _cell(gt, x_mp3d, y_mp3d):

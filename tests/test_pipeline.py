@@ -146,6 +146,9 @@ def test_a_changed_scenes_block_reruns_the_suite_and_what_follows(smoke):
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     planned = planned_rules(result)
     assert "scenes" in planned and "episodes" in planned and planned.count("eval") == 6, planned
+    # Another navkit (a moved checkout, another environment) is not another suite.
+    result = snakemake(smoke, "--dry-run", "--config", f"out={smoke}", "navkit=/elsewhere/bin/navkit")
+    assert result.returncode == 0 and "scenes" not in planned_rules(result), result.stdout[-2000:]
 
 
 def test_snakemake_runs_the_navkit_of_its_own_environment_without_it_on_path(smoke):

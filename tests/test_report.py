@@ -133,6 +133,14 @@ def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
     with pytest.raises(NavkitError, match=r"the runs .*a and .*b would both make the row 'Optimistic'") as info:
         write_report(twice, tmp_path / "out")
     assert not isinstance(info.value, BadArgument)  # no --name was given, so none is blamed
+    # The runs named are the clashing ones, whatever the table's order of rows.
+    known = _summary(tmp_path / "k" / "summary.json", "known", "oracle", 99.0)
+    with pytest.raises(NavkitError, match=r"the runs \S*/a and \S*/b would both make") as info:
+        write_report([known, *twice], tmp_path / "out")
+    assert "/k " not in str(info.value)
+    third = _summary(tmp_path / "c" / "summary.json", "optimistic", "built", 92.0)
+    with pytest.raises(NavkitError, match=r"the runs \S*/a, \S*/b and \S*/c would all make the row 'Optimistic'"):
+        write_report([*twice, known, third], tmp_path / "out")
     with pytest.raises(BadArgument, match="two runs make rows named 'Same'"):
         write_report(twice, tmp_path / "out", names=["Same", "Same"])
     with pytest.raises(NavkitError, match="must not be empty"):

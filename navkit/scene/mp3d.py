@@ -32,6 +32,7 @@ the level's ``zlo`` (or, with no level given, the lowest vertex).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +186,7 @@ def scan_files(scan_dir) -> tuple[str, Path, Path]:
     if not scan_dir.is_dir():
         raise NavkitError(f"MP3D scan folder {scan_dir} does not exist; pass the folder holding "
                           "<scan>_semantic.ply and <scan>.house")
-    scan = scan_dir.resolve().name  # (`.` or `..` has no name of its own)
+    scan = Path(os.path.abspath(scan_dir)).name  # `.` or `..` spelled out; a link keeps its own name
     ply_path, house_path = scan_dir / f"{scan}_semantic.ply", scan_dir / f"{scan}.house"
     for required in (ply_path, house_path):
         if not required.is_file():

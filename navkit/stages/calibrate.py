@@ -33,8 +33,9 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     network, info = require_checkpoint(path, "model", device=device)
     if out is not None:
         check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
+    else:
+        check_parent(path)  # in place: before the calibration, not at its write
     out = Path(out) if out is not None else path
-    check_parent(out)  # before the calibration, not at its write
     val_set = validation_dataset(val, resolution=network.config.resolution, skip_no_success=skip_no_success,
                                  stage="calibrate")
     if symmetries is not None:

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from navkit import __version__
-from navkit.artifacts import (atomic_path, check_not_an_input, describe_differences, describe_input, make_folder,
-                              read_json, remove_path, write_json)
+from navkit.artifacts import (atomic_path, check_not_an_input, check_parent, describe_differences, describe_input,
+                              make_folder, read_json, remove_path, write_json)
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError, counted
@@ -507,13 +507,15 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         # The summary covers the first `limit` episodes, while compare pairs every finished
         # one: a smaller limit than the folder's would leave the two disagreeing.
         indices = [int(r.get("index", 0)) for r in read_rows(rows_path)]
-        if indices and max(indices) >= limit and replace_stale:  # a workflow's lowered limit: start over
-            stale = f"finished episodes beyond the first {limit}"
-        elif indices and max(indices) >= limit:
-            raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first {limit}; "
-                              f"pass a limit of at least {max(indices) + 1} (or none) to resume it, or {{overwrite}} "
-                              "(or {replace_stale}) to start over", "limit", flags=["overwrite", "replace_stale"])
+        if indices and max(indices) >= limit:
+            if not replace_stale:
+                raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first "
+                                  f"{limit}; pass a limit of at least {max(indices) + 1} (or none) to resume it, or "
+                                  "{overwrite} (or {replace_stale}) to start over", "limit",
+                                  flags=["overwrite", "replace_stale"])
+            stale = f"finished episodes beyond the first {limit}"  # a workflow's lowered limit: start over
     if overwrite or stale is not None:
+        check_parent(out_dir)  # before the removal, which an unwritable parent would stop half-way
         remove_path(out_dir)
     make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),

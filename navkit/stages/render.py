@@ -6,8 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import (ARTIFACT_SUFFIXES, check_not_an_input, check_output, describe_input, open_artifact,
-                              read_json, write_artifact)
+from navkit.artifacts import ARTIFACT_SUFFIXES, check_output, describe_input, open_artifact, read_json, write_artifact
 from navkit.errors import NavkitError
 from navkit.geometry import AgentSpec, CameraIntrinsics, yaw_to_quat
 
@@ -87,7 +86,8 @@ def render_poses(scene, positions, rotations, out, *, intrinsics=CameraIntrinsic
 
     from navkit.raycast import Renderer
 
-    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a frames artifact")  # before rendering, not after
+    check_output(out, overwrite, suffixes=ARTIFACT_SUFFIXES, what="a frames artifact",  # before rendering, not after
+                 inputs=(scene.path, poses_path))
     check_poses_in_scene(scene, positions)
     renderer = Renderer(scene.mesh, intrinsics, camera_height=AgentSpec.from_scene(scene).camera_height)
     n = len(positions)
@@ -113,7 +113,6 @@ def render_frames(scene_dir, poses_path, out, *, width: int = 256, height: int =
     ``poses_path`` (:func:`read_poses`) into the frames artifact ``out``; return the frame count."""
     from navkit.scene.io import load_scene
 
-    check_not_an_input(out, (scene_dir, poses_path))
     scene = load_scene(scene_dir)
     positions, rotations = read_poses(poses_path)
     render_poses(scene, positions, rotations, out, intrinsics=CameraIntrinsics(width, height, hfov),

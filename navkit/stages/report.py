@@ -72,10 +72,11 @@ def _row_name(summary: dict) -> str:
     return ROW_NAMES.get((summary["planner"], summary["map"]), summary["planner"]) + noise
 
 
-def table_rows(summaries: list[dict]) -> list[dict]:
-    """One row per summary. A row whose run took settings from its model is named plainly
-    (``LSP-UNet``) when every such row in the table took the same ones (the table's note names
-    them, :func:`tuned_note`); where rows took different ones, each name says its own."""
+def table_rows(summaries: list[dict], *, in_order: bool = False) -> list[dict]:
+    """One row per summary, in the table's order of planners (``in_order``: the summaries').
+    A row whose run took settings from its model is named plainly (``LSP-UNet``) when every
+    such row in the table took the same ones (the table's note names them,
+    :func:`tuned_note`); where rows took different ones, each name says its own."""
     distinct = {tuned_settings(s) for s in summaries} - {""}
     rows = []
     for summary in summaries:
@@ -103,8 +104,9 @@ def table_rows(summaries: list[dict]) -> list[dict]:
             row[metric] = entry.get("mean")
             row[f"{metric}_ci"] = [entry.get("ci_low"), entry.get("ci_high")]
         rows.append(row)
-    order = list(ROW_NAMES.values())
-    rows.sort(key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
+    if not in_order:
+        order = list(ROW_NAMES.values())
+        rows.sort(key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
     return rows
 
 
@@ -323,16 +325,17 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
             summary["name"] = name
     for summary, path in zip(summaries, summary_paths):
         summary.update(run_episodes(path))
-    rows = table_rows(summaries)
-    named = [row["name"] for row in rows]
+    named = [row["name"] for row in table_rows(summaries, in_order=True)]
     clash = sorted({name for name in named if named.count(name) > 1})
     if clash:
         runs = [str(_summary_file(p).parent) for p, name in zip(summary_paths, named) if name == clash[0]]
         fix = "give each row its own name (eval --name, or one report --name per run)"
         if names is not None:
             raise BadArgument(f"two runs make rows named {clash[0]!r}, which --add could not tell apart; {fix}", "names")
-        raise NavkitError(f"the runs {' and '.join(runs)} would both make the row {clash[0]!r}, which --add could "
-                          f"not tell apart; {fix}")
+        listed = f"{', '.join(runs[:-1])} and {runs[-1]}"
+        raise NavkitError(f"the runs {listed} would {'both' if len(runs) == 2 else 'all'} make the row {clash[0]!r}, "
+                          f"which --add could not tell apart; {fix}")
+    rows = table_rows(summaries)
     if model is not None:
         _check_model_of_runs(model, summary_paths)
     out_dir = Path(out_dir)

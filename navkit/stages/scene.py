@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import check_output, make_folder, write_json
+from navkit.artifacts import check_not_an_input, check_output, make_folder, write_json
 from navkit.errors import BadArgument, NavkitError
 from navkit.scene.io import SCENE_JSON, SPLITS, list_scenes, load_scene, save_scene, scene_location
 from navkit.scene.stats import DEFAULT_PAIRS, DEFAULT_STARTS, MIN_EUCLIDEAN, scene_stats, summarise
@@ -314,6 +314,11 @@ def import_floorplans(plans, out, *, labels=None, label_names=None, wall_height:
                                   progress=progress)
 
 
+def _plan_files(plans) -> list:
+    """Every file the plans were read from (YAML, image, labels, label names)."""
+    return [entry["path"] for plan in plans for entry in (plan.inputs or {}).values() if entry]
+
+
 def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_height: float = 2.5,
                      door_height: float = 2.0, seed: int = 0, source_note: str | None = None,
                      overwrite: bool = False) -> Path:
@@ -343,6 +348,7 @@ def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_heig
 
     check_output(out, overwrite, inputs=(yaml_path, labels, label_names))
     plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
+    check_not_an_input(out, _plan_files([plan]))  # the image the YAML names may lie elsewhere
     mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
                                      source_note=source_note)
     return save_scene(out, mesh, meta, gt, overwrite=overwrite)
@@ -390,6 +396,7 @@ def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_na
     out_dir = Path(out_dir)
     check_output(out_dir, overwrite, inputs=(*paths, label_names))
     plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
+    check_not_an_input(out_dir, _plan_files(plans))  # the images the YAMLs name may lie elsewhere
     lists = split_by_building(stems, split, seed=seed)
     seconds = {}
     with atomic_path(out_dir, overwrite=overwrite) as tmp:
