@@ -108,12 +108,15 @@ ARTIFACT_SUFFIXES = (".zarr", *HDF5_SUFFIXES)
 
 def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output", inputs=()) -> Path:
     """Refuse to replace an existing output unless ``overwrite``, (with ``suffixes``) a name
-    that does not end in one of them, a path through an existing file or in a folder that
+    that does not end in one of them or (a file) names an existing folder, a path through an
+    existing file or in a folder that
     cannot be written to, and (with ``inputs``, paths or None) an output that is one of the
     stage's inputs or a folder holding one, which replacing it would delete. The parent
     folder is created by the write (:func:`atomic_path`), so a command refused later leaves none."""
     path = Path(path)
     check_not_an_input(path, inputs)
+    if suffixes and path.is_dir() and not path.name.lower().endswith(".zarr"):  # --overwrite would delete it
+        raise ArtifactError(f"{path} is a folder, and {what} is a file; choose another output path")
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass {{overwrite}} to replace it", flags=["overwrite"])
     if suffixes:
@@ -205,6 +208,23 @@ def atomic_path(path, *, overwrite: bool = False) -> Iterator[Path]:
         remove_path(old)
     else:
         os.replace(tmp, path)
+
+
+def json_safe(value):
+    """NaN / inf -> None (recursively through dicts, lists and tuples), so the JSON is strict."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def strict_json(data, **kwargs) -> str:
+    """``json.dumps`` of :func:`json_safe` data: what a ``--json`` option prints, which strict
+    parsers (``jq``, JavaScript) read; Python's own NaN is no JSON."""
+    return json.dumps(json_safe(data), allow_nan=False, **kwargs)
 
 
 def write_json(path, data, *, overwrite: bool = False) -> None:

@@ -43,7 +43,7 @@ from scipy import ndimage, stats
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, Dataset
 
-from navkit.artifacts import atomic_path
+from navkit.artifacts import atomic_path, json_safe  # (json_safe: where the stages import it)
 from navkit.dataset import SAMPLE_ARRAYS, unpack_sample
 from navkit.errors import NavkitError
 from navkit.model import FrontierUNet, ModelConfig, symmetric_forward
@@ -513,17 +513,6 @@ def validate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None
 # --------------------------------------------------------------------------- outputs
 
 
-def json_safe(value):
-    """NaN / inf -> None so the metrics file is strict JSON."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def plot_curves(history: list[dict], path) -> None:
     """Loss, P_S accuracy and AUC, and R MAE against epoch, in one PNG (written atomically)."""
     import matplotlib
@@ -549,7 +538,7 @@ def plot_curves(history: list[dict], path) -> None:
     axes[3].set_title("MAE (m, validation)")
     for axis in axes:
         axis.set_xlabel("epoch")
-        axis.xaxis.set_major_locator(MaxNLocator(integer=True))  # no epoch 0.5
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))  # no epoch 0.5, even for one
         axis.grid(alpha=0.3)
     axes[0].legend()
     axes[3].legend()

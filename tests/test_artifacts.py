@@ -15,6 +15,7 @@ import pytest
 
 from navkit import __version__
 from navkit.artifacts import (
+    ARTIFACT_SUFFIXES,
     SCHEMA_VERSIONS,
     atomic_path,
     check_output,
@@ -625,6 +626,18 @@ def test_an_output_under_a_file_is_refused_in_one_line(tmp_path):
     with atomic_path(tmp_path / "new" / "x.json") as tmp:
         tmp.write_text("{}")
     assert (tmp_path / "new" / "x.json").read_text() == "{}"
+
+
+def test_a_file_output_naming_a_folder_is_refused_even_with_overwrite(tmp_path):
+    """Replacing it would delete the folder and what it holds; a .zarr output is a folder."""
+    for name, suffixes in (("d.png", (".png",)), ("m.pt", (".pt",)), ("x.h5", ARTIFACT_SUFFIXES)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "keep").write_text("x")
+        with pytest.raises(ArtifactError, match=f"{name} is a folder, and a thing is a file; choose another"):
+            check_output(tmp_path / name, True, suffixes=suffixes, what="a thing")
+        assert (tmp_path / name / "keep").read_text() == "x"
+    (tmp_path / "a.zarr").mkdir()
+    assert check_output(tmp_path / "a.zarr", True, suffixes=ARTIFACT_SUFFIXES) == tmp_path / "a.zarr"
 
 
 def test_an_output_in_an_unwritable_folder_is_refused_in_one_line(tmp_path, make_read_only):

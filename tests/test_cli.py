@@ -250,6 +250,12 @@ def test_show_names_the_command_for_what_it_does_not_draw(pipeline, capsys, tmp_
     assert "an eval results folder" in line and "navkit report" in line and "damaged" not in line
     (tmp_path / "m.pt").write_bytes(b"PK")
     assert "navkit inspect" in cli_error(capsys, "show", tmp_path / "m.pt", "-o", png)
+    # A suite and a scene's own ground-truth maps point to the scene.
+    scene = pipeline["scene"]
+    line = cli_error(capsys, "show", scene.parent, "-o", png)
+    assert "is a folder of scenes" in line and f"navkit show {scene.parent}/SCENE" in line
+    line = cli_error(capsys, "show", scene / "gt_maps.zarr", "-o", png)
+    assert f"drawn with the scene: navkit show {scene} -o {png}" in line
     # An episodes file and an eval summary are named for what they are, with what draws them.
     (tmp_path / "e.json").write_text(json.dumps({"episodes": []}))
     line = cli_error(capsys, "show", tmp_path / "e.json", "-o", png)

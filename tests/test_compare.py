@@ -121,13 +121,26 @@ def test_bad_input_is_one_line(tmp_path, runs, capsys):
     assert any(line.split()[:1] == ["lsp"] and "+18.9 [" in line for line in lines)  # the folder's name
     code, out, _ = run_main(capsys, "compare", base, lsp, "--json")
     assert code == 0 and json.loads(out)["comparisons"][0]["all"]["ahead"] == 2
+    code, _, err = run_main(capsys, "compare", base, lsp, "--png", tmp_path / "paired.jpg")
+    assert code == 1 and "a picture is written as .png" in err and not (tmp_path / "paired.jpg").exists()
+
+
+def test_an_unfinished_run_and_a_group_matching_nothing_are_warned_of(runs, tmp_path):
+    base, lsp = runs
+    (lsp / "run.json").write_text(json.dumps({"kind": "eval_run", "inputs": [{"path": "e.json.gz", "sha256": "abc"}],
+                                              "num_episodes": 6}))
+    result = compare_runs([base, lsp], group="(office)")
+    assert f"{lsp} is unfinished (4 of 6 episodes); rerun its navkit eval to finish it" in result["warnings"]
+    assert any("--group '(office)' matches no scene_id" in w for w in result["warnings"])
+    (lsp / "run.json").write_text(json.dumps({"kind": "eval_run", "inputs": [], "num_episodes": 4}))
+    assert compare_runs([base, lsp], group="(home|campus)")["warnings"] == []
 
 
 def test_png_is_written_once(runs, tmp_path, capsys):
     base, lsp = runs
     png = tmp_path / "paired.png"
-    code, _, _ = run_main(capsys, "compare", base, lsp, "--group", "(home|campus)", "--png", png)
-    assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, out, _ = run_main(capsys, "compare", base, lsp, "--group", "(home|campus)", "--png", png)
+    assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.endswith(f"wrote {png}\n")
     before = png.read_bytes()
     code, _, err = run_main(capsys, "compare", base, lsp, "--png", png)
     assert code == 1 and "--overwrite" in err and png.read_bytes() == before

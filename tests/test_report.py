@@ -111,7 +111,19 @@ def test_what_is_not_a_run_with_valid_episodes_is_refused_before_anything_is_wri
     empty.write_text(json.dumps({"planner": "optimistic", "map": "built", "num_valid": 0, "num_invalid": 3,
                                  "success": None, "spl": None, "softspl": None}))
     (tmp_path / "bare").mkdir()
-    cases = [([good, episodes], "test.json is not an eval summary; pass the results folder"),
+    # Stopped before its last episode: no summary yet, or one left by an earlier, shorter run.
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    (stopped / "run.json").write_text(json.dumps({"kind": "eval_run", "num_episodes": 3}))
+    (stopped / "episodes.jsonl").write_text('{"episode_id": "0"}\n{"episode_id": "1"}\n')
+    resumed = _summary(tmp_path / "resumed" / "summary.json", "optimistic", "built", 90.0).parent
+    (resumed / "run.json").write_text(json.dumps({"kind": "eval_run", "num_episodes": 3}))
+    (resumed / "episodes.jsonl").write_text('{"episode_id": "0"}\n')
+    (tmp_path / "m.pt").write_bytes(b"\x80\x02binary")
+    cases = [([stopped], r"stopped is an unfinished eval run \(2 of 3 episodes\); rerun its navkit eval"),
+             ([good, resumed / "summary.json"], r"resumed is an unfinished eval run \(1 of 3 episodes\)"),
+             ([tmp_path / "m.pt"], "m.pt is a model checkpoint; pass it with --model"),
+             ([good, episodes], "test.json is not an eval summary; pass the results folder"),
              ([empty], r"holds no valid episode \(3 invalid"),
              ([tmp_path / "bare"], "bare holds no summary.json"),
              ([good, tmp_path / "opt"], "opt/summary.json is given twice")]

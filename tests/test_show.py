@@ -136,6 +136,36 @@ def test_map_picture_shows_the_robot_a_legend_and_only_frontiers_planners_use(ar
     assert planner_min_frontier_size() == 3
 
 
+def test_a_step_of_an_every_step_map_is_drawn_with_that_steps_pose_and_frame_count(artifacts, tmp_path, figures):
+    """Four views from one spot, turning: step 0 faces -z (yaw 0) after 1 frame, the last step
+    faces +x (yaw -90 degrees) after 4; the arrow is 0.7 m long along the heading."""
+    from matplotlib.text import Annotation
+
+    every = tmp_path / "every.zarr"
+    assert main(["map", str(artifacts / "frames.zarr"), "--every-step", "-o", str(every)]) == 0
+    for step, title, tip in ((0, "occupancy after 1 frame", (1.5, 0.8)), (1, "occupancy after 2 frames", (0.8, 1.5)),
+                             (-1, "occupancy after 4 frames", (2.2, 1.5))):
+        assert main(["show", str(every), "--step", str(step), "-o", str(tmp_path / f"s{step}.png")]) == 0
+        occupancy_ax = figures[-1].axes[0]
+        assert occupancy_ax.get_title() == title
+        arrows = [t for t in occupancy_ax.texts if isinstance(t, Annotation)]
+        assert len(arrows) == 1 and np.allclose(arrows[0].xy, tip, atol=0.01), (step, arrows[0].xy)
+
+
+@pytest.mark.parametrize("epochs", [1, 3])
+def test_training_curves_tick_whole_epochs_only(tmp_path, figures, epochs):
+    from navkit.training import plot_curves
+
+    history = [{"epoch": e, "train_loss": 1.0 / e, "val_loss": 1.2 / e, "val_ps_accuracy": 0.5, "val_ps_auc": 0.6,
+                "val_rs_mae_m": 2.0, "val_re_mae_m": None} for e in range(1, epochs + 1)]
+    plot_curves(history, tmp_path / "curves.png")
+    for ax in figures[-1].axes:
+        low, high = ax.get_xlim()
+        shown = [t for t in ax.get_xticks() if low <= t <= high]
+        assert shown and all(float(t).is_integer() for t in shown), (epochs, shown)
+    assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_frames_picture_has_a_depth_colour_bar_and_a_semantic_legend(artifacts, tmp_path, figures):
     assert main(["show", str(artifacts / "frames.zarr"), "-o", str(tmp_path / "frames.png")]) == 0
     fig = figures[-1]

@@ -188,6 +188,12 @@ def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path, mo
     with pytest.raises(NavkitError, match="is the model itself"):
         tune_checkpoint(out, scenes_dir=setup["scenes_dir"], episodes=setup["episodes"], output=out,
                         grid=grid, max_steps=60, progress=False)
+    # The candidates' runs go under --work: never into the scenes (or a folder holding the episodes).
+    for work in (setup["scenes_dir"], Path(setup["episodes"]).parent):
+        with pytest.raises(NavkitError, match="holds the input|is the input"):
+            tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
+                            output=tmp_path / "other.pt", work=work, grid=grid, max_steps=60, progress=False)
+    assert not (tmp_path / "other.pt").exists()
 
 
 def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):

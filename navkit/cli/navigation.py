@@ -238,8 +238,7 @@ def compare_command(runs, group, margin, as_json, png, overwrite):
     Example:
       navkit compare results/optimistic-oracle results/lsp-oracle --group '(home|campus)' --png paired.png
     """
-    import json
-
+    from navkit.artifacts import strict_json
     from navkit.cli.options import run_stage
     from navkit.stages.compare import compare_runs, format_comparison
 
@@ -247,7 +246,9 @@ def compare_command(runs, group, margin, as_json, png, overwrite):
     for line in result["warnings"]:
         click.echo(f"navkit: warning: {line}", err=True)
     if as_json:
-        click.echo(json.dumps(result, indent=2))
+        click.echo(strict_json(result, indent=2))
     else:
         for line in format_comparison(result):
             click.echo(line)
+    if png is not None:
+        click.echo(f"wrote {png}", err=as_json)  # (stdout stays pure JSON)

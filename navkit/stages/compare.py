@@ -26,10 +26,10 @@ OTHER_GROUP = "(other)"
 
 def load_run(path) -> dict:
     """An eval run (its ``-o`` folder, or the ``summary.json`` / ``episodes.jsonl`` in it):
-    ``{"path", "rows", "repeated", "episodes_sha256"}``: ``rows`` keyed by ``(scene_id,
-    episode_id)`` (of an episode written twice, the last row), ``repeated`` how many rows
-    repeated an earlier one, and the sha256 of the episodes file it ran (None when its
-    run.json does not say)."""
+    ``{"path", "rows", "repeated", "episodes_sha256", "num_episodes"}``: ``rows`` keyed by
+    ``(scene_id, episode_id)`` (of an episode written twice, the last row), ``repeated`` how
+    many rows repeated an earlier one, the sha256 of the episodes file it ran and how many
+    episodes the run covers (None when its run.json does not say)."""
     from navkit.artifacts import read_json
     from navkit.stages.eval import read_rows
 
@@ -40,11 +40,14 @@ def load_run(path) -> dict:
                           "navkit eval -o wrote")
     listed = read_rows(folder / "episodes.jsonl")
     rows = {(str(row.get("scene_id")), str(row.get("episode_id"))): row for row in listed}
-    episodes_sha = None
+    episodes_sha = planned = None
     if (folder / "run.json").is_file():
-        inputs = read_json(folder / "run.json").get("inputs") or []
+        run = read_json(folder / "run.json")
+        inputs = run.get("inputs") or []
         episodes_sha = inputs[0].get("sha256") if inputs and isinstance(inputs[0], dict) else None
-    return {"path": folder, "rows": rows, "repeated": len(listed) - len(rows), "episodes_sha256": episodes_sha}
+        planned = run.get("num_episodes")
+    return {"path": folder, "rows": rows, "repeated": len(listed) - len(rows), "episodes_sha256": episodes_sha,
+            "num_episodes": planned}
 
 
 def paired(base: list[dict], other: list[dict], *, margin: float) -> dict:
@@ -99,9 +102,13 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
     BadArgument
         Fewer than two runs, ``group`` not a regular expression, or ``margin`` outside [0, 1).
     """
+    from navkit.artifacts import check_output
+
     paths = list(paths)
     if len(paths) < 2:
         raise BadArgument("give at least two eval runs: the base first, then the runs to compare with it", "runs")
+    if png is not None:  # before any run is read
+        check_output(png, overwrite, suffixes=(".png",), what="a picture")
     if not 0 <= margin < 1:  # NaN too
         raise BadArgument(f"must be at least 0 and below 1, SPL being a fraction (0.01: one point), got {margin}",
                           "margin")
@@ -117,6 +124,9 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
     if len({run["episodes_sha256"] for run in runs if run["episodes_sha256"]}) > 1:
         warnings.append("the runs ran different episodes files; episodes are paired by scene_id and episode_id")
     for run, name in zip(runs, names):
+        if run["num_episodes"] is not None and len(run["rows"]) < run["num_episodes"]:
+            warnings.append(f"{name} is unfinished ({len(run['rows'])} of {run['num_episodes']} episodes); "
+                            "rerun its navkit eval to finish it")
         if run["repeated"]:
             warnings.append(f"{name}: {_count(run['repeated'], 'row')} repeating an earlier episode; "
                             "the last row of each is used")
@@ -139,6 +149,9 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
                               f"distance differs in {_count(len(moved), 'episode')}, first {moved[0][0]} "
                               f"#{moved[0][1]}); compare runs of one episodes file")
     labels = [group_of(key[0], pattern) for key in keys] if pattern else None
+    if labels is not None and set(labels) == {OTHER_GROUP}:
+        warnings.append(f"--group {group!r} matches no scene_id of the paired episodes (the first: "
+                        f"{keys[0][0]!r}); every episode is in {OTHER_GROUP}")
     comparisons = []
     base = runs[0]["rows"]
     for run, name in zip(runs[1:], names[1:]):

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import is_hdf5, open_artifact, read_json
+from navkit.artifacts import is_hdf5, open_artifact, read_json, strict_json
 from navkit.errors import ArtifactError
 
 
@@ -186,4 +185,4 @@ def inspect(path, *, as_json: bool = False) -> str:
     """What ``navkit inspect`` prints of the artifact at ``path``: :func:`describe`'s tree as
     indented text (:func:`format_description`), or as JSON with ``as_json``."""
     description = describe(path)
-    return json.dumps(description, indent=2) if as_json else format_description(description)
+    return strict_json(description, indent=2) if as_json else format_description(description)

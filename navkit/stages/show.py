@@ -140,6 +140,7 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
     semantic_ax.imshow(sem, extent=extent, interpolation="nearest")
     semantic_ax.set_title("semantic classes (grey unknown)", fontsize=10)
     poses = np.asarray(artifact.read("pose"))
+    poses = poses[:step % len(poses) + 1]  # the frames mapped by this step (load_map checked it)
     robot = (float(poses[-1, 0]), float(poses[-1, 2]))
     yaw = quat_to_yaw(poses[-1, 3:7])
     handles = occupancy_handles()
@@ -149,7 +150,7 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
             ax.plot(poses[:, 0], poses[:, 2], "-", color="tab:orange", lw=1.5, zorder=3)
     if moved:
         handles.append(Line2D([], [], color="tab:orange", lw=1.5, label="path"))
-    title = f"occupancy after {len(poses)} frames"
+    title = f"occupancy after {len(poses)} frame{'s' if len(poses) > 1 else ''}"
     points = [robot]
     if frontiers_path is not None:
         with open_artifact(frontiers_path, "frontiers") as fr:
@@ -286,6 +287,9 @@ def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
     if kind == "frontiers":
         raise NavkitError(f"{path} holds frontiers, drawn on their map: navkit show MAPS --frontiers {path} -o "
                           f"{out}")
+    if kind == "scene_maps":
+        raise NavkitError(f"{path} is a scene's ground-truth maps, drawn with the scene: navkit show {path.parent} "
+                          f"-o {out}")
     raise NavkitError(f"navkit show draws scenes, frames, maps and datasets; {path} is a {kind!r} artifact")
 
 
@@ -309,6 +313,10 @@ def _drawn_elsewhere(path: Path) -> str | None:
                 f"{path} prints its summary)")
     if path.is_file() and path.suffix == ".pt":
         return f"a model checkpoint (navkit inspect {path} describes it)"
+    from navkit.scene.io import is_scene_folder
+
+    if path.is_dir() and is_scene_folder(path):
+        return f"a folder of scenes (navkit show {path}/SCENE draws one; navkit scene stats {path} compares them)"
     if path.is_file() and path.name.endswith((".json", ".json.gz")):
         try:
             data = read_json(path)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import check_parent, check_suffix, describe_input, write_json
+from navkit.artifacts import check_parent, check_suffix, describe_input, json_safe, write_json
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -50,7 +50,6 @@ from navkit.training import (
     AugmentedDataset,
     data_loader,
     holdout_split,
-    json_safe,
     masked_loss,
     plot_curves,
     validate,

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from navkit import __version__
-from navkit.artifacts import atomic_path, check_output, describe_input
+from navkit.artifacts import atomic_path, check_not_an_input, check_output, describe_input
 from navkit.closedloop import MAX_STEPS
 from navkit.errors import BadArgument, NavkitError
 from navkit.model import PLANNER_SETTINGS, check_planner_settings, require_checkpoint
@@ -105,6 +105,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
         raise NavkitError(f"{{output}} {out} is the model itself; pass {{overwrite}} to rewrite it in place",
                           options=["output"], flags=["overwrite"])
     work = Path(work) if work is not None else out.with_suffix(".tune")
+    check_not_an_input(work, (scenes_dir, episodes, model))  # the candidates' runs are written under it
     trials = candidates(DEFAULT_GRID if grid is None else grid)
     rows = []
     for number, settings in enumerate(trials, 1):
