@@ -116,7 +116,7 @@ def test_scene_directory_holds_glb_and_stage_config(small_scene, tmp_path):
     result = CliRunner().invoke(cli, ["scene", "export-glb", str(old)])
     assert result.exit_code == 0, result.output
     assert np.array_equal(read_glb(old / "mesh.glb").faces, read_glb(scene.glb_path).faces)
-    assert main(["scene", "export-glb", str(old)]) == 1  # exists: refused without --overwrite
+    assert main(["scene", "export-glb", str(old)]) == 0  # has both: skipped (see the tests below)
     assert main(["scene", "export-glb", str(old), "--overwrite"]) == 0
     # A scene named twice (by itself and through a link above it) is written once: no --overwrite needed.
     (old / "mesh.glb").unlink()
@@ -124,6 +124,75 @@ def test_scene_directory_holds_glb_and_stage_config(small_scene, tmp_path):
     (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
     assert main(["scene", "export-glb", str(old), str(tmp_path / "link" / "old")]) == 0
     assert (old / "mesh.glb").is_file()
+
+
+@pytest.fixture(scope="module")
+def export_suite(tmp_path_factory):
+    """A generated suite of three scenes (each with its mesh.glb and stage config)."""
+    suite = tmp_path_factory.mktemp("export") / "suite"
+    assert main(["scene", "generate", "--style", "apartment", "--count", "3", "--split", "1:1:1",
+                 "-o", str(suite)]) == 0
+    return suite
+
+
+HABITAT_FILES = ("mesh.glb", "mesh.stage_config.json")
+SKIPPED = "mesh.glb and mesh.stage_config.json already (--overwrite rewrites them)"
+
+
+def habitat_files(suite):
+    """{path: (bytes, mtime_ns)} of every scene's mesh.glb and stage config under ``suite``."""
+    return {path: (path.read_bytes(), path.stat().st_mtime_ns)
+            for path in sorted(suite.glob("*/mesh*")) if path.name in HABITAT_FILES}
+
+
+def aged(files):
+    """Set the files' mtimes an hour back, so that a rewrite shows however coarse the clock."""
+    for path in files:
+        old = path.stat().st_mtime_ns - 3600 * 10**9
+        os.utime(path, ns=(old, old))
+
+
+def test_export_glb_fills_in_the_scenes_that_lack_both_files_and_skips_the_rest(export_suite, tmp_path, capsys):
+    suite = tmp_path / "suite"
+    shutil.copytree(export_suite, suite)
+    a, b, c = sorted(p.parent for p in suite.glob("*/scene.json"))
+    originals = habitat_files(suite)
+    for name in HABITAT_FILES:  # a lacks both files, b has both, c its glb alone
+        (a / name).unlink()
+    (c / "mesh.stage_config.json").unlink()
+    aged(habitat_files(suite))
+    before = habitat_files(suite)
+    capsys.readouterr()
+    # A lone file may be another's (a z-up scan's glb): refused, before anything is written.
+    assert main(["scene", "export-glb", str(suite)]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert f"{c} has mesh.glb but no mesh.stage_config.json" in err and "--overwrite with only this scene" in err
+    assert habitat_files(suite) == before
+    (c / "mesh.glb").unlink()
+    before = habitat_files(suite)
+    assert main(["scene", "export-glb", str(suite)]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"wrote {a / 'mesh.glb'}", f"wrote {c / 'mesh.glb'}",
+                                                    f"skipped 1 scene that has {SKIPPED}"]
+    now = habitat_files(suite)
+    assert {path: now[path] for path in before} == before  # b's files untouched, mtime and all
+    # What was written is what navkit wrote with the scenes (same mesh, same version: same bytes).
+    assert {p: v[0] for p, v in now.items()} == {p: v[0] for p, v in originals.items()}
+
+    # A second run writes nothing.
+    aged(now)
+    before = habitat_files(suite)
+    assert main(["scene", "export-glb", str(suite)]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"skipped 3 scenes that have {SKIPPED}"]
+    assert habitat_files(suite) == before
+    from navkit.stages.scene import export_glb
+
+    assert export_glb([suite]) == {"written": [], "skipped": [a, b, c]}
+    # --overwrite rewrites every scene's files.
+    assert main(["scene", "export-glb", str(suite), "--overwrite"]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"wrote {scene / 'mesh.glb'}" for scene in (a, b, c)]
+    after = habitat_files(suite)
+    assert all(after[path][1] != before[path][1] for path in before)
 
 
 @pytest.fixture(scope="module")

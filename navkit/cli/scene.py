@@ -139,13 +139,20 @@ def export_glb_command(scenes, overwrite):
     """Write mesh.glb and mesh.stage_config.json, for Habitat, into scene directories.
 
     New scenes have them already; this adds them to scenes written before navkit wrote them.
-    SCENES are scene directories or suite folders. See docs/habitat.md.
+    SCENES are scene directories or suite folders. See docs/habitat.md. A scene that has both
+    is skipped (--overwrite rewrites them); one that has only one of them is refused, as the
+    two are written together.
 
     \b
     Example:
       navkit scene export-glb scenes/
       navkit episodes scenes/ --split test --scene-id-form habitat -o test.json.gz
     """
+    from navkit.errors import counted
     from navkit.stages.scene import export_glb
 
-    run_stage(export_glb, scenes, overwrite=overwrite, progress=lambda glb: click.echo(f"wrote {glb}"))
+    result = run_stage(export_glb, scenes, overwrite=overwrite, progress=lambda path: click.echo(f"wrote {path}"))
+    skipped = len(result["skipped"])
+    if skipped:
+        click.echo(f"skipped {counted(skipped, 'scene')} that {'has' if skipped == 1 else 'have'} mesh.glb and "
+                   "mesh.stage_config.json already (--overwrite rewrites them)")

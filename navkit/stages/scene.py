@@ -417,15 +417,44 @@ def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_na
 # --------------------------------------------------------------------------- mesh.glb
 
 
-def export_glb(scenes, *, overwrite: bool = False, progress=None) -> list[Path]:
-    """``navkit scene export-glb``: :func:`export_scene_glb` into every scene of ``scenes``
-    (scene directories or suite folders); ``progress`` is called with each glb's path."""
-    written = []
+def export_glb(scenes, *, overwrite: bool = False, progress=None) -> dict:
+    """``navkit scene export-glb``: write ``mesh.glb`` and ``mesh.stage_config.json``
+    (:func:`export_scene_glb`) into every scene of ``scenes`` (scene directories or suite
+    folders) that has neither; one that has both is skipped, and with ``overwrite`` every scene
+    gets both anew. ``progress`` is called with each glb's path.
+
+    Returns
+    -------
+    dict
+        ``written``: the glbs written, in order; ``skipped``: the scenes that had both files.
+
+    Raises
+    ------
+    NavkitError
+        Not a scene directory, or (without ``overwrite``, before anything is written) a scene
+        with one of the two files: the stage config tells habitat-sim how to read the glb
+        (y up, metres), so they are written together, and the one there may be another's.
+    """
+    from navkit.scene.io import MESH_GLB, STAGE_CONFIG
+
+    todo, skipped = [], []
     for path in scene_dirs(scenes):
+        present = [name for name in (MESH_GLB, STAGE_CONFIG) if (path / name).exists()]
+        if overwrite or not present:
+            todo.append(path)
+        elif len(present) == 2:
+            skipped.append(path)
+        else:
+            missing = STAGE_CONFIG if present == [MESH_GLB] else MESH_GLB
+            raise NavkitError(f"{path} has {present[0]} but no {missing}, which navkit writes with it; move "
+                              f"{present[0]} aside, or pass {{overwrite}} with only this scene to write both",
+                              flags=["overwrite"])
+    written = []
+    for path in todo:
         written.append(export_scene_glb(path, overwrite=overwrite))
         if progress is not None:
             progress(written[-1])
-    return written
+    return {"written": written, "skipped": skipped}
 
 
 def export_scene_glb(scene_dir, *, overwrite: bool = False) -> Path:
