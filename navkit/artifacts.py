@@ -254,6 +254,9 @@ def read_json(path):
             with gzip.open(path, "rb") as handle:
                 return json.loads(handle.read())
         return json.loads(path.read_text())
+    except UnicodeDecodeError:
+        what = "a model checkpoint" if path.suffix == ".pt" else "binary data"
+        raise ArtifactError(f"{path} is {what}, not JSON; check the path") from None
     except (OSError, ValueError, EOFError) as exc:
         raise ArtifactError(f"{path} is not valid JSON ({exc}); regenerate it") from None
 
@@ -540,6 +543,8 @@ def _not_a_zarr_store(path: Path) -> str | None:
         with open(path, "rb") as handle:
             if handle.read(8) == b"\x89HDF\r\n\x1a\n":
                 return None  # HDF5 under another name: left to the backends' own message
+        if path.suffix == ".pt":
+            return "a model checkpoint (a command that takes one has --model)"
         return "a file" + (" (JSON)" if path.name.endswith((".json", ".json.gz")) else "")
     if (path / "zarr.json").exists() or (path / ".zgroup").exists() or (path / ".zarray").exists():
         return None

@@ -445,6 +445,11 @@ def test_read_json_errors(tmp_path):
     (tmp_path / "bad.json.gz").write_bytes(b"not gzip")
     with pytest.raises(ArtifactError, match="is not valid JSON"):
         read_json(tmp_path / "bad.json.gz")
+    # A binary file given where JSON is read (a model as --episodes) is named, not decoded.
+    for name, what in (("m.pt", "a model checkpoint"), ("x.json", "binary data")):
+        (tmp_path / name).write_bytes(b"\x80\x02\x8a\nl\xfc\x9cF\xf9")
+        with pytest.raises(ArtifactError, match=f"{name} is {what}, not JSON; check the path"):
+            read_json(tmp_path / name)
 
 
 def test_describe_input_hashes_files_only(tmp_path):

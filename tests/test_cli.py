@@ -565,6 +565,12 @@ def test_the_machines_os_errors_are_user_errors_and_others_internal(capsys, monk
     assert "internal error: OSError" in cli_error(capsys, "inspect", "x", prefix="navkit: internal error")
 
 
+def test_a_model_given_for_an_artifact_is_named_as_one(capsys, tmp_path):
+    (tmp_path / "m.pt").write_bytes(b"PK\x03\x04")
+    line = cli_error(capsys, "frontiers", tmp_path / "m.pt", "-o", tmp_path / "f.zarr")
+    assert "m.pt is a model checkpoint (a command that takes one has --model), not a navkit artifact" in line
+
+
 def test_wrong_kind_of_artifact(pipeline, capsys, tmp_path):
     line = cli_error(capsys, "map", pipeline["maps"], "-o", tmp_path / "m.zarr")
     assert "is a 'maps' artifact, expected 'frames'" in line
