@@ -209,6 +209,24 @@ def test_rows_run_on_different_episode_files_are_warned_of(tmp_path, capsys):
     assert "2 different episode files: test.json.gz (Optimistic, LSP-UNet); val.json.gz (LSP-UNet*)" in err
 
 
+def test_rows_of_other_episode_counts_and_rows_replaced_by_add_are_warned_of(tmp_path, capsys):
+    from conftest import run_main
+
+    opt = _summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0)
+    short = _summary(tmp_path / "short" / "summary.json", "lsp", "built", 80.0)
+    short.write_text(json.dumps({**json.loads(short.read_text()), "num_valid": 3, "num_invalid": 1}))
+    code, _, err = run_main(capsys, "report", opt, "-o", tmp_path / "t")
+    assert code == 0 and "warning" not in err
+    code, _, err = run_main(capsys, "report", short, "--add", "-o", tmp_path / "t")
+    assert code == 0 and "the rows cover different numbers of episodes (Optimistic 20, LSP-UNet 4)" in err
+    assert "replaced" not in err
+    again = _summary(tmp_path / "again" / "summary.json", "lsp", "built", 81.0)
+    code, _, err = run_main(capsys, "report", again, "--add", "-o", tmp_path / "t")
+    assert code == 0 and "--add replaced the table's row 'LSP-UNet' (3 valid episodes) with this run's (20)" in err
+    assert [row["name"] for row in json.loads((tmp_path / "t" / "table1.json").read_text())] == \
+        ["Optimistic", "LSP-UNet"] and "different numbers" not in err
+
+
 def test_an_existing_table_is_refused_before_anything_is_written(tmp_path, capsys):
     from conftest import run_main
 

@@ -295,6 +295,11 @@ def test_the_report_names_the_tuned_settings_once_or_per_row():
     names = [row["name"] for row in table_rows([same[1], other])]
     assert names == ["LSP-UNet, tuned: detour bound 1, P_S logit +3", "LSP-UNet*, tuned: P_S logit +2"]
     assert tuned_note([summary("lsp", "built")]) == ""
+    # An LSP row of an untuned model beside a tuned one: the note cannot speak for both rows.
+    mixed = [summary("lsp", "built", name="A"), summary("lsp", "oracle", **tuned)]
+    assert [row["name"] for row in table_rows(mixed)] == ["A", "LSP-UNet*, tuned: detour bound 1, P_S logit +3"]
+    assert tuned_note(mixed) == ("Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named "
+                                 "in the row.")
 
 
 def test_tune_warns_when_every_candidate_scores_zero(setup, tmp_path):

@@ -204,8 +204,12 @@ def report_command(summaries, model, names, add, output, overwrite):
     from navkit.cli.options import run_stage
     from navkit.stages.report import markdown, mixed_episodes, write_report
 
+    def replaced(old, new):
+        click.echo(f"navkit: warning: --add replaced the table's row {old['name']!r} ({old['episodes']} valid "
+                   f"episodes) with this run's ({new['episodes']})", err=True)
+
     rows = run_stage(write_report, summaries, output, model=model, overwrite=overwrite, add=add,
-                     names=list(names) if names else None)
+                     names=list(names) if names else None, replaced=replaced)
     click.echo(markdown(rows))
     warning = mixed_episodes(rows)
     if warning:

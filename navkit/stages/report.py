@@ -75,13 +75,13 @@ def _row_name(summary: dict) -> str:
 def table_rows(summaries: list[dict], *, in_order: bool = False) -> list[dict]:
     """One row per summary, in the table's order of planners (``in_order``: the summaries').
     A row whose run took settings from its model is named plainly (``LSP-UNet``) when every
-    such row in the table took the same ones (the table's note names them,
-    :func:`tuned_note`); where rows took different ones, each name says its own."""
-    distinct = {tuned_settings(s) for s in summaries} - {""}
+    LSP row in the table took the same ones (the table's note names them, :func:`tuned_note`);
+    where rows took different ones, or some none, each name says its own."""
+    per_row = _tuned_per_row(summaries)
     rows = []
     for summary in summaries:
         name = _row_name(summary)
-        if len(distinct) > 1 and tuned_settings(summary) and not summary.get("name"):
+        if per_row and tuned_settings(summary) and not summary.get("name"):
             name += f", tuned: {tuned_settings(summary)}"
         row = {"planner": summary["planner"], "map": summary["map"], "name": name,
                "episodes": summary["num_valid"], "invalid": summary["num_invalid"]}
@@ -250,13 +250,19 @@ def _recorded_input(path, option) -> tuple:
 
 def mixed_episodes(rows: list[dict]) -> str | None:
     """A warning when the table's rows were run on different episode files (by their hash, where
-    the runs record it), naming the rows of each; None when they share one. Their figures then
+    the runs record it), naming the rows of each, or on one file but not the same number of its
+    episodes (``--limit``); None when they share them. Their figures then
     measure different episodes, and a difference between rows is not the planners' alone."""
     groups: dict[str, list[dict]] = {}
     for row in rows:
         if row.get("episodes_sha256"):
             groups.setdefault(row["episodes_sha256"], []).append(row)
     if len(groups) < 2:
+        counts = {row["name"]: int(row.get("episodes") or 0) + int(row.get("invalid") or 0) for row in rows}
+        if len(set(counts.values())) > 1:
+            listed = ", ".join(f"{name} {count}" for name, count in counts.items())
+            return (f"the rows cover different numbers of episodes ({listed}); their figures measure different "
+                    "episodes, so run every row on the same ones (the same --episodes and --limit)")
         return None
     parts = [f"{members[0].get('episodes_file', '?')} ({', '.join(r['name'] for r in members)})"
              for members in groups.values()]
@@ -302,25 +308,35 @@ def _read_summary(path) -> dict:
     return summary
 
 
+def _tuned_per_row(summaries: list[dict]) -> bool:
+    """Whether the LSP rows took other settings from their models (navkit tune), or some none:
+    then each tuned row's name says its own, as one note cannot."""
+    distinct = {tuned_settings(s) for s in summaries} - {""}
+    untuned = any(s.get("planner") == "lsp" and not tuned_settings(s) for s in summaries)
+    return len(distinct) > 1 or bool(distinct and untuned)
+
+
 def tuned_note(summaries: list[dict]) -> str:
     """The table's sentence on settings the LSP rows took from their model (navkit tune), or ""."""
     distinct = sorted({tuned_settings(s) for s in summaries} - {""})
-    if len(distinct) == 1:
-        return f"LSP rows plan with their model's tuned settings (navkit tune): {distinct[0]}."
-    if distinct:
-        return "LSP rows plan with their model's tuned settings (navkit tune), named in each row."
-    return ""
+    if not distinct:
+        return ""
+    if _tuned_per_row(summaries):
+        return "Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named in the row."
+    return f"LSP rows plan with their model's tuned settings (navkit tune): {distinct[0]}."
 
 
-def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=False, names=None) -> list[dict]:
+def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=False, names=None,
+                 replaced=None) -> list[dict]:
     """Write table1.json, table1.md and table1.png to ``out_dir`` from the eval summaries at
     ``summary_paths`` (each a summary.json, or a results folder holding one); return the rows.
     ``model``: the checkpoint the LSP rows used, described in the table's note.
 
     ``names``: a row name for each summary, in order, instead of the one made from its run.
     ``add``: add the rows to the table already in ``out_dir`` (from an earlier report) instead
-    of writing a new one: a row of the same name is replaced where it stands, the others follow
-    the table's rows, and the table's note stays unless ``model`` gives a new one."""
+    of writing a new one: a row of the same name is replaced where it stands (``replaced``, when
+    given, is called with the old row and the new), the others follow the table's rows, and the
+    table's note stays unless ``model`` gives a new one."""
     from navkit.errors import BadArgument, NavkitError
 
     summaries = [_read_summary(p) for p in summary_paths]
@@ -362,6 +378,10 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
                               "run navkit report without --add first")
         kept = read_json(out_dir / "table1.json")
         new = {row["name"]: row for row in rows}
+        if replaced is not None:
+            for row in kept:
+                if row["name"] in new:
+                    replaced(row, new[row["name"]])
         rows = [new.pop(row["name"], row) for row in kept] + [row for row in rows if row["name"] in new]
         lines = (out_dir / "table1.md").read_text().rstrip("\n").splitlines()
         after = [i for i, line in enumerate(lines) if line == LEGEND]
