@@ -75,7 +75,7 @@ def test_add_puts_named_rows_into_an_earlier_table_and_keeps_its_note(tmp_path):
     out = tmp_path / "out"
     write_report([_summary(tmp_path / "opt" / "summary.json", "optimistic", "built", 90.0),
                   _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.0)], out, model=model)
-    note = "Model: " + str(model) + " (trained on 7 samples for 1 epochs)."
+    note = "Model: " + str(model) + " (trained on 7 samples for 1 epoch)."
     assert (out / "table1.md").read_text().rstrip().endswith(note)
     # A better LSP run replaces the row of its name where it stands; a new row follows.
     rows = write_report([_summary(tmp_path / "lsp2" / "summary.json", "lsp", "built", 85.0),

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit.artifacts import atomic_path, check_output, first_repeated, read_json, write_json
+from navkit.errors import counted
 
 #: The paper's Table 1 (Success / SPL / SoftSPL in percent; None where not published).
 PAPER_ROWS = [
@@ -394,7 +395,8 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         samples = (info.get("metrics") or {}).get("train_samples", "?")
         averaged = (f"; each prediction averaged over {info['symmetries']} grid symmetries"
                     if info.get("symmetries", 1) > 1 else "")
-        note = (f"Model: {model} (trained on {samples} samples for {info.get('epoch')} epochs{averaged})."
+        epochs = counted(info["epoch"], "epoch") if isinstance(info.get("epoch"), int) else f"{info.get('epoch')} epochs"
+        note = (f"Model: {model} (trained on {samples} samples for {epochs}{averaged})."
                 + (" " + tuned if tuned else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
