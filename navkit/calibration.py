@@ -8,11 +8,17 @@ its last epoch and the calibrate stage refits it (:mod:`navkit.stages.calibrate`
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from navkit.errors import NavkitError
+
+#: The box :func:`fit_calibration` searches: a fitted ``scale`` or ``bias`` on its edge (see
+#: :meth:`Calibration.at_bound`) is a degenerate fit, not a maximum of the likelihood.
+SCALE_BOUNDS = (1e-3, 100.0)
+BIAS_BOUNDS = (-50.0, 50.0)
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,13 @@ class Calibration:
         if self.scale == 1.0 and self.bias == 0.0:
             return ps
         return _sigmoid(self.scale * _logit(ps) + self.bias)
+
+    def at_bound(self) -> list[str]:
+        """The parameters (``"scale"``, ``"bias"``) that lie on the edge of the box
+        :func:`fit_calibration` searches (:data:`SCALE_BOUNDS`, :data:`BIAS_BOUNDS`): the fit
+        stopped there, where the likelihood still rose beyond it. The identity is inside."""
+        return [name for name, value, bounds in (("scale", self.scale, SCALE_BOUNDS), ("bias", self.bias, BIAS_BOUNDS))
+                if any(math.isclose(value, bound, rel_tol=1e-9, abs_tol=1e-12) for bound in bounds)]
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -86,18 +99,38 @@ def fit_calibration(ps, labels) -> Calibration:
         return _bernoulli_nll(q, labels), np.array([np.mean(residual * z), np.mean(residual)])
 
     result = minimize(objective, np.array([1.0, 0.0]), jac=True, method="L-BFGS-B",
-                      bounds=[(1e-3, 100.0), (-50.0, 50.0)])
+                      bounds=[SCALE_BOUNDS, BIAS_BOUNDS])
     a, b = (float(v) for v in result.x)
     return Calibration(scale=a, bias=b, frontiers=int(labels.size), nll_before=_bernoulli_nll(ps, labels),
                        nll_after=_bernoulli_nll(_sigmoid(a * z + b), labels))
 
 
+def separated(ps, labels) -> bool:
+    """Whether one threshold on ``ps`` puts every positive of ``labels`` on one side and every
+    negative on the other (ties on the threshold allowed, not every score on it): then no
+    finite Platt scale maximises the likelihood, which rises as the scale grows (or, the wrong
+    way round, falls below 0), and :func:`fit_calibration` stops wherever its search does
+    (on :data:`SCALE_BOUNDS`, or short of it once the likelihood is flat). Scores all equal
+    (after the clipping of the logit) separate nothing: they leave the scale undetermined."""
+    z = _logit(np.asarray(ps, dtype=np.float64).reshape(-1))
+    labels = np.asarray(labels, dtype=np.float64).reshape(-1) > 0.5
+    positive, negative = z[labels], z[~labels]
+    if not positive.size or not negative.size or z.min() == z.max():
+        return False
+    return bool(negative.max() <= positive.min() or positive.max() <= negative.min())
+
+
 def calibration_report(frontiers: dict, calibration: Calibration) -> dict:
-    """The fitted calibration with the validation reliability before and after it: per P_S
-    bin (0-0.1, ..., 0.9-1), the frontiers, mean predicted P_S and observed success rate."""
+    """The calibration fitted on ``frontiers`` with the validation reliability before and after
+    it: per P_S bin (0-0.1, ..., 0.9-1), the frontiers, mean predicted P_S and observed success
+    rate. Also ``at_bound`` (:meth:`Calibration.at_bound`: the parameters on the edge of the
+    fit's box) and ``separated`` (a fitted calibration whose frontiers P_S separates perfectly,
+    :func:`separated`): either makes the fit degenerate, :func:`degenerate_fit_warning`."""
     raw = np.asarray(frontiers["ps"], dtype=float)
     labels = np.asarray(frontiers["ps_label"], dtype=float) > 0.5
     report = calibration.to_dict()
+    report["at_bound"] = calibration.at_bound()
+    report["separated"] = calibration.nll_before is not None and separated(raw, labels)
     for name, scores in (("raw", raw), ("calibrated", calibration.apply(raw))):
         bins = np.minimum((scores * 10).astype(int), 9)
         report[f"reliability_{name}"] = [
@@ -107,12 +140,43 @@ def calibration_report(frontiers: dict, calibration: Calibration) -> dict:
     return report
 
 
-def calibrate(model, loader, *, device=None) -> dict:
+def degenerate_fit_warning(report: dict, *, keep=None) -> str | None:
+    """The warning (to follow ``navkit: warning: ``) for the :func:`calibration_report`
+    ``report`` of a degenerate fit (``at_bound`` or ``separated``), or None for a sound one.
+    ``keep``: the checkpoint left as it was before the fit, offered instead of it."""
+    names = list(report.get("at_bound") or ())
+    if not names and not report.get("separated"):
+        return None
+    frontiers = report.get("frontiers", 0)
+    if names:
+        head = (f"the P_S calibration fitted on {frontiers} frontiers reached the bound of its "
+                + " and ".join(f"{name} ({report[name]:g})" for name in names))
+    else:
+        head = f"the P_S calibration fitted on {frontiers} frontiers is degenerate"
+    flat = "scale" in names and report["scale"] < 1.0  # its lower bound: P_S' hardly depends on P_S
+    if report.get("separated"):
+        # At the lower bound of the scale, the positives are the frontiers of lowest P_S.
+        why = ("P_S separates their successes from their failures perfectly"
+               + (" but the wrong way round" if flat else "") + ", so no finite scale fits them best")
+    else:
+        why = "the likelihood still rose beyond it"
+    effect = "nearly a constant" if flat else "close to a step from 0 to 1"
+    advice = ("calibrate on more validation samples (navkit label more trials)"
+              + (f", or keep using {keep}, left as it was" if keep else " before planning with this model"))
+    return f"{head}: {why}, and P_S' is {effect}, not a probability; {advice}"
+
+
+def calibrate(model, loader, *, device=None, progress: bool = False, desc: str = "calibrate") -> dict:
     """Fit ``model.calibration`` (of a :class:`~navkit.model.FrontierUNet`) on ``loader``'s
-    frontiers (Platt scaling, :func:`fit_calibration`) and return :func:`calibration_report`."""
+    frontiers (Platt scaling, :func:`fit_calibration`) and return :func:`calibration_report`.
+    ``progress`` draws a tqdm bar (labelled ``desc``) over the batches on stderr; off by default,
+    as the trainer calls this inside its own run (the calibrate stage turns it on)."""
+    from tqdm import tqdm
+
     from navkit.training import validate
 
     frontiers: dict = {}
-    validate(model, loader, device=device, frontiers=frontiers)  # raw P_S: validate ignores the calibration
+    batches = tqdm(loader, desc=desc, unit="batch", disable=not progress)
+    validate(model, batches, device=device, frontiers=frontiers)  # raw P_S: validate ignores the calibration
     model.calibration = fit_calibration(frontiers["ps"], frontiers["ps_label"])
     return calibration_report(frontiers, model.calibration)

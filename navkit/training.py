@@ -43,7 +43,7 @@ from scipy import ndimage, stats
 from torch.nn import functional as F
 from torch.utils.data import DataLoader, Dataset
 
-from navkit.artifacts import atomic_path, json_safe  # (json_safe: where the stages import it)
+from navkit.artifacts import atomic_path
 from navkit.dataset import SAMPLE_ARRAYS, unpack_sample
 from navkit.errors import NavkitError
 from navkit.model import FrontierUNet, ModelConfig, symmetric_forward

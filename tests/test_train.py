@@ -296,6 +296,11 @@ def test_training_ends_with_a_calibration_fitted_on_the_validation_frontiers(tmp
     refit = fit_calibration(frontiers["ps"], frontiers["ps_label"])
     assert refit.scale == pytest.approx(report["scale"], rel=1e-4)
     assert refit.bias == pytest.approx(report["bias"], rel=1e-4, abs=1e-6)
+    # The report train writes carries calibrate's flags of a degenerate fit, of the same frontiers.
+    from navkit.calibration import separated
+
+    assert report["at_bound"] == refit.at_bound()
+    assert report["separated"] == separated(frontiers["ps"], frontiers["ps_label"])
     table = report["reliability_raw"]
     assert sum(row["frontiers"] for row in table) == report["frontiers"]
     assert all(0 <= row["success_rate"] <= 1 for row in table)
@@ -373,7 +378,7 @@ def test_validate_command_gives_each_models_validation_metrics_side_by_side(tmp_
     result = CliRunner().invoke(cli, ["validate", *map(str, data), "--model", str(first), "--model", str(second),
                                       "--json"])
     assert result.exit_code == 0, result.output
-    rows = json.loads(result.output)
+    rows = json.loads(result.stdout)  # the JSON is stdout; result.output mixes in stderr's progress bars
     assert [row["model"] for row in rows] == [str(first), str(second)] and rows[0]["samples"] == 7
     # Each row is what the trainer's validation gives that model on both datasets, in one pass.
     for row, path in zip(rows, (first, second)):
@@ -420,6 +425,176 @@ def test_validate_and_calibrate_warn_on_the_models_own_training_data(tmp_path, c
     assert f"{model} was trained on 1 of these datasets ({trained})" in capsys.readouterr().err
     assert main(["calibrate", str(model), str(held_out), "-o", "cal2.pt"]) == 0
     assert "was trained on" not in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- degenerate calibration, progress
+
+
+def _unbounded_platt_fit(ps, labels):
+    """The maximum-likelihood Platt scale and bias with no bounds, by Newton's method on the
+    logit (clipped as navkit.calibration clips it), centred so that the 2x2 system is well
+    conditioned; None when the frontiers are separable (no finite maximum)."""
+    p = np.clip(np.asarray(ps, float), 1e-6, 1 - 1e-6)
+    z = np.log(p) - np.log1p(-p)
+    y = np.asarray(labels, float) > 0.5
+    if z[y].max() <= z[~y].min() or z[~y].max() <= z[y].min():
+        return None
+    centre = z.mean()
+    x = np.stack([z - centre, np.ones_like(z)], axis=1)
+    beta = np.zeros(2)
+    for _ in range(200):
+        q = 1 / (1 + np.exp(-x @ beta))
+        gradient = x.T @ (y - q)
+        beta = beta + np.linalg.solve((x * (q * (1 - q))[:, None]).T @ x, gradient)
+    assert np.abs(gradient).max() < 1e-9, "Newton's method did not converge"
+    return float(beta[0]), float(beta[1] - beta[0] * centre)
+
+
+def _nll(ps, labels, scale, bias):
+    """Mean Bernoulli NLL of ``labels`` under sigmoid(scale logit(ps) + bias), overflow-free."""
+    margin = (scale * (np.log(ps) - np.log1p(-ps)) + bias) * np.where(labels, 1.0, -1.0)
+    return float(np.mean(np.logaddexp(0.0, -margin)))
+
+
+def test_a_calibration_fit_on_its_bounds_or_on_separable_frontiers_is_flagged():
+    from navkit.calibration import BIAS_BOUNDS, SCALE_BOUNDS, calibration_report, degenerate_fit_warning
+
+    def report_of(ps, labels):
+        ps, labels = np.array(ps), np.array(labels, bool)
+        return calibration_report({"ps": ps, "ps_label": labels}, fit_calibration(ps, labels))
+
+    # Perfectly separable: along the separating direction the NLL falls towards 0 without end,
+    # so no finite scale is the maximum-likelihood one.
+    ps, labels = np.array([0.1, 0.2, 0.3, 0.6, 0.7, 0.8]), np.array([0, 0, 0, 1, 1, 1], bool)
+    threshold = np.log(0.45 / 0.55)
+    nlls = [_nll(ps, labels, a, -a * threshold) for a in (10, 100, 400)]
+    assert nlls[0] > nlls[1] > nlls[2] and _unbounded_platt_fit(ps, labels) is None
+    report = report_of(ps, labels)
+    assert report["separated"] is True
+    warning = degenerate_fit_warning(report, keep="m.pt")
+    assert warning.startswith("the P_S calibration fitted on 6 frontiers ")
+    assert "P_S separates their successes from their failures perfectly" in warning
+    assert warning.endswith("calibrate on more validation samples (navkit label more trials), or keep using m.pt, "
+                            "left as it was")
+    # Overlapping but barely spread (as an untrained network's P_S): the maximum lies beyond
+    # the upper bound of the scale, where the fit stops, as in the reported 100.000 logit(P_S).
+    ps, labels = 0.5 + np.array([-3, -2, -1, 1, 2, 3]) * 1e-3, np.array([0, 0, 1, 0, 1, 1], bool)
+    best = _unbounded_platt_fit(ps, labels)
+    assert best[0] > SCALE_BOUNDS[1]
+    report = report_of(ps, labels)
+    assert report["scale"] == SCALE_BOUNDS[1] and report["at_bound"] == ["scale"] and report["separated"] is False
+    warning = degenerate_fit_warning(report)
+    assert warning.startswith("the P_S calibration fitted on 6 frontiers reached the bound of its scale (100): "
+                              "the likelihood still rose beyond it")
+    assert "close to a step" in warning and warning.endswith("before planning with this model")
+    # Separable the wrong way round (the successes have the lowest P_S): the scale would be
+    # negative and stops on its lower bound, leaving P_S' nearly constant.
+    report = report_of([0.6, 0.7, 0.8, 0.1, 0.2, 0.3], [0, 0, 0, 1, 1, 1])
+    assert report["at_bound"] == ["scale"] and report["scale"] == SCALE_BOUNDS[0] and report["separated"] is True
+    assert "but the wrong way round" in degenerate_fit_warning(report)
+    assert "nearly a constant" in degenerate_fit_warning(report)
+    # Separable at a low P_S (logit about -4.2): scale * 4.2 on the bias would pass its bound.
+    report = report_of([0.001, 0.003, 0.006, 0.02, 0.05, 0.1], [0, 0, 0, 1, 1, 1])
+    assert report["at_bound"] == ["bias"] and report["bias"] == BIAS_BOUNDS[1] and report["separated"] is True
+    assert "reached the bound of its bias (50)" in degenerate_fit_warning(report)
+    # Well posed: the unbounded maximum lies inside the bounds, the fit finds it, nothing is flagged.
+    ps, labels = np.array([0.1, 0.2, 0.3, 0.4, 0.6, 0.7]), np.array([0, 1, 0, 1, 0, 1], bool)
+    scale, bias = _unbounded_platt_fit(ps, labels)
+    assert SCALE_BOUNDS[0] < scale < SCALE_BOUNDS[1] and BIAS_BOUNDS[0] < bias < BIAS_BOUNDS[1]
+    report = report_of(ps, labels)
+    assert report["scale"] == pytest.approx(scale, rel=1e-3) and report["bias"] == pytest.approx(bias, rel=1e-3)
+    assert report["at_bound"] == [] and report["separated"] is False and degenerate_fit_warning(report) is None
+    # Too few to fit (the identity), and every score equal (nothing separated): not flagged.
+    for ps, labels in (([0.2, 0.9, 0.1], [0, 1, 0]), ([1.0, 1.0, 1.0, 1.0], [0, 1, 0, 1])):
+        report = report_of(ps, labels)
+        assert report["at_bound"] == [] and report["separated"] is False and degenerate_fit_warning(report) is None
+    # The flag is read off the numbers, so a checkpoint fitted before it existed is judged too.
+    assert Calibration(scale=100.0, bias=17.671).at_bound() == ["scale"] and Calibration().at_bound() == []
+
+
+def _frontiers_of(model, data):
+    """The validation frontiers' raw P_S and labels, as the trainer's validation computes them."""
+    frontiers = {}
+    loader = DataLoader(FrontierDataset([data]), batch_size=8, collate_fn=lambda s: collate_samples(s, config=TINY))
+    validate(model, loader, frontiers=frontiers)
+    return frontiers["ps"], frontiers["ps_label"]
+
+
+def test_calibrate_command_warns_when_the_fit_reaches_its_bound_and_still_writes_it(tmp_path, capsys):
+    from conftest import run_main
+
+    from navkit.calibration import SCALE_BOUNDS
+
+    data = tiny_dataset(tmp_path / "d.zarr", 12, seed=7)
+    torch.manual_seed(0)
+    untrained = FrontierUNet(TINY)
+    # Independently: the untrained network's P_S barely varies (about 0.498-0.499), so the
+    # unbounded maximum-likelihood scale is far beyond the fit's bound.
+    scale, _ = _unbounded_platt_fit(*_frontiers_of(untrained, data))
+    assert scale > SCALE_BOUNDS[1]
+    model = save_checkpoint(tmp_path / "m.pt", untrained)
+    before = model.read_bytes()
+    code, out, err = run_main(capsys, "calibrate", model, data, "-o", tmp_path / "cal.pt")
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if line.startswith("navkit: warning: the P_S calibration fitted on")]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("navkit: warning: the P_S calibration fitted on 12 frontiers reached the bound of "
+                               "its scale (100)")
+    assert lines[0].endswith(f"calibrate on more validation samples (navkit label more trials), or keep using {model}, "
+                             "left as it was")
+    # Written all the same (stdout as before), with the flag in the report it carries.
+    assert "P_S' = sigmoid(100.000 logit(P_S) + " in out and "fitted on 12 frontiers" in out
+    calibrated, info = load_checkpoint(tmp_path / "cal.pt", device="cpu")
+    assert calibrated.calibration.scale == SCALE_BOUNDS[1] and model.read_bytes() == before
+    assert info["metrics"]["calibration"]["at_bound"] == ["scale"]
+    assert info["metrics"]["calibration"]["separated"] is False
+    # In place there is no untouched model to keep.
+    code, _, err = run_main(capsys, "calibrate", model, data, "--overwrite")
+    assert code == 0 and "reached the bound of its scale (100)" in err
+    assert "calibrate on more validation samples (navkit label more trials) before planning with this model" in err
+    # The same network with its P_S logit sharpened 1000-fold spreads P_S over 0.001-0.04:
+    # the unbounded maximum lies inside the bounds, the fit finds it, and nothing is said.
+    with torch.no_grad():
+        untrained.head.weight[0] *= 1000
+        untrained.head.bias[0] *= 1000
+    scale, bias = _unbounded_platt_fit(*_frontiers_of(untrained, data))
+    assert SCALE_BOUNDS[0] < scale < SCALE_BOUNDS[1] and abs(bias) < 50
+    sharp = save_checkpoint(tmp_path / "sharp.pt", untrained)
+    code, out, err = run_main(capsys, "calibrate", sharp, data, "-o", tmp_path / "sharp-cal.pt")
+    assert code == 0, err
+    assert "P_S calibration fitted on" not in err and "bound" not in err, err
+    report = load_checkpoint(tmp_path / "sharp-cal.pt", device="cpu")[1]["metrics"]["calibration"]
+    assert report["at_bound"] == [] and report["separated"] is False
+    assert report["scale"] == pytest.approx(scale, rel=1e-3) and report["bias"] == pytest.approx(bias, rel=1e-3)
+
+
+def test_validate_and_calibrate_commands_draw_their_progress_on_stderr_only(tmp_path, capsys):
+    from conftest import run_main
+
+    from navkit.stages.validate import validate_checkpoints
+
+    data = tiny_dataset(tmp_path / "d.zarr", 9, seed=7)  # two batches of at most 8
+    model = save_checkpoint(tmp_path / "m.pt", FrontierUNet(TINY))
+    code, out, err = run_main(capsys, "validate", data, "--model", model, "--json")
+    assert code == 0, err
+    assert "validate [1] m.pt: 100%" in err and "2/2" in err
+    # stdout is the JSON alone, the same rows as the library's quiet call (which draws nothing).
+    rows = validate_checkpoints([data], models=[model], progress=False)
+    assert capsys.readouterr().err == ""
+    assert out == json.dumps(rows, indent=2) + "\n"
+    code, out, err = run_main(capsys, "validate", data, "--model", model)
+    assert code == 0 and "validate [1] m.pt: 100%" in err
+    assert out.startswith("validation on 1 dataset(s), 9 samples\n") and "%|" not in out and "\r" not in out
+    assert all(line.startswith("  ") for line in out.splitlines()[1:])
+    code, out, err = run_main(capsys, "calibrate", model, data, "-o", tmp_path / "cal.pt")
+    assert code == 0, err
+    assert "calibrate m.pt: 100%" in err and "2/2" in err
+    report = load_checkpoint(tmp_path / "cal.pt", device="cpu")[1]["metrics"]["calibration"]
+    lines = out.splitlines()
+    assert lines[0].startswith(f"wrote {tmp_path / 'cal.pt'}: ") and "%|" not in out and "\r" not in out
+    assert len(lines) == 1 + 2 + len(report["reliability_raw"]) + len(report["reliability_calibrated"])
+    calibrate_checkpoint(model, [data], out=tmp_path / "quiet.pt", progress=False)
+    assert capsys.readouterr().err == ""
 
 
 # --------------------------------------------------------------------------- augmentation

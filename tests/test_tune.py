@@ -226,6 +226,17 @@ def test_tune_from_the_command_line_and_its_usage_errors(setup, tmp_path):
     assert result.exit_code == 2 and "--max-re" in result.output and not (tmp_path / "e").exists()
 
 
+def test_tune_refuses_a_bad_episodes_file_or_output_in_one_line_before_it_starts(setup, tmp_path, capsys):
+    from conftest import cli_error
+
+    base = ["tune", setup["model"], "--scenes-dir", setup["scenes_dir"], "--max-steps", "60"]
+    line = cli_error(capsys, *base, "--episodes", setup["model"], "-o", tmp_path / "t.pt")
+    assert "model.pt is a model checkpoint, not JSON" in line
+    (tmp_path / "t.pt").write_bytes(b"x")
+    assert "already exists" in cli_error(capsys, *base, "--episodes", setup["episodes"], "-o", tmp_path / "t.pt")
+    assert not (tmp_path / "t.tune").exists()
+
+
 def test_training_and_recalibrating_drop_the_settings(setup, tmp_path, monkeypatch):
     from navkit.stages.calibrate import calibrate_checkpoint
     from navkit.stages import train as train_stage

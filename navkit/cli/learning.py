@@ -213,6 +213,12 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
         click.echo(f"navkit: warning: the calibration was fitted on {report['frontiers']} frontiers, fewer than "
                    f"{FEW_CALIBRATION_FRONTIERS}; its two parameters are uncertain, calibrate on more validation "
                    "data (navkit label more trials)", err=True)
+    from navkit.calibration import degenerate_fit_warning
+
+    # Written all the same (the best fit within the bounds); MODEL is kept as it was unless rewritten in place.
+    degenerate = degenerate_fit_warning(report, keep=model if output is not None else None)
+    if degenerate:
+        click.echo(f"navkit: warning: {degenerate}", err=True)
     if report.get("nll_before") is None:
         # fit_calibration needs two positive and two negative frontiers; with fewer it keeps the identity.
         click.echo(f"wrote {output or model}: {report['frontiers']} frontiers hold too few successes or failures "
@@ -276,8 +282,9 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
 
     grid = {"ps_bias": ps_bias, "max_re": max_re, "max_detour": max_detour, "fallback_after": fallback_after,
             "replan_every": replan_every}
-    trials = run_stage(candidates, grid)  # a bad value is refused before any run
-    click.echo(f"tuning {model} over {len(trials)} candidates on {episodes_path}", err=True)
+    from navkit.errors import counted
+
+    run_stage(candidates, grid)  # a bad value is refused before any run
     record = run_stage(tune_checkpoint, model, scenes_dir=scenes_dir, episodes=episodes_path, output=output, grid=grid,
                        work=work, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
                        overwrite=overwrite)
@@ -287,4 +294,4 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
         click.echo(f"navkit: warning: {record['warning']}", err=True)
     chosen = describe(record["chosen"]) if record["chosen"] else "its defaults (none of the settings tried)"
     click.echo(f"wrote {output}: lsp plans with {chosen} (mean SPL {record['chosen_spl']:.1f} on "
-               f"{record['candidates'][0]['episodes']} episodes, {record['map']} map)")
+               f"{counted(record['candidates'][0]['episodes'], 'episode')}, {record['map']} map)")

@@ -9,16 +9,17 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import atomic_path, check_output, check_parent
+from navkit.artifacts import atomic_path, check_output, check_parent, json_safe
 from navkit.calibration import calibrate
 from navkit.dataset import validation_dataset
 from navkit.model import check_symmetries, require_checkpoint
 from navkit.stages.validate import trained_on
-from navkit.training import data_loader, json_safe
+from navkit.training import data_loader
 
 
 def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite: bool = False,
-                         device=None, skip_no_success: bool = False, symmetries: int | None = None) -> dict:
+                         device=None, skip_no_success: bool = False, symmetries: int | None = None,
+                         progress: bool = True) -> dict:
     """Fit the P_S calibration of the checkpoint at ``model`` on the dataset artifacts ``val``
     (with ``skip_no_success``, only on their samples in which a frontier leads to the goal, see
     :class:`~navkit.dataset.FrontierDataset`) and write the checkpoint (everything else
@@ -28,7 +29,10 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     model averages its predictions over, and the calibration is fitted on those averaged
     predictions. Returns :func:`~navkit.calibration.calibration_report`, with ``val``,
     ``skip_no_success``, ``symmetries`` and ``trained_on`` (the datasets of ``val`` the model
-    was trained on, :func:`navkit.stages.validate.trained_on`)."""
+    was trained on, :func:`navkit.stages.validate.trained_on`). A degenerate fit (the report's
+    ``at_bound`` or ``separated``, :func:`~navkit.calibration.degenerate_fit_warning`) is
+    written all the same: it is the best fit on ``val`` within the fit's bounds, and the report
+    says what it is. ``progress`` draws a tqdm bar over the validation batches on stderr."""
     path = Path(model)
     network, info = require_checkpoint(path, "model", device=device)
     if out is not None:
@@ -41,7 +45,8 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     if symmetries is not None:
         network.symmetries = check_symmetries(symmetries)
     report = calibrate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
-                                            shuffle=False), device=device)
+                                            shuffle=False), device=device, progress=progress,
+                       desc=f"calibrate {path.name}")
     report["val"] = [str(p) for p in val_set.paths]
     report["trained_on"] = trained_on(info, val_set.paths)
     report["skip_no_success"] = bool(skip_no_success)

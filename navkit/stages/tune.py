@@ -15,6 +15,7 @@ again).
 from __future__ import annotations
 
 import itertools
+import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import torch
 from navkit import __version__
 from navkit.artifacts import atomic_path, check_not_an_input, check_output, describe_input
 from navkit.closedloop import MAX_STEPS
-from navkit.errors import BadArgument, NavkitError
+from navkit.errors import BadArgument, NavkitError, counted
 from navkit.model import PLANNER_SETTINGS, check_planner_settings, require_checkpoint
 from navkit.stages.eval import NO_SETTING, run_eval
 from navkit.stages.report import describe_settings
@@ -107,6 +108,11 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     work = Path(work) if work is not None else out.with_suffix(".tune")
     check_not_an_input(work, (scenes_dir, episodes, model))  # the candidates' runs are written under it
     trials = candidates(DEFAULT_GRID if grid is None else grid)
+    from navkit.pointnav import read_episodes
+
+    read_episodes(episodes, validate=False)  # a file of no episodes is refused before any candidate runs
+    if progress:
+        print(f"tuning {model} over {counted(len(trials), 'candidate')} on {episodes}", file=sys.stderr, flush=True)
     rows = []
     for number, settings in enumerate(trials, 1):
         if progress:

@@ -8,9 +8,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from navkit.artifacts import json_safe
 from navkit.dataset import validation_dataset
 from navkit.model import require_checkpoint, shipped_model_path
-from navkit.training import data_loader, json_safe, validate
+from navkit.training import data_loader, validate
 
 #: The metrics ``navkit validate`` prints, in order, with their labels.
 PRINTED = (("ps_auc", "P_S AUC"), ("ps_top1", "P_S top-1 per decision"), ("ps_auc_within", "P_S AUC within a decision"),
@@ -37,24 +38,30 @@ def training_data_warning(model, seen) -> str:
             "--json lists its training datasets)")
 
 
-def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, skip_no_success: bool = False) -> list[dict]:
+def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, skip_no_success: bool = False,
+                         progress: bool = True) -> list[dict]:
     """:func:`navkit.training.validate` of each checkpoint in ``models`` (default: the shipped
     model) on the dataset artifacts ``val``, the metrics ``navkit train`` reports for its
     validation data (of the raw network, before calibration). With ``skip_no_success`` only
     the samples in which a frontier leads to the goal count. Returns one dict a model, with
     ``model`` (its path), ``samples``, the metrics (``*_by_band`` included) and
-    ``trained_on``, the datasets of ``val`` the model was trained on (:func:`trained_on`)."""
+    ``trained_on``, the datasets of ``val`` the model was trained on (:func:`trained_on`).
+    ``progress`` draws a tqdm bar over each model's validation batches on stderr, labelled with
+    the model's number (``[1]``, ... as ``navkit validate`` prints them) and file name."""
+    from tqdm import tqdm
+
     models = [Path(m) for m in models] or [shipped_model_path()]
     loaded = [require_checkpoint(path, "models", device=device) for path in models]
     datasets = {}  # by resolution: models of one resolution read one dataset
     rows = []
-    for path, (network, info) in zip(models, loaded):
+    for number, (path, (network, info)) in enumerate(zip(models, loaded), start=1):
         resolution = network.config.resolution
         if resolution not in datasets:
             datasets[resolution] = validation_dataset(val, resolution=resolution, skip_no_success=skip_no_success)
         val_set = datasets[resolution]
-        metrics = validate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
-                                                shuffle=False), device=device)
+        loader = data_loader(val_set, batch_size=batch_size, workers=0, config=network.config, shuffle=False)
+        batches = tqdm(loader, desc=f"validate [{number}] {path.name}", unit="batch", disable=not progress)
+        metrics = validate(network, batches, device=device)
         rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics,
                                "trained_on": trained_on(info, val_set.paths)}))
     return rows
