@@ -69,6 +69,16 @@ def test_version(runner, capsys):
     assert capsys.readouterr().out == f"navkit, version {__version__}\n"
 
 
+def test_the_command_lists_keep_each_commands_first_sentence_whole(runner):
+    for args, group in (([], cli), (["scene"], cli.commands["scene"])):
+        result = runner.invoke(cli, [*args, "--help"], terminal_width=80)
+        listing = " ".join(result.output.split("Commands:")[1].split())
+        assert "..." not in listing
+        for name, command in group.commands.items():
+            sentence = " ".join(command.get_short_help_str(limit=200).split())
+            assert f"{name} {sentence}" in listing, name
+
+
 def _command_paths(group=cli, prefix=()):
     yield prefix
     for name, command in group.commands.items():
@@ -279,6 +289,41 @@ def test_a_step_of_a_map_that_keeps_only_its_last_is_refused(pipeline, capsys, t
         assert code == 0, err
     for step in (0, last + 5, -7):
         assert "--every-step" in cli_error(capsys, "show", pipeline["maps"], "--step", step, "-o", tmp_path / "x.png")
+
+
+def test_inspect_of_a_folder_of_runs_gives_a_line_a_run(capsys, tmp_path):
+    done, stopped = tmp_path / "runs" / "opt", tmp_path / "runs" / "lsp"
+    for run, config in ((done, {"planner": "optimistic", "oracle_map": True}), (stopped, {"planner": "lsp"})):
+        run.mkdir(parents=True)
+        (run / "run.json").write_text(json.dumps({"kind": "eval_run", "config": config, "num_episodes": 3}))
+        (run / "episodes.jsonl").write_text(json.dumps({"episode_id": "0"}) + "\n")
+    (done / "summary.json").write_text(json.dumps({"planner": "optimistic", "num_valid": 3, "spl": {"mean": 81.25}}))
+    code, out, _ = run_main(capsys, "inspect", tmp_path / "runs", "--json")
+    assert code == 0
+    description = json.loads(out)
+    assert description["kind"] == "eval_runs" and description["runs"] == {
+        "lsp": "lsp, built map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it",
+        "opt": "optimistic, oracle map: SPL 81.2 on 3 valid episodes"}
+
+
+def test_inspect_writes_none_for_what_a_model_lacks():
+    from navkit.stages.inspect import format_description
+
+    text = format_description({"kind": "model", "planner": {}, "provenance": None, "epoch": 3, "calibration": {"a": 1}})
+    assert text.splitlines() == ["kind: model", "planner: none", "provenance: none", "epoch: 3", "calibration:",
+                                 "  a: 1"]
+
+
+def test_inspect_of_a_scene_without_its_mesh_says_it_is_incomplete(small_scene, capsys, tmp_path):
+    import shutil
+
+    scene = tmp_path / "scene"
+    shutil.copytree(small_scene, scene)
+    code, out, _ = run_main(capsys, "inspect", scene)
+    assert code == 0 and "incomplete" not in out
+    (scene / "mesh.ply").unlink()
+    code, out, _ = run_main(capsys, "inspect", scene)
+    assert code == 0 and "hint: incomplete: no mesh.ply, which rendering and the planners read" in out
 
 
 def test_inspect_of_an_unfinished_eval_run_says_to_resume_it(capsys, tmp_path):

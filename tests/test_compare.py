@@ -107,6 +107,9 @@ def test_bad_input_is_one_line(tmp_path, runs, capsys):
     assert code == 2 and "at least two" in err
     with pytest.raises(NavkitError, match="not an eval run"):
         compare_runs([base, tmp_path])
+    (base / "m.pt").write_bytes(b"PK")
+    with pytest.raises(NavkitError, match="m.pt is a model checkpoint, not an eval run"):
+        compare_runs([base, base / "m.pt"])
     other = write_run(tmp_path / "other", [row("elsewhere", 9, 1.0, 0.5)])
     with pytest.raises(NavkitError, match="share no episode"):
         compare_runs([base, other])

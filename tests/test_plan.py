@@ -36,13 +36,14 @@ def room(tmp_path):
     return tmp_path, occupancy, (float(robot[0]), float(robot[1]))
 
 
-def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, untrained_model_path):
+def test_plan_lists_every_frontier_and_picks_the_least_expected_cost(room, untrained_model_path, capsys):
     folder, _, robot = room
     goal = GRID.cell_centre(30, 90)
     code = main(["plan", str(folder / "maps.zarr"), "--goal", f"{goal[0]},{goal[1]}",
                  "--model", str(untrained_model_path), "-o", str(folder / "plan.json"),
                  "--png", str(folder / "plan.png")])
     assert code == 0
+    assert capsys.readouterr().out.endswith(f"wrote {folder / 'plan.json'}\nwrote {folder / 'plan.png'}\n")
     plan = json.loads((folder / "plan.json").read_text())
     assert plan["mode"] == "frontier" and plan["robot_xz"] == pytest.approx(list(robot))
     frontiers = plan["frontiers"]

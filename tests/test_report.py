@@ -250,4 +250,8 @@ def test_inspect_reads_a_table_a_row_a_line(tmp_path, capsys):
     assert code == 0 and "kind: report_table" in out
     assert "  LSP-UNet: success 100.0, SPL 80.5, SoftSPL 80.5 (%) on 20 episodes" in out
     assert "table1.md holds the table" in out
+    # The report's folder reads as its table.
+    code, folder_out, _ = run_main(capsys, "inspect", tmp_path / "out")
+    assert code == 0 and f"path: {tmp_path / 'out'}\n" in folder_out and "kind: report_table" in folder_out
+    assert "  LSP-UNet: success 100.0, SPL 80.5, SoftSPL 80.5 (%) on 20 episodes" in folder_out
 

@@ -15,10 +15,11 @@ import traceback
 import click
 
 from navkit import __version__
+from navkit.cli.options import WholeHelpGroup
 from navkit.errors import NavkitError
 
 
-class OrderedGroup(click.Group):
+class OrderedGroup(WholeHelpGroup):
     """List commands in pipeline order rather than alphabetically."""
 
     def list_commands(self, ctx):
@@ -34,7 +35,9 @@ def cli(ctx, debug):
 
     \b
     scene -> episodes -> render -> map -> frontiers -> label -> train -> plan -> eval
-    inspect / show look at any artifact.
+    validate / calibrate / tune: check and adjust a model on validation data
+    report / compare: tabulate and pair eval runs
+    inspect describes any artifact, run or model; show draws scenes, frames, maps, datasets
 
     \b
     Example:

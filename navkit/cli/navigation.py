@@ -182,6 +182,9 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
     plan = run_stage(plan_on_maps, maps, goal=goal, robot=robot, model=model, step=step, output=output, png=png,
                      overwrite=overwrite)
     click.echo(plan["summary"])
+    for path in (output, png):
+        if path is not None:
+            click.echo(f"wrote {path}")
 
 
 @click.command("report")

@@ -11,6 +11,7 @@
 - ``Setting`` / ``SettingList``: an LSP planner setting (a number or ``none``), one or a list
   (eval's and tune's ``--max-re`` and the like).
 - ``run_stage``: how a command makes its one library call.
+- ``WholeHelpGroup``: a command group whose listing keeps each command's first sentence whole.
 """
 
 import click
@@ -130,3 +131,14 @@ def run_stage(function, /, *args, **kwargs):
         exc.cli_names = names
         raise
 
+
+class WholeHelpGroup(click.Group):
+    """A group that lists each command with the whole first sentence of its help (wrapped),
+    where click cuts it at the line's end with "..."."""
+
+    def format_commands(self, ctx, formatter):
+        rows = [(name, self.commands[name].get_short_help_str(limit=200)) for name in self.list_commands(ctx)
+                if not self.commands[name].hidden]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)

@@ -3,11 +3,11 @@ each one call of :mod:`navkit.stages.scene`."""
 
 import click
 
-from navkit.cli.options import output_opt, overwrite_opt, run_stage
+from navkit.cli.options import WholeHelpGroup, output_opt, overwrite_opt, run_stage
 from navkit.scene.generate import SUITE_STYLES
 
 
-@click.group()
+@click.group(cls=WholeHelpGroup)
 def scene():
     """Create scene directories (mesh + ground-truth maps).
 

@@ -35,6 +35,8 @@ def load_run(path) -> dict:
 
     path = Path(path)
     folder = path.parent if path.is_file() else path
+    if path.suffix == ".pt":
+        raise NavkitError(f"{path} is a model checkpoint, not an eval run; pass the folders navkit eval -o wrote")
     if not (folder / "episodes.jsonl").is_file():
         raise NavkitError(f"{path} is not an eval run (no episodes.jsonl in {folder}); pass the folder "
                           "navkit eval -o wrote")

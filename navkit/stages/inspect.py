@@ -66,6 +66,10 @@ def describe(path) -> dict:
             out["gt_maps"] = describe_artifact(path / "gt_maps.zarr")
         if (path / "mesh.ply").exists():
             out["mesh_bytes"] = (path / "mesh.ply").stat().st_size
+        missing = [name for name in ("mesh.ply", "gt_maps.zarr") if not (path / name).exists()]
+        if missing:
+            out["hint"] = (f"incomplete: no {' or '.join(missing)}, which rendering and the planners read; copy the "
+                           "scene again, or regenerate it")
         return out
     from navkit.scene.io import SPLITS, is_scene_folder, list_scenes
 
@@ -89,6 +93,12 @@ def describe(path) -> dict:
                 "summary": None, "config": run.get("config"),
                 "hint": f"unfinished{'' if total is None else f' ({finished} of {total} episodes)'}: rerun the "
                         "navkit eval command that wrote it to resume it"}
+    if path.is_dir() and (path / "table1.json").is_file():  # navkit report's folder: its table
+        return {**describe(path / "table1.json"), "path": str(path)}
+    runs = sorted(child for child in path.iterdir() if (child / "run.json").is_file()) if path.is_dir() else []
+    if runs:  # a folder of eval runs (results/, a tune's work folder): one line a run
+        return {"path": str(path), "kind": "eval_runs", "runs": {run.name: _run_line(run) for run in runs},
+                "hint": f"navkit inspect {path}/RUN for one; navkit report {path}/*/summary.json -o DIR tabulates them"}
     if path.suffix == ".pt":
         from navkit.model import checkpoint_info
 
@@ -124,6 +134,17 @@ def describe(path) -> dict:
         return describe_artifact(path)
     raise ArtifactError(f"{path} is not a navkit artifact (expected a Zarr/HDF5 artifact, a scene directory, "
                         "a .pt model, an episodes .json.gz or a results folder)")
+
+
+def _run_line(run: Path) -> str:
+    """One eval run in a line: its planner, map and SPL over its episodes, or how far it got."""
+    described = describe(run)
+    config, summary = described.get("config") or {}, described.get("summary")
+    what = f"{config.get('planner', '?')}, {'oracle' if config.get('oracle_map') else 'built'} map"
+    if not summary:
+        return f"{what}: {described.get('hint', 'unfinished')}"
+    spl = (summary.get("spl") or {}).get("mean")
+    return f"{what}: SPL {_percent(spl)} on {summary.get('num_valid', '?')} valid episodes"
 
 
 def _percent(value) -> str:
@@ -162,9 +183,11 @@ def format_description(description: dict, indent: int = 0) -> str:
             # a range of values on one line, each named: "geodesic_m: min 6.45, mean 14.37, max 27.24"
             lines.append(f"{pad}{key}: " + ", ".join(f"{name} {_number(value[name])}" for name in
                                                      ("min", "mean", "max") if name in value))
-        elif isinstance(value, dict):
+        elif isinstance(value, dict) and value:
             lines.append(f"{pad}{key}:")
             lines.append(format_description(value, indent + 1))
+        elif value is None or value == {} or value == []:
+            lines.append(f"{pad}{key}: none")
         elif _dataset_paths(value) and len(repr(value)) > 160:
             # A model's datasets: every one named (by its file's stem, the scene it was labelled
             # on), wrapped, rather than the list cut off; the paths are in the JSON.
