@@ -417,7 +417,7 @@ def test_a_run_in_a_folder_whose_parent_is_read_only_resumes_and_is_never_half_r
     assert (run / "episodes.jsonl").read_bytes() == files[run / "episodes.jsonl"]
 
 
-def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp_path):
+def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp_path, monkeypatch, capsys):
     """The summary covers the first --limit episodes and compare pairs every finished one, so a
     rerun with a smaller limit than the folder's finished episodes reach is refused, untouched; a
     larger one (or none) resumes."""
@@ -435,12 +435,17 @@ def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp
     assert (out / "episodes.jsonl").read_bytes() == rows
     assert read_json(out / "summary.json") == json.loads(json.dumps(first_run[1]))
     assert evaluate_planner(config, out, workers=1, limit=5, progress=False) == first_run[1]
-    # A workflow's --replace-stale starts over on the first 2 instead (a pipeline's lowered limit).
-    lowered = evaluate_planner(config, out, workers=1, limit=2, replace_stale=True, progress=False)
-    kept = [(r["episode_id"], r["success"], r["spl"]) for r in map(json.loads, rows.decode().splitlines())
-            if r["index"] < 2]
+    # A workflow's --replace-stale keeps the first 2 episodes' rows instead (a pipeline's lowered
+    # limit), running none of them again.
+    import navkit.stages.eval as stage
+
+    monkeypatch.setattr(stage, "_run_one", lambda *a: pytest.fail("an episode was run again"))
+    lowered = evaluate_planner(config, out, workers=1, limit=2, replace_stale=True, progress=True)
+    kept = [line for line in rows.decode().splitlines() if json.loads(line)["index"] < 2]
     assert lowered["num_episodes"] == 2 and len(kept) == 2
-    assert [(r["episode_id"], r["success"], r["spl"]) for r in read_rows(out / "episodes.jsonl")] == kept
+    assert (out / "episodes.jsonl").read_text().splitlines() == kept
+    assert "eval: dropped the rows of 3 episodes beyond the first 2" in capsys.readouterr().err
+    monkeypatch.undo()
     # A run of the first 2 grows to 3 with a larger limit.
     part = tmp_path / "part"
     evaluate_planner(config, part, workers=1, limit=2, progress=False)

@@ -116,8 +116,8 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
 @overwrite_opt
 @click.option("--replace-stale", is_flag=True,
               help="Start over when the folder holds another run (other settings, or a model / episodes file "
-                   "changed since, or a --limit below its finished episodes), instead of refusing; a run of "
-                   "the same ones still resumes.")
+                   "changed since), instead of refusing; a run of the same ones still resumes, and one past a lower "
+                   "--limit keeps its first episodes.")
 def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, limit, max_steps, depth_noise,
                  ps_noise, max_detour, fallback_after, max_re, ps_bias, replan_every, estimate_once, initial_scan,
                  turn_angle, video,

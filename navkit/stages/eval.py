@@ -503,17 +503,21 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if stale is not None and not replace_stale:
         raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
                           "or pass {overwrite} (or {replace_stale}) to start over", flags=["overwrite", "replace_stale"])
+    beyond = []
     if limit is not None and stale is None and not overwrite:
         # The summary covers the first `limit` episodes, while compare pairs every finished
         # one: a smaller limit than the folder's would leave the two disagreeing.
-        indices = [int(r.get("index", 0)) for r in read_rows(rows_path)]
-        if indices and max(indices) >= limit:
-            if not replace_stale:
-                raise BadArgument(f"{out_dir} holds {len(indices)} finished episodes, reaching past the first "
-                                  f"{limit}; pass a limit of at least {max(indices) + 1} (or none) to resume it, or "
-                                  "{overwrite} (or {replace_stale}) to start over", "limit",
-                                  flags=["overwrite", "replace_stale"])
-            stale = f"finished episodes beyond the first {limit}"  # a workflow's lowered limit: start over
+        _drop_torn_tail(rows_path)
+        rows = read_rows(rows_path)
+        beyond = [r for r in rows if int(r.get("index", 0)) >= limit]
+        if beyond and not replace_stale:
+            raise BadArgument(f"{out_dir} holds {len(rows)} finished episodes, reaching past the first {limit}; "
+                              f"pass a limit of at least {max(int(r.get('index', 0)) for r in rows) + 1} (or none) "
+                              "to resume it, {replace_stale} to keep only the first ones, or {overwrite} to start "
+                              "over", "limit", flags=["overwrite", "replace_stale"])
+        if beyond:  # a workflow's lowered limit: the rows of the first `limit` episodes stay
+            with atomic_path(rows_path, overwrite=True) as tmp:
+                tmp.write_text("".join(json.dumps(r) + "\n" for r in rows if int(r.get("index", 0)) < limit))
     if overwrite or stale is not None:
         check_parent(out_dir)  # before the removal, which an unwritable parent would stop half-way
         remove_path(out_dir)
@@ -525,6 +529,9 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)
              if not (isinstance(e, dict) and episode_key(e) in done)]
     tasks.sort(key=lambda t: (str(t[1].get("scene_id")) if isinstance(t[1], dict) else "", t[0]))
+    if progress and beyond:
+        print(f"eval: dropped the rows of {counted(len(beyond), 'episode')} beyond the first {limit} from {out_dir}",
+              file=sys.stderr, flush=True)
     if progress and stale is not None:
         print(f"eval: starting over in {out_dir}: it held a run with {stale}", file=sys.stderr, flush=True)
     elif progress and len(tasks) < len(episodes):
