@@ -77,6 +77,11 @@ def test_add_puts_named_rows_into_an_earlier_table_and_keeps_its_note(tmp_path):
                   _summary(tmp_path / "lsp" / "summary.json", "lsp", "built", 80.0)], out, model=model)
     note = "Model: " + str(model) + " (trained on 7 samples for 1 epoch)."
     assert (out / "table1.md").read_text().rstrip().endswith(note)
+    tuned = save_checkpoint(tmp_path / "ft.pt", FrontierUNet(ModelConfig(base_channels=4, depth=1, downsample=2)),
+                            metrics={"train_samples": 8}, epoch=2, training={"init": {"path": "model.pt"}})
+    write_report([tmp_path / "lsp"], tmp_path / "ft-out", model=tuned)
+    assert (tmp_path / "ft-out" / "table1.md").read_text().rstrip().endswith(
+        f"Model: {tuned} (fine-tuned from model.pt on 8 samples for 2 epochs).")
     # A better LSP run replaces the row of its name where it stands; a new row follows.
     rows = write_report([_summary(tmp_path / "lsp2" / "summary.json", "lsp", "built", 85.0),
                          _summary(tmp_path / "ft" / "summary.json", "lsp", "oracle", 88.0)], out, add=True,

@@ -396,7 +396,9 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         averaged = (f"; each prediction averaged over {info['symmetries']} grid symmetries"
                     if info.get("symmetries", 1) > 1 else "")
         epochs = counted(info["epoch"], "epoch") if isinstance(info.get("epoch"), int) else f"{info.get('epoch')} epochs"
-        note = (f"Model: {model} (trained on {samples} samples for {epochs}{averaged})."
+        init = ((info.get("training") or {}).get("init") or {}).get("path")
+        how = f"fine-tuned from {init} on" if init else "trained on"
+        note = (f"Model: {model} ({how} {samples} samples for {epochs}{averaged})."
                 + (" " + tuned if tuned else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
