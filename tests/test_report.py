@@ -174,7 +174,13 @@ def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
         write_report([lsp, opt], tmp_path / "t1", model=other)
     assert not (tmp_path / "t1").exists()
     write_report([lsp, opt], tmp_path / "t2", model=used)
-    assert "Model: " in (tmp_path / "t2" / "table1.md").read_text()
+    assert "Model: " in (tmp_path / "t2" / "table1.md").read_text() and " used " not in \
+        (tmp_path / "t2" / "table1.md").read_text()
+    # A row of another model is named in the note, with the model it used.
+    ft = _summary(tmp_path / "ft" / "summary.json", "lsp", "oracle", 85.0)
+    write_json(tmp_path / "ft" / "run.json", {"config": {"model": str(other)}, "inputs": [describe_input(other)]})
+    write_report([lsp, opt, ft], tmp_path / "t3", model=used)
+    assert f"Row LSP-UNet* used {other}." in (tmp_path / "t3" / "table1.md").read_text()
 
 
 def _run_record(folder, episodes_path, sha):

@@ -229,6 +229,21 @@ def _check_model_of_runs(model, summary_paths) -> None:
                           "the LSP rows used to {model}, or leave it out", options=["model"])
 
 
+def _other_models(model, summary_paths, names) -> str:
+    """The note's sentence on rows (``names``, one a summary) whose runs record another model
+    than ``model``, e.g. " Rows LSP-UNet, fine-tuned used ft.pt.", or "" when none did."""
+    from navkit.artifacts import describe_input
+
+    own = describe_input(model).get("sha256") if Path(model).is_file() else None
+    others: dict = {}  # recorded path -> row names
+    for path, name in zip(summary_paths, names):
+        recorded, sha = _recorded_input(path, "model")
+        if sha and sha != own:
+            others.setdefault(str(recorded), []).append(name)
+    return "".join(f" {'Row' if len(rows) == 1 else 'Rows'} {', '.join(rows)} used {recorded}."
+                   for recorded, rows in others.items())
+
+
 def run_episodes(path) -> dict:
     """The episodes file the eval run of summary ``path`` was made on, as the run.json beside it
     records it: ``{"episodes_file": path as given to eval, "episodes_sha256": its hash}``, or {}
@@ -399,7 +414,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         init = ((info.get("training") or {}).get("init") or {}).get("path")
         how = f"fine-tuned from {init} on" if init else "trained on"
         note = (f"Model: {model} ({how} {samples} samples for {epochs}{averaged})."
-                + (" " + tuned if tuned else ""))
+                + _other_models(model, summary_paths, named) + (" " + tuned if tuned else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))
