@@ -257,6 +257,9 @@ def test_show_names_the_command_for_what_it_does_not_draw(pipeline, capsys, tmp_
     results.mkdir()
     (results / "run.json").write_text("{}")
     line = cli_error(capsys, "show", results, "-o", png)
+    assert "an unfinished eval run (rerun the navkit eval" in line and "navkit report" not in line
+    (results / "summary.json").write_text("{}")
+    line = cli_error(capsys, "show", results, "-o", png)
     assert "an eval results folder" in line and "navkit report" in line and "damaged" not in line
     (tmp_path / "m.pt").write_bytes(b"PK")
     assert "navkit inspect" in cli_error(capsys, "show", tmp_path / "m.pt", "-o", png)

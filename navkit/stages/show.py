@@ -308,6 +308,9 @@ def _refuse_index(index, what, options=()):
 def _drawn_elsewhere(path: Path) -> str | None:
     """What ``path`` is, and which command draws or describes it, when it is a navkit output
     that is not an artifact ``show`` draws: an eval results folder, a model, a plan."""
+    if path.is_dir() and (path / "run.json").is_file() and not (path / "summary.json").is_file():
+        return (f"an unfinished eval run (rerun the navkit eval that wrote it to finish it; navkit inspect {path} "
+                "says how far it got)")
     if path.is_dir() and ((path / "run.json").is_file() or (path / "summary.json").is_file()):
         return (f"an eval results folder (navkit report {path} -o DIR draws its table and plot; navkit inspect "
                 f"{path} prints its summary)")
