@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import atomic_path, check_output, first_repeated, read_json, write_json
+from navkit.artifacts import atomic_path, check_output, describe_input, first_repeated, read_json, write_json
 from navkit.errors import counted
 
 #: The paper's Table 1 (Success / SPL / SoftSPL in percent; None where not published).
@@ -74,10 +74,11 @@ def _row_name(summary: dict) -> str:
 
 
 def table_rows(summaries: list[dict], *, in_order: bool = False) -> list[dict]:
-    """One row per summary, in the table's order of planners (``in_order``: the summaries').
-    A row whose run took settings from its model is named plainly (``LSP-UNet``) when every
-    LSP row in the table took the same ones (the table's note names them, :func:`tuned_note`);
-    where rows took different ones, or some none, each name says its own."""
+    """One row per summary, in the table's order of planners (:func:`in_table_order`;
+    ``in_order``: the summaries'). A row whose run took settings from its model is named
+    plainly (``LSP-UNet``) when every LSP row in the table took the same ones (the table's note
+    names them, :func:`tuned_note`); where rows took different ones, or some none, each name
+    says its own."""
     per_row = _tuned_per_row(summaries)
     rows = []
     for summary in summaries:
@@ -105,10 +106,13 @@ def table_rows(summaries: list[dict], *, in_order: bool = False) -> list[dict]:
             row[metric] = entry.get("mean")
             row[f"{metric}_ci"] = [entry.get("ci_low"), entry.get("ci_high")]
         rows.append(row)
-    if not in_order:
-        order = list(ROW_NAMES.values())
-        rows.sort(key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
-    return rows
+    return rows if in_order else in_table_order(rows)
+
+
+def in_table_order(rows: list[dict]) -> list[dict]:
+    """``rows`` in the table's order of planners (:data:`ROW_NAMES`), the others after them as given."""
+    order = list(ROW_NAMES.values())
+    return sorted(rows, key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
 
 
 def _cell(value, ci=None):
@@ -208,36 +212,31 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     plt.close(fig)
 
 
-def _check_model_of_runs(model, summary_paths) -> None:
-    """Refuse ``model`` for the table's note when the runs record their models (run.json beside
-    each summary) and none of them is it: the note would describe a checkpoint that made none of
-    the rows. A table may hold rows of several models (the demo's own and the shipped one)."""
-    from navkit.artifacts import describe_input
+def _check_model_of_runs(model, own, used, summary_paths) -> None:
+    """Refuse ``model`` (of sha256 ``own``, None when it is no file) for the table's note when
+    the runs record their models (``used``: :func:`_recorded_input` of each summary) and none
+    of them is it: the note would describe a checkpoint that made none of the rows. A table may
+    hold rows of several models (the demo's own and the shipped one)."""
     from navkit.errors import NavkitError
 
-    if not Path(model).is_file():
+    if own is None:
         return
-    own = describe_input(model).get("sha256")
-    used = {}  # sha256 -> (path as recorded, run folder)
-    for path in summary_paths:
-        recorded, sha = _recorded_input(path, "model")
+    recorded_by = {}  # sha256 -> (path as recorded, run folder)
+    for path, (recorded, sha) in zip(summary_paths, used):
         if sha:
-            used.setdefault(sha, (recorded, _summary_file(path).parent))
-    if used and own not in used:
-        recorded, folder = next(iter(used.values()))
+            recorded_by.setdefault(sha, (recorded, _summary_file(path).parent))
+    if recorded_by and own not in recorded_by:
+        recorded, folder = next(iter(recorded_by.values()))
         raise NavkitError(f"{model} made none of these rows (the run in {folder} used {recorded}); pass the model "
                           "the LSP rows used to {model}, or leave it out", options=["model"])
 
 
-def _other_models(model, summary_paths, names) -> str:
-    """The note's sentence on rows (``names``, one a summary) whose runs record another model
-    than ``model``, e.g. " Rows LSP-UNet, fine-tuned used ft.pt.", or "" when none did."""
-    from navkit.artifacts import describe_input
-
-    own = describe_input(model).get("sha256") if Path(model).is_file() else None
+def _other_models(own, used, names) -> str:
+    """The note's sentence on rows (``names``) whose runs record (``used``, as
+    :func:`_check_model_of_runs` takes it) another model than the one of sha256 ``own``, e.g.
+    " Rows LSP-UNet, fine-tuned used ft.pt.", or "" when none did."""
     others: dict = {}  # recorded path -> row names
-    for path, name in zip(summary_paths, names):
-        recorded, sha = _recorded_input(path, "model")
+    for (recorded, sha), name in zip(used, names):
         if sha and sha != own:
             others.setdefault(str(recorded), []).append(name)
     return "".join(f" {'Row' if len(rows) == 1 else 'Rows'} {', '.join(rows)} used {recorded}."
@@ -369,7 +368,8 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
             summary["name"] = name
     for summary, path in zip(summaries, summary_paths):
         summary.update(run_episodes(path))
-    named = [row["name"] for row in table_rows(summaries, in_order=True)]
+    rows = table_rows(summaries, in_order=True)
+    named = [row["name"] for row in rows]
     clash = sorted({name for name in named if named.count(name) > 1})
     if clash:
         runs = [str(_summary_file(p).parent) for p, name in zip(summary_paths, named) if name == clash[0]]
@@ -379,9 +379,11 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         listed = f"{', '.join(runs[:-1])} and {runs[-1]}"
         raise NavkitError(f"the runs {listed} would {'both' if len(runs) == 2 else 'all'} make the row {clash[0]!r}, "
                           f"which --add could not tell apart; {fix}")
-    rows = table_rows(summaries)
+    rows = in_table_order(rows)
     if model is not None:
-        _check_model_of_runs(model, summary_paths)
+        own = describe_input(model).get("sha256") if Path(model).is_file() else None
+        used = [_recorded_input(path, "model") for path in summary_paths]  # (path, sha256) a run
+        _check_model_of_runs(model, own, used, summary_paths)
     out_dir = Path(out_dir)
     if not add:  # before anything is read further or written (--add rewrites the table it extends)
         for name in ("table1.json", "table1.md", "table1.png"):
@@ -414,7 +416,7 @@ def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=Fal
         init = ((info.get("training") or {}).get("init") or {}).get("path")
         how = f"fine-tuned from {init} on" if init else "trained on"
         note = (f"Model: {model} ({how} {samples} samples for {epochs}{averaged})."
-                + _other_models(model, summary_paths, named) + (" " + tuned if tuned else ""))
+                + _other_models(own, used, named) + (" " + tuned if tuned else ""))
     write_json(out_dir / "table1.json", rows, overwrite=overwrite)
     with atomic_path(out_dir / "table1.md", overwrite=overwrite) as tmp:
         tmp.write_text(markdown(rows, model_note=note))
