@@ -109,10 +109,10 @@ ARTIFACT_SUFFIXES = (".zarr", *HDF5_SUFFIXES)
 def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this output", inputs=()) -> Path:
     """Refuse to replace an existing output unless ``overwrite``, (with ``suffixes``) a name
     that does not end in one of them or (a file) names an existing folder, a path through an
-    existing file or in a folder that
-    cannot be written to, and (with ``inputs``, paths or None) an output that is one of the
-    stage's inputs or a folder holding one, which replacing it would delete. The parent
-    folder is created by the write (:func:`atomic_path`), so a command refused later leaves none."""
+    existing file or in a folder that cannot be written to, and (with ``inputs``, paths or
+    None) an output that is one of the stage's inputs or a folder holding one, which replacing
+    it would delete. The parent folder is created by the write (:func:`atomic_path`), so a
+    command refused later leaves none."""
     path = Path(path)
     check_not_an_input(path, inputs)
     if suffixes and path.is_dir() and not path.name.lower().endswith(".zarr"):  # --overwrite would delete it
@@ -161,8 +161,7 @@ def make_folder(path) -> Path:
     if path.exists() and not path.is_dir():
         raise ArtifactError(f"{path} is a file, and this output is a folder; choose another output path")
     if path.is_dir():  # written inside: the folder itself must be writable, not its parent
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise ArtifactError(f"{path} is not writable; choose another output path, or make the folder writable")
+        _require_writable(path, path)
         return path
     check_parent(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -178,10 +177,17 @@ def check_parent(path) -> None:
             if not parent.is_dir():
                 raise ArtifactError(f"{parent} is a file, not a folder, so {path} cannot be written there; "
                                     f"choose another output path")
-            if not os.access(parent, os.W_OK | os.X_OK):
-                raise ArtifactError(f"{parent} is not writable, so {path} cannot be written there; "
-                                    f"choose another output path, or make the folder writable")
+            _require_writable(parent, path)
             return
+
+
+def _require_writable(folder: Path, path: Path) -> None:
+    """Refuse ``path`` (an output in or below the existing ``folder``, or ``folder`` itself)
+    when this process cannot write to ``folder``."""
+    if not os.access(folder, os.W_OK | os.X_OK):
+        where = "" if folder == path else f", so {path} cannot be written there"
+        raise ArtifactError(f"{folder} is not writable{where}; choose another output path, or make the folder "
+                            "writable")
 
 
 @contextlib.contextmanager
