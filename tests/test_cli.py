@@ -309,6 +309,29 @@ def test_inspect_of_a_folder_of_runs_gives_a_line_a_run(capsys, tmp_path):
         "opt": "optimistic, oracle map: SPL 81.2 on 3 valid episodes"}
 
 
+def _strict_loads(text):
+    """json.loads that refuses NaN and infinities, as jq and JavaScript do."""
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_strict_where_the_figures_are_nan(capsys, tmp_path, monkeypatch):
+    """A model's empty error bands (NaN) or a scene statistic that is NaN print as null under
+    --json, not as Python's NaN."""
+    import navkit.stages.scene as scene_stage
+    from navkit.model import FrontierUNet, ModelConfig, save_checkpoint
+
+    model = save_checkpoint(tmp_path / "m.pt", FrontierUNet(ModelConfig(base_channels=4, depth=1, downsample=2)),
+                            metrics={"final": {"val_rs_mae_m": float("nan"), "bands": [1.0, float("inf")]}})
+    code, out, _ = run_main(capsys, "inspect", model, "--json")
+    assert code == 0 and _strict_loads(out)["metrics"]["final"] == {"val_rs_mae_m": None, "bands": [1.0, None]}
+    monkeypatch.setattr(scene_stage, "collect_stats", lambda *a, **k: {"scenes": [{"ratio": float("nan")}]})
+    code, out, _ = run_main(capsys, "scene", "stats", tmp_path, "--json")
+    assert code == 0 and _strict_loads(out) == {"scenes": [{"ratio": None}]}
+
+
 def test_inspect_writes_none_for_what_a_model_lacks():
     from navkit.stages.inspect import format_description
 

@@ -148,8 +148,7 @@ def validate_command(val, models, skip_no_success, as_json):
       navkit validate data/val/*.zarr                                  # the shipped model
       navkit validate data/val/*.zarr --model model.pt --model old.pt  # two models side by side
     """
-    import json
-
+    from navkit.artifacts import strict_json
     from navkit.stages.validate import PRINTED, training_data_warning, validate_checkpoints
 
     rows = run_stage(validate_checkpoints, list(val), models=list(models), skip_no_success=skip_no_success)
@@ -157,7 +156,7 @@ def validate_command(val, models, skip_no_success, as_json):
         if row["trained_on"]:
             click.echo(f"navkit: warning: {training_data_warning(row['model'], row['trained_on'])}", err=True)
     if as_json:
-        click.echo(json.dumps(rows, indent=2))
+        click.echo(strict_json(rows, indent=2))
         return
     click.echo(f"validation on {len(val)} dataset(s), {rows[0]['samples']} samples")
     width = max(len(label) for _, label in PRINTED)

@@ -123,13 +123,12 @@ def stats_command(scenes, as_json, pairs, seed):
       navkit scene stats scenes/ --pairs 2000
       navkit scene stats scenes/real scenes/gen --json > stats.json
     """
-    import json
-
+    from navkit.artifacts import strict_json
     from navkit.scene.stats import format_table
     from navkit.stages.scene import collect_stats
 
     report = run_stage(collect_stats, scenes, pairs=pairs, seed=seed, progress=True)
-    click.echo(json.dumps(report, indent=2) if as_json else format_table(report))
+    click.echo(strict_json(report, indent=2) if as_json else format_table(report))
 
 
 @scene.command("export-glb")
