@@ -440,10 +440,23 @@ def test_a_smaller_limit_than_the_folder_holds_is_refused(first_run, config, tmp
     import navkit.stages.eval as stage
 
     monkeypatch.setattr(stage, "_run_one", lambda *a: pytest.fail("an episode was run again"))
+    drawn = {f"{r['scene_id']}__{r['episode_id']}" for r in map(json.loads, rows.decode().splitlines())
+             if r["valid"]}  # an invalid episode has no picture
+    assert {p.stem for p in (out / "episodes").glob("*.png")} == drawn == {"small__0", "small__1"}
+    # Episodes 2 to 4 are invalid here, so stand-ins give them a picture and a video as a
+    # valid episode would have had.
+    (out / "videos").mkdir()
+    for name in ("no_such_scene__2", "small__3", "small__4"):
+        (out / "episodes" / f"{name}.png").write_bytes(b"png")
+        (out / "videos" / f"{name}.mp4").write_bytes(b"mp4")
+    (out / "videos" / "small__0.gif").write_bytes(b"gif")
     lowered = evaluate_planner(config, out, workers=1, limit=2, replace_stale=True, progress=True)
     kept = [line for line in rows.decode().splitlines() if json.loads(line)["index"] < 2]
     assert lowered["num_episodes"] == 2 and len(kept) == 2
     assert (out / "episodes.jsonl").read_text().splitlines() == kept
+    # The dropped episodes' pictures and videos go with their rows; the kept ones' stay.
+    assert sorted(p.name for p in (out / "episodes").iterdir()) == ["small__0.png", "small__1.png"]
+    assert sorted(p.name for p in (out / "videos").iterdir()) == ["small__0.gif"]
     assert "eval: dropped the rows of 3 episodes beyond the first 2" in capsys.readouterr().err
     monkeypatch.undo()
     # A run of the first 2 grows to 3 with a larger limit.

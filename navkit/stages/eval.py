@@ -109,6 +109,20 @@ def _safe(text: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(text))
 
 
+def _output_name(row) -> str:
+    """The stem of an episode's picture (``episodes/``) and video (``videos/``) in a run folder."""
+    return f"{_safe(row['scene_id'])}__{_safe(row['episode_id'])}"
+
+
+def _drop_outputs(out_dir: Path, rows) -> None:
+    """Remove the pictures and videos of ``rows``' episodes from a run folder (their rows are gone)."""
+    for row in rows:
+        name = _output_name(row)
+        for path in [out_dir / "episodes" / f"{name}.png"] + [out_dir / "videos" / f"{name}{ext}"
+                                                             for ext in (".mp4", ".gif")]:
+            path.unlink(missing_ok=True)
+
+
 # Worker state: one scene (and its renderer) cached per process, one planner per process.
 _WORKER: dict = {}
 
@@ -171,7 +185,7 @@ def _run_one(task):
     row["subgoals"] = record.subgoals
     if config.planner in ("lsp", "lsp-truth"):
         row["planning_ms"] = record.planning_ms
-    name = f"{_safe(episode['scene_id'])}__{_safe(episode['episode_id'])}"
+    name = _output_name(episode)
     draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row)
     if config.video:
         write_video(record, Path(out_dir) / "videos" / name, scene)
@@ -518,6 +532,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         if beyond:  # a workflow's lowered limit: the rows of the first `limit` episodes stay
             with atomic_path(rows_path, overwrite=True) as tmp:
                 tmp.write_text("".join(json.dumps(r) + "\n" for r in rows if int(r.get("index", 0)) < limit))
+            _drop_outputs(out_dir, beyond)  # no picture or video of an episode the run no longer holds
     if overwrite or stale is not None:
         check_parent(out_dir)  # before the removal, which an unwritable parent would stop half-way
         remove_path(out_dir)
