@@ -91,6 +91,14 @@ def fit_calibration(ps, labels) -> Calibration:
     if positives < 2 or labels.size - positives < 2:
         return Calibration(frontiers=int(labels.size))
     z = _logit(ps)
+    if z.min() == z.max():
+        # Every score the same: the likelihood depends on scale * z + bias alone, so any point
+        # of a line maximises it and the search would stop wherever it met the line. Keep the
+        # scale at 1 and fit the bias to the frontiers' success rate (see :func:`constant_scores`).
+        rate = positives / labels.size
+        bias = float(np.clip(math.log(rate / (1 - rate)) - z[0], *BIAS_BOUNDS))
+        return Calibration(bias=bias, frontiers=int(labels.size), nll_before=_bernoulli_nll(ps, labels),
+                           nll_after=_bernoulli_nll(_sigmoid(z + bias), labels))
 
     def objective(params):
         a, b = params
@@ -120,17 +128,27 @@ def separated(ps, labels) -> bool:
     return bool(negative.max() <= positive.min() or positive.max() <= negative.min())
 
 
+def constant_scores(ps) -> bool:
+    """Whether every score of ``ps`` is the same after the clipping of the logit (at least two
+    of them): P_S then tells no frontier from another, and :func:`fit_calibration` can fit only
+    the bias, to their success rate."""
+    z = _logit(np.asarray(ps, dtype=np.float64).reshape(-1))
+    return bool(z.size > 1 and z.min() == z.max())
+
+
 def calibration_report(frontiers: dict, calibration: Calibration) -> dict:
     """The calibration fitted on ``frontiers`` with the validation reliability before and after
     it: per P_S bin (0-0.1, ..., 0.9-1), the frontiers, mean predicted P_S and observed success
     rate. Also ``at_bound`` (:meth:`Calibration.at_bound`: the parameters on the edge of the
-    fit's box) and ``separated`` (a fitted calibration whose frontiers P_S separates perfectly,
-    :func:`separated`): either makes the fit degenerate, :func:`degenerate_fit_warning`."""
+    fit's box), ``separated`` (a fitted calibration whose frontiers P_S separates perfectly,
+    :func:`separated`) and ``constant`` (a fitted calibration of frontiers whose P_S is all the
+    same, :func:`constant_scores`): each makes the fit degenerate, :func:`degenerate_fit_warning`."""
     raw = np.asarray(frontiers["ps"], dtype=float)
     labels = np.asarray(frontiers["ps_label"], dtype=float) > 0.5
     report = calibration.to_dict()
     report["at_bound"] = calibration.at_bound()
     report["separated"] = calibration.nll_before is not None and separated(raw, labels)
+    report["constant"] = calibration.nll_before is not None and constant_scores(raw)
     for name, scores in (("raw", raw), ("calibrated", calibration.apply(raw))):
         bins = np.minimum((scores * 10).astype(int), 9)
         report[f"reliability_{name}"] = [
@@ -142,12 +160,16 @@ def calibration_report(frontiers: dict, calibration: Calibration) -> dict:
 
 def degenerate_fit_warning(report: dict, *, keep=None) -> str | None:
     """The warning (to follow ``navkit: warning: ``) for the :func:`calibration_report`
-    ``report`` of a degenerate fit (``at_bound`` or ``separated``), or None for a sound one.
-    ``keep``: the checkpoint left as it was before the fit, offered instead of it."""
+    ``report`` of a degenerate fit (``at_bound``, ``separated`` or ``constant``), or None for a
+    sound one. ``keep``: the checkpoint left as it was before the fit, offered instead of it."""
     names = list(report.get("at_bound") or ())
+    frontiers = report.get("frontiers", 0)
+    if report.get("constant"):
+        return (f"the model's P_S is the same on all {frontiers} frontiers the calibration was fitted on: it "
+                "tells none from another, so only the bias was fitted (to their success rate); train the model "
+                "further" + (f", or keep using {keep}, left as it was" if keep else " before planning with it"))
     if not names and not report.get("separated"):
         return None
-    frontiers = report.get("frontiers", 0)
     if names:
         head = (f"the P_S calibration fitted on {frontiers} frontiers reached the bound of its "
                 + " and ".join(f"{name} ({report[name]:g})" for name in names))

@@ -504,10 +504,25 @@ def test_a_calibration_fit_on_its_bounds_or_on_separable_frontiers_is_flagged():
     report = report_of(ps, labels)
     assert report["scale"] == pytest.approx(scale, rel=1e-3) and report["bias"] == pytest.approx(bias, rel=1e-3)
     assert report["at_bound"] == [] and report["separated"] is False and degenerate_fit_warning(report) is None
-    # Too few to fit (the identity), and every score equal (nothing separated): not flagged.
-    for ps, labels in (([0.2, 0.9, 0.1], [0, 1, 0]), ([1.0, 1.0, 1.0, 1.0], [0, 1, 0, 1])):
+    # Too few to fit: the identity, not flagged.
+    report = report_of([0.2, 0.9, 0.1], [0, 1, 0])
+    assert report["scale"] == 1.0 and report["bias"] == 0.0
+    assert report["at_bound"] == [] and report["separated"] is False and report["constant"] is False
+    assert degenerate_fit_warning(report) is None
+    # Every score equal (1.0 clips to logit 13.8; 0.3): the likelihood is flat along a line of
+    # (scale, bias), so the scale stays 1 and the bias brings P_S' to the success rate, 2 in 4
+    # and 2 in 5 (the maximum likelihood for one shared probability); flagged.
+    for ps, labels, rate in (([1.0] * 4, [0, 1, 0, 1], 0.5), ([0.3] * 5, [0, 0, 1, 0, 1], 0.4)):
         report = report_of(ps, labels)
-        assert report["at_bound"] == [] and report["separated"] is False and degenerate_fit_warning(report) is None
+        calibration = Calibration.from_dict(report)
+        assert calibration.scale == 1.0 and calibration.apply(np.array(ps)) == pytest.approx(rate, abs=1e-9)
+        assert report["nll_after"] == pytest.approx(-(rate * np.log(rate) + (1 - rate) * np.log(1 - rate)))
+        assert report["at_bound"] == [] and report["separated"] is False and report["constant"] is True
+        assert degenerate_fit_warning(report, keep="m.pt") == (
+            f"the model's P_S is the same on all {len(ps)} frontiers the calibration was fitted on: it tells "
+            "none from another, so only the bias was fitted (to their success rate); train the model further, "
+            "or keep using m.pt, left as it was")
+        assert degenerate_fit_warning(report).endswith("train the model further before planning with it")
     # The flag is read off the numbers, so a checkpoint fitted before it existed is judged too.
     assert Calibration(scale=100.0, bias=17.671).at_bound() == ["scale"] and Calibration().at_bound() == []
 
@@ -566,6 +581,28 @@ def test_calibrate_command_warns_when_the_fit_reaches_its_bound_and_still_writes
     report = load_checkpoint(tmp_path / "sharp-cal.pt", device="cpu")[1]["metrics"]["calibration"]
     assert report["at_bound"] == [] and report["separated"] is False
     assert report["scale"] == pytest.approx(scale, rel=1e-3) and report["bias"] == pytest.approx(bias, rel=1e-3)
+
+
+def test_train_command_warns_of_a_degenerate_calibration_as_calibrate_does(tmp_path, capsys):
+    from conftest import run_main
+
+    from navkit.calibration import degenerate_fit_warning
+
+    data = tiny_dataset(tmp_path / "d.zarr", 12, seed=7)
+    # A learning rate of 1e-12 leaves the network as initialised: its P_S barely varies, so the
+    # calibration fitted after the epoch stops on the bound of its scale.
+    torch.manual_seed(0)
+    code, out, err = run_main(capsys, "train", data, "--val", data, "--depth", 1, "--width", 4, "--epochs", 1,
+                              "--lr", 1e-12, "-o", tmp_path / "m.pt")
+    assert code == 0, err
+    report = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]["metrics"]["calibration"]
+    assert report["at_bound"] == ["scale"], report
+    lines = [line for line in err.splitlines() if line.startswith("navkit: warning: ")]
+    assert lines == [f"navkit: warning: {degenerate_fit_warning(report)}"]
+    assert "reached the bound of its scale (100)" in lines[0] and "wrote" in out
+    # Without --val there is no calibration, and nothing to say.
+    code, _, err = run_main(capsys, "train", data, "--depth", 1, "--width", 4, "--epochs", 1, "-o", tmp_path / "n.pt")
+    assert code == 0 and "warning" not in err, err
 
 
 def test_validate_and_calibrate_commands_draw_their_progress_on_stderr_only(tmp_path, capsys):

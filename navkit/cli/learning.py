@@ -121,6 +121,12 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     if shown:
         # Three significant digits: a learning rate of 3e-4 is not "0.000".
         click.echo(", ".join(f"{k} {v:.3g}" for k, v in shown.items()))
+    from navkit.calibration import degenerate_fit_warning
+
+    # The calibration fitted after the last epoch (with --val), flagged as navkit calibrate flags it.
+    degenerate = degenerate_fit_warning((metrics or {}).get("calibration") or {})
+    if degenerate:
+        click.echo(f"navkit: warning: {degenerate}", err=True)
 
 
 #: Below this many validation frontiers, calibrate warns that the fit is uncertain: the

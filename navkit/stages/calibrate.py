@@ -30,7 +30,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     predictions. Returns :func:`~navkit.calibration.calibration_report`, with ``val``,
     ``skip_no_success``, ``symmetries`` and ``trained_on`` (the datasets of ``val`` the model
     was trained on, :func:`navkit.stages.validate.trained_on`). A degenerate fit (the report's
-    ``at_bound`` or ``separated``, :func:`~navkit.calibration.degenerate_fit_warning`) is
+    ``at_bound``, ``separated`` or ``constant``, :func:`~navkit.calibration.degenerate_fit_warning`) is
     written all the same: it is the best fit on ``val`` within the fit's bounds, and the report
     says what it is. ``progress`` draws a tqdm bar over the validation batches on stderr."""
     path = Path(model)
