@@ -20,9 +20,12 @@ The geodesic distance is the exact shortest path through the navigable cells
 and tries up to 10 starts; geodesic distance is symmetric, so here one fast-marching distance
 field is computed per start, and up to ``goals_per_start`` goals are drawn from the cells
 whose field value may pass the bounds (the field runs a few per cent long), each kept only
-when its exact distance does. Drawing uniformly among those cells and rejecting the ones out
-of bounds is the same as Habitat's uniform draw over navigable points followed by
-rejection, and far cheaper.
+when its exact distance does. For a given start, drawing uniformly among those cells and
+rejecting the ones out of bounds is the same as Habitat's uniform draw over navigable points
+followed by rejection, and far cheaper. Over the episodes as a whole the first points are
+weighted slightly differently: Habitat gives up a first point after 10 draws that miss the
+bounds, while here a start with few cells in bounds still gets its goals (on a generated
+apartment the two schemes' median geodesic read 9.50 and 9.56 m; docs/habitat.md).
 """
 
 from __future__ import annotations
