@@ -146,6 +146,33 @@ def test_tune_writes_the_candidate_with_the_highest_spl_into_the_checkpoint(setu
     assert load_checkpoint(out, device="cpu")[0].planner_settings == want
 
 
+def test_tune_runs_its_candidates_at_the_turn_angle_given_and_records_it(setup, tmp_path, monkeypatch):
+    from navkit.cli.main import cli
+
+    seen = []
+
+    def fake_eval(planner, *, output, turn_angle, **_):
+        seen.append(turn_angle)
+        return {"num_valid": 2, "success": {"mean": 100.0}, "spl": {"mean": 90.0, "ci_low": 89.0, "ci_high": 91.0}}
+
+    monkeypatch.setattr("navkit.stages.tune.run_eval", fake_eval)
+    base = ["tune", str(setup["model"]), "--scenes-dir", setup["scenes_dir"], "--episodes", setup["episodes"],
+            "--ps-bias", "none,2"]
+    result = CliRunner().invoke(cli, base + ["--turn-angle", "10", "-o", str(tmp_path / "ten.pt")])
+    assert result.exit_code == 0, result.output
+    assert seen == [10.0, 10.0]  # every candidate's run turns 10 degrees, as eval --turn-angle 10
+    assert load_checkpoint(tmp_path / "ten.pt", device="cpu")[0].planner_tuning["turn_angle"] == 10.0
+    shown = CliRunner().invoke(cli, ["inspect", str(tmp_path / "ten.pt")])
+    assert "turn_angle: 10" in shown.output
+    # The default, 30 as eval's, is not named: a record of before the option reads the same.
+    seen.clear()
+    result = CliRunner().invoke(cli, base + ["-o", str(tmp_path / "thirty.pt")])
+    assert result.exit_code == 0 and seen == [30.0, 30.0]
+    assert "turn_angle" not in load_checkpoint(tmp_path / "thirty.pt", device="cpu")[0].planner_tuning
+    result = CliRunner().invoke(cli, base + ["--turn-angle", "0", "-o", str(tmp_path / "zero.pt")])
+    assert result.exit_code == 2 and "--turn-angle" in result.output and not (tmp_path / "zero.pt").exists()
+
+
 def test_tune_runs_each_candidate_chooses_by_spl_and_resumes(setup, tmp_path, monkeypatch):
     out = tmp_path / "tuned.pt"
     grid = {"ps_bias": ("none", 3.0), "max_re": (20.0,)}

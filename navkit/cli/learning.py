@@ -3,6 +3,7 @@
 import click
 
 from navkit.cli.options import SettingList, output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
+from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
 
@@ -262,6 +263,9 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
 @click.option("--oracle-map", is_flag=True, help="Tune with the oracle map (the paper's *) instead of the built one.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first K episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Step limit.")
+@click.option("--turn-angle", type=click.FloatRange(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
+              show_default=True, metavar="DEG",
+              help="Degrees per turn in the candidates' runs (eval --turn-angle): tune at the angle you will evaluate at.")
 @click.option("--work", type=click.Path(file_okay=False), default=None,
               help="Folder for the candidates' eval runs (reruns resume them). [default: OUTPUT with suffix .tune]")
 @workers_opt
@@ -269,7 +273,7 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
 @overwrite_opt
 def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, fallback_after, replan_every,
                  oracle_map, limit,
-                 max_steps, work, workers, output, overwrite):
+                 max_steps, turn_angle, work, workers, output, overwrite):
     """Choose MODEL's LSP planner settings by SPL on validation episodes, and write them into it.
 
     Every combination of the listed values is one navkit eval --planner lsp run; the one with the
@@ -291,8 +295,8 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
 
     run_stage(candidates, grid)  # a bad value is refused before any run
     record = run_stage(tune_checkpoint, model, scenes_dir=scenes_dir, episodes=episodes_path, output=output, grid=grid,
-                       work=work, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
-                       overwrite=overwrite)
+                       work=work, oracle_map=oracle_map, limit=limit, max_steps=max_steps, turn_angle=turn_angle,
+                       workers=workers, overwrite=overwrite)
     for line in format_tuning(record):
         click.echo(line)
     if record.get("warning"):

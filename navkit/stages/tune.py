@@ -25,6 +25,7 @@ from navkit import __version__
 from navkit.artifacts import atomic_path, check_not_an_input, check_output, describe_input
 from navkit.closedloop import MAX_STEPS
 from navkit.errors import BadArgument, NavkitError, counted
+from navkit.geometry import AGENT
 from navkit.model import PLANNER_SETTINGS, check_planner_settings, require_checkpoint
 from navkit.stages.eval import NO_SETTING, run_eval
 from navkit.stages.report import describe_settings
@@ -86,12 +87,15 @@ def _folder(settings: dict) -> str:
 
 
 def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = None, work=None, oracle_map=False,
-                    limit=None, max_steps=MAX_STEPS, workers=1, overwrite=False, progress=True) -> dict:
+                    limit=None, max_steps=MAX_STEPS, turn_angle=AGENT.turn_angle_deg, workers=1, overwrite=False,
+                    progress=True) -> dict:
     """Evaluate the lsp planner with ``model`` on ``episodes`` once per candidate of ``grid``
     (:func:`candidates`; default :data:`DEFAULT_GRID`), each run kept in its own folder under
     ``work`` (default: ``output`` with the suffix ``.tune``; reruns resume), choose the candidate
     with the highest mean SPL (the first of equals), and write the checkpoint with
     those settings (``planner``) and how they were chosen (``planner_tuning``) to ``output``.
+    ``turn_angle``: degrees per turn in the candidates' runs (eval's ``turn_angle``); the record
+    names it when it is not the default 30, so tune at the angle the model will be evaluated at.
 
     Tune on validation episodes, never the test split the model is reported on. Returns the
     ``planner_tuning`` record: every candidate's settings, success and SPL, and the choice. A
@@ -119,7 +123,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
             print(f"candidate {number}/{len(trials)}: {describe(settings)}", flush=True)
         summary = run_eval("lsp", scenes_dir=scenes_dir, episodes=episodes, output=work / _folder(settings),
                            model=model, oracle_map=oracle_map, limit=limit, max_steps=max_steps, workers=workers,
-                           replace_stale=True, progress=progress, **settings)
+                           turn_angle=turn_angle, replace_stale=True, progress=progress, **settings)
         if not summary.get("num_valid"):
             raise NavkitError(f"no episode of {episodes} was valid for the lsp planner (reasons in "
                               f"{work / _folder(settings) / 'summary.json'}); check {{scenes_dir}} or pass other "
@@ -134,6 +138,8 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
               "max_steps": int(max_steps), "candidates": rows, "chosen": dict(rows[best]["settings"]),
               "chosen_spl": rows[best]["spl"], "navkit_version": __version__,
               "tuned_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if float(turn_angle) != AGENT.turn_angle_deg:  # (a record without it: 30 degrees, as before the option)
+        record["turn_angle"] = float(turn_angle)
     if not any(row["spl"] > 0 for row in rows):
         record["warning"] = (f"every candidate scored SPL 0 on {episodes}, so the choice (the first) means nothing; "
                              "tune with more max_steps or other validation episodes")
