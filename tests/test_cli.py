@@ -330,6 +330,17 @@ def test_json_output_is_strict_where_the_figures_are_nan(capsys, tmp_path, monke
     monkeypatch.setattr(scene_stage, "collect_stats", lambda *a, **k: {"scenes": [{"ratio": float("nan")}]})
     code, out, _ = run_main(capsys, "scene", "stats", tmp_path, "--json")
     assert code == 0 and _strict_loads(out) == {"scenes": [{"ratio": None}]}
+    # validate's rows (an AUC over no frontiers, an empty band) and compare's result likewise.
+    import navkit.stages.compare as compare_stage
+    import navkit.stages.validate as validate_stage
+
+    rows = [{"model": "m.pt", "trained_on": [], "samples": 1, "ps_auc": float("nan"), "bands": [float("inf")]}]
+    monkeypatch.setattr(validate_stage, "validate_checkpoints", lambda *a, **k: rows)
+    code, out, _ = run_main(capsys, "validate", tmp_path, "--json")
+    assert code == 0 and _strict_loads(out) == [{**rows[0], "ps_auc": None, "bands": [None]}]
+    monkeypatch.setattr(compare_stage, "compare_runs", lambda *a, **k: {"warnings": [], "spl": float("nan")})
+    code, out, _ = run_main(capsys, "compare", tmp_path, tmp_path, "--json")
+    assert code == 0 and _strict_loads(out) == {"warnings": [], "spl": None}
 
 
 def test_inspect_writes_none_for_what_a_model_lacks():

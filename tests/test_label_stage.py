@@ -117,7 +117,11 @@ def test_masks_and_labels_are_consistent(runs):
 def test_saved_labels_are_those_of_the_saved_map_against_the_ground_truth(runs, small_scene):
     """Each saved sample, relabelled from scratch: the frontiers of its partial map as seen from
     its robot cell, labelled against the scene's navigable ground with the seen floor beyond
-    the robot's reach counted as unknown (navkit.labels) carry the values the dataset holds."""
+    the robot's reach counted as unknown (navkit.labels) carry the values the dataset holds.
+    This checks that the stage saves the labels of the map, goal and robot it saved (the library
+    calls are the stage's own); on this small scene no sample has floor seen beyond the robot's
+    reach, which test_a_step_sample_counts_floor_seen_beyond_the_robots_reach_as_unknown checks
+    on a hand-made map."""
     from navkit.frontiers import extract_frontiers
     from navkit.grid import UNKNOWN, traversable_start
     from navkit.labels import beyond_known, label_frontiers

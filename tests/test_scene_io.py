@@ -17,7 +17,9 @@ from navkit.semantics import MPCAT40
 def _floor_mesh():
     # a 2 m x 3 m floor quad at y = 0.1 (two triangles) and one wall triangle
     vertices = [[0, 0.1, 0], [2, 0.1, 0], [2, 0.1, 3], [0, 0.1, 3], [0, 2.5, 0]]
-    return SceneMesh(np.array(vertices), np.full((5, 3), 200), np.array([[0, 1, 2], [0, 2, 3], [0, 1, 4]]),
+    # Colours differ per vertex and per channel, so a swapped channel or vertex order shows.
+    colours = np.array([[200, 10, 30], [0, 255, 7], [90, 91, 92], [1, 2, 250], [128, 64, 32]])
+    return SceneMesh(np.array(vertices), colours, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 4]]),
                      face_category=[2, 2, 1], face_object=[3, 3, 4])
 
 

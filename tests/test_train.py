@@ -618,7 +618,9 @@ def test_validate_and_calibrate_commands_draw_their_progress_on_stderr_only(tmp_
     # stdout is the JSON alone, the same rows as the library's quiet call (which draws nothing).
     rows = validate_checkpoints([data], models=[model], progress=False)
     assert capsys.readouterr().err == ""
-    assert out == json.dumps(rows, indent=2) + "\n"
+    from navkit.artifacts import strict_json
+
+    assert out == strict_json(rows, indent=2) + "\n"
     code, out, err = run_main(capsys, "validate", data, "--model", model)
     assert code == 0 and "validate [1] m.pt: 100%" in err
     assert out.startswith("validation on 1 dataset(s), 9 samples\n") and "%|" not in out and "\r" not in out
