@@ -180,7 +180,13 @@ def test_rows_need_their_own_names_and_the_note_a_model_that_made_one(tmp_path):
     ft = _summary(tmp_path / "ft" / "summary.json", "lsp", "oracle", 85.0)
     write_json(tmp_path / "ft" / "run.json", {"config": {"model": str(other)}, "inputs": [describe_input(other)]})
     write_report([lsp, opt, ft], tmp_path / "t3", model=used)
-    assert f"Row LSP-UNet* used {other}." in (tmp_path / "t3" / "table1.md").read_text()
+    assert f"Row 'LSP-UNet*' used {other}." in (tmp_path / "t3" / "table1.md").read_text()
+    # Names that hold commas stay readable: each is quoted.
+    from navkit.stages.report import _other_models
+
+    assert _other_models("a", [("m.pt", "b"), ("m.pt", "b"), ("n.pt", "c")],
+                         ["LSP-UNet, shipped", "LSP-UNet*, shipped", "X"]) == \
+        " Rows 'LSP-UNet, shipped' and 'LSP-UNet*, shipped' used m.pt. Row 'X' used n.pt."
 
 
 def _run_record(folder, episodes_path, sha):

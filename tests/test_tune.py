@@ -338,6 +338,19 @@ def test_the_report_names_the_tuned_settings_once_or_per_row():
     assert [row["name"] for row in table_rows(mixed)] == ["A", "LSP-UNet*, tuned: detour bound 1, P_S logit +3"]
     assert tuned_note(mixed) == ("Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named "
                                  "in the row.")
+    # A tuned row named by eval --name keeps its name, so the note names its settings; with no
+    # row marked 'tuned', no sentence speaks of marked rows (the demo's shipped-model rows).
+    named = [summary("lsp", "built"), summary("lsp", "built", name="LSP-UNet, shipped", **tuned),
+             summary("lsp", "oracle", name="LSP-UNet*, shipped", **tuned)]
+    assert [row["name"] for row in table_rows(named)] == ["LSP-UNet", "LSP-UNet, shipped", "LSP-UNet*, shipped"]
+    assert tuned_note(named) == ("Rows 'LSP-UNet, shipped' and 'LSP-UNet*, shipped' plan with their model's tuned "
+                                 "settings (navkit tune): detour bound 1, P_S logit +3.")
+    both = [*named, summary("lsp", "oracle", ps_bias=2.0, from_model=["ps_bias"])]
+    assert tuned_note(both) == ("Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named in "
+                                "the row. Rows 'LSP-UNet, shipped' and 'LSP-UNet*, shipped' plan with their model's "
+                                "tuned settings (navkit tune): detour bound 1, P_S logit +3.")
+    one = [summary("lsp", "built"), summary("lsp", "oracle", name="Mine", ps_bias=2.0, from_model=["ps_bias"])]
+    assert tuned_note(one) == "Row 'Mine' plans with its model's tuned settings (navkit tune): P_S logit +2."
 
 
 def test_tune_warns_when_every_candidate_scores_zero(setup, tmp_path):

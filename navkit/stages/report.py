@@ -234,13 +234,19 @@ def _check_model_of_runs(model, own, used, summary_paths) -> None:
 def _other_models(own, used, names) -> str:
     """The note's sentence on rows (``names``) whose runs record (``used``, as
     :func:`_check_model_of_runs` takes it) another model than the one of sha256 ``own``, e.g.
-    " Rows LSP-UNet, fine-tuned used ft.pt.", or "" when none did."""
+    " Rows 'LSP-UNet, fine-tuned' and 'LSP-UNet*, fine-tuned' used ft.pt.", or "" when none did."""
     others: dict = {}  # recorded path -> row names
     for (recorded, sha), name in zip(used, names):
         if sha and sha != own:
             others.setdefault(str(recorded), []).append(name)
-    return "".join(f" {'Row' if len(rows) == 1 else 'Rows'} {', '.join(rows)} used {recorded}."
+    return "".join(f" {'Row' if len(rows) == 1 else 'Rows'} {_quoted(rows)} used {recorded}."
                    for recorded, rows in others.items())
+
+
+def _quoted(names) -> str:
+    """Row names as a sentence lists them, each quoted (a name may hold commas): 'A', 'B' and 'C'."""
+    quoted = [f"'{name}'" for name in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
 
 
 def run_episodes(path) -> dict:
@@ -332,13 +338,26 @@ def _tuned_per_row(summaries: list[dict]) -> bool:
 
 
 def tuned_note(summaries: list[dict]) -> str:
-    """The table's sentence on settings the LSP rows took from their model (navkit tune), or ""."""
+    """The table's sentence on settings the LSP rows took from their model (navkit tune), or "".
+    Where the rows differ (:func:`_tuned_per_row`) a tuned row's name says its settings, except
+    a row named by ``eval --name``, whose settings the note names instead."""
     distinct = sorted({tuned_settings(s) for s in summaries} - {""})
     if not distinct:
         return ""
-    if _tuned_per_row(summaries):
-        return "Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named in the row."
-    return f"LSP rows plan with their model's tuned settings (navkit tune): {distinct[0]}."
+    if not _tuned_per_row(summaries):
+        return f"LSP rows plan with their model's tuned settings (navkit tune): {distinct[0]}."
+    marked = any(tuned_settings(s) and not s.get("name") for s in summaries)
+    named: dict = {}  # settings -> the named rows that took them
+    for summary in summaries:
+        if tuned_settings(summary) and summary.get("name"):
+            named.setdefault(tuned_settings(summary), []).append(summary["name"])
+    sentences = ["Rows marked 'tuned' plan with their model's tuned settings (navkit tune), named in the row."] \
+        if marked else []
+    for settings, rows in named.items():
+        sentences.append(f"{'Row' if len(rows) == 1 else 'Rows'} {_quoted(rows)} "
+                         f"{'plans' if len(rows) == 1 else 'plan'} with {'its' if len(rows) == 1 else 'their'} "
+                         f"model's tuned settings (navkit tune): {settings}.")
+    return " ".join(sentences)
 
 
 def write_report(summary_paths, out_dir, *, model=None, overwrite=False, add=False, names=None,
