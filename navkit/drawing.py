@@ -93,11 +93,20 @@ def crop(ax, grid, mask, *, points=(), margin=1.0):
     ax.set_ylim(min(hi_z, zs.max() + margin), max(lo_z, zs.min() - margin))  # z grows down the page
 
 
+#: How far under its axes (points) :func:`legend_below` puts a legend: past the tick labels and
+#: the x label of :func:`metric_axes` (about 30 points), whatever the panel's height. A fraction
+#: of the axes' height, as before, put it on the x label of a long, low floor's panel.
+LEGEND_DROP_POINTS = 30
+
+
 def legend_below(ax, handles, *, ncol=3, title=None):
     """The panel's legend, under its x axis label."""
     if handles:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=ncol, fontsize=8,
-                  frameon=False, title=title, title_fontsize=8, handlelength=1.2, columnspacing=1.0)
+        from matplotlib.transforms import offset_copy
+
+        below = offset_copy(ax.transAxes, fig=ax.figure, y=-LEGEND_DROP_POINTS, units="points")
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=below, ncol=ncol,
+                  fontsize=8, frameon=False, title=title, title_fontsize=8, handlelength=1.2, columnspacing=1.0)
 
 
 def legend_patch(colour, label):

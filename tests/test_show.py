@@ -79,6 +79,32 @@ def colour_distance(a, b):
     return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float)))
 
 
+@pytest.mark.parametrize("rows, cols", [(20, 400), (300, 300), (400, 60)])
+def test_a_legend_below_a_panel_clears_its_x_label_whatever_the_panels_shape(rows, cols):
+    """A long, low floor (20 x 400 cells) makes a panel a few points high; its legend must still
+    start under the x label, not on it, and not far below it on a tall panel either."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import legend_below, legend_patch, metric_axes
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.imshow(np.zeros((rows, cols)), extent=(0, cols * 0.05, rows * 0.05, 0))
+    metric_axes(ax)
+    legend_below(ax, [legend_patch((255, 0, 0), name) for name in ("free", "occupied", "unknown", "door")], ncol=3)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    label = ax.xaxis.label.get_window_extent(renderer)
+    ticks = ax.xaxis.get_tightbbox(renderer)
+    legend = ax.get_legend().get_window_extent(renderer)
+    points = fig.dpi / 72.0
+    assert legend.y1 < label.y0 and legend.y1 < ticks.y0  # wholly under the x label and the tick labels
+    assert label.y0 - legend.y1 < 12 * points  # and close under it
+    plt.close(fig)
+
+
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
     from navkit.drawing import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 
