@@ -24,11 +24,15 @@ OCCUPANCY_NAMES = ("unknown", "occupied", "free")
 NAVIGABLE_COLOUR = np.array([140, 190, 235], np.uint8)
 UNKNOWN_COLOUR = OCCUPANCY_COLOURS[0]
 WALL, FLOOR, DOOR = (semantics.NAMES.index(name) for name in ("wall", "floor", "door"))
-#: The palette of semantic pictures: mpcat40's, with walls dark, floor light and doors gold.
+#: The palette of semantic pictures: mpcat40's, with walls dark, floor light, doors gold and two
+#: classes moved off colours they shared.
 DISPLAY_COLOURS = semantics.COLOURS.copy()
 DISPLAY_COLOURS[WALL] = (70, 70, 70)
 DISPLAY_COLOURS[FLOOR] = (238, 234, 222)
 DISPLAY_COLOURS[DOOR] = (255, 200, 0)
+# mpcat40's board panel is the grey of unknown cells, and its mirror nearly its shower's colour.
+DISPLAY_COLOURS[semantics.NAMES.index("board_panel")] = (0, 128, 128)
+DISPLAY_COLOURS[semantics.NAMES.index("mirror")] = (64, 224, 208)
 FRONTIER_COLOURS = {"reachable": "tab:blue", "unreachable": "tab:purple"}
 LABEL_SIZES = (9, 8, 7)  # points; nothing smaller is drawn
 

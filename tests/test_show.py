@@ -115,6 +115,14 @@ def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigabl
         assert colour_distance(DISPLAY_COLOURS[names.index(name)], NAVIGABLE_COLOUR) > 60, name
     for colour in OCCUPANCY_COLOURS:  # free, occupied and unknown
         assert colour_distance(colour, NAVIGABLE_COLOUR) > 60
+    # No class reads as an unknown or free cell beside it in a semantic panel (board panel was
+    # unknown's grey), and no two classes share a colour (mirror and shower nearly did).
+    for index, name in enumerate(names[1:], 1):
+        for colour in (OCCUPANCY_COLOURS[0], OCCUPANCY_COLOURS[2]):
+            assert colour_distance(DISPLAY_COLOURS[index], colour) > 40, name
+    closest = min((colour_distance(DISPLAY_COLOURS[i], DISPLAY_COLOURS[j]), names[i], names[j])
+                  for i in range(1, len(names)) for j in range(i + 1, len(names)))
+    assert closest[0] > 20, closest
 
 
 def test_scene_picture_has_metres_legends_per_panel_and_readable_room_names(small_scene, tmp_path, figures):
