@@ -61,6 +61,51 @@ def figure(ncols, nrows=1, size=4.0, *, ticks=False, height=None):
     return fig, axes
 
 
+#: Pixels a metre (at :func:`save_png`'s 100 dpi) that :func:`floor_figure` aims a panel at.
+PIXELS_PER_METRE = 15.0
+#: Inches left between stacked panels of :func:`floor_figure`: the upper one's legend (up to six
+#: rows) and the lower one's title.
+STACKED_GAP_INCHES = 2.3
+
+
+def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
+    """Width (x) and height (z) in metres of the cells of ``mask`` and ``points`` plus ``margin``
+    each side: what :func:`crop` limits a panel to."""
+    rows, cols = np.nonzero(mask)
+    xs = [grid.origin_x + (cols.min() + 0.5) * grid.resolution, grid.origin_x + (cols.max() + 0.5) * grid.resolution] \
+        if rows.size else []
+    zs = [grid.origin_z + (rows.min() + 0.5) * grid.resolution, grid.origin_z + (rows.max() + 0.5) * grid.resolution] \
+        if rows.size else []
+    xs += [p[0] for p in points]
+    zs += [p[1] for p in points]
+    if not xs:
+        return grid.cols * grid.resolution, grid.rows * grid.resolution
+    return float(np.ptp(xs)) + 2 * margin, float(np.ptp(zs)) + 2 * margin
+
+
+def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
+    """A figure of ``panels`` top-down panels of a region ``width_m`` x ``height_m`` metres, each
+    about :data:`PIXELS_PER_METRE` to the metre, its longer side ``smallest`` to ``largest``
+    inches, so that a 100 m floor is not drawn a few hundred pixels wide nor a flat a screen
+    wide. Two panels stand side by side, or one above the other when the region is more than
+    1.6 times wider than tall. Returns the figure and its panels, in order."""
+    plt = pyplot()
+    aspect = max(height_m, 1e-6) / max(width_m, 1e-6)
+    stacked = panels == 2 and aspect < 1 / 1.6
+    width = float(np.clip(width_m * PIXELS_PER_METRE / 100.0, smallest, largest if stacked else largest * 0.75))
+    height = width * aspect
+    if height > 10.0:  # a tall, narrow floor: bound the height, not the width
+        height, width = 10.0, max(10.0 / aspect, 3.0)
+    height = max(height, 2.0)
+    if stacked:
+        fig, axes = plt.subplots(2, 1, figsize=(width, 2 * height + STACKED_GAP_INCHES))
+        fig.subplots_adjust(hspace=STACKED_GAP_INCHES / height)
+    else:
+        fig, axes = plt.subplots(1, panels, figsize=(width * panels, height), squeeze=False)
+        fig.subplots_adjust(wspace=0.25)
+    return fig, list(np.ravel(axes))
+
+
 def save_png(fig, out, overwrite):
     """Write ``fig`` to the PNG ``out`` (atomically, at 100 dpi) and close it."""
     plt = pyplot()
@@ -172,12 +217,15 @@ def _inside(ext, box) -> bool:
 def label_regions(ax, items, *, taken=()):
     """Write each ``(text, (x0, z0, x1, z1))`` at the middle of its rectangle, at the largest of
     :data:`LABEL_SIZES`, level or turned upright, that fits inside the rectangle and clear of
-    the labels already written; where none does, the smallest level one. Call once the panel's
-    limits are final. Returns the labels' display extents."""
+    the labels already written; where none does, the smallest level one if it stays on the panel
+    clear of the others, else none (on a large floor small rooms go unnamed rather than names
+    piling on one another). Call once the panel's limits are final. Returns the labels' display
+    extents."""
     from matplotlib.transforms import Bbox
 
     renderer = ax.figure.canvas.get_renderer()
     placed = list(taken)
+    panel = ax.get_window_extent(renderer)
     style = dict(ha="center", va="center", color="black", clip_on=True,
                  bbox=dict(facecolor="white", alpha=0.75, lw=0, pad=1.0))
     for text, (x0, z0, x1, z1) in items:
@@ -197,6 +245,9 @@ def label_regions(ax, items, *, taken=()):
         if chosen is None:
             label = ax.text((x0 + x1) / 2, (z0 + z1) / 2, text, fontsize=LABEL_SIZES[-1], **style)
             chosen = label.get_window_extent(renderer)
+            if not _inside(chosen, panel) or any(_overlaps(chosen, other) for other in placed):
+                label.remove()
+                continue
         placed.append(chosen)
     return placed
 
@@ -205,10 +256,11 @@ def _overlap_area(a, b) -> float:
     return max(0.0, min(a.x1, b.x1) - max(a.x0, b.x0)) * max(0.0, min(a.y1, b.y1) - max(a.y0, b.y0))
 
 
-def label_points(ax, items, *, size=LABEL_SIZES[0], taken=()):
+def label_points(ax, items, *, size=LABEL_SIZES[0], taken=(), skip_crowded=False):
     """Write each ``(text, x, z)`` beside its point, joined to it by a short line: right, left,
     above, below or diagonally, the first spot that overlaps no label already written (else the
-    one that overlaps least). Call once the panel's limits are final. Returns the extents."""
+    one that overlaps least, or with ``skip_crowded`` none: the label is left out). Call once the
+    panel's limits are final. Returns the extents of the labels written."""
     from matplotlib.transforms import ScaledTranslation
 
     fig = ax.figure
@@ -237,7 +289,10 @@ def label_points(ax, items, *, size=LABEL_SIZES[0], taken=()):
                 label.remove()
             if cost == 0:
                 break
-        _, _, ext, (dx, dy) = best
+        cost, label, ext, (dx, dy) = best
+        if skip_crowded and cost > 0:
+            label.remove()
+            continue
         if max(abs(dx), abs(dy)) > 7:  # a label set off diagonally or far: join it to its point
             corner = ax.transData.inverted().transform([np.clip(ax.transData.transform([x, z])[0], ext.x0, ext.x1),
                                                         np.clip(ax.transData.transform([x, z])[1], ext.y0, ext.y1)])
@@ -248,12 +303,12 @@ def label_points(ax, items, *, size=LABEL_SIZES[0], taken=()):
 
 def draw_robot(ax, x, z, yaw=None, *, label="robot"):
     """The robot as a green disc, with an arrow along its heading when ``yaw`` is known."""
-    handle = ax.plot(x, z, "o", color="tab:green", ms=9, mec="black", mew=0.8, zorder=5, label=label)[0]
+    handle = ax.plot(x, z, "o", color="tab:green", ms=9, mec="black", mew=0.8, zorder=7, label=label)[0]
     if yaw is not None:
         from navkit.geometry import heading_vector
 
         dx, _, dz = 0.7 * heading_vector(yaw)
-        ax.annotate("", (x + dx, z + dz), (x, z), zorder=5,
+        ax.annotate("", (x + dx, z + dz), (x, z), zorder=7,
                     arrowprops=dict(arrowstyle="-|>", color="tab:green", lw=2, mutation_scale=14))
     return handle
 

@@ -5,6 +5,7 @@ import time
 from pathlib import Path
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from conftest import FACING_MINUS_X, FACING_PLUS_X, PNG_MAGIC, ROOM_CENTRES, pointnav_episode
@@ -532,3 +533,47 @@ def test_an_episodes_file_without_episodes_is_refused_before_any_output(config, 
         evaluate_planner(replace(config, episodes=str(tmp_path / "none.json")), tmp_path / "run", workers=1,
                          progress=False)
     assert not (tmp_path / "run").exists()
+
+
+def test_an_episode_picture_is_cropped_to_what_was_seen_and_travelled_and_says_whose_run(small_scene, tmp_path,
+                                                                                         monkeypatch):
+    """The final map seen only round room A (a 2 x 2 m patch of the 7.3 x 5.8 m grid): the panel
+    shows that patch, the path and the goal in B plus a metre, not the whole grid, with a legend
+    of the map's cells and the markers, and the run named in the title."""
+    from types import SimpleNamespace
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.scene.io import load_scene
+    from navkit.stages.eval import draw_episode
+
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    scene = load_scene(small_scene)
+    grid = scene.gt.grid
+    seen = np.zeros(grid.shape, np.uint8)
+    r0, c0 = grid.world_to_cell(0.5, 0.5)
+    r1, c1 = grid.world_to_cell(2.5, 2.5)
+    seen[r0:r1 + 1, c0:c1 + 1] = 2  # free
+    record = SimpleNamespace(final_occupancy=seen, positions=[(1.5, 1.5), (2.0, 1.5), (2.4, 1.6)],
+                             subgoals=[None, (2.4, 1.5)])
+    episode = pointnav_episode("7", A, B, FACING_PLUS_X)
+    draw_episode(scene, episode, record, tmp_path / "e.png", {"success": 0.0, "spl": 0.0, "end_reason": "max_steps"},
+                 run="lsp, oracle map")
+    (fig,) = kept
+    ax = fig.axes[0]
+    assert ax.get_title() == "small #7 (lsp, oracle map): success 0, SPL 0.00, max_steps"
+    x0, x1 = sorted(ax.get_xlim())
+    z0, z1 = sorted(ax.get_ylim())
+    # The seen patch (0.5 to 2.5 m) and the goal at x = 4.6 m, plus a metre: not the grid's extent.
+    assert x0 == pytest.approx(0.5 - 1.0, abs=0.06) and x1 == pytest.approx(4.6 + 1.0, abs=0.06)
+    assert z0 == pytest.approx(0.5 - 1.0, abs=0.06) and z1 == pytest.approx(2.5 + 1.0, abs=0.06)
+    right, bottom = grid.origin_x + grid.cols * grid.resolution, grid.origin_z + grid.rows * grid.resolution
+    assert x1 < right - 1.0 and z1 < bottom - 1.5  # (the grid reaches 6.7 m and 5.2 m)
+    names = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert names == ["free", "occupied", "unknown", "path", "subgoals chosen", "start", "end", "goal"]
+    assert (tmp_path / "e.png").stat().st_size > 0
+    plt.close(fig)

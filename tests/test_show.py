@@ -105,6 +105,57 @@ def test_a_legend_below_a_panel_clears_its_x_label_whatever_the_panels_shape(row
     plt.close(fig)
 
 
+def test_region_labels_that_cannot_fit_are_left_out_rather_than_piled_up():
+    """Rooms too small for their names, side by side: the first gets its name at the smallest
+    size, the next, whose name would lie on the first's, none; nor does a room whose name would
+    run off the panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import label_regions
+
+    fig, ax = plt.subplots(figsize=(4, 4))
+    ax.set_xlim(0, 100)
+    ax.set_ylim(100, 0)
+    fig.canvas.draw()
+    rooms = [("office", (40, 40, 42, 42)), ("storage", (42, 40, 44, 42)), ("meeting room", (90, 50, 100, 52)),
+             ("a big hall", (10, 70, 60, 95))]
+    placed = label_regions(ax, rooms)
+    written = {t.get_text(): t for t in ax.texts}
+    assert sorted(written) == ["a big hall", "office"] and len(placed) == 2
+    assert written["office"].get_fontsize() == 7 and written["a big hall"].get_fontsize() == 9
+    panel = ax.get_window_extent(fig.canvas.get_renderer())
+    for extent in placed:
+        assert panel.x0 <= extent.x0 and extent.x1 <= panel.x1
+    plt.close(fig)
+
+
+def test_point_labels_find_clear_spots_and_with_skip_crowded_leave_out_those_that_cannot():
+    """Eleven labels at one point: the ten spots round it hold ten without overlap; the
+    eleventh overlaps, so it is written where it overlaps least, or left out with skip_crowded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import label_points
+
+    for skip, expect in ((False, 11), (True, 10)):
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.set_xlim(0, 10)
+        ax.set_ylim(10, 0)
+        fig.canvas.draw()
+        placed = label_points(ax, [(f"#{i}", 5.0, 5.0) for i in range(11)], skip_crowded=skip)
+        assert len(placed) == len(ax.texts) == expect
+        clear = placed[:10]  # the first ten, each on its own spot
+        for i, a in enumerate(clear):
+            for b in clear[:i]:
+                assert min(a.x1, b.x1) - max(a.x0, b.x0) <= 1 or min(a.y1, b.y1) - max(a.y0, b.y0) <= 1
+        plt.close(fig)
+
+
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
     from navkit.drawing import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 

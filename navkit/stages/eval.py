@@ -6,7 +6,7 @@ Output folder ``results/RUN``:
 - ``episodes.jsonl``: one JSON line per finished episode (appended as episodes finish, so a
   rerun resumes and skips them);
 - ``summary.json``: Success / SPL / SoftSPL in percent with 95 % bootstrap intervals;
-- ``episodes/<scene>__<id>.png``: the final map with the path, the subgoals chosen, start and goal;
+- ``episodes/<scene>__<id>.png``: the final map with the path, the subgoals chosen, start, end and goal;
 - ``videos/<scene>__<id>.mp4`` (or ``.gif``) with ``--video``.
 
 :func:`run_eval` takes a command's values (which planners take a model or true estimates, the
@@ -186,46 +186,52 @@ def _run_one(task):
     if config.planner in ("lsp", "lsp-truth"):
         row["planning_ms"] = record.planning_ms
     name = _output_name(episode)
-    draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row)
+    kind = "known" if config.planner == "known" else "oracle" if config.oracle_map else "built"
+    draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row,
+                 run=f"{config.planner}, {kind} map")
     if config.video:
         write_video(record, Path(out_dir) / "videos" / name, scene)
     return row
 
 
-def draw_episode(scene, episode, record, out, row):
-    """Top-down PNG: final map, path, subgoals chosen, start and goal."""
-    import matplotlib
+def draw_episode(scene, episode, record, out, row, *, run=None):
+    """Top-down PNG: the final map cropped to what was seen and travelled, the path, the subgoals
+    chosen, start, end and goal, sized to that region (:func:`navkit.drawing.floor_figure`).
+    ``run`` (e.g. "lsp, oracle map") goes into the title."""
+    from matplotlib.lines import Line2D
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from navkit.drawing import grid_extent, legend_below, metric_axes, occupancy_image
+    from navkit.drawing import (crop, floor_figure, grid_extent, legend_below, metric_axes, occupancy_handles,
+                                occupancy_image, pyplot, region_metres)
 
     grid = scene.gt.grid
-    # Sized to the map's shape, so that a long floor is not drawn a few hundred pixels wide.
-    rows, cols = grid.shape
-    aspect = rows / max(cols, 1)
-    width = float(np.clip(8.0 / max(aspect, 1.0), 4.0, 8.0))
-    fig, ax = plt.subplots(figsize=(width, float(np.clip(width * aspect, 4.0, 11.0))))
     occupancy = record.final_occupancy if record.final_occupancy is not None else scene.gt.occupancy
-    ax.imshow(occupancy_image(occupancy), extent=grid_extent(grid), interpolation="nearest")
-    path = np.asarray(record.positions)
-    ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1.5, label="path")
-    subgoals = np.array([s for s in record.subgoals if s is not None]).reshape(-1, 2)
-    if len(subgoals):
-        ax.scatter(subgoals[:, 0], subgoals[:, 1], s=8, c="tab:purple", label="subgoals", zorder=3)
+    path = np.asarray(record.positions).reshape(-1, 2)
     start = episode["start_position"]
     goal = episode["goals"][0]["position"]
-    ax.plot(start[0], start[2], "o", color="tab:green", ms=8, label="start")
-    ax.plot(goal[0], goal[2], "*", color="tab:red", ms=12, label="goal")
-    ax.set_title(f"{episode['scene_id']} #{episode['episode_id']}: success {row['success']:.0f}, "
-                 f"SPL {row['spl']:.2f}, {row['end_reason']}", fontsize=9)
+    points = [tuple(p) for p in path] + [(start[0], start[2]), (goal[0], goal[2])]
+    fig, (ax,) = floor_figure(*region_metres(grid, occupancy != 0, points=points), panels=1, smallest=7.0)
+    ax.imshow(occupancy_image(occupancy), extent=grid_extent(grid), interpolation="nearest")
+    ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1.5, zorder=3)
+    handles = occupancy_handles() + [Line2D([], [], color="tab:orange", lw=1.5, label="path")]
+    subgoals = np.array([s for s in record.subgoals if s is not None]).reshape(-1, 2)
+    if len(subgoals):
+        ax.scatter(subgoals[:, 0], subgoals[:, 1], s=14, marker="x", c="black", linewidths=1.0, zorder=4)
+        handles.append(Line2D([], [], marker="x", color="black", ls="", ms=5, label="subgoals chosen"))
+    ax.plot(start[0], start[2], "o", color="tab:green", mec="black", ms=8, zorder=5)
+    ax.plot(path[-1, 0], path[-1, 1], "s", color="tab:orange", mec="black", ms=7, zorder=5)
+    ax.plot(goal[0], goal[2], "*", color="tab:red", mec="black", ms=13, zorder=5)
+    handles += [Line2D([], [], marker="o", color="tab:green", mec="black", ls="", ms=7, label="start"),
+                Line2D([], [], marker="s", color="tab:orange", mec="black", ls="", ms=6, label="end"),
+                Line2D([], [], marker="*", color="tab:red", mec="black", ls="", ms=11, label="goal")]
+    ax.set_title(f"{episode['scene_id']} #{episode['episode_id']}{f' ({run})' if run else ''}: success "
+                 f"{row['success']:.0f}, SPL {row['spl']:.2f}, {row['end_reason']}", fontsize=9)
     metric_axes(ax)
-    legend_below(ax, ax.get_legend_handles_labels()[0], ncol=4)  # off the map, which it hid a corner of
+    crop(ax, grid, occupancy != 0, points=points)
+    legend_below(ax, handles, ncol=4)  # off the map, which it hid a corner of
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out, overwrite=True) as tmp:
         fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    pyplot().close(fig)
 
 
 def write_video(record, stem: Path, scene):

@@ -139,11 +139,11 @@ def draw_plan(state, plan, out, *, overwrite=False):
         bar.ax.tick_params(labelsize=7)
     chosen = next((f for f in frontiers if f["id"] == plan.get("chosen")), None)
     if chosen is not None:
-        ax.scatter(*chosen["subgoal_xz"], s=260, facecolors="none", edgecolors="black", linewidths=2, zorder=4)
+        ax.scatter(*chosen["subgoal_xz"], s=260, facecolors="none", edgecolors="black", linewidths=2, zorder=7)
     if plan.get("target_xz") is not None:
-        ax.plot(*plan["target_xz"], "x", color="black", ms=9, mew=2, zorder=5)
+        ax.plot(*plan["target_xz"], "x", color="black", ms=9, mew=2, zorder=7)
     draw_robot(ax, *plan["robot_xz"])
-    ax.plot(*plan["goal_xz"], "*", color="gold", mec="black", ms=16, zorder=5)
+    ax.plot(*plan["goal_xz"], "*", color="gold", mec="black", ms=16, zorder=7)
     metric_axes(ax)
     crop(ax, state.grid, state.observed, points=points)
     ax.set_title("one LSP decision", fontsize=10)

@@ -13,9 +13,10 @@ import numpy as np
 
 from navkit.artifacts import check_output, open_artifact, read_json
 from navkit.drawing import (DISPLAY_COLOURS, DOOR, NAVIGABLE_COLOUR, UNKNOWN_COLOUR, crop, display_colourize,
-                            draw_frontiers, draw_robot, figure, frontier_overlay, grid_extent, label_points,
-                            label_regions, legend_below, legend_patch, metric_axes, occupancy_handles,
-                            occupancy_image, save_png, semantic_handles, semantic_legend)
+                            draw_frontiers, draw_robot, figure, floor_figure, frontier_overlay, grid_extent,
+                            label_points, label_regions, legend_below, legend_patch, metric_axes,
+                            occupancy_handles, occupancy_image, region_metres, save_png, semantic_handles,
+                            semantic_legend)
 from navkit.errors import NavkitError
 
 
@@ -34,11 +35,8 @@ def show_scene(path, out, *, overwrite=False):
     grid = gt.grid
     extent = grid_extent(grid)
     inside = gt.occupancy != 0
-    rows, cols = np.nonzero(inside)
-    aspect = (np.ptp(rows) + 1) / (np.ptp(cols) + 1) if rows.size else 1.0
-    fig, axes = figure(2, size=6.0, height=float(np.clip(6.0 * aspect, 3.0, 9.0)), ticks=True)
-    fig.subplots_adjust(wspace=0.25)
-    semantic_ax, nav_ax = axes[0]
+    fig, axes = floor_figure(*region_metres(grid, inside, margin=0.3), smallest=6.0)
+    semantic_ax, nav_ax = axes
     image = display_colourize(gt.semantic)
     image[~inside] = 255
     semantic_ax.imshow(image, extent=extent, interpolation="nearest")
@@ -48,7 +46,7 @@ def show_scene(path, out, *, overwrite=False):
     nav[gt.semantic == DOOR] = DISPLAY_COLOURS[DOOR]
     nav_ax.imshow(nav, extent=extent, interpolation="nearest")
     nav_ax.set_title("occupancy, navigable floor and rooms", fontsize=10)
-    for ax in axes[0]:
+    for ax in axes:
         metric_axes(ax)
         crop(ax, grid, inside, margin=0.3)
     from navkit.scene.stats import layout_section
@@ -130,22 +128,22 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
 
     state, attrs = load_map(artifact.path, step=step)
     grid = state.grid
-    fig, axes = figure(2, size=5.5, ticks=True)
-    fig.subplots_adjust(wspace=0.25)
-    occupancy_ax, semantic_ax = axes[0]
+    poses = np.asarray(artifact.read("pose"))
+    poses = poses[:step % len(poses) + 1]  # the frames mapped by this step (load_map checked it)
+    robot = (float(poses[-1, 0]), float(poses[-1, 2]))
+    # (subgoals lie on observed cells, so the robot and those cells bound what the panels show)
+    fig, axes = floor_figure(*region_metres(grid, state.observed, points=[robot]))
+    occupancy_ax, semantic_ax = axes
     extent = grid_extent(grid)
     occupancy_ax.imshow(occupancy_image(state.occupancy), extent=extent, interpolation="nearest")
     sem = display_colourize(state.semantic)
     sem[~state.observed] = UNKNOWN_COLOUR
     semantic_ax.imshow(sem, extent=extent, interpolation="nearest")
     semantic_ax.set_title("semantic classes (grey unknown)", fontsize=10)
-    poses = np.asarray(artifact.read("pose"))
-    poses = poses[:step % len(poses) + 1]  # the frames mapped by this step (load_map checked it)
-    robot = (float(poses[-1, 0]), float(poses[-1, 2]))
     yaw = quat_to_yaw(poses[-1, 3:7])
     handles = occupancy_handles()
     moved = len(poses) > 1 and np.ptp(poses[:, [0, 2]], axis=0).max() > 0.05
-    for ax in axes[0]:
+    for ax in axes:
         if moved:
             ax.plot(poses[:, 0], poses[:, 2], "-", color="tab:orange", lw=1.5, zorder=3)
     if moved:
@@ -191,7 +189,7 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
     handles.append(draw_robot(occupancy_ax, *robot, yaw=yaw))
     draw_robot(semantic_ax, *robot, yaw=yaw)
     occupancy_ax.set_title(title, fontsize=10)
-    for ax in axes[0]:
+    for ax in axes:
         metric_axes(ax)
         crop(ax, grid, state.observed, points=points)
     legend_below(occupancy_ax, handles, ncol=3)
@@ -222,9 +220,8 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
     ps, rs, re, mask = sample["label_ps"], sample["label_rs"], sample["label_re"], sample["mask_ps"]
     robot = np.asarray(artifact["robot"][index])
     goal = np.asarray(artifact["goal"][index])
-    fig, axes = figure(2, size=5.5, ticks=True)
-    fig.subplots_adjust(wspace=0.25)
-    occupancy_ax, semantic_ax = axes[0]
+    fig, axes = floor_figure(*region_metres(grid, occupancy != 0, points=[(robot[0], robot[2]), (goal[0], goal[2])]))
+    occupancy_ax, semantic_ax = axes
     extent = grid_extent(grid)
     occupancy_ax.imshow(occupancy_image(occupancy), extent=extent, interpolation="nearest")
     labels, count = ndimage.label(mask, structure=np.ones((3, 3)))
@@ -235,19 +232,24 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
     sem[occupancy == 0] = UNKNOWN_COLOUR
     semantic_ax.imshow(sem, extent=extent, interpolation="nearest")
     semantic_ax.set_title("semantic classes (grey unknown)", fontsize=10)
-    for ax in axes[0]:
-        ax.plot(goal[0], goal[2], "*", color="gold", mec="black", ms=14, zorder=5)
+    for ax in axes:
+        ax.plot(goal[0], goal[2], "*", color="gold", mec="black", ms=14, zorder=7)
         draw_robot(ax, robot[0], robot[2])
         metric_axes(ax)
         crop(ax, grid, occupancy != 0, points=[(robot[0], robot[2]), (goal[0], goal[2])])
     fig.canvas.draw()
     texts = []
-    for k in range(1, count + 1):
+    for k in sorted(range(1, count + 1), key=lambda k: -int((labels == k).sum())):  # the largest first
         rr, cc = np.nonzero(labels == k)
         r0, c0 = rr[len(rr) // 2], cc[len(cc) // 2]
         text = f"R_S {rs[r0, c0]:.1f} m" if ps[r0, c0] > 0.5 else f"R_E {re[r0, c0]:.1f} m"
         texts.append((text, *grid.cell_centre(r0, c0)))
-    label_points(occupancy_ax, texts, size=8)
+    # A label that finds no clear spot is left out (its frontier's colour still says P_S), so
+    # that those written can be read; the title counts the ones left out.
+    written = len(label_points(occupancy_ax, texts, size=8, skip_crowded=True))
+    if written < len(texts):
+        occupancy_ax.set_title(f"sample {index}: frontier labels ({len(texts) - written} of {len(texts)} "
+                               "not written: no room)", fontsize=10)
     handles = occupancy_handles() + [
         legend_patch((214, 39, 40), "frontier, P_S = 1 (label R_S)"),
         legend_patch((31, 119, 180), "frontier, P_S = 0 (label R_E)"),
