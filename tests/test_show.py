@@ -258,6 +258,15 @@ def test_frames_picture_has_a_depth_colour_bar_and_a_semantic_legend(artifacts, 
     assert len(bars) == 1
     low, high = bars[0].get_ylim()
     assert low == 0 and 1 <= high <= 10
+    # No return (depth 0) is masked, drawn white, not as the colour of 0 m; a return is not.
+    depth_images = [im for ax in fig.axes for im in ax.get_images() if im.get_cmap().name.startswith("viridis")
+                    and im.get_array().ndim == 2]
+    assert depth_images
+    for image in depth_images:
+        shown = image.get_array()
+        assert np.array_equal(np.ma.getmaskarray(shown), ~(np.ma.getdata(shown) > 0))
+        assert tuple(image.get_cmap().get_bad()) == (1.0, 1.0, 1.0, 1.0)
+    assert "no\nreturn" in bars[0].get_title(loc="left")
     legend = fig.axes[-2].get_legend()  # the last semantic frame's, beside the semantic row
     assert legend is not None and "wall" in [t.get_text() for t in legend.get_texts()]
     assert "hfov" in fig.axes[0].get_ylabel()

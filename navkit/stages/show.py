@@ -81,13 +81,21 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
     top = float(np.clip(np.ceil(np.percentile(finite, 99)) if finite.size else 10.0, 1.0, 10.0))
     fig, axes = figure(len(picks), 3, size=2.2)
     fig.subplots_adjust(wspace=0.05, hspace=0.12)
+    import matplotlib
+
+    # Depth 0 is no return (nothing within the range): white, not the colour of 0 m, which a
+    # corridor's far end beyond 10 m would otherwise read as.
+    depth_colours = matplotlib.colormaps["viridis"].copy()
+    depth_colours.set_bad("white")
     semantic_frames = []
     for j, i in enumerate(picks):
         axes[0, j].imshow(np.asarray(artifact["rgb"][i]))
         x, z = poses[i, 0], poses[i, 2]
         yaw = round(float(np.degrees(quat_to_yaw(poses[i, 3:7])))) + 0  # + 0: no "-0"
         axes[0, j].set_title(f"frame {i}\nx {x:.1f}, z {z:.1f} m, yaw {yaw}°", fontsize=8)
-        depth_image = axes[1, j].imshow(depths[j], cmap="viridis", vmin=0, vmax=top)
+        no_return = ~(np.isfinite(depths[j]) & (depths[j] > 0))
+        depth_image = axes[1, j].imshow(np.ma.masked_array(depths[j], no_return), cmap=depth_colours, vmin=0,
+                                        vmax=top)
         semantic = np.asarray(artifact["semantic"][i])
         semantic_frames.append(semantic)
         axes[2, j].imshow(display_colourize(semantic), interpolation="nearest")
@@ -98,8 +106,12 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
         axes[row, 0].set_ylabel(name, fontsize=8)
     last = axes[1, -1].get_position()
     colour_axes = fig.add_axes([last.x1 + 0.008, last.y0, 0.01, last.height])
-    bar = fig.colorbar(depth_image, cax=colour_axes)
+    # The scale stops at the 99th percentile; an arrow on the bar says that farther returns exist.
+    bar = fig.colorbar(depth_image, cax=colour_axes, extend="max" if finite.size and finite.max() > top else "neither")
     bar.set_label("depth (m)", fontsize=8, labelpad=8)
+    from navkit.geometry import MAX_DEPTH
+
+    bar.ax.set_title(f"white: no\nreturn within\n{MAX_DEPTH:g} m", fontsize=6, loc="left")
     bar.ax.tick_params(labelsize=7)
     handles = semantic_handles(*semantic_frames)
     if handles:
