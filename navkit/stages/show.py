@@ -85,8 +85,7 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
 
     # Depth 0 is no return (nothing within the range): white, not the colour of 0 m, which a
     # corridor's far end beyond 10 m would otherwise read as.
-    depth_colours = matplotlib.colormaps["viridis"].copy()
-    depth_colours.set_bad("white")
+    depth_colours = matplotlib.colormaps["viridis"].with_extremes(bad="white")
     semantic_frames = []
     for j, i in enumerate(picks):
         axes[0, j].imshow(np.asarray(artifact["rgb"][i]))
