@@ -164,3 +164,38 @@ def test_a_margin_that_is_not_a_fraction_of_spl_is_refused(runs, margin):
     base, lsp = runs[:2]
     with pytest.raises(BadArgument, match="SPL being a fraction"):
         compare_runs([base, lsp], margin=margin)
+
+
+def test_the_picture_of_many_runs_wraps_its_panels_and_keeps_every_label_on_it(runs, tmp_path, capsys, monkeypatch):
+    """Six runs against the base: panels three a row, the figure's title clear of the panels'
+    titles and each row's x labels clear of the next row's titles."""
+    import shutil
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base, lsp = runs
+    others = []
+    for k in range(6):
+        others.append(tmp_path / f"lsp-variant-{k}")
+        shutil.copytree(lsp, others[-1])
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    code, _, err = run_main(capsys, "compare", base, *others, "--png", tmp_path / "many.png")
+    assert code == 0, err
+    (fig,) = kept
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 6 and len({round(ax.get_position().y0, 3) for ax in shown}) == 2  # two rows of three
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    title = fig._suptitle.get_window_extent(renderer)
+    for ax in shown:  # the figure's title above every panel's, and each x label above the next row's title
+        assert title.y0 >= ax.title.get_window_extent(renderer).y1 - 1
+    top_row = [ax for ax in shown if ax.get_position().y0 > 0.5]
+    bottom_row = [ax for ax in shown if ax.get_position().y0 < 0.5]
+    for upper, lower in zip(top_row, bottom_row):
+        assert upper.xaxis.label.get_window_extent(renderer).y0 > lower.title.get_window_extent(renderer).y1
+    assert fig.get_size_inches()[0] < 16  # not 27 inches wide
+    plt.close(fig)

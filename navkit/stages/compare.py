@@ -202,11 +202,16 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
     from navkit.artifacts import atomic_path
 
     panels = len(rows) - 1
-    fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels + 1.5, 4.4), squeeze=False)
+    # At most three panels a row: six runs side by side made a picture 27 inches wide.
+    ncols = min(panels, 3)
+    nrows = -(-panels // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols + 1.5, 4.6 * nrows + 0.4), squeeze=False)
+    for ax in axes.flat[panels:]:
+        ax.set_visible(False)
     base = 100.0 * np.array([float(row["spl"]) for row in rows[0]])
     groups = group_order(labels) if labels else [None]
     short = short_names(names)
-    for ax, run_rows, name, entry in zip(axes[0], rows[1:], short[1:], comparisons):
+    for ax, run_rows, name, entry in zip(axes.flat, rows[1:], short[1:], comparisons):
         values = 100.0 * np.array([float(row["spl"]) for row in run_rows])
         ax.plot([0, 100], [0, 100], color="0.6", lw=0.8, zorder=1)
         for i, label in enumerate(groups):
@@ -224,9 +229,9 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
         if labels:
             ax.legend(fontsize=8, loc="lower right", frameon=False)
     fig.suptitle(f"Episode by episode ({len(base)} episodes): above the diagonal, the run is ahead", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_size_inches()[1]), h_pad=2.0)  # room for the title above
     with atomic_path(out, overwrite=overwrite) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
+        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
