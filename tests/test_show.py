@@ -156,6 +156,34 @@ def test_point_labels_find_clear_spots_and_with_skip_crowded_leave_out_those_tha
         plt.close(fig)
 
 
+def test_floor_figures_are_sized_to_the_floor_and_stack_wide_ones():
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import PIXELS_PER_METRE, STACKED_GAP_INCHES, floor_figure
+
+    # A 111 x 34 m real floor: two panels one above the other, each 111 m at 15 px a metre but
+    # for the largest panel, 16 inches.
+    fig, axes = floor_figure(111.0, 34.0)
+    width, height = fig.get_size_inches()
+    assert len(axes) == 2 and axes[0].get_position().y0 > axes[1].get_position().y1  # stacked
+    assert width == pytest.approx(min(111.0 * PIXELS_PER_METRE / 100.0, 16.0))
+    assert height == pytest.approx(2 * width * 34.0 / 111.0 + STACKED_GAP_INCHES)
+    plt.close(fig)
+    # A 60 x 60 m campus floor: side by side, 9 inches (900 px) a panel.
+    fig, axes = floor_figure(60.0, 60.0)
+    assert tuple(fig.get_size_inches()) == pytest.approx((18.0, 9.0))
+    assert axes[0].get_position().x1 < axes[1].get_position().x0
+    plt.close(fig)
+    # A 10 x 8 m flat: no smaller than the smallest panel, its shape kept.
+    fig, _ = floor_figure(10.0, 8.0, smallest=6.0)
+    assert tuple(fig.get_size_inches()) == pytest.approx((12.0, 4.8))
+    plt.close(fig)
+    # A 20 x 120 m wing: bounded at 10 inches tall, narrower to keep its shape.
+    fig, _ = floor_figure(20.0, 120.0, panels=1)
+    assert tuple(fig.get_size_inches()) == pytest.approx((3.0, 10.0))  # (10 x 20 / 120 m is under 3 inches)
+    plt.close(fig)
+
+
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
     from navkit.drawing import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 

@@ -122,19 +122,30 @@ def draw_plan(state, plan, out, *, overwrite=False):
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
-    from navkit.drawing import (crop, draw_robot, grid_extent, label_points, legend_below, metric_axes,
-                                occupancy_handles, occupancy_image)
+    from navkit.drawing import (PIXELS_PER_METRE, crop, draw_robot, grid_extent, label_points, legend_below,
+                                metric_axes, occupancy_handles, occupancy_image, region_metres)
 
     frontiers = sorted(plan["frontiers"], key=lambda f: f["id"])
-    fig, (ax, table_ax) = plt.subplots(1, 2, figsize=(12, 6), gridspec_kw={"width_ratios": [1.25, 1]})
+    points = [tuple(plan["robot_xz"]), tuple(plan["goal_xz"])] + [tuple(f["subgoal_xz"]) for f in frontiers]
+    # The map at about 1.5 PIXELS_PER_METRE (7 to 16 inches wide: its subgoals are numbered), the
+    # table as tall as its rows need: a fixed 12 x 6 inches drew a large floor's map small beside
+    # a table of 50 rows.
+    width_m, height_m = region_metres(state.grid, state.observed, points=points)
+    map_width = float(np.clip(width_m * 1.5 * PIXELS_PER_METRE / 100.0, 7.0, 16.0))
+    map_height = map_width * height_m / max(width_m, 1e-6)
+    if map_height > 10.0:
+        map_height, map_width = 10.0, max(10.0 * width_m / max(height_m, 1e-6), 4.0)
+    height = max(map_height + 1.5, 0.26 * (len(frontiers) + 1) + 1.5, 5.0)
+    fig, (ax, table_ax) = plt.subplots(1, 2, figsize=(map_width + 5.5, height),
+                                       gridspec_kw={"width_ratios": [map_width, 5.5]})
     ax.imshow(occupancy_image(state.occupancy), extent=grid_extent(state.grid), interpolation="nearest")
     colormap = matplotlib.colormaps["coolwarm"]
-    points = [tuple(plan["robot_xz"]), tuple(plan["goal_xz"])] + [tuple(f["subgoal_xz"]) for f in frontiers]
     if frontiers:
         xz = np.array([f["subgoal_xz"] for f in frontiers])
         dots = ax.scatter(xz[:, 0], xz[:, 1], c=[f["ps"] for f in frontiers], cmap=colormap, vmin=0, vmax=1, s=70,
                           edgecolors="black", linewidths=0.6, zorder=4)
-        bar = fig.colorbar(dots, ax=ax, fraction=0.04, pad=0.02)
+        # (no taller than the map, in a panel as tall as the table)
+        bar = fig.colorbar(dots, ax=ax, fraction=0.04, pad=0.02, shrink=min(1.0, (map_height + 0.5) / height))
         bar.set_label("P_S of the frontier's subgoal", fontsize=8)
         bar.ax.tick_params(labelsize=7)
     chosen = next((f for f in frontiers if f["id"] == plan.get("chosen")), None)
