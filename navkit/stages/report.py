@@ -155,14 +155,18 @@ def y_range(rows: list[dict], metrics=("success", "spl", "softspl"), *, step=5.0
     (80.0, 101.0)
     >>> y_range([{"spl": 48.3, "spl_ci": [20.2, 70.0], "success": 100.0}])
     (15.0, 102.5)
+
+    A range that reaches 0 gets the same room below it, so that a marker at 0 is not cut in half:
+
+    >>> y_range([{"spl": 0.0, "success": 0.0}])
+    (-3.0, 103.0)
     """
     lows = [v for row in rows for m in metrics
             for v in ((row.get(f"{m}_ci") or [None])[0], row.get(m)) if v is not None]
-    if not lows:
-        return 0.0, 103.0
-    low = max(0.0, float(np.floor((min(lows) - 1.0) / step) * step))
+    low = max(0.0, float(np.floor((min(lows) - 1.0) / step) * step)) if lows else 0.0
     # Room above 100 for a marker there: 1 point, or 3 % of the range where it is wider.
-    return low, 100.0 + max(1.0, round(0.03 * (100.0 - low), 1))
+    room = max(1.0, round(0.03 * (100.0 - low), 1))
+    return (-room if low == 0.0 else low), 100.0 + room
 
 
 def bar_plot(rows: list[dict], out, *, overwrite=False):
