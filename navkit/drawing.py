@@ -76,8 +76,9 @@ def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
         if rows.size else []
     zs = [grid.origin_z + (rows.min() + 0.5) * grid.resolution, grid.origin_z + (rows.max() + 0.5) * grid.resolution] \
         if rows.size else []
-    xs += [p[0] for p in points]
-    zs += [p[1] for p in points]
+    finite = [p for p in points if np.isfinite(p[0]) and np.isfinite(p[1])]
+    xs += [p[0] for p in finite]
+    zs += [p[1] for p in finite]
     if not xs:
         return grid.cols * grid.resolution, grid.rows * grid.resolution
     return float(np.ptp(xs)) + 2 * margin, float(np.ptp(zs)) + 2 * margin
@@ -85,10 +86,12 @@ def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
 
 def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
     """A figure of ``panels`` top-down panels of a region ``width_m`` x ``height_m`` metres, each
-    about :data:`PIXELS_PER_METRE` to the metre, its longer side ``smallest`` to ``largest``
-    inches, so that a 100 m floor is not drawn a few hundred pixels wide nor a flat a screen
-    wide. Two panels stand side by side, or one above the other when the region is more than
-    1.6 times wider than tall. Returns the figure and its panels, in order."""
+    about :data:`PIXELS_PER_METRE` to the metre, so that a 100 m floor is not drawn a few
+    hundred pixels wide nor a flat a screen wide: a panel ``smallest`` to ``largest`` inches wide
+    (side by side, to three quarters of ``largest``), at most 10 inches tall (a tall floor's
+    panel narrower), at least 2. Two panels stand side by side, or one above the other,
+    :data:`STACKED_GAP_INCHES` apart, when the region is more than 1.6 times wider than tall.
+    Returns the figure and its panels, in order."""
     plt = pyplot()
     aspect = max(height_m, 1e-6) / max(width_m, 1e-6)
     stacked = panels == 2 and aspect < 1 / 1.6
@@ -98,8 +101,10 @@ def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
         height, width = 10.0, max(10.0 / aspect, 3.0)
     height = max(height, 2.0)
     if stacked:
-        fig, axes = plt.subplots(2, 1, figsize=(width, 2 * height + STACKED_GAP_INCHES))
-        fig.subplots_adjust(hspace=STACKED_GAP_INCHES / height)
+        # hspace is a fraction of a panel's height, and the panels fill top - bottom of the figure.
+        top, bottom = 0.95, 0.05
+        fig, axes = plt.subplots(2, 1, figsize=(width, (2 * height + STACKED_GAP_INCHES) / (top - bottom)))
+        fig.subplots_adjust(top=top, bottom=bottom, hspace=STACKED_GAP_INCHES / height)
     else:
         fig, axes = plt.subplots(1, panels, figsize=(width * panels, height), squeeze=False)
         fig.subplots_adjust(wspace=0.25)
@@ -219,8 +224,8 @@ def label_regions(ax, items, *, taken=()):
     :data:`LABEL_SIZES`, level or turned upright, that fits inside the rectangle and clear of
     the labels already written; where none does, the smallest level one if it stays on the panel
     clear of the others, else none (on a large floor small rooms go unnamed rather than names
-    piling on one another). Call once the panel's limits are final. Returns the labels' display
-    extents."""
+    piling on one another). Call once the panel's limits are final. Returns the display extents
+    of ``taken`` and of the labels written."""
     from matplotlib.transforms import Bbox
 
     renderer = ax.figure.canvas.get_renderer()
@@ -260,7 +265,7 @@ def label_points(ax, items, *, size=LABEL_SIZES[0], taken=(), skip_crowded=False
     """Write each ``(text, x, z)`` beside its point, joined to it by a short line: right, left,
     above, below or diagonally, the first spot that overlaps no label already written (else the
     one that overlaps least, or with ``skip_crowded`` none: the label is left out). Call once the
-    panel's limits are final. Returns the extents of the labels written."""
+    panel's limits are final. Returns the extents of ``taken`` and of the labels written."""
     from matplotlib.transforms import ScaledTranslation
 
     fig = ax.figure

@@ -577,3 +577,20 @@ def test_an_episode_picture_is_cropped_to_what_was_seen_and_travelled_and_says_w
     assert names == ["free", "occupied", "unknown", "path", "subgoals chosen", "start", "end", "goal"]
     assert (tmp_path / "e.png").stat().st_size > 0
     plt.close(fig)
+
+
+def test_videos_of_scenes_named_with_dots_keep_one_file_an_episode(tmp_path):
+    """A Habitat scene id (apt0/mesh.glb) names its episodes' outputs apt0_mesh.glb__K: each
+    episode's video is its own file (the suffix added, not swapped in for ".glb__K"), and a
+    lowered limit's clean-up finds it."""
+    from types import SimpleNamespace
+
+    from navkit.stages.eval import _drop_outputs, _output_name, write_video
+
+    record = SimpleNamespace(frames=[np.zeros((8, 8, 3), np.uint8)] * 2, maps=[np.zeros((4, 4), np.uint8)] * 2)
+    rows = [{"scene_id": "apt0/mesh.glb", "episode_id": str(k)} for k in range(3)]
+    written = [write_video(record, tmp_path / "videos" / _output_name(row), None) for row in rows]
+    assert [p.name for p in written] == [f"apt0_mesh.glb__{k}{written[0].suffix}" for k in range(3)]
+    assert written[0].suffix in (".mp4", ".gif") and all(p.exists() for p in written)
+    _drop_outputs(tmp_path, rows[1:])
+    assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == [written[0].name]

@@ -167,7 +167,9 @@ def test_floor_figures_are_sized_to_the_floor_and_stack_wide_ones():
     width, height = fig.get_size_inches()
     assert len(axes) == 2 and axes[0].get_position().y0 > axes[1].get_position().y1  # stacked
     assert width == pytest.approx(min(111.0 * PIXELS_PER_METRE / 100.0, 16.0))
-    assert height == pytest.approx(2 * width * 34.0 / 111.0 + STACKED_GAP_INCHES)
+    upper, lower = axes[0].get_position(), axes[1].get_position()
+    assert (upper.y0 - lower.y1) * height == pytest.approx(STACKED_GAP_INCHES)  # the gap, in inches
+    assert upper.height * height == pytest.approx(width * 34.0 / 111.0)  # each panel the floor's shape
     plt.close(fig)
     # A 60 x 60 m campus floor: side by side, 9 inches (900 px) a panel.
     fig, axes = floor_figure(60.0, 60.0)

@@ -251,7 +251,9 @@ def write_video(record, stem: Path, scene):
         frames.append(np.concatenate([rgb, image], axis=1))
     stem.parent.mkdir(parents=True, exist_ok=True)
     width = frames[0].shape[1]
-    out = stem.with_suffix(".mp4")
+    # The suffix added, not swapped in: a name may hold dots (a Habitat scene id's "mesh.glb"),
+    # which with_suffix would cut at, giving every episode of the scene one file.
+    out = stem.parent / f"{stem.name}.mp4"
     with atomic_path(out, overwrite=True) as tmp:
         writer = cv2.VideoWriter(str(tmp) + ".mp4", cv2.VideoWriter_fourcc(*"mp4v"), 8, (width, h))
         ok = writer.isOpened()
@@ -265,7 +267,7 @@ def write_video(record, stem: Path, scene):
     out.unlink(missing_ok=True)
     from PIL import Image
 
-    gif = stem.with_suffix(".gif")
+    gif = stem.parent / f"{stem.name}.gif"
     with atomic_path(gif, overwrite=True) as tmp:
         images = [Image.fromarray(f) for f in frames]
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=125, loop=0)

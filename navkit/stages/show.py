@@ -250,7 +250,8 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
         crop(ax, grid, occupancy != 0, points=[(robot[0], robot[2]), (goal[0], goal[2])])
     fig.canvas.draw()
     texts = []
-    for k in sorted(range(1, count + 1), key=lambda k: -int((labels == k).sum())):  # the largest first
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    for k in sorted(range(1, count + 1), key=lambda k: -int(sizes[k])):  # the largest first
         rr, cc = np.nonzero(labels == k)
         r0, c0 = rr[len(rr) // 2], cc[len(cc) // 2]
         text = f"R_S {rs[r0, c0]:.1f} m" if ps[r0, c0] > 0.5 else f"R_E {re[r0, c0]:.1f} m"
