@@ -65,7 +65,7 @@ def figure(ncols, nrows=1, size=4.0, *, ticks=False, height=None):
 PIXELS_PER_METRE = 15.0
 #: Inches left between stacked panels of :func:`floor_figure`: the upper one's legend (up to six
 #: rows) and the lower one's title.
-STACKED_GAP_INCHES = 2.3
+STACKED_GAP_INCHES = 1.9
 
 
 def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
