@@ -370,3 +370,29 @@ def test_tune_warns_when_every_candidate_scores_zero(setup, tmp_path):
         tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
                         output=tmp_path / "other.tune", grid={"ps_bias": ("none",)}, max_steps=2, progress=False)
     assert not (tmp_path / "other.tune").exists()
+
+
+def test_eval_warns_when_the_models_settings_were_tuned_at_another_turn_angle(setup, tmp_path, capsys):
+    from conftest import run_main
+
+    payload = torch.load(setup["model"], map_location="cpu", weights_only=True)
+    payload["planner"] = {"ps_bias": 2.0}
+    payload["planner_tuning"] = {"criterion": "mean SPL", "map": "built", "turn_angle": 10.0, "candidates": [],
+                                 "chosen": {"ps_bias": 2.0}}
+    tuned = tmp_path / "tuned10.pt"
+    torch.save(payload, tuned)
+    base = ["eval", "--planner", "lsp", "--model", tuned, "--scenes-dir", setup["scenes_dir"], "--episodes",
+            setup["episodes"], "--limit", 1, "--max-steps", 30]
+    code, _, err = run_main(capsys, *base, "-o", tmp_path / "at30")
+    assert code == 0, err
+    assert ("navkit: warning: the model's planner settings were tuned at 10 degree turns and this run turns 30; "
+            "tune at this angle (navkit tune --turn-angle 30) or evaluate at that one") in err
+    assert read_json(tmp_path / "at30" / "summary.json")["tuned_turn_angle"] == 10.0
+    code, _, err = run_main(capsys, *base, "--turn-angle", 10, "-o", tmp_path / "at10")
+    assert code == 0 and "tuned at" not in err, err
+    assert "tuned_turn_angle" not in read_json(tmp_path / "at10" / "summary.json")
+    # A record without the angle was tuned at 30: no warning at 30.
+    del payload["planner_tuning"]["turn_angle"]
+    torch.save(payload, tuned)
+    code, _, err = run_main(capsys, *base, "-o", tmp_path / "old")
+    assert code == 0 and "tuned at" not in err, err

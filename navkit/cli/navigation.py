@@ -152,6 +152,10 @@ def eval_command(planner, oracle_map, model, truth, scenes_dir, episodes_path, l
         click.echo(f"navkit: warning: the model's training or validation datasets are named after {len(seen)} of "
                    f"these scenes ({names}): it has probably seen them, so its scores there do not measure "
                    "transfer (navkit inspect MODEL --json lists its datasets)", err=True)
+    if summary.get("tuned_turn_angle") is not None:
+        click.echo(f"navkit: warning: the model's planner settings were tuned at {summary['tuned_turn_angle']:g} degree "
+                   f"turns and this run turns {summary['turn_angle']:g}; tune at this angle (navkit tune "
+                   f"--turn-angle {summary['turn_angle']:g}) or evaluate at that one", err=True)
     if summary["num_invalid"] and not summary["num_valid"]:
         raise NavkitError(f"no episode was valid ({summary['num_invalid']} invalid, reasons above and in "
                           f"{Path(output) / 'summary.json'}); fix the episodes or --scenes-dir and rerun with "

@@ -71,6 +71,8 @@ class EvalConfig:
     from_model: tuple[str, ...] = ()
     #: With ``from_model``: the map the model's settings were tuned with (``navkit tune``), when it says.
     tuned_map: str | None = None
+    #: With ``from_model``: the turn angle the model's settings were tuned at, when not this run's.
+    tuned_turn_angle: float | None = None
 
     #: The bounds above: recorded in run.json and the summary, and passed to the planner, only when set
     #: (given, or for lsp taken from the model by :func:`run_eval`; an EvalConfig takes them as they are
@@ -87,6 +89,7 @@ class EvalConfig:
         data.pop("video")
         data.pop("from_model")
         data.pop("tuned_map")
+        data.pop("tuned_turn_angle")
         if self.truth is None:
             data.pop("truth")  # as runs recorded it before partial truth existed
         else:
@@ -420,7 +423,7 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
     for key, value in given.items():
         if isinstance(value, str) and value != NO_SETTING:
             raise BadArgument(f"must be a number or {NO_SETTING!r}, got {value!r}", key)
-    from_model, tuned_map = (), None
+    from_model, tuned_map, tuned_turn_angle = (), None, None
     if planner == "lsp":
         from navkit.model import require_checkpoint
 
@@ -430,12 +433,15 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
         given.update({key: tuned[key] for key in from_model})
         if from_model:
             tuned_map = (network.planner_tuning or {}).get("map")
+            if network.planner_tuning:  # (a record without the angle: tuned at 30 degrees)
+                angle = float(network.planner_tuning.get("turn_angle", AGENT.turn_angle_deg))
+                tuned_turn_angle = angle if angle != float(turn_angle) else None
     bounds = {key: None if value is None or value == NO_SETTING else float(value) for key, value in given.items()}
     config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
                         oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
                         depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
                         ps_noise=float(ps_noise), estimate_once=bool(estimate_once), from_model=from_model,
-                        tuned_map=tuned_map, **bounds)
+                        tuned_map=tuned_map, tuned_turn_angle=tuned_turn_angle, **bounds)
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
                             replace_stale=replace_stale, progress=progress, name=name)
 
@@ -592,6 +598,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         summary["from_model"] = list(config.from_model)
         if config.tuned_map:
             summary["tuned_map"] = config.tuned_map
+        if config.tuned_turn_angle is not None:
+            summary["tuned_turn_angle"] = config.tuned_turn_angle
     if config.estimate_once:
         summary["estimate_once"] = True
     if config.model:
