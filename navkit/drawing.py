@@ -68,9 +68,24 @@ PIXELS_PER_METRE = 15.0
 STACKED_GAP_INCHES = 1.9
 
 
-def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
+def _widened(xs, zs, min_aspect):
+    """The ranges ``xs`` and ``zs`` with the shorter widened about its centre to ``min_aspect``
+    times the longer."""
+    (x0, x1), (z0, z1) = xs, zs
+    width, height = x1 - x0, z1 - z0
+    if height < min_aspect * width:
+        middle, half = (z0 + z1) / 2, min_aspect * width / 2
+        z0, z1 = middle - half, middle + half
+    elif width < min_aspect * height:
+        middle, half = (x0 + x1) / 2, min_aspect * height / 2
+        x0, x1 = middle - half, middle + half
+    return (x0, x1), (z0, z1)
+
+
+def region_metres(grid, mask, *, points=(), margin=1.0, min_aspect=None) -> tuple[float, float]:
     """Width (x) and height (z) in metres of the cells of ``mask`` and ``points`` plus ``margin``
-    each side: what :func:`crop` limits a panel to."""
+    each side (with ``min_aspect`` widened as :func:`crop` widens it): what :func:`crop` limits
+    a panel to."""
     rows, cols = np.nonzero(mask)
     xs = [grid.origin_x + (cols.min() + 0.5) * grid.resolution, grid.origin_x + (cols.max() + 0.5) * grid.resolution] \
         if rows.size else []
@@ -81,7 +96,11 @@ def region_metres(grid, mask, *, points=(), margin=1.0) -> tuple[float, float]:
     zs += [p[1] for p in finite]
     if not xs:
         return grid.cols * grid.resolution, grid.rows * grid.resolution
-    return float(np.ptp(xs)) + 2 * margin, float(np.ptp(zs)) + 2 * margin
+    width, height = float(np.ptp(xs)) + 2 * margin, float(np.ptp(zs)) + 2 * margin
+    if min_aspect:
+        (x0, x1), (z0, z1) = _widened((0.0, width), (0.0, height), min_aspect)
+        width, height = x1 - x0, z1 - z0
+    return width, height
 
 
 def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
@@ -105,15 +124,30 @@ def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
         top, bottom = 0.95, 0.05
         fig, axes = plt.subplots(2, 1, figsize=(width, (2 * height + STACKED_GAP_INCHES) / (top - bottom)))
         fig.subplots_adjust(top=top, bottom=bottom, hspace=STACKED_GAP_INCHES / height)
+        fig.navkit_stacked = tuple(np.ravel(axes))  # save_png closes the gap to what the legend needs
     else:
         fig, axes = plt.subplots(1, panels, figsize=(width * panels, height), squeeze=False)
         fig.subplots_adjust(wspace=0.25)
     return fig, list(np.ravel(axes))
 
 
+def _close_stacked_gap(fig, *, pad_inches=0.15):
+    """Move the lower of :func:`floor_figure`'s stacked panels up to ``pad_inches`` under the
+    upper one's legend: the gap was sized for the largest legend, and most are one or two rows."""
+    upper, lower = fig.navkit_stacked
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    spare = upper.get_tightbbox(renderer).y0 - lower.get_tightbbox(renderer).y1 - pad_inches * fig.dpi
+    if spare > 0:
+        position = lower.get_position()
+        lower.set_position([position.x0, position.y0 + spare / fig.bbox.height, position.width, position.height])
+
+
 def save_png(fig, out, overwrite):
     """Write ``fig`` to the PNG ``out`` (atomically, at 100 dpi) and close it."""
     plt = pyplot()
+    if getattr(fig, "navkit_stacked", None):
+        _close_stacked_gap(fig)
     with atomic_path(out, overwrite=overwrite) as tmp:
         fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
@@ -133,8 +167,10 @@ def metric_axes(ax):
     ax.set_aspect("equal")
 
 
-def crop(ax, grid, mask, *, points=(), margin=1.0):
-    """Limit a top-down panel to the cells of ``mask`` (and ``points``, x-z pairs) plus ``margin`` metres."""
+def crop(ax, grid, mask, *, points=(), margin=1.0, min_aspect=None):
+    """Limit a top-down panel to the cells of ``mask`` (and ``points``, x-z pairs) plus ``margin``
+    metres; with ``min_aspect``, widened about its centre to at least that height / width (or
+    width / height), so that a corridor's strip leaves room for labels beside it."""
     rows, cols = np.nonzero(mask)
     if rows.size == 0 and not len(points):
         return
@@ -143,8 +179,12 @@ def crop(ax, grid, mask, *, points=(), margin=1.0):
     zs = np.concatenate([np.asarray(zs, float), [p[1] for p in points]])
     lo_x, hi_x = grid_extent(grid)[:2]
     hi_z, lo_z = grid_extent(grid)[2:]
-    ax.set_xlim(max(lo_x, xs.min() - margin), min(hi_x, xs.max() + margin))
-    ax.set_ylim(min(hi_z, zs.max() + margin), max(lo_z, zs.min() - margin))  # z grows down the page
+    x0, x1 = max(lo_x, xs.min() - margin), min(hi_x, xs.max() + margin)
+    z0, z1 = max(lo_z, zs.min() - margin), min(hi_z, zs.max() + margin)
+    if min_aspect:  # (past the grid's edge if need be: the panel's shape is what matters)
+        (x0, x1), (z0, z1) = _widened((x0, x1), (z0, z1), min_aspect)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(z1, z0)  # z grows down the page
 
 
 #: How far under its axes (points) :func:`legend_below` puts a legend: past the tick labels and

@@ -565,7 +565,7 @@ def test_an_episode_picture_is_cropped_to_what_was_seen_and_travelled_and_says_w
                  run="lsp, oracle map")
     (fig,) = kept
     ax = fig.axes[0]
-    assert ax.get_title() == "small #7 (lsp, oracle map): success 0, SPL 0.00, max_steps"
+    assert ax.get_title() == "small #7 (lsp, oracle map): success 0, SPL 0.00, out of steps"
     x0, x1 = sorted(ax.get_xlim())
     z0, z1 = sorted(ax.get_ylim())
     # The seen patch (0.5 to 2.5 m) and the goal at x = 4.6 m, plus a metre: not the grid's extent.

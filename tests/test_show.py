@@ -186,6 +186,58 @@ def test_floor_figures_are_sized_to_the_floor_and_stack_wide_ones():
     plt.close(fig)
 
 
+def test_stacked_panels_close_up_to_their_legend_and_strips_are_widened(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import crop, floor_figure, legend_below, legend_patch, metric_axes, save_png
+    from navkit.grid import GridSpec
+
+    kept = []
+    fig, (upper, lower) = floor_figure(111.0, 34.0)
+    for ax in (upper, lower):
+        ax.imshow(np.zeros((34, 111)), extent=(0, 111, 34, 0))
+        metric_axes(ax)
+        ax.set_title("a panel")
+    legend_below(upper, [legend_patch((255, 0, 0), "one row")], ncol=3)
+    close, plt.close = plt.close, lambda f=None: kept.append(f)
+    try:
+        save_png(fig, tmp_path / "stacked.png", False)
+    finally:
+        plt.close = close
+    renderer = fig.canvas.get_renderer()
+    gap = (upper.get_tightbbox(renderer).y0 - lower.get_tightbbox(renderer).y1) / fig.dpi
+    assert gap == pytest.approx(0.15, abs=0.02)  # a one-row legend leaves no 1.9-inch band
+    plt.close(fig)
+    # A corridor's strip, 20 x 1 m, is shown at least 0.4 as deep as wide, about its middle.
+    grid = GridSpec(origin_x=0.0, origin_z=0.0, resolution=0.05, rows=400, cols=400)
+    strip = np.zeros(grid.shape, bool)
+    strip[190:210, 0:400] = True
+    fig, ax = plt.subplots()
+    crop(ax, grid, strip, margin=0.0, min_aspect=0.4)
+    (x0, x1), (z1, z0) = ax.get_xlim(), ax.get_ylim()
+    assert (z1 - z0) == pytest.approx(0.4 * (x1 - x0)) and (z0 + z1) / 2 == pytest.approx(10.0, abs=0.05)
+    plt.close(fig)
+
+
+def test_point_labels_keep_off_the_extents_they_are_given():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from navkit.drawing import label_points
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.set_xlim(0, 10)
+    ax.set_ylim(10, 0)
+    fig.canvas.draw()
+    free = label_points(ax, [("#1", 5.0, 5.0)])[0]  # right of the point, where nothing is taken
+    ax.texts[0].remove()
+    placed = label_points(ax, [("#1", 5.0, 5.0)], taken=[free])  # that spot taken (a marker there)
+    assert len(placed) == 2 and placed[1].x1 <= free.x0 + 1  # written to the left instead
+    plt.close(fig)
+
+
 def test_the_palette_keeps_doors_apart_from_walls_and_chairs_apart_from_navigable():
     from navkit.drawing import DISPLAY_COLOURS, NAVIGABLE_COLOUR, OCCUPANCY_COLOURS
 

@@ -226,8 +226,10 @@ def draw_episode(scene, episode, record, out, row, *, run=None):
     handles += [Line2D([], [], marker="o", color="tab:green", mec="black", ls="", ms=7, label="start"),
                 Line2D([], [], marker="s", color="tab:orange", mec="black", ls="", ms=6, label="end"),
                 Line2D([], [], marker="*", color="tab:red", mec="black", ls="", ms=11, label="goal")]
+    how = {"stopped": "stopped", "max_steps": "out of steps", "no_path": "no path"}.get(row["end_reason"],
+                                                                                       row["end_reason"])
     ax.set_title(f"{episode['scene_id']} #{episode['episode_id']}{f' ({run})' if run else ''}: success "
-                 f"{row['success']:.0f}, SPL {row['spl']:.2f}, {row['end_reason']}", fontsize=9)
+                 f"{row['success']:.0f}, SPL {row['spl']:.2f}, {how}", fontsize=9)
     metric_axes(ax)
     crop(ax, grid, occupancy != 0, points=points)
     legend_below(ax, handles, ncol=4)  # off the map, which it hid a corner of

@@ -113,6 +113,11 @@ def _check_outputs(maps, model, output, png, overwrite) -> None:
         check_output(png, overwrite, suffixes=(".png",), what="a picture")
 
 
+#: The least depth / width (or width / depth) of the plan's map, so that the subgoals' numbers
+#: fit beside a corridor's strip.
+PLAN_MIN_ASPECT = 0.4
+
+
 def draw_plan(state, plan, out, *, overwrite=False):
     """The decision on the map (subgoals numbered and coloured by P_S, the chosen one ringed)
     beside a table of every frontier's estimates and expected cost Q."""
@@ -130,7 +135,7 @@ def draw_plan(state, plan, out, *, overwrite=False):
     # The map at about 1.5 PIXELS_PER_METRE (7 to 16 inches wide: its subgoals are numbered), the
     # table as tall as its rows need: a fixed 12 x 6 inches drew a large floor's map small beside
     # a table of 50 rows.
-    width_m, height_m = region_metres(state.grid, state.observed, points=points)
+    width_m, height_m = region_metres(state.grid, state.observed, points=points, min_aspect=PLAN_MIN_ASPECT)
     map_width = float(np.clip(width_m * 1.5 * PIXELS_PER_METRE / 100.0, 7.0, 16.0))
     map_height = map_width * height_m / max(width_m, 1e-6)
     if map_height > 10.0:
@@ -149,17 +154,21 @@ def draw_plan(state, plan, out, *, overwrite=False):
         bar.set_label("P_S of the frontier's subgoal", fontsize=8)
         bar.ax.tick_params(labelsize=7)
     chosen = next((f for f in frontiers if f["id"] == plan.get("chosen")), None)
+    markers = []  # the labels keep off these
     if chosen is not None:
-        ax.scatter(*chosen["subgoal_xz"], s=260, facecolors="none", edgecolors="black", linewidths=2, zorder=7)
+        markers.append(ax.scatter(*chosen["subgoal_xz"], s=260, facecolors="none", edgecolors="black", linewidths=2,
+                                  zorder=7))
     if plan.get("target_xz") is not None:
-        ax.plot(*plan["target_xz"], "x", color="black", ms=9, mew=2, zorder=7)
-    draw_robot(ax, *plan["robot_xz"])
-    ax.plot(*plan["goal_xz"], "*", color="gold", mec="black", ms=16, zorder=7)
+        markers.append(ax.plot(*plan["target_xz"], "x", color="black", ms=9, mew=2, zorder=7)[0])
+    markers.append(draw_robot(ax, *plan["robot_xz"]))
+    markers.append(ax.plot(*plan["goal_xz"], "*", color="gold", mec="black", ms=16, zorder=7)[0])
     metric_axes(ax)
-    crop(ax, state.grid, state.observed, points=points)
+    crop(ax, state.grid, state.observed, points=points, min_aspect=PLAN_MIN_ASPECT)
     ax.set_title("one LSP decision", fontsize=10)
     fig.canvas.draw()
-    label_points(ax, [(f"#{f['id']}", *f["subgoal_xz"]) for f in frontiers], size=9)
+    renderer = fig.canvas.get_renderer()
+    taken = [marker.get_window_extent(renderer) for marker in markers]  # labels beside the markers, not on them
+    label_points(ax, [(f"#{f['id']}", *f["subgoal_xz"]) for f in frontiers], size=9, taken=taken)
     handles = occupancy_handles() + [
         Line2D([], [], marker="o", color="tab:green", mec="black", ls="", ms=8, label="robot"),
         Line2D([], [], marker="*", color="gold", mec="black", ls="", ms=12, label="goal"),

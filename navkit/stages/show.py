@@ -79,7 +79,7 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
     depths = [np.asarray(artifact["depth"][i]) for i in picks]
     finite = np.concatenate([d[np.isfinite(d) & (d > 0)] for d in depths]) if depths else np.zeros(0)
     top = float(np.clip(np.ceil(np.percentile(finite, 99)) if finite.size else 10.0, 1.0, 10.0))
-    fig, axes = figure(len(picks), 3, size=2.2)
+    fig, axes = figure(len(picks), 3, size=2.2 if len(picks) > 1 else 3.2)  # one frame at its own size
     fig.subplots_adjust(wspace=0.05, hspace=0.12)
     import matplotlib
 
@@ -104,13 +104,14 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
     for row, name in enumerate((view, "depth", "semantic")):
         axes[row, 0].set_ylabel(name, fontsize=8)
     last = axes[1, -1].get_position()
-    colour_axes = fig.add_axes([last.x1 + 0.008, last.y0, 0.01, last.height])
+    inches = fig.get_size_inches()[0]
+    colour_axes = fig.add_axes([last.x1 + 0.08 / inches, last.y0, 0.12 / inches, last.height])  # in inches
     # The scale stops at the 99th percentile; an arrow on the bar says that farther returns exist.
     bar = fig.colorbar(depth_image, cax=colour_axes, extend="max" if finite.size and finite.max() > top else "neither")
     bar.set_label("depth (m)", fontsize=8, labelpad=8)
     from navkit.geometry import MAX_DEPTH
 
-    bar.ax.set_title(f"white: no\nreturn within\n{MAX_DEPTH:g} m", fontsize=6, loc="left")
+    bar.ax.set_title(f"white: no\nreturn within\n{MAX_DEPTH:g} m", fontsize=7, loc="left")
     bar.ax.tick_params(labelsize=7)
     handles = semantic_handles(*semantic_frames)
     if handles:
@@ -212,6 +213,10 @@ def show_maps(artifact, out, *, frontiers_path=None, step=-1, overwrite=False):
 # --------------------------------------------------------------------------- dataset samples
 
 
+#: The least depth / width (or width / depth) of a sample's panels, so that labels fit beside a corridor.
+SAMPLE_MIN_ASPECT = 0.4
+
+
 def show_dataset(artifact, out, *, index=None, overwrite=False):
     from matplotlib.lines import Line2D
     from scipy import ndimage
@@ -231,7 +236,10 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
     ps, rs, re, mask = sample["label_ps"], sample["label_rs"], sample["label_re"], sample["mask_ps"]
     robot = np.asarray(artifact["robot"][index])
     goal = np.asarray(artifact["goal"][index])
-    fig, axes = floor_figure(*region_metres(grid, occupancy != 0, points=[(robot[0], robot[2]), (goal[0], goal[2])]))
+    ends = [(robot[0], robot[2]), (goal[0], goal[2])]
+    # (widened to at least 0.4 as deep as wide: a corridor's strip leaves its labels no room)
+    fig, axes = floor_figure(*region_metres(grid, occupancy != 0, points=ends, min_aspect=SAMPLE_MIN_ASPECT),
+                             smallest=7.0)
     occupancy_ax, semantic_ax = axes
     extent = grid_extent(grid)
     occupancy_ax.imshow(occupancy_image(occupancy), extent=extent, interpolation="nearest")
@@ -243,11 +251,12 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
     sem[occupancy == 0] = UNKNOWN_COLOUR
     semantic_ax.imshow(sem, extent=extent, interpolation="nearest")
     semantic_ax.set_title("semantic classes (grey unknown)", fontsize=10)
+    markers = []
     for ax in axes:
-        ax.plot(goal[0], goal[2], "*", color="gold", mec="black", ms=14, zorder=7)
-        draw_robot(ax, robot[0], robot[2])
+        markers.append(ax.plot(goal[0], goal[2], "*", color="gold", mec="black", ms=14, zorder=7)[0])
+        markers.append(draw_robot(ax, robot[0], robot[2]))
         metric_axes(ax)
-        crop(ax, grid, occupancy != 0, points=[(robot[0], robot[2]), (goal[0], goal[2])])
+        crop(ax, grid, occupancy != 0, points=ends, min_aspect=SAMPLE_MIN_ASPECT)
     fig.canvas.draw()
     texts = []
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
@@ -258,7 +267,9 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
         texts.append((text, *grid.cell_centre(r0, c0)))
     # A label that finds no clear spot is left out (its frontier's colour still says P_S), so
     # that those written can be read; the title counts the ones left out.
-    written = len(label_points(occupancy_ax, texts, size=8, skip_crowded=True))
+    renderer = fig.canvas.get_renderer()
+    taken = [marker.get_window_extent(renderer) for marker in markers[:2]]  # no label on the goal or robot
+    written = len(label_points(occupancy_ax, texts, size=8, skip_crowded=True, taken=taken)) - len(taken)
     if written < len(texts):
         occupancy_ax.set_title(f"sample {index}: frontier labels ({len(texts) - written} of {len(texts)} "
                                "not written: no room)", fontsize=10)
