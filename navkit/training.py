@@ -513,6 +513,20 @@ def validate(model: FrontierUNet, loader, *, device=None, frontiers: dict | None
 # --------------------------------------------------------------------------- outputs
 
 
+#: The least range the accuracy and AUC panels of :func:`plot_curves` show: autoscaled to a
+#: change of 0.004, a steady AUC looked like a collapse.
+FRACTION_SPAN = 0.05
+
+
+def _span_at_least(axis, values, span: float) -> None:
+    """Widen ``axis``'s y range about its values' middle to at least ``span``, within [0, 1]."""
+    finite = np.asarray([v for v in values if np.isfinite(v)], float)
+    if not finite.size or np.ptp(finite) >= span:
+        return
+    middle = float(np.clip((finite.min() + finite.max()) / 2, span / 2, 1 - span / 2))
+    axis.set_ylim(middle - span / 2 - 0.005, middle + span / 2 + 0.005)
+
+
 def plot_curves(history: list[dict], path) -> None:
     """Loss, P_S accuracy and AUC, and R MAE against epoch, in one PNG (written atomically)."""
     import matplotlib
@@ -536,6 +550,8 @@ def plot_curves(history: list[dict], path) -> None:
     axes[3].plot(epochs, series("val_rs_mae_m"), "o-", label="R_S")
     axes[3].plot(epochs, series("val_re_mae_m"), "o-", label="R_E")
     axes[3].set_title("MAE (m, validation)")
+    for axis, key in ((axes[1], "val_ps_accuracy"), (axes[2], "val_ps_auc")):
+        _span_at_least(axis, series(key), FRACTION_SPAN)
     for axis in axes:
         axis.set_xlabel("epoch")
         axis.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))  # no epoch 0.5, even for one

@@ -333,6 +333,24 @@ def test_training_curves_tick_whole_epochs_only(tmp_path, figures, epochs):
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_training_curves_show_a_steady_auc_as_steady(tmp_path, figures):
+    """AUC 0.938 then 0.9425, accuracy 0.97 to 0.99: the fraction panels span at least 0.05, so a
+    change of 0.004 looks as small as it is; a wide change keeps matplotlib's own range."""
+    from navkit.training import FRACTION_SPAN, plot_curves
+
+    history = [{"epoch": e, "train_loss": 1.0, "val_loss": 1.0, "val_ps_accuracy": acc, "val_ps_auc": auc,
+                "val_rs_mae_m": 2.0, "val_re_mae_m": 3.0} for e, acc, auc in ((1, 0.97, 0.938), (2, 0.99, 0.9425))]
+    plot_curves(history, tmp_path / "curves.png")
+    accuracy_ax, auc_ax = figures[-1].axes[1:3]
+    for ax, values in ((accuracy_ax, (0.97, 0.99)), (auc_ax, (0.938, 0.9425))):
+        low, high = ax.get_ylim()
+        assert high - low >= FRACTION_SPAN and low <= min(values) and max(values) <= high <= 1.01
+    wide = [dict(history[0], val_ps_auc=0.5), dict(history[1], val_ps_auc=0.9)]
+    plot_curves(wide, tmp_path / "wide.png")
+    low, high = figures[-1].axes[2].get_ylim()
+    assert low < 0.5 and 0.9 < high < 0.95  # autoscaled round 0.5 to 0.9
+
+
 def test_frames_picture_has_a_depth_colour_bar_and_a_semantic_legend(artifacts, tmp_path, figures):
     assert main(["show", str(artifacts / "frames.zarr"), "-o", str(tmp_path / "frames.png")]) == 0
     fig = figures[-1]
