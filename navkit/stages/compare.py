@@ -199,7 +199,7 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navkit.artifacts import atomic_path
+    from navkit.drawing import save_png
 
     panels = len(rows) - 1
     # At most three panels a row: six runs side by side made a picture 27 inches wide.
@@ -230,9 +230,7 @@ def scatter_plot(names, rows, labels, comparisons, out, *, overwrite: bool = Fal
             ax.legend(fontsize=8, loc="lower right", frameon=False)
     fig.suptitle(f"Episode by episode ({len(base)} episodes): above the diagonal, the run is ahead", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_size_inches()[1]), h_pad=2.0)  # room for the title above
-    with atomic_path(out, overwrite=overwrite) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_png(fig, out, overwrite)
 
 
 def _signed(entry: dict) -> str:

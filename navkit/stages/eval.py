@@ -204,7 +204,7 @@ def draw_episode(scene, episode, record, out, row, *, run=None):
     from matplotlib.lines import Line2D
 
     from navkit.drawing import (crop, floor_figure, grid_extent, legend_below, metric_axes, occupancy_handles,
-                                occupancy_image, pyplot, region_metres)
+                                occupancy_image, region_metres, save_png)
 
     grid = scene.gt.grid
     occupancy = record.final_occupancy if record.final_occupancy is not None else scene.gt.occupancy
@@ -234,9 +234,7 @@ def draw_episode(scene, episode, record, out, row, *, run=None):
     crop(ax, grid, occupancy != 0, points=points)
     legend_below(ax, handles, ncol=4)  # off the map, which it hid a corner of
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out, overwrite=True) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
-    pyplot().close(fig)
+    save_png(fig, out, True)
 
 
 def write_video(record, stem: Path, scene):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.artifacts import atomic_path, check_output, write_json
+from navkit.artifacts import check_output, write_json
 from navkit.errors import BadArgument, NavkitError
 
 
@@ -128,7 +128,7 @@ def draw_plan(state, plan, out, *, overwrite=False):
     from matplotlib.lines import Line2D
 
     from navkit.drawing import (PIXELS_PER_METRE, crop, draw_robot, grid_extent, label_points, legend_below,
-                                metric_axes, occupancy_handles, occupancy_image, region_metres)
+                                metric_axes, occupancy_handles, occupancy_image, region_metres, save_png)
 
     frontiers = sorted(plan["frontiers"], key=lambda f: f["id"])
     points = [tuple(plan["robot_xz"]), tuple(plan["goal_xz"])] + [tuple(f["subgoal_xz"]) for f in frontiers]
@@ -205,6 +205,4 @@ def draw_plan(state, plan, out, *, overwrite=False):
         below = table_ax.transAxes.inverted().transform(table.get_window_extent(fig.canvas.get_renderer()))[0, 1]
         table_ax.text(0.5, below - 0.03, "\n".join(notes), transform=table_ax.transAxes, ha="center", va="top",
                       fontsize=8)
-    with atomic_path(out, overwrite=overwrite) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_png(fig, out, overwrite)

@@ -178,6 +178,8 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MultipleLocator
 
+    from navkit.drawing import save_png
+
     metrics = ("success", "spl", "softspl")
     fig, ax = plt.subplots(figsize=(9, 4.5))
     width = 0.8 / max(1, len(rows))
@@ -211,9 +213,7 @@ def bar_plot(rows: list[dict], out, *, overwrite=False):
     ax.set_ylabel("percent" + (f" (axis from {low:.0f})" if low > 0 else ""), fontsize=10)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title("navkit PointNav benchmark: mean and 95% bootstrap interval", fontsize=11)
-    with atomic_path(out, overwrite=overwrite) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_png(fig, out, overwrite)
 
 
 def _check_model_of_runs(model, own, used, summary_paths) -> None:
