@@ -82,25 +82,46 @@ def _widened(xs, zs, min_aspect):
     return (x0, x1), (z0, z1)
 
 
-def region_metres(grid, mask, *, points=(), margin=1.0, min_aspect=None) -> tuple[float, float]:
-    """Width (x) and height (z) in metres of the cells of ``mask`` and ``points`` plus ``margin``
-    each side (with ``min_aspect`` widened as :func:`crop` widens it): what :func:`crop` limits
-    a panel to."""
+def panel_limits(grid, mask, *, points=(), margin=1.0, min_aspect=None):
+    """``((x0, x1), (z0, z1))``, metres: the cells of ``mask`` and the finite ``points`` (x-z
+    pairs) plus ``margin`` each side, within the grid; with ``min_aspect`` the shorter side
+    widened about its centre to at least that times the longer (past the grid's edge if need
+    be: the panel's shape is what matters). None when there is neither a cell nor a point."""
     rows, cols = np.nonzero(mask)
-    xs = [grid.origin_x + (cols.min() + 0.5) * grid.resolution, grid.origin_x + (cols.max() + 0.5) * grid.resolution] \
-        if rows.size else []
-    zs = [grid.origin_z + (rows.min() + 0.5) * grid.resolution, grid.origin_z + (rows.max() + 0.5) * grid.resolution] \
-        if rows.size else []
     finite = [p for p in points if np.isfinite(p[0]) and np.isfinite(p[1])]
-    xs += [p[0] for p in finite]
-    zs += [p[1] for p in finite]
+    xs, zs = [p[0] for p in finite], [p[1] for p in finite]
+    if rows.size:
+        xs += [grid.origin_x + (cols.min() + 0.5) * grid.resolution, grid.origin_x + (cols.max() + 0.5) * grid.resolution]
+        zs += [grid.origin_z + (rows.min() + 0.5) * grid.resolution, grid.origin_z + (rows.max() + 0.5) * grid.resolution]
     if not xs:
+        return None
+    lo_x, hi_x, hi_z, lo_z = grid_extent(grid)
+    x_range = (max(lo_x, min(xs) - margin), min(hi_x, max(xs) + margin))
+    z_range = (max(lo_z, min(zs) - margin), min(hi_z, max(zs) + margin))
+    return _widened(x_range, z_range, min_aspect) if min_aspect else (x_range, z_range)
+
+
+def region_metres(grid, mask, *, points=(), margin=1.0, min_aspect=None) -> tuple[float, float]:
+    """Width (x) and height (z) in metres of what :func:`crop` limits a panel to
+    (:func:`panel_limits`); the whole grid's where there is nothing to crop to."""
+    limits = panel_limits(grid, mask, points=points, margin=margin, min_aspect=min_aspect)
+    if limits is None:
         return grid.cols * grid.resolution, grid.rows * grid.resolution
-    width, height = float(np.ptp(xs)) + 2 * margin, float(np.ptp(zs)) + 2 * margin
-    if min_aspect:
-        (x0, x1), (z0, z1) = _widened((0.0, width), (0.0, height), min_aspect)
-        width, height = x1 - x0, z1 - z0
-    return width, height
+    (x0, x1), (z0, z1) = limits
+    return x1 - x0, z1 - z0
+
+
+def panel_inches(width_m, height_m, *, pixels_per_metre=PIXELS_PER_METRE, smallest=5.5, largest=16.0,
+                 narrowest=3.0) -> tuple[float, float]:
+    """Width and height (inches, at 100 dpi) of a panel of a region ``width_m`` x ``height_m``
+    metres: ``pixels_per_metre`` to the metre, ``smallest`` to ``largest`` inches wide, at most
+    10 inches tall (a tall region's panel narrower, down to ``narrowest``), at least 2."""
+    aspect = max(height_m, 1e-6) / max(width_m, 1e-6)
+    width = float(np.clip(width_m * pixels_per_metre / 100.0, smallest, largest))
+    height = width * aspect
+    if height > 10.0:  # a tall, narrow floor: bound the height, not the width
+        height, width = 10.0, max(10.0 / aspect, narrowest)
+    return width, max(height, 2.0)
 
 
 def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
@@ -112,13 +133,8 @@ def floor_figure(width_m, height_m, *, panels=2, smallest=5.5, largest=16.0):
     :data:`STACKED_GAP_INCHES` apart, when the region is more than 1.6 times wider than tall.
     Returns the figure and its panels, in order."""
     plt = pyplot()
-    aspect = max(height_m, 1e-6) / max(width_m, 1e-6)
-    stacked = panels == 2 and aspect < 1 / 1.6
-    width = float(np.clip(width_m * PIXELS_PER_METRE / 100.0, smallest, largest if stacked else largest * 0.75))
-    height = width * aspect
-    if height > 10.0:  # a tall, narrow floor: bound the height, not the width
-        height, width = 10.0, max(10.0 / aspect, 3.0)
-    height = max(height, 2.0)
+    stacked = panels == 2 and height_m < width_m / 1.6
+    width, height = panel_inches(width_m, height_m, smallest=smallest, largest=largest if stacked else largest * 0.75)
     if stacked:
         # hspace is a fraction of a panel's height, and the panels fill top - bottom of the figure.
         top, bottom = 0.95, 0.05
@@ -170,19 +186,12 @@ def metric_axes(ax):
 def crop(ax, grid, mask, *, points=(), margin=1.0, min_aspect=None):
     """Limit a top-down panel to the cells of ``mask`` (and ``points``, x-z pairs) plus ``margin``
     metres; with ``min_aspect``, widened about its centre to at least that height / width (or
-    width / height), so that a corridor's strip leaves room for labels beside it."""
-    rows, cols = np.nonzero(mask)
-    if rows.size == 0 and not len(points):
+    width / height), so that a corridor's strip leaves room for labels beside it
+    (:func:`panel_limits`)."""
+    limits = panel_limits(grid, mask, points=points, margin=margin, min_aspect=min_aspect)
+    if limits is None:
         return
-    xs, zs = list(grid.cell_centre(rows, cols)) if rows.size else ([], [])
-    xs = np.concatenate([np.asarray(xs, float), [p[0] for p in points]])
-    zs = np.concatenate([np.asarray(zs, float), [p[1] for p in points]])
-    lo_x, hi_x = grid_extent(grid)[:2]
-    hi_z, lo_z = grid_extent(grid)[2:]
-    x0, x1 = max(lo_x, xs.min() - margin), min(hi_x, xs.max() + margin)
-    z0, z1 = max(lo_z, zs.min() - margin), min(hi_z, zs.max() + margin)
-    if min_aspect:  # (past the grid's edge if need be: the panel's shape is what matters)
-        (x0, x1), (z0, z1) = _widened((x0, x1), (z0, z1), min_aspect)
+    (x0, x1), (z0, z1) = limits
     ax.set_xlim(x0, x1)
     ax.set_ylim(z1, z0)  # z grows down the page
 

@@ -128,18 +128,17 @@ def draw_plan(state, plan, out, *, overwrite=False):
     from matplotlib.lines import Line2D
 
     from navkit.drawing import (PIXELS_PER_METRE, crop, draw_robot, grid_extent, label_points, legend_below,
-                                metric_axes, occupancy_handles, occupancy_image, region_metres, save_png)
+                                metric_axes, occupancy_handles, occupancy_image, panel_inches, region_metres,
+                                save_png)
 
     frontiers = sorted(plan["frontiers"], key=lambda f: f["id"])
     points = [tuple(plan["robot_xz"]), tuple(plan["goal_xz"])] + [tuple(f["subgoal_xz"]) for f in frontiers]
     # The map at about 1.5 PIXELS_PER_METRE (7 to 16 inches wide: its subgoals are numbered), the
     # table as tall as its rows need: a fixed 12 x 6 inches drew a large floor's map small beside
     # a table of 50 rows.
-    width_m, height_m = region_metres(state.grid, state.observed, points=points, min_aspect=PLAN_MIN_ASPECT)
-    map_width = float(np.clip(width_m * 1.5 * PIXELS_PER_METRE / 100.0, 7.0, 16.0))
-    map_height = map_width * height_m / max(width_m, 1e-6)
-    if map_height > 10.0:
-        map_height, map_width = 10.0, max(10.0 * width_m / max(height_m, 1e-6), 4.0)
+    map_width, map_height = panel_inches(*region_metres(state.grid, state.observed, points=points,
+                                                        min_aspect=PLAN_MIN_ASPECT),
+                                         pixels_per_metre=1.5 * PIXELS_PER_METRE, smallest=7.0, narrowest=4.0)
     height = max(map_height + 1.5, 0.26 * (len(frontiers) + 1) + 1.5, 5.0)
     fig, (ax, table_ax) = plt.subplots(1, 2, figsize=(map_width + 5.5, height),
                                        gridspec_kw={"width_ratios": [map_width, 5.5]})
