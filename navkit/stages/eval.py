@@ -79,6 +79,10 @@ class EvalConfig:
     #: and never reads the model's).
     BOUNDS = tuple(BOUND_LABELS)
 
+    def map_kind(self) -> str:
+        """The map the run plans on: ``known``, ``oracle`` or ``built`` (the summary's ``map``)."""
+        return "known" if self.planner == "known" else "oracle" if self.oracle_map else "built"
+
     def bounds(self) -> dict:
         """The :attr:`BOUNDS` this run has set, by name."""
         return {key: getattr(self, key) for key in self.BOUNDS if getattr(self, key) is not None}
@@ -189,9 +193,8 @@ def _run_one(task):
     if config.planner in ("lsp", "lsp-truth"):
         row["planning_ms"] = record.planning_ms
     name = _output_name(episode)
-    kind = "known" if config.planner == "known" else "oracle" if config.oracle_map else "built"
     draw_episode(scene, episode, record, Path(out_dir) / "episodes" / f"{name}.png", row,
-                 run=f"{config.planner}, {kind} map")
+                 run=f"{config.planner}, {config.map_kind()} map")
     if config.video:
         write_video(record, Path(out_dir) / "videos" / name, scene)
     return row
@@ -607,8 +610,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     if name:
         summary["name"] = str(name)
     summary.update({"planner": config.planner, "turn_angle": config.turn_angle,
-                    "map": "known" if config.planner == "known" else
-                    ("oracle" if config.oracle_map else "built"),
+                    "map": config.map_kind(),
                     "invalid": [{"episode_id": r["episode_id"], "scene_id": r["scene_id"],
                                  "reason": r.get("invalid_reason")} for r in rows if not r.get("valid")],
                     "mean_steps": float(np.mean([r["steps"] for r in rows if r.get("valid")] or [0])),

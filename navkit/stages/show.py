@@ -260,9 +260,10 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
     fig.canvas.draw()
     texts = []
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    boxes = ndimage.find_objects(labels)  # each frontier's cells looked up in its own box, not the whole map
     for k in sorted(range(1, count + 1), key=lambda k: -int(sizes[k])):  # the largest first
-        rr, cc = np.nonzero(labels == k)
-        r0, c0 = rr[len(rr) // 2], cc[len(cc) // 2]
+        rr, cc = np.nonzero(labels[boxes[k - 1]] == k)
+        r0, c0 = rr[len(rr) // 2] + boxes[k - 1][0].start, cc[len(cc) // 2] + boxes[k - 1][1].start
         text = f"R_S {rs[r0, c0]:.1f} m" if ps[r0, c0] > 0.5 else f"R_E {re[r0, c0]:.1f} m"
         texts.append((text, *grid.cell_centre(r0, c0)))
     # A label that finds no clear spot is left out (its frontier's colour still says P_S), so
