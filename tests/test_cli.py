@@ -295,8 +295,9 @@ def test_a_step_of_a_map_that_keeps_only_its_last_is_refused(pipeline, capsys, t
 
 
 def test_inspect_of_a_folder_of_runs_gives_a_line_a_run(capsys, tmp_path):
-    done, stopped = tmp_path / "runs" / "opt", tmp_path / "runs" / "lsp"
-    for run, config in ((done, {"planner": "optimistic", "oracle_map": True}), (stopped, {"planner": "lsp"})):
+    done, stopped, known = tmp_path / "runs" / "opt", tmp_path / "runs" / "lsp", tmp_path / "runs" / "known"
+    for run, config in ((done, {"planner": "optimistic", "oracle_map": True}), (stopped, {"planner": "lsp"}),
+                        (known, {"planner": "known"})):
         run.mkdir(parents=True)
         (run / "run.json").write_text(json.dumps({"kind": "eval_run", "config": config, "num_episodes": 3}))
         (run / "episodes.jsonl").write_text(json.dumps({"episode_id": "0"}) + "\n")
@@ -306,7 +307,8 @@ def test_inspect_of_a_folder_of_runs_gives_a_line_a_run(capsys, tmp_path):
     description = json.loads(out)
     assert description["kind"] == "eval_runs" and description["runs"] == {
         "lsp": "lsp, built map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it",
-        "opt": "optimistic, oracle map: SPL 81.2 on 3 valid episodes"}
+        "opt": "optimistic, oracle map: SPL 81.2 on 3 valid episodes",
+        "known": "known, known map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it"}
 
 
 def _strict_loads(text):

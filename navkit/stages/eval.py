@@ -80,8 +80,8 @@ class EvalConfig:
     BOUNDS = tuple(BOUND_LABELS)
 
     def map_kind(self) -> str:
-        """The map the run plans on: ``known``, ``oracle`` or ``built`` (the summary's ``map``)."""
-        return "known" if self.planner == "known" else "oracle" if self.oracle_map else "built"
+        """The map the run plans on (:func:`run_map`)."""
+        return run_map(self.planner, self.oracle_map)
 
     def bounds(self) -> dict:
         """The :attr:`BOUNDS` this run has set, by name."""
@@ -110,6 +110,12 @@ class EvalConfig:
 
 def episode_key(episode) -> str:
     return f"{episode.get('scene_id')}::{episode.get('episode_id')}"
+
+
+def run_map(planner, oracle_map) -> str:
+    """The map an eval run of ``planner`` plans on: ``known``, ``oracle`` or ``built`` (its
+    summary's ``map``)."""
+    return "known" if planner == "known" else "oracle" if oracle_map else "built"
 
 
 def _safe(text: str) -> str:

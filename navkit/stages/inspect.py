@@ -140,7 +140,9 @@ def _run_line(run: Path) -> str:
     """One eval run in a line: its planner, map and SPL over its episodes, or how far it got."""
     described = describe(run)
     config, summary = described.get("config") or {}, described.get("summary")
-    what = f"{config.get('planner', '?')}, {'oracle' if config.get('oracle_map') else 'built'} map"
+    from navkit.stages.eval import run_map
+
+    what = f"{config.get('planner', '?')}, {run_map(config.get('planner'), config.get('oracle_map'))} map"
     if not summary:
         return f"{what}: {described.get('hint', 'unfinished')}"
     spl = (summary.get("spl") or {}).get("mean")
