@@ -91,10 +91,10 @@ def fit_calibration(ps, labels) -> Calibration:
     if positives < 2 or labels.size - positives < 2:
         return Calibration(frontiers=int(labels.size))
     z = _logit(ps)
-    if z.min() == z.max():
+    if constant_scores(ps):
         # Every score the same: the likelihood depends on scale * z + bias alone, so any point
         # of a line maximises it and the search would stop wherever it met the line. Keep the
-        # scale at 1 and fit the bias to the frontiers' success rate (see :func:`constant_scores`).
+        # scale at 1 and fit the bias to the frontiers' success rate.
         rate = positives / labels.size
         bias = float(np.clip(math.log(rate / (1 - rate)) - z[0], *BIAS_BOUNDS))
         return Calibration(bias=bias, frontiers=int(labels.size), nll_before=_bernoulli_nll(ps, labels),
