@@ -56,6 +56,11 @@ CHECKPOINT_FORMAT = "navkit.frontier_unet"
 CHECKPOINT_VERSION = 1
 
 
+#: The most trained parameters a :class:`ModelConfig` may have: 100 times the default U-Net's
+#: 0.49 M, about 200 MB of weights (``train --depth 12`` would ask for billions).
+MAX_PARAMETERS = 50_000_000
+
+
 @dataclass(frozen=True)
 class ModelConfig:
     """Architecture and input scaling of a :class:`FrontierUNet`, stored in its checkpoint.
@@ -98,6 +103,24 @@ class ModelConfig:
         for name in ("resolution", "distance_scale", "goal_scale"):
             if not float(getattr(self, name)) > 0:
                 raise NavkitError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.parameter_count > MAX_PARAMETERS:  # before the network is built, or memory runs out
+            raise NavkitError(f"a U-Net of depth {self.depth} and width {self.base_channels} has "
+                              f"{self.parameter_count / 1e6:,.0f} M parameters, over navkit's limit of "
+                              f"{MAX_PARAMETERS // 1_000_000} M (the default has 0.49 M); choose a smaller depth or width (train --depth, --width)")
+
+    @property
+    def parameter_count(self) -> int:
+        """The trained parameters of a :class:`FrontierUNet` of this configuration, counted from
+        its layers without building it (3x3 convolutions and batch norm in each double
+        convolution, 2x2 transposed convolutions up, a 1x1 head)."""
+        def double(c_in, c_out):
+            return 9 * c_in * c_out + 9 * c_out * c_out + 4 * c_out
+
+        widths = [int(self.base_channels) * 2 ** i for i in range(int(self.depth) + 1)]
+        total = double(self.in_channels, widths[0]) + widths[0] * OUTPUT_CHANNELS + OUTPUT_CHANNELS
+        for small, large in zip(widths, widths[1:]):
+            total += double(small, large) + 4 * large * small + small + double(2 * small, small)
+        return total
 
     @property
     def input_multiple(self) -> int:
@@ -361,6 +384,8 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     ``optimizer_state``, ``scheduler_state``, ``epoch`` and ``navkit_version``.
     """
     path = Path(path)
+    if path.is_dir():
+        raise NavkitError(f"{path} is a folder, not a model checkpoint; pass the .pt file navkit train wrote")
     if not path.is_file():
         raise NavkitError(f"{path} does not exist; train a model first (navkit train)")
     try:

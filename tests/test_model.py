@@ -227,6 +227,8 @@ def test_damaged_or_foreign_checkpoints_are_user_errors(tmp_path):
         load_checkpoint(foreign)
     with pytest.raises(NavkitError, match="does not exist"):
         load_checkpoint(tmp_path / "missing.pt")
+    with pytest.raises(NavkitError, match="is a folder, not a model checkpoint"):
+        load_checkpoint(tmp_path)
 
 
 def test_config_validation():
@@ -235,6 +237,23 @@ def test_config_validation():
     with pytest.raises(NavkitError, match="unknown fields"):
         ModelConfig.from_dict({**TINY.to_dict(), "bogus": 1})
     assert ModelConfig.from_dict(TINY.to_dict()) == TINY
+
+
+@pytest.mark.parametrize("depth,width", [(0, 1), (1, 3), (3, 16), (4, 8), (2, 5)])
+def test_parameter_count_is_the_networks_without_building_it(depth, width):
+    config = ModelConfig(depth=depth, base_channels=width)
+    assert config.parameter_count == sum(p.numel() for p in FrontierUNet(config).parameters())
+
+
+def test_a_network_too_large_to_build_is_refused_before_it_is_built():
+    """Depth 12 at width 16 would be about 127 billion parameters: refused by its count (the
+    limit is 50 M), not by the kernel's out-of-memory killer."""
+    from navkit.model import MAX_PARAMETERS
+
+    with pytest.raises(NavkitError, match=r"depth 12 and width 16 has 127,418 M parameters, over navkit's limit of 50 M"):
+        ModelConfig(depth=12)
+    largest = ModelConfig(depth=6, base_channels=16)  # a view of about 86 m: 31 M parameters
+    assert ModelConfig().parameter_count * 50 < largest.parameter_count < MAX_PARAMETERS
 
 
 # --------------------------------------------------------------------------- calibration
