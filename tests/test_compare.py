@@ -65,7 +65,8 @@ def test_a_constant_difference_has_a_point_interval(tmp_path):
     b = write_run(tmp_path / "b", [row("s", i, 1.0, 0.6 + 0.1 * i) for i in range(4)])
     delta = compare_runs([a, b])["comparisons"][0]["all"]["delta"]["spl"]
     assert (delta["mean"], delta["ci_low"], delta["ci_high"]) == pytest.approx((10.0, 10.0, 10.0))
-    same = compare_runs([a, a])["comparisons"][0]["all"]
+    copy = write_run(tmp_path / "copy", [row("s", i, 1.0, 0.5 + 0.1 * i) for i in range(4)])
+    same = compare_runs([a, copy])["comparisons"][0]["all"]
     assert same["delta"]["spl"]["ci_low"] == same["delta"]["spl"]["ci_high"] == 0.0
     assert same["ahead"] == same["behind"] == 0
 
@@ -92,6 +93,20 @@ def test_other_episodes_under_the_same_ids_are_refused(tmp_path):
     b = write_run(tmp_path / "b", [row("s", 0, 1.0, 0.5, d0=4.0), row("s", 1, 1.0, 0.5, d0=9.5)])
     with pytest.raises(NavkitError, match=r"differs in 1 episode, first s #1"):
         compare_runs([a, b])
+
+
+def test_runs_of_the_two_scene_id_forms_pair_and_a_run_given_twice_is_refused(runs, tmp_path):
+    """navkit episodes --scene-id-form habitat writes "home-1/mesh.glb" for "home-1": the same
+    episodes, so they pair; comparing a run with itself would read 0 everywhere."""
+    base, _ = runs
+    habitat = write_run(tmp_path / "habitat", [row("home-1/mesh.glb", 0, 1.0, 0.70), row("home-1/mesh.glb", 1, 1.0, 0.60),
+                                               row("campus-2/mesh.glb", 2, 1.0, 0.50),
+                                               row("campus-2/mesh.glb", 3, 1.0, 0.90)])
+    result = compare_runs([base, habitat])
+    assert result["episodes"] == 4
+    assert result["comparisons"][0]["all"]["delta"]["spl"]["mean"] == pytest.approx(10.0)  # (-10 + 0 + 50 + 0) / 4
+    with pytest.raises(NavkitError, match="opt is given twice; give each run once"):
+        compare_runs([base, base / "episodes.jsonl", habitat])
 
 
 def test_group_of():

@@ -384,6 +384,22 @@ def test_show_index_draws_that_frame_and_is_refused_where_it_picks_nothing(artif
     code, _, err = run_main(capsys, "show", artifacts / "maps.zarr", "--index", "1", "-o", tmp_path / "map.png")
     assert code != 0 and "--step" in err and "drop --index" in err
     assert not (tmp_path / "out.png").exists() and not (tmp_path / "map.png").exists()
+    # --step picks a maps artifact's step: refused, not ignored, for what it picks nothing of.
+    code, _, err = run_main(capsys, "show", frames, "--step", "2", "-o", tmp_path / "step.png")
+    assert code != 0 and "--step picks a step of a maps artifact, and the path is a frames artifact" in err
+    assert not (tmp_path / "step.png").exists()
+
+
+def test_an_empty_dataset_is_said_to_hold_no_samples(tmp_path, capsys):
+    from conftest import cli_error
+    from test_train import write_dataset
+
+    empty = write_dataset(tmp_path / "empty.zarr", [], num_samples=0)
+    line = cli_error(capsys, "show", empty, "-o", tmp_path / "x.png")
+    assert line == f"navkit: error: {empty} holds no samples; label some trials into it (navkit label)"
+    line = cli_error(capsys, "show", empty, "--step", 0, "-o", tmp_path / "x.png")
+    assert "--step picks a step of a maps artifact, and the path is a dataset" in line
+    assert not (tmp_path / "x.png").exists()
 
 
 def test_plan_picture_numbers_frontiers_readably_and_tabulates_them(artifacts, untrained_model_path, tmp_path,

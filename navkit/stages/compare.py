@@ -24,10 +24,23 @@ from navkit.metrics import METRICS, bootstrap_ci, is_valid
 OTHER_GROUP = "(other)"
 
 
+def scene_name(scene_id) -> str:
+    """An episode's ``scene_id`` in the name form: the habitat form's ``/mesh.glb`` dropped, so
+    that runs of the two forms of one episodes file (``navkit episodes --scene-id-form``) pair.
+
+    >>> scene_name("real/10-0/mesh.glb"), scene_name("real/10-0")
+    ('real/10-0', 'real/10-0')
+    """
+    from navkit.scene.io import MESH_GLB
+
+    text = str(scene_id)
+    return text[: -len(MESH_GLB) - 1] if text.endswith(f"/{MESH_GLB}") else text
+
+
 def load_run(path) -> dict:
     """An eval run (its ``-o`` folder, or the ``summary.json`` / ``episodes.jsonl`` in it):
     ``{"path", "rows", "repeated", "episodes_sha256", "num_episodes"}``: ``rows`` keyed by
-    ``(scene_id, episode_id)`` (of an episode written twice, the last row), ``repeated`` how
+    ``(scene_id, episode_id)`` (the scene_id in the name form, :func:`scene_name`; of an episode written twice, the last row), ``repeated`` how
     many rows repeated an earlier one, the sha256 of the episodes file it ran and how many
     episodes the run covers (None when its run.json does not say)."""
     from navkit.artifacts import read_json
@@ -41,7 +54,7 @@ def load_run(path) -> dict:
         raise NavkitError(f"{path} is not an eval run (no episodes.jsonl in {folder}); pass the folder "
                           "navkit eval -o wrote")
     listed = read_rows(folder / "episodes.jsonl")
-    rows = {(str(row.get("scene_id")), str(row.get("episode_id"))): row for row in listed}
+    rows = {(scene_name(row.get("scene_id")), str(row.get("episode_id"))): row for row in listed}
     episodes_sha = planned = None
     if (folder / "run.json").is_file():
         run = read_json(folder / "run.json")
@@ -104,7 +117,7 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
     BadArgument
         Fewer than two runs, ``group`` not a regular expression, or ``margin`` outside [0, 1).
     """
-    from navkit.artifacts import check_output
+    from navkit.artifacts import check_output, first_repeated
 
     paths = list(paths)
     if len(paths) < 2:
@@ -122,6 +135,9 @@ def compare_runs(paths, *, group: str | None = None, margin: float = 0.01, png=N
             raise BadArgument(f"is not a regular expression ({exc})", "group") from None
     runs = [load_run(path) for path in paths]
     names = [str(run["path"]) for run in runs]
+    twice = first_repeated(run["path"] for run in runs)
+    if twice is not None:  # its differences would all read 0
+        raise NavkitError(f"{twice} is given twice; give each run once")
     warnings = []
     if len({run["episodes_sha256"] for run in runs if run["episodes_sha256"]}) > 1:
         warnings.append("the runs ran different episodes files; episodes are paired by scene_id and episode_id")

@@ -69,6 +69,8 @@ def show_frames(artifact, out, *, index=None, overwrite=False, max_frames=8):
     from navkit.geometry import quat_to_yaw
 
     n = artifact["depth"].shape[0]
+    if n == 0:
+        raise NavkitError(f"{artifact.path} holds no frames; render some poses into it (navkit render)")
     if index is None:
         picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
     elif 0 <= index < n:
@@ -226,6 +228,8 @@ def show_dataset(artifact, out, *, index=None, overwrite=False):
 
     reader = DatasetReader(artifact)
     n = len(reader)
+    if n == 0:
+        raise NavkitError(f"{artifact.path} holds no samples; label some trials into it (navkit label)")
     index = 0 if index is None else index
     if not 0 <= index < n:
         raise NavkitError(f"{artifact.path} has {n} samples; {{index}} must be in 0..{n - 1}",
@@ -294,6 +298,7 @@ def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
     check_output(out, overwrite, suffixes=(".png",), what="a picture")  # before drawing it
     if path.is_dir() and (path / "scene.json").exists():
         _refuse_index(index, "a scene")
+        _refuse_step(step, "a scene")
         _refuse_frontiers(frontiers, "a scene")
         return show_scene(path, out, overwrite=overwrite)
     other = _drawn_elsewhere(path)
@@ -302,7 +307,9 @@ def show(path, out, *, index=None, frontiers=None, step=-1, overwrite=False):
     with open_artifact(path) as artifact:
         kind = artifact.kind
         if kind in ("frames", "dataset"):
-            _refuse_frontiers(frontiers, "a frames artifact" if kind == "frames" else "a dataset")
+            what = "a frames artifact" if kind == "frames" else "a dataset"
+            _refuse_frontiers(frontiers, what)
+            _refuse_step(step, what)
         if kind == "frames":
             return show_frames(artifact, out, index=index, overwrite=overwrite)
         if kind == "maps":
@@ -323,6 +330,12 @@ def _refuse_frontiers(frontiers, what):
     if frontiers is not None:
         raise NavkitError(f"{{frontiers}} are drawn on the maps they were found on, and the path is {what}: drop "
                           "{frontiers}, or show the maps (navkit show MAPS --frontiers FRONTIERS)", options=["frontiers"])
+
+
+def _refuse_step(step, what):
+    if step != -1:
+        raise NavkitError(f"{{step}} picks a step of a maps artifact, and the path is {what}: drop {{step}} (a frame "
+                          "or a sample is picked with {index})", options=["step", "index"])
 
 
 def _refuse_index(index, what, options=()):
