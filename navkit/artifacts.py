@@ -111,10 +111,11 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
     that does not end in one of them or (a file) names an existing folder, a path through an
     existing file or in a folder that cannot be written to, and (with ``inputs``, paths or
     None) an output that is one of the stage's inputs or a folder holding one, which replacing
-    it would delete. The parent folder is created by the write (:func:`atomic_path`), so a
-    command refused later leaves none."""
+    it would delete, or (with ``overwrite``) an existing output inside an input folder, which
+    replacing it would damage. The parent folder is created by the write (:func:`atomic_path`),
+    so a command refused later leaves none."""
     path = Path(path)
-    check_not_an_input(path, inputs)
+    check_not_an_input(path, inputs, overwrite=overwrite)
     if suffixes and path.is_dir() and not path.name.lower().endswith(".zarr"):  # --overwrite would delete it
         raise ArtifactError(f"{path} is a folder, and {what} is a file; choose another output path")
     if path.exists() and not overwrite:
@@ -125,10 +126,25 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
     return path
 
 
-def check_not_an_input(output, inputs) -> None:
+def check_not_an_input(output, inputs, *, overwrite: bool = False) -> None:
     """Refuse an ``output`` that is one of ``inputs`` (paths, None skipped) or a folder holding
-    one: the stage would delete its own input when replacing the output."""
-    target = Path(output).resolve()
+    one: the stage would delete its own input when replacing the output. With ``overwrite``,
+    also refuse an ``output`` that exists inside an input folder (a scene's ``gt_maps.zarr``,
+    a scene of ``--scenes-dir``): replacing it would damage the input. A new output may be
+    written inside an input folder; so may an existing one be resumed without ``overwrite``.
+
+    >>> import tempfile, pathlib
+    >>> scene = pathlib.Path(tempfile.mkdtemp()); (scene / "gt_maps.zarr").mkdir()
+    >>> check_not_an_input(scene / "gt_maps.zarr", [scene])  # not replaced: allowed
+    >>> check_not_an_input(scene / "new.zarr", [scene], overwrite=True)  # nothing there yet: allowed
+    >>> check_not_an_input(scene / "gt_maps.zarr", [scene], overwrite=True)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    navkit.errors.ArtifactError: the output .../gt_maps.zarr lies inside the input ...; replacing it would damage the input: write the output elsewhere
+    """
+    path = Path(output)
+    target = path.resolve()
+    exists = path.exists() or path.is_symlink()
     for given in inputs:
         if given is None:
             continue
@@ -136,6 +152,9 @@ def check_not_an_input(output, inputs) -> None:
         if source == target or target in source.parents:
             how = "is" if source == target else "holds"
             raise ArtifactError(f"the output {output} {how} the input {given}; write the output elsewhere")
+        if overwrite and exists and source in target.parents and source.is_dir():
+            raise ArtifactError(f"the output {output} lies inside the input {given}; replacing it would damage "
+                                "the input: write the output elsewhere")
 
 
 def check_suffix(path, suffixes, what: str = "this output") -> None:

@@ -150,8 +150,9 @@ def read_episodes(path, *, validate: bool = True) -> list[dict]:
     Parameters
     ----------
     validate : bool
-        Check every episode with :func:`validate_episode` and raise on the first bad one.
-        Pass ``False`` to get them all and record bad ones individually (the evaluator).
+        Check every episode with :func:`validate_episode` and raise on the first bad one,
+        then that no two share a scene and an id (:func:`check_unique_ids`). Pass ``False``
+        to get them all and record bad ones individually (the evaluator, which checks ids).
 
     Raises
     ------
@@ -165,15 +166,39 @@ def read_episodes(path, *, validate: bool = True) -> list[dict]:
             if problem is not None:
                 name = episode.get("episode_id", "?") if isinstance(episode, dict) else "?"
                 raise NavkitError(f"{path}: episode {index} (id {name!r}): {problem}; fix or regenerate the file")
+        check_unique_ids(episodes, path)
     return episodes
 
 
-def check_episodes_output(path, overwrite: bool = False) -> None:
+def check_unique_ids(episodes, path) -> None:
+    """Refuse episodes of which two share a scene and an ``episode_id``: runs, resumes and
+    paired comparisons know an episode by the two (Habitat's files repeat ids across scenes,
+    never within one).
+
+    >>> check_unique_ids([{"scene_id": "a", "episode_id": "0"}, {"scene_id": "b", "episode_id": "0"}], "e.json")
+    >>> check_unique_ids([{"scene_id": "a", "episode_id": "0"}, {"scene_id": "a", "episode_id": 0}], "e.json")
+    Traceback (most recent call last):
+    ...
+    navkit.errors.NavkitError: e.json: episodes 0 and 1 of scene 'a' share the id '0'; give each episode of a scene its own id (navkit episodes numbers them)
+    """
+    seen = {}
+    for index, episode in enumerate(episodes):
+        if not isinstance(episode, dict) or "episode_id" not in episode:
+            continue  # (malformed: validate_episode says so)
+        key = (str(episode.get("scene_id")), str(episode["episode_id"]))
+        if key in seen:
+            raise NavkitError(f"{path}: episodes {seen[key]} and {index} of scene {key[0]!r} share the id {key[1]!r}; "
+                              "give each episode of a scene its own id (navkit episodes numbers them)")
+        seen[key] = index
+
+
+def check_episodes_output(path, overwrite: bool = False, inputs=()) -> None:
     """Refuse ``path`` as an episodes file to write (:func:`navkit.artifacts.check_output`):
-    one that exists without ``overwrite``, or a name not ending in .json.gz or .json."""
+    one that exists without ``overwrite``, a name not ending in .json.gz or .json, or (with
+    ``inputs``, the scenes sampled) one that is, or with ``overwrite`` lies inside, an input."""
     from navkit.artifacts import check_output
 
-    check_output(path, overwrite, suffixes=(".json.gz", ".json"), what="an episodes file")
+    check_output(path, overwrite, suffixes=(".json.gz", ".json"), what="an episodes file", inputs=inputs)
 
 
 def write_episodes(path, episodes, *, overwrite: bool = False) -> None:

@@ -630,6 +630,68 @@ def test_an_output_that_is_or_holds_the_stages_input_is_refused_even_with_overwr
     assert (pipeline["scene"] / "scene.json").is_file()
 
 
+def test_an_existing_output_inside_an_input_folder_is_not_replaced(pipeline, capsys, tmp_path):
+    """--overwrite on a path inside an input folder (a scene's gt_maps.zarr or scene.json, a
+    scene of --scenes-dir) would damage the input: refused, and nothing in it changes. A new
+    output inside an input folder is written."""
+    suite = tmp_path / "suite"
+    scene = suite / "small"
+    shutil.copytree(pipeline["scene"], scene)
+    episodes = tmp_path / "e.json"
+    assert main(["episodes", str(scene), "-n", "1", "-o", str(episodes)]) == 0
+    before = {p: p.stat().st_mtime_ns for p in suite.rglob("*")}
+    for args in (["render", scene, "--poses", pipeline["poses"], "-o", scene / "gt_maps.zarr"],
+                 ["map", pipeline["frames"], "--oracle", scene, "-o", scene / "gt_maps.zarr"],
+                 ["label", scene, "--trials", 1, "--max-steps", 5, "-o", scene / "gt_maps.zarr"],
+                 ["episodes", suite, "-n", 1, "-o", scene / "scene.json"],
+                 ["eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes, "-o", scene]):
+        line = cli_error(capsys, *args, "--overwrite")
+        assert "lies inside the input" in line and "write the output elsewhere" in line, line
+    assert {p: p.stat().st_mtime_ns for p in suite.rglob("*")} == before
+    assert main(["render", str(scene), "--poses", str(pipeline["poses"]), "--width", "8", "--height", "8",
+                 "-o", str(scene / "frames.zarr")]) == 0  # new: written
+    assert (scene / "frames.zarr").is_dir()
+
+
+@pytest.mark.parametrize("option,value", [("--hfov", "nan"), ("--ps-noise", "nan"), ("--depth-noise", "inf"),
+                                          ("--turn-angle", "nan"), ("--rank-weight", "inf"), ("--save-prob", "nan"),
+                                          ("--wall-height", "-inf")])
+def test_real_valued_options_refuse_nan_and_infinity(pipeline, capsys, tmp_path, option, value):
+    """NaN compares false with every bound, so a range check alone lets it through (and with it
+    black frames, NaN weights or a run.json that is not JSON)."""
+    out = tmp_path / "out"
+    command = {"--hfov": ["render", pipeline["scene"], "--poses", pipeline["poses"], "-o", out / "f.zarr"],
+               "--ps-noise": ["eval", "--planner", "lsp-truth", "--scenes-dir", tmp_path, "--episodes", "e.json",
+                              "-o", out],
+               "--depth-noise": ["eval", "--planner", "optimistic", "--scenes-dir", tmp_path, "--episodes", "e.json",
+                                 "-o", out],
+               "--turn-angle": ["tune", "m.pt", "--scenes-dir", tmp_path, "--episodes", "e.json", "-o", out / "m.pt"],
+               "--rank-weight": ["train", "d.zarr", "-o", out / "m.pt"],
+               "--save-prob": ["label", pipeline["scene"], "-o", out / "d.zarr"],
+               "--wall-height": ["scene", "import-floorplan", "plan.yaml", "-o", out / "s"]}[option]
+    words = 2 if command[0] == "scene" else 1  # the option first: click checks in the order given
+    err = cli_error(capsys, *command[:words], option, value, *command[words:], code=2)
+    assert f"Invalid value for '{option}': '{value}' is not a finite number." in err, err
+    assert not out.exists()
+
+
+def test_map_warns_when_the_scene_its_frames_were_rendered_in_is_gone(pipeline, capsys, tmp_path):
+    scene = tmp_path / "moved"
+    shutil.copytree(pipeline["scene"], scene)
+    frames = tmp_path / "frames.zarr"
+    assert main(["render", str(scene), "--poses", str(pipeline["poses"]), "--width", "8", "--height", "8",
+                 "-o", str(frames)]) == 0
+    code, _, err = run_main(capsys, "map", frames, "-o", tmp_path / "here.zarr")
+    assert code == 0 and "warning" not in err, err
+    scene.rename(tmp_path / "elsewhere")
+    code, _, err = run_main(capsys, "map", frames, "-o", tmp_path / "gone.zarr")
+    assert code == 0, err
+    assert f"navkit: warning: the scene the frames were rendered in ({scene}) is no longer there" in err
+    assert "pass --scene DIR to map on its grid" in err
+    code, _, err = run_main(capsys, "map", frames, "--scene", tmp_path / "elsewhere", "-o", tmp_path / "given.zarr")
+    assert code == 0 and "warning" not in err, err
+
+
 def test_the_machines_os_errors_are_user_errors_and_others_internal(capsys, monkeypatch):
     """Permission, read-only and full-disk errors met mid-stage are one line saying what to do;
     any other OSError is a bug, reported as an internal error."""

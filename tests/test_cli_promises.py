@@ -55,6 +55,19 @@ def test_eval_with_scenes_dir_one_folder_too_deep_is_refused_before_any_output(s
     assert not out.exists()
 
 
+def test_episodes_sharing_a_scene_and_an_id_are_refused_before_any_output(small_scene, tmp_path, capsys):
+    """Runs, resumes and comparisons know an episode by scene and id: a merged file that
+    repeats one (ids 0, 1, 0) would resume as done and draw one picture over another."""
+    episodes = episodes_file(tmp_path / "e.json", [pointnav_episode("0", B, A, FACING_PLUS_X),
+                                                   pointnav_episode("1", A, B, FACING_PLUS_X),
+                                                   pointnav_episode("0", A, B, FACING_PLUS_X)])
+    out = tmp_path / "results"
+    line = cli_error(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent,
+                     "--episodes", episodes, "--limit", 2, "-o", out)
+    assert "episodes 0 and 2 of scene 'small' share the id '0'" in line
+    assert not out.exists()
+
+
 def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path, capsys):
     malformed = pointnav_episode("4", A, B, FACING_PLUS_X)
     del malformed["goals"]

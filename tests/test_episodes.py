@@ -249,7 +249,7 @@ def test_geodesic_bounds_must_be_finite_distances(small_scene, tmp_path, capsys,
     from conftest import run_main
 
     code, _, err = run_main(capsys, "episodes", small_scene, "-n", "1", option, value, "-o", tmp_path / "e.json.gz")
-    assert code == 2 and option in err and "finite distance of at least 0 m" in err
+    assert code == 2 and f"Invalid value for {option!r}: {value!r} is not a finite number." in err
     assert not (tmp_path / "e.json.gz").exists()
 
 

@@ -243,6 +243,25 @@ def test_generate_suite_writes_scenes_and_splits(tmp_path):
                                   scene.mesh.vertices)
 
 
+def test_overwrite_replaces_a_suite_and_keeps_what_is_not_a_generated_scene(tmp_path):
+    """--overwrite with a smaller count (or another style) leaves no scene of the old suite
+    behind, outside the split lists; a folder the generator did not write stays. A scene
+    directory is refused as the suite's folder."""
+    from navkit.scene.io import SCENE_JSON
+
+    out = tmp_path / "g"
+    generate_suite(out, count=3, seed=1, style="apartment")
+    (out / "notes").mkdir()
+    (out / "notes" / SCENE_JSON).write_text('{"name": "mine"}')  # not generated: no generator record
+    result = generate_suite(out, count=2, seed=1, style="office", overwrite=True)
+    scenes = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert scenes == ["gen-office-0000", "gen-office-0001", "notes"]
+    assert sorted(result["train"] + result["val"] + result["test"]) == ["gen-office-0000", "gen-office-0001"]
+    with pytest.raises(NavkitError, match="is a scene .* not a folder of scenes"):
+        generate_suite(out / "gen-office-0000", count=2, seed=1, overwrite=True)
+    assert sorted(p.name for p in (out / "gen-office-0000").iterdir())[:2] == ["gt_maps.zarr", "mesh.glb"]
+
+
 # --------------------------------------------------------------------------- home and campus
 #
 # The layout checks run on many seeds without ground-truth maps (the rooms, doors and

@@ -264,6 +264,25 @@ def test_the_scene_itself_as_the_output_is_refused_even_with_overwrite(small_sce
     assert (small_scene / "scene.json").is_file()
 
 
+def test_a_damaged_scene_is_refused_before_an_existing_dataset_is_replaced(runs, small_scene, tmp_path):
+    """A truncated mesh.ply fails label before --overwrite replaces the dataset, and a new
+    output is not left behind as an empty dataset."""
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(small_scene, broken)
+    mesh = broken / "mesh.ply"
+    mesh.write_bytes(mesh.read_bytes()[:5000])
+    kept = tmp_path / "kept.zarr"
+    shutil.copytree(runs["path_two"], kept)
+    with pytest.raises(NavkitError, match="truncated"):
+        label_scene(broken, kept, OPTIONS, overwrite=True, progress=False)
+    assert read_dataset(kept)[0]["trials_done"] == 4
+    with pytest.raises(NavkitError, match="truncated"):
+        label_scene(broken, tmp_path / "new.zarr", OPTIONS, progress=False)
+    assert not (tmp_path / "new.zarr").exists()
+
+
 @pytest.mark.parametrize("change", [dict(save_prob=0.3), dict(seed=1), dict(map="oracle"), dict(max_steps=11)])
 def test_mismatched_settings_raise(runs, small_scene, change):
     with pytest.raises(NavkitError, match="other settings"):

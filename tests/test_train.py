@@ -222,7 +222,24 @@ def test_bad_datasets_are_user_errors(tmp_path):
     with pytest.raises(NavkitError, match="resolution|cells"):
         train([write_dataset(tmp_path / "coarse.zarr", good, resolution=0.1)], out=tmp_path / "m.pt",
               config=TINY, progress=False)
+    twice = write_dataset(tmp_path / "twice.zarr", good)
+    with pytest.raises(NavkitError, match="twice.zarr is given twice; give each training dataset once"):
+        train([twice, tmp_path / "." / "twice.zarr"], out=tmp_path / "m.pt", config=TINY, progress=False)
     assert not (tmp_path / "m.pt").exists()
+
+
+def test_validating_on_a_training_dataset_is_said(tmp_path, capsys):
+    """train --val on one of its own training datasets trains, and says that validation and
+    calibration saw training samples (as validate and calibrate do)."""
+    from conftest import run_main
+
+    data, other = tiny_dataset(tmp_path / "d.zarr", 4), tiny_dataset(tmp_path / "o.zarr", 4, seed=1)
+    common = ["--epochs", 1, "--batch-size", 4, "--depth", 1, "--width", 4, "--no-augment"]
+    code, _, err = run_main(capsys, "train", data, "--val", data, "--val", other, *common, "-o", tmp_path / "m.pt")
+    assert code == 0, err
+    assert f"navkit: warning: 1 validation dataset ({data}) also in training" in err
+    code, _, err = run_main(capsys, "train", data, "--val", other, *common, "-o", tmp_path / "n.pt")
+    assert code == 0 and "also in training" not in err, err
 
 
 # --------------------------------------------------------------------------- training
@@ -598,7 +615,8 @@ def test_train_command_warns_of_a_degenerate_calibration_as_calibrate_does(tmp_p
     report = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]["metrics"]["calibration"]
     assert report["at_bound"] == ["scale"], report
     lines = [line for line in err.splitlines() if line.startswith("navkit: warning: ")]
-    assert lines == [f"navkit: warning: {degenerate_fit_warning(report)}"]
+    assert lines[0] == f"navkit: warning: {degenerate_fit_warning(report)}"
+    assert len(lines) == 2 and "also in training" in lines[1]  # (--val is the training dataset)
     assert "reached the bound of its scale (100)" in lines[0] and "wrote" in out
     # Without --val there is no calibration, and nothing to say.
     code, _, err = run_main(capsys, "train", data, "--depth", 1, "--width", 4, "--epochs", 1, "-o", tmp_path / "n.pt")

@@ -2,7 +2,7 @@
 
 import click
 
-from navkit.cli.options import SettingList, output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
+from navkit.cli.options import FiniteFloat, SettingList, output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
 from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
@@ -11,7 +11,7 @@ from navkit.metrics import MAX_STEPS
 @click.argument("scene_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--trials", type=click.IntRange(min=1), default=10, show_default=True,
               help="Trials (random start/goal pairs); raise it to extend a dataset.")
-@click.option("--save-prob", type=click.FloatRange(0.0, 1.0, min_open=True), default=0.2, show_default=True,
+@click.option("--save-prob", type=FiniteFloat(0.0, 1.0, min_open=True), default=0.2, show_default=True,
               help="Probability that a step becomes a training sample.")
 @click.option("--map", "map_kind", type=click.Choice(["built", "oracle"]), default="built", show_default=True,
               help="Map the trials with the built or the oracle mapper.")
@@ -57,7 +57,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
               help="Passes over the training samples (the learning rate drops x0.1 every 2).")
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True,
               help="Samples per optimizer step.")
-@click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True,
+@click.option("--lr", type=FiniteFloat(min=0.0, min_open=True), default=1e-3, show_default=True,
               help="Adam's initial learning rate.")
 @click.option("--resume", is_flag=True, help="Continue the run saved in the output checkpoint.")
 @click.option("--init", "init", type=click.Path(exists=True, dir_okay=False), default=None,
@@ -82,7 +82,7 @@ def label_command(scene_dir, trials, save_prob, map_kind, max_steps, planner, mo
                    "(about 10 m at 3, 21 m at 4) for about 40 % more time.")
 @click.option("--width", type=click.IntRange(min=1), default=None,
               help="Channels of a new model's first level, doubled at each level below [default: 16].")
-@click.option("--rank-weight", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+@click.option("--rank-weight", type=FiniteFloat(min=0.0), default=0.0, show_default=True,
               help="Weight of a ranking term of P_S: per sample, -log of the softmax mass on the frontier "
                    "cells that lead to the goal, so that they rank above the others of the same map "
                    "(0: the paper's loss).")
@@ -128,6 +128,13 @@ def train_command(datasets, val, epochs, batch_size, lr, resume, init, threads, 
     degenerate = degenerate_fit_warning((metrics or {}).get("calibration") or {})
     if degenerate:
         click.echo(f"navkit: warning: {degenerate}", err=True)
+    shared = (metrics or {}).get("val_trained_on") or []
+    if shared:
+        from navkit.errors import counted
+
+        click.echo(f"navkit: warning: {counted(len(shared), 'validation dataset')} ({', '.join(shared[:3])}"
+                   f"{', ...' if len(shared) > 3 else ''}) also in training: the validation figures and the P_S "
+                   "calibration are measured on samples the model trained on; validate on other datasets", err=True)
 
 
 #: Below this many validation frontiers, calibrate warns that the fit is uncertain: the
@@ -263,7 +270,7 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
 @click.option("--oracle-map", is_flag=True, help="Tune with the oracle map (the paper's *) instead of the built one.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first K episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Step limit.")
-@click.option("--turn-angle", type=click.FloatRange(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
+@click.option("--turn-angle", type=FiniteFloat(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
               show_default=True, metavar="DEG",
               help="Degrees per turn in the candidates' runs (eval --turn-angle): tune at the angle you will evaluate at.")
 @click.option("--work", type=click.Path(file_okay=False), default=None,

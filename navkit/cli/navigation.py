@@ -2,7 +2,7 @@
 
 import click
 
-from navkit.cli.options import XZ, Setting, check_model, output_opt, overwrite_opt, seed_opt, workers_opt
+from navkit.cli.options import XZ, FiniteFloat, Setting, check_model, output_opt, overwrite_opt, seed_opt, workers_opt
 from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
@@ -13,9 +13,9 @@ from navkit.metrics import MAX_STEPS
               help="Episodes per scene.")
 @click.option("--split", type=click.Choice(["train", "val", "test"]), default=None,
               help="With a suite folder: take the scenes its <split>.txt lists.")
-@click.option("--min-geodesic", type=click.FloatRange(min=0.1), default=1.0, show_default=True,
+@click.option("--min-geodesic", type=FiniteFloat(min=0.1), default=1.0, show_default=True,
               help="Shortest start-goal geodesic distance (m).")
-@click.option("--max-geodesic", type=click.FloatRange(min=0.1), default=30.0, show_default=True,
+@click.option("--max-geodesic", type=FiniteFloat(min=0.1), default=30.0, show_default=True,
               help="Longest start-goal geodesic distance (m).")
 @click.option("--scene-id-form", type=click.Choice(["name", "habitat"]), default="name", show_default=True,
               help="scene_id as the scene directory's name, or as the path of its mesh.glb relative to the "
@@ -69,9 +69,9 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
               help="Habitat PointNav-v1 episodes (.json or .json.gz).")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Evaluate only the first K episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Step limit.")
-@click.option("--depth-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+@click.option("--depth-noise", type=FiniteFloat(min=0.0), default=0.0, show_default=True,
               help="Gaussian depth noise sigma (m), for robustness studies.")
-@click.option("--ps-noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True, metavar="SIGMA",
+@click.option("--ps-noise", type=FiniteFloat(min=0.0), default=0.0, show_default=True, metavar="SIGMA",
               help="lsp and lsp-truth only: shift each frontier's P_S in logit space by SIGMA times a smooth "
                    "random field (5 m correlation, one per episode), to see what a miscalibrated P_S costs.")
 @click.option("--max-detour", type=Setting(0.0), default=None, metavar="ALPHA",
@@ -105,7 +105,7 @@ def episodes_command(scenes, num, split, min_geodesic, max_geodesic, scene_id_fo
                    "but each estimate is that of when its frontier last changed, which costs SPL (docs/results.md).")
 @click.option("--initial-scan/--no-initial-scan", default=True, show_default=True,
               help="Turn in place through a full circle before planning (turns add steps, not path length).")
-@click.option("--turn-angle", type=click.FloatRange(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
+@click.option("--turn-angle", type=FiniteFloat(min=0.0, max=180.0, min_open=True), default=AGENT.turn_angle_deg,
               show_default=True, metavar="DEG",
               help="Degrees per TURN_LEFT / TURN_RIGHT: 30 as the paper's agent, 10 as habitat-lab's PointNav.")
 @click.option("--video", is_flag=True, help="Also write an MP4 (or GIF) of the egocentric view beside the map.")
@@ -229,7 +229,7 @@ def report_command(summaries, model, names, add, output, overwrite):
               help="Also split the figures by group: the first capture group of REGEX in each episode's scene_id "
                    "(the whole match without one), e.g. '(home|campus)', '^([^/]+)/' for the suites of a mixed file, "
                    "'(.*)' for each scene.")
-@click.option("--margin", type=click.FloatRange(min=0.0), default=0.01, show_default=True,
+@click.option("--margin", type=FiniteFloat(min=0.0), default=0.01, show_default=True,
               help="An episode counts as ahead or behind when its SPL differs by more than this (0.01: one point).")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 @click.option("--png", type=click.Path(dir_okay=False), default=None,

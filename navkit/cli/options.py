@@ -12,9 +12,32 @@
   (eval's and tune's ``--max-re`` and the like).
 - ``run_stage``: how a command makes its one library call.
 - ``WholeHelpGroup``: a command group whose listing keeps each command's first sentence whole.
+- ``FiniteFloat``: every real-valued option: click's ``FloatRange`` that also refuses NaN and
+  infinity (which compare false with any bound and so pass it).
 """
 
+import math
+
 import click
+
+
+class FiniteFloat(click.FloatRange):
+    """A float option in an optional range, refusing ``nan``, ``inf`` and ``-inf``.
+
+    >>> FiniteFloat(min=0.0).convert("2.5", None, None)
+    2.5
+    >>> FiniteFloat(min=0.0).convert("nan", None, None)
+    Traceback (most recent call last):
+    ...
+    click.exceptions.BadParameter: 'nan' is not a finite number.
+    """
+
+    def convert(self, value, param, ctx):
+        number = click.FLOAT.convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number.", param, ctx)
+        return super().convert(number, param, ctx)
+
 
 overwrite_opt = click.option("--overwrite", is_flag=True, help="Replace the output if it already exists.")
 workers_opt = click.option("--workers", type=click.IntRange(min=0), default=1, show_default=True,

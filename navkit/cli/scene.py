@@ -3,7 +3,7 @@ each one call of :mod:`navkit.stages.scene`."""
 
 import click
 
-from navkit.cli.options import WholeHelpGroup, output_opt, overwrite_opt, run_stage
+from navkit.cli.options import FiniteFloat, WholeHelpGroup, output_opt, overwrite_opt, run_stage
 from navkit.scene.generate import SUITE_STYLES
 
 
@@ -26,7 +26,7 @@ def scene():
 @click.option("--count", type=click.IntRange(min=1), default=None,
               help="Write a suite of this many scenes into the output folder, with train/val/test lists; "
                    "rerun with the same arguments to resume an interrupted suite (other ones are refused: "
-                   "they would deal the lists anew).")
+                   "they would deal the lists anew; --overwrite replaces the suite, removing its old scenes).")
 @click.option("--split", default=None, help="Suite split TRAIN:VAL:TEST (scaled to --count). [default: 61:11:18]")
 @output_opt("Scene directory (or, with --count, the folder of scenes).")
 @overwrite_opt
@@ -72,7 +72,7 @@ def import_mp3d_command(scan_dir, level, output, overwrite):
 @click.option("--label-names", type=click.Path(dir_okay=False), default=None,
               help="labels.json naming the label values. [default: labels.json beside the label image, else "
                    "0 background, 1 clutter, 2 door, 3 hallway, 4 room, 5 unknown]")
-@click.option("--wall-height", type=float, default=2.5, show_default=True, help="Wall and ceiling height (m).")
+@click.option("--wall-height", type=FiniteFloat(min=0.0, min_open=True), default=2.5, show_default=True, help="Wall and ceiling height (m).")
 @click.option("--split-by-building", "split", default=None,
               help="Write a suite with about TRAIN:VAL:TEST floors per split, no building (the name before its "
                    "last '-') in two. [default with several plans: 61:11:18, scaled]")

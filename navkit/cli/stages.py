@@ -2,7 +2,7 @@
 
 import click
 
-from navkit.cli.options import XZ, output_opt, overwrite_opt, run_stage
+from navkit.cli.options import XZ, FiniteFloat, output_opt, overwrite_opt, run_stage
 
 
 @click.command("render")
@@ -11,7 +11,7 @@ from navkit.cli.options import XZ, output_opt, overwrite_opt, run_stage
               help='JSON list of {"position": [x,y,z], "rotation": [x,y,z,w]} (or "yaw" in radians).')
 @click.option("--width", type=click.IntRange(min=8), default=256, show_default=True, help="Image width (px).")
 @click.option("--height", type=click.IntRange(min=8), default=256, show_default=True, help="Image height (px).")
-@click.option("--hfov", type=click.FloatRange(1.0, 179.0), default=90.0, show_default=True,
+@click.option("--hfov", type=FiniteFloat(1.0, 179.0), default=90.0, show_default=True,
               help="Horizontal field of view (degrees).")
 @click.option("--batch-size", type=click.IntRange(min=1), default=64, show_default=True,
               help="Frames per ray cast.")
@@ -56,6 +56,14 @@ def map_command(frames, oracle_scene, scene_dir, every_step, output, overwrite):
                       overwrite=overwrite)
     click.echo(f"wrote {output} ({state.grid.rows} x {state.grid.cols} cells, "
                f"{100 * state.observed.mean():.1f}% observed)")
+    if oracle_scene is None and scene_dir is None:
+        from navkit.stages.map import recorded_scene
+
+        gone = recorded_scene(frames, missing=True)
+        if gone:
+            click.echo(f"navkit: warning: the scene the frames were rendered in ({gone}) is no longer there, so the "
+                       "map lies on a grid around the poses, not on the scene's; pass --scene DIR to map on its grid",
+                       err=True)
 
 
 @click.command("frontiers")

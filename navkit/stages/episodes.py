@@ -62,7 +62,7 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    check_episodes_output(out, overwrite)  # before the sampling, not after
+    check_episodes_output(out, overwrite, inputs=(*scenes, scenes_dir))  # before the sampling, not after
     paths = scene_dirs(scenes, split)  # a scene named twice (itself and in its suite) is sampled once
     ids = scene_ids(paths, scenes_dir)
     episodes = []

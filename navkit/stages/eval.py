@@ -487,7 +487,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
 
     from navkit.errors import BadArgument
     from navkit.metrics import summarize
-    from navkit.pointnav import read_episodes
+    from navkit.pointnav import check_unique_ids, read_episodes
 
     out_dir = Path(out_dir)
     if config.planner not in ("lsp", "lsp-truth"):
@@ -519,6 +519,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     episodes = read_episodes(config.episodes, validate=False)
     if not episodes:  # before any output exists
         raise NavkitError(f"{config.episodes} holds no episodes; write some with navkit episodes")
+    check_unique_ids(episodes, config.episodes)  # rows, resumes and pictures know an episode by scene and id
     if limit is not None:
         episodes = episodes[:limit]
     from navkit.pointnav import validate_episode
@@ -528,7 +529,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         raise NavkitError(f"none of the {len(episodes)} episodes of {config.episodes} is well formed (the first: "
                           f"{problems[0]}); fix the file, or write one with navkit episodes")
     check_scenes(episodes, config.scenes_dir)  # before any output exists
-    check_not_an_input(out_dir, (config.scenes_dir, config.episodes, config.model))
+    check_not_an_input(out_dir, (config.scenes_dir, config.episodes, config.model), overwrite=overwrite)
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
     if not overwrite and (out_dir.is_file() or (out_dir.is_dir() and not run_path.exists() and any(out_dir.iterdir()))):

@@ -194,13 +194,14 @@ def label_scene(scene_path, out, options: LabelOptions, *, workers: int = 1, ove
 
     from navkit.scene.io import load_scene
 
-    check_not_an_input(out, (scene_path, options.model))
+    check_not_an_input(out, (scene_path, options.model), overwrite=overwrite)
     if options.model is not None:
         from navkit.model import require_checkpoint
 
         require_checkpoint(options.model, "model", device="cpu")
     scene = load_scene(scene_path)
     gt = scene.gt
+    scene.mesh  # read now: a damaged mesh is refused before an existing dataset is replaced
     options = options.for_scene(scene)
     if not gt.navigable.any():
         raise NavkitError(f"scene {scene.name} has no navigable ground truth; regenerate its gt_maps")

@@ -48,11 +48,15 @@ def _open_scene(scene):
     return scene if isinstance(scene, Scene) else load_scene(scene)
 
 
-def recorded_scene(frames_path) -> str | None:
-    """The scene directory the frames were rendered from, where it still holds a scene."""
+def recorded_scene(frames_path, *, missing: bool = False) -> str | None:
+    """The scene directory the frames were rendered from, where it still holds a scene (with
+    ``missing``: the one they record where it no longer does, else None)."""
     with open_artifact(frames_path, "frames") as artifact:
         recorded = artifact.attrs.get("params", {}).get("scene")
-    return recorded if recorded and (Path(recorded) / "scene.json").exists() else None
+    there = bool(recorded) and (Path(recorded) / "scene.json").exists()
+    if missing:
+        return recorded if recorded and not there else None
+    return recorded if there else None
 
 
 def _refuse_another_scene(frames, frames_path, scene) -> None:

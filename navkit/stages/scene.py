@@ -141,7 +141,9 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
 
     A scene directory already there from a run of the same suite (same style and seed) is
     kept, so a rerun of an interrupted suite resumes where it stopped; one holding another
-    scene is refused unless ``overwrite`` (which regenerates every scene).
+    scene is refused unless ``overwrite``, which regenerates every scene and, once the new
+    suite is written, removes the generated scenes of the old one that it does not hold (a
+    smaller ``count``, another ``style``). A scene directory is refused as ``out_dir``.
 
     Returns
     -------
@@ -161,6 +163,9 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
     identity = json.loads(json.dumps({"count": int(count), "split": [int(n) for n in split], "seed": int(seed),
                                       "style": style,
                                       "options": None if options is None else dataclasses.asdict(options)}))
+    if (out_dir / SCENE_JSON).is_file():
+        raise NavkitError(f"{out_dir} is a scene ({SCENE_JSON} in it), not a folder of scenes; write the suite to "
+                          "another folder")
     if not overwrite:
         _check_resumable_suite(out_dir, identity)
     make_folder(out_dir)
@@ -186,9 +191,30 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
         start += size
         (out_dir / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in chosen))
         result[split_name] = chosen
+    if overwrite:
+        _remove_stale_scenes(out_dir, set(names))
     result["seconds"] = seconds
     result["kept"] = sum(1 for t in seconds if t == 0.0)
     return result
+
+
+def _remove_stale_scenes(out_dir: Path, names: set) -> None:
+    """Remove the generated scenes in ``out_dir`` (a ``generator`` record in their scene.json)
+    that are not among ``names``: what ``--overwrite`` leaves of a suite it replaced. Other
+    folders and files are left alone."""
+    import shutil
+
+    from navkit.artifacts import read_json
+
+    for entry in sorted(out_dir.iterdir()):
+        if entry.name in names or entry.is_symlink() or not (entry / SCENE_JSON).is_file():
+            continue
+        try:
+            generated = isinstance(read_json(entry / SCENE_JSON).get("generator"), dict)
+        except NavkitError:
+            generated = False
+        if generated:
+            shutil.rmtree(entry)
 
 
 def _check_resumable_suite(out_dir: Path, identity: dict) -> None:
@@ -348,7 +374,7 @@ def import_floorplan(yaml_path, out, *, labels=None, label_names=None, wall_heig
 
     check_output(out, overwrite, inputs=(yaml_path, labels, label_names))
     plan = read_floorplan(yaml_path, labels=labels, label_names=label_names)
-    check_not_an_input(out, _plan_files([plan]))  # the image the YAML names may lie elsewhere
+    check_not_an_input(out, _plan_files([plan]), overwrite=overwrite)  # the image the YAML names may lie elsewhere
     mesh, meta, gt = floorplan_scene(plan, wall_height=wall_height, door_height=door_height, seed=seed,
                                      source_note=source_note)
     return save_scene(out, mesh, meta, gt, overwrite=overwrite)
@@ -396,7 +422,7 @@ def import_floorplan_suite(yaml_paths, out_dir, *, split=DEFAULT_SPLIT, label_na
     out_dir = Path(out_dir)
     check_output(out_dir, overwrite, inputs=(*paths, label_names))
     plans = [read_floorplan(p, label_names=label_names) for p in paths]  # every check before any write
-    check_not_an_input(out_dir, _plan_files(plans))  # the images the YAMLs name may lie elsewhere
+    check_not_an_input(out_dir, _plan_files(plans), overwrite=overwrite)  # the images the YAMLs name may lie elsewhere
     lists = split_by_building(stems, split, seed=seed)
     seconds = {}
     with atomic_path(out_dir, overwrite=overwrite) as tmp:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from navkit.artifacts import check_parent, check_suffix, describe_input, json_safe, write_json
+from navkit.artifacts import check_parent, check_suffix, describe_input, first_repeated, json_safe, write_json
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -152,14 +152,23 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         ``val_rs_mae_m``, ``val_re_mae_m``, ``val_rs_mae_by_band``, ``val_re_mae_by_band``
         (:func:`~navkit.training.band_errors`), ``val_frontiers``), ``final`` (the last of them),
         ``validation`` (where validation samples came from), ``train_samples``,
-        ``val_samples``, ``checkpoint``, and with ``skip_no_success`` the samples left out
-        (``skipped_no_success``).
+        ``val_samples``, ``checkpoint``, with ``skip_no_success`` the samples left out
+        (``skipped_no_success``), and the ``val`` datasets that are also training ones, when
+        some are (``val_trained_on``). A training dataset given twice is refused.
     """
     from tqdm import tqdm
 
     datasets = [Path(p) for p in ([datasets] if isinstance(datasets, (str, Path)) else datasets)]
     if not datasets:
         raise NavkitError("no training datasets given; pass at least one dataset artifact")
+    twice = first_repeated(datasets)
+    if twice is not None:  # its samples would count twice, and a holdout could hold copies of training ones
+        raise NavkitError(f"{twice} is given twice; give each training dataset once")
+    val_given = [val] if isinstance(val, (str, Path)) else list(val or [])
+    trained = {p.resolve() for p in datasets}
+    # Validation and calibration measured on training samples: said (``val_trained_on``), not
+    # refused, as validate and calibrate say it (a test of overfitting does it on purpose).
+    val_trained_on = [str(p) for p in val_given if Path(p).resolve() in trained]
     for name, value in (("epochs", epochs), ("batch_size", batch_size), ("lr_step", lr_step)):
         if int(value) < 1:
             raise NavkitError(f"{name} must be >= 1, got {value}")
@@ -281,6 +290,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             result["skipped_no_success"] = full.skipped + (val_set.skipped if val_paths else 0)
         if calibration is not None:
             result["calibration"] = calibration
+        if val_trained_on:
+            result["val_trained_on"] = val_trained_on
         return result
 
     for epoch in range(start_epoch, epochs):
