@@ -111,9 +111,9 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
     that does not end in one of them or (a file) names an existing folder, a path through an
     existing file or in a folder that cannot be written to, and (with ``inputs``, paths or
     None) an output that is one of the stage's inputs or a folder holding one, which replacing
-    it would delete, or (with ``overwrite``) an existing output inside an input folder, which
-    replacing it would damage. The parent folder is created by the write (:func:`atomic_path`),
-    so a command refused later leaves none."""
+    it would delete, or (with ``overwrite``) an existing output in a scene or store of an input
+    (:func:`check_not_an_input`), which replacing it would damage. The parent folder is
+    created by the write (:func:`atomic_path`), so a command refused later leaves none."""
     path = Path(path)
     check_not_an_input(path, inputs, overwrite=overwrite)
     if suffixes and path.is_dir() and not path.name.lower().endswith(".zarr"):  # --overwrite would delete it
@@ -129,18 +129,21 @@ def check_output(path, overwrite: bool, *, suffixes=None, what: str = "this outp
 def check_not_an_input(output, inputs, *, overwrite: bool = False) -> None:
     """Refuse an ``output`` that is one of ``inputs`` (paths, None skipped) or a folder holding
     one: the stage would delete its own input when replacing the output. With ``overwrite``,
-    also refuse an ``output`` that exists inside an input folder (a scene's ``gt_maps.zarr``,
-    a scene of ``--scenes-dir``): replacing it would damage the input. A new output may be
-    written inside an input folder; so may an existing one be resumed without ``overwrite``.
+    also refuse an existing ``output`` that is, or lies inside, a scene directory or a Zarr
+    store within an input folder (a scene's ``gt_maps.zarr``, a scene of ``--scenes-dir``):
+    replacing it would damage the input. Other outputs may be written, and replaced, inside an
+    input folder (``episodes suite/ -o suite/test.json.gz``); paths are compared resolved, so
+    give the scenes a stage reads among ``inputs`` where they may be reached through links.
 
     >>> import tempfile, pathlib
-    >>> scene = pathlib.Path(tempfile.mkdtemp()); (scene / "gt_maps.zarr").mkdir()
-    >>> check_not_an_input(scene / "gt_maps.zarr", [scene])  # not replaced: allowed
-    >>> check_not_an_input(scene / "new.zarr", [scene], overwrite=True)  # nothing there yet: allowed
-    >>> check_not_an_input(scene / "gt_maps.zarr", [scene], overwrite=True)  # doctest: +ELLIPSIS
+    >>> suite = pathlib.Path(tempfile.mkdtemp()); (suite / "apt").mkdir(); (suite / "apt" / "scene.json").touch()
+    >>> (suite / "test.json").touch(); (suite / "apt" / "gt_maps.zarr").mkdir()
+    >>> check_not_an_input(suite / "test.json", [suite], overwrite=True)  # not in a scene: allowed
+    >>> check_not_an_input(suite / "apt" / "gt_maps.zarr", [suite])  # not replaced: allowed
+    >>> check_not_an_input(suite / "apt" / "gt_maps.zarr", [suite], overwrite=True)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    navkit.errors.ArtifactError: the output .../gt_maps.zarr lies inside the input ...; replacing it would damage the input: write the output elsewhere
+    navkit.errors.ArtifactError: the output .../gt_maps.zarr lies inside the scene .../apt of the input ...; replacing it would damage the scene: write the output elsewhere
     """
     path = Path(output)
     target = path.resolve()
@@ -152,9 +155,25 @@ def check_not_an_input(output, inputs, *, overwrite: bool = False) -> None:
         if source == target or target in source.parents:
             how = "is" if source == target else "holds"
             raise ArtifactError(f"the output {output} {how} the input {given}; write the output elsewhere")
-        if overwrite and exists and source in target.parents and source.is_dir():
-            raise ArtifactError(f"the output {output} lies inside the input {given}; replacing it would damage "
-                                "the input: write the output elsewhere")
+        if overwrite and exists and source in target.parents:
+            part = _scene_or_store_between(target, source)
+            if part is not None:
+                how = "is" if part == target else "lies inside"
+                what = "scene" if (part / "scene.json").is_file() else "store"
+                raise ArtifactError(f"the output {output} {how} the {what} {part} of the input {given}; replacing "
+                                    f"it would damage the {what}: write the output elsewhere")
+
+
+def _scene_or_store_between(target: Path, source: Path) -> Path | None:
+    """The first folder from ``target`` up to ``source`` (both included) that is a scene
+    directory (``scene.json`` in it) or, above ``target``, a Zarr store (``zarr.json``: an
+    output replacing a store is not inside one), or None."""
+    for folder in (target, *target.parents):
+        if (folder / "scene.json").is_file() or (folder != target and (folder / "zarr.json").is_file()):
+            return folder
+        if folder == source:
+            return None
+    return None
 
 
 def check_suffix(path, suffixes, what: str = "this output") -> None:

@@ -630,26 +630,35 @@ def test_an_output_that_is_or_holds_the_stages_input_is_refused_even_with_overwr
     assert (pipeline["scene"] / "scene.json").is_file()
 
 
-def test_an_existing_output_inside_an_input_folder_is_not_replaced(pipeline, capsys, tmp_path):
-    """--overwrite on a path inside an input folder (a scene's gt_maps.zarr or scene.json, a
-    scene of --scenes-dir) would damage the input: refused, and nothing in it changes. A new
-    output inside an input folder is written."""
-    suite = tmp_path / "suite"
+def test_an_existing_output_inside_an_input_scene_is_not_replaced(pipeline, capsys, tmp_path):
+    """--overwrite on a path in a scene an input holds (its gt_maps.zarr or scene.json, a scene
+    of --scenes-dir, also one reached through a link) would damage it: refused, and nothing in
+    it changes. Other outputs inside an input folder are written and replaced."""
+    suite, store = tmp_path / "suite", tmp_path / "store"
     scene = suite / "small"
     shutil.copytree(pipeline["scene"], scene)
+    shutil.copytree(pipeline["scene"], store / "other")
+    (suite / "other").symlink_to(store / "other", target_is_directory=True)
     episodes = tmp_path / "e.json"
-    assert main(["episodes", str(scene), "-n", "1", "-o", str(episodes)]) == 0
-    before = {p: p.stat().st_mtime_ns for p in suite.rglob("*")}
-    for args in (["render", scene, "--poses", pipeline["poses"], "-o", scene / "gt_maps.zarr"],
-                 ["map", pipeline["frames"], "--oracle", scene, "-o", scene / "gt_maps.zarr"],
-                 ["label", scene, "--trials", 1, "--max-steps", 5, "-o", scene / "gt_maps.zarr"],
-                 ["episodes", suite, "-n", 1, "-o", scene / "scene.json"],
-                 ["eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes, "-o", scene]):
+    assert main(["episodes", str(suite), "-n", "1", "-o", str(episodes)]) == 0
+    before = {p: p.stat().st_mtime_ns for p in [*suite.rglob("*"), *store.rglob("*")]}
+    for args, part in (
+            (["render", scene, "--poses", pipeline["poses"], "-o", scene / "gt_maps.zarr"], "lies inside the scene"),
+            (["map", pipeline["frames"], "--oracle", scene, "-o", scene / "gt_maps.zarr"], "lies inside the scene"),
+            (["label", scene, "--trials", 1, "--max-steps", 5, "-o", scene / "gt_maps.zarr"], "lies inside the scene"),
+            (["episodes", suite, "-n", 1, "-o", scene / "scene.json"], "lies inside the scene"),
+            (["episodes", suite, "-n", 1, "-o", store / "other" / "scene.json"], "lies inside the scene"),
+            (["eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes, "-o", scene],
+             "is the scene"),
+            (["eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes, "-o", store / "other"],
+             "is the input")):
         line = cli_error(capsys, *args, "--overwrite")
-        assert "lies inside the input" in line and "write the output elsewhere" in line, line
-    assert {p: p.stat().st_mtime_ns for p in suite.rglob("*")} == before
+        assert part in line and "write the output elsewhere" in line, line
+    assert {p: p.stat().st_mtime_ns for p in [*suite.rglob("*"), *store.rglob("*")]} == before
+    for _ in range(2):  # written, then replaced: not part of a scene
+        assert main(["episodes", str(suite), "-n", "1", "-o", str(suite / "test.json.gz"), "--overwrite"]) == 0
     assert main(["render", str(scene), "--poses", str(pipeline["poses"]), "--width", "8", "--height", "8",
-                 "-o", str(scene / "frames.zarr")]) == 0  # new: written
+                 "-o", str(scene / "frames.zarr")]) == 0  # new inside a scene: written
     assert (scene / "frames.zarr").is_dir()
 
 
@@ -686,7 +695,8 @@ def test_map_warns_when_the_scene_its_frames_were_rendered_in_is_gone(pipeline, 
     scene.rename(tmp_path / "elsewhere")
     code, _, err = run_main(capsys, "map", frames, "-o", tmp_path / "gone.zarr")
     assert code == 0, err
-    assert f"navkit: warning: the scene the frames were rendered in ({scene}) is no longer there" in err
+    assert f"navkit: warning: the scene the frames were rendered in, {scene} (the path render was given), is not " \
+           "found from here" in err
     assert "pass --scene DIR to map on its grid" in err
     code, _, err = run_main(capsys, "map", frames, "--scene", tmp_path / "elsewhere", "-o", tmp_path / "given.zarr")
     assert code == 0 and "warning" not in err, err

@@ -249,13 +249,17 @@ def test_overwrite_replaces_a_suite_and_keeps_what_is_not_a_generated_scene(tmp_
     directory is refused as the suite's folder."""
     from navkit.scene.io import SCENE_JSON
 
+    from navkit.stages.scene import generate_scenes
+
     out = tmp_path / "g"
-    generate_suite(out, count=3, seed=1, style="apartment")
+    generate_scenes(out / "apt0", style="apartment", seed=0)  # a scene of its own, generated: no suite's
+    generate_suite(out, count=3, seed=1, style="apartment", overwrite=True)
+    assert (out / "apt0" / SCENE_JSON).is_file()
     (out / "notes").mkdir()
     (out / "notes" / SCENE_JSON).write_text('{"name": "mine"}')  # not generated: no generator record
     result = generate_suite(out, count=2, seed=1, style="office", overwrite=True)
     scenes = sorted(p.name for p in out.iterdir() if p.is_dir())
-    assert scenes == ["gen-office-0000", "gen-office-0001", "notes"]
+    assert scenes == ["apt0", "gen-office-0000", "gen-office-0001", "notes"]
     assert sorted(result["train"] + result["val"] + result["test"]) == ["gen-office-0000", "gen-office-0001"]
     with pytest.raises(NavkitError, match="is a scene .* not a folder of scenes"):
         generate_suite(out / "gen-office-0000", count=2, seed=1, overwrite=True)

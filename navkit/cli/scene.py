@@ -26,7 +26,7 @@ def scene():
 @click.option("--count", type=click.IntRange(min=1), default=None,
               help="Write a suite of this many scenes into the output folder, with train/val/test lists; "
                    "rerun with the same arguments to resume an interrupted suite (other ones are refused: "
-                   "they would deal the lists anew; --overwrite replaces the suite, removing its old scenes).")
+                   "they would deal the lists anew; --overwrite replaces the suite, removing the old suite's scenes).")
 @click.option("--split", default=None, help="Suite split TRAIN:VAL:TEST (scaled to --count). [default: 61:11:18]")
 @output_opt("Scene directory (or, with --count, the folder of scenes).")
 @overwrite_opt

@@ -61,9 +61,9 @@ def map_command(frames, oracle_scene, scene_dir, every_step, output, overwrite):
 
         gone = recorded_scene(frames, missing=True)
         if gone:
-            click.echo(f"navkit: warning: the scene the frames were rendered in ({gone}) is no longer there, so the "
-                       "map lies on a grid around the poses, not on the scene's; pass --scene DIR to map on its grid",
-                       err=True)
+            click.echo(f"navkit: warning: the scene the frames were rendered in, {gone} (the path render was "
+                       "given), is not found from here, so the map lies on a grid around the poses, not on the "
+                       "scene's; pass --scene DIR to map on its grid", err=True)
 
 
 @click.command("frontiers")

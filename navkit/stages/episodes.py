@@ -62,8 +62,8 @@ def generate_episodes(scenes, out, *, num: int = 10, split: str | None = None, m
         raise BadArgument("must be below {max_geodesic}", "min_geodesic", options=["max_geodesic"])
     if scene_id_form not in SCENE_ID_FORMS:
         raise BadArgument(f"must be one of {', '.join(SCENE_ID_FORMS)}, got {scene_id_form!r}", "scene_id_form")
-    check_episodes_output(out, overwrite, inputs=(*scenes, scenes_dir))  # before the sampling, not after
     paths = scene_dirs(scenes, split)  # a scene named twice (itself and in its suite) is sampled once
+    check_episodes_output(out, overwrite, inputs=(*scenes, scenes_dir, *paths))  # before the sampling, not after
     ids = scene_ids(paths, scenes_dir)
     episodes = []
     with tqdm(total=num * len(paths), desc="episodes", unit="episode", disable=not progress) as bar:

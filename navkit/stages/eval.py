@@ -347,6 +347,20 @@ def check_scenes(episodes: list, scenes_dir) -> None:
                           options=["scenes_dir"])
 
 
+def episode_scene_dirs(episodes: list, scenes_dir) -> list[Path]:
+    """The scene directories the episodes' scenes resolve to under ``scenes_dir`` (those that
+    resolve; each once), for the output checks."""
+    from navkit.pointnav import resolve_scene
+
+    found = []
+    for scene_id in dict.fromkeys(str(e.get("scene_id")) for e in episodes if isinstance(e, dict)):
+        try:
+            found.append(resolve_scene(scene_id, scenes_dir))
+        except NavkitError:
+            continue
+    return found
+
+
 #: Scene sources whose names are those of real buildings (a floor plan's, a scan's): a model's
 #: dataset of the same name was labelled on the same building. Generated scenes' names repeat
 #: in every suite (gen-home-0000), whatever their seed, so they are not compared.
@@ -529,7 +543,9 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         raise NavkitError(f"none of the {len(episodes)} episodes of {config.episodes} is well formed (the first: "
                           f"{problems[0]}); fix the file, or write one with navkit episodes")
     check_scenes(episodes, config.scenes_dir)  # before any output exists
-    check_not_an_input(out_dir, (config.scenes_dir, config.episodes, config.model), overwrite=overwrite)
+    # The scenes themselves too: one reached through a link in --scenes-dir lies elsewhere.
+    check_not_an_input(out_dir, (config.scenes_dir, config.episodes, config.model,
+                                 *episode_scene_dirs(episodes, config.scenes_dir)), overwrite=overwrite)
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
     if not overwrite and (out_dir.is_file() or (out_dir.is_dir() and not run_path.exists() and any(out_dir.iterdir()))):

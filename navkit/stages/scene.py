@@ -142,8 +142,9 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
     A scene directory already there from a run of the same suite (same style and seed) is
     kept, so a rerun of an interrupted suite resumes where it stopped; one holding another
     scene is refused unless ``overwrite``, which regenerates every scene and, once the new
-    suite is written, removes the generated scenes of the old one that it does not hold (a
-    smaller ``count``, another ``style``). A scene directory is refused as ``out_dir``.
+    suite is written, removes the scenes of the old suite (those its lists or its suite.json
+    name) that it does not hold (a smaller ``count``, another ``style``); other scenes in
+    ``out_dir`` are left alone. A scene directory is refused as ``out_dir``.
 
     Returns
     -------
@@ -168,6 +169,7 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
                           "another folder")
     if not overwrite:
         _check_resumable_suite(out_dir, identity)
+    old_scenes = _suite_scene_names(out_dir) if overwrite else set()  # before its lists are rewritten
     make_folder(out_dir)
     # Recorded before any scene, so that an interrupted run is resumed only by the same command.
     write_json(out_dir / SUITE_JSON, {"generator": "navkit scene generate", **identity}, overwrite=True)
@@ -192,22 +194,44 @@ def generate_suite(out_dir, *, count: int, split=DEFAULT_SPLIT, seed: int = 0, s
         (out_dir / f"{split_name}.txt").write_text("".join(f"{n}\n" for n in chosen))
         result[split_name] = chosen
     if overwrite:
-        _remove_stale_scenes(out_dir, set(names))
+        _remove_stale_scenes(out_dir, old_scenes - set(names))
     result["seconds"] = seconds
     result["kept"] = sum(1 for t in seconds if t == 0.0)
     return result
 
 
+def _suite_scene_names(out_dir: Path) -> set:
+    """The scenes of the generated suite in ``out_dir``: those its train/val/test lists name
+    and those its suite.json's count and style name (an interrupted run has written part of
+    them); empty when it holds no suite."""
+    from navkit.artifacts import read_json
+    from navkit.scene.generate import SUITE_MIXES
+
+    names = set()
+    for split_list in SPLIT_LISTS:
+        if (out_dir / split_list).is_file():
+            names.update((out_dir / split_list).read_text().split())
+    try:
+        recorded = read_json(out_dir / SUITE_JSON) if (out_dir / SUITE_JSON).is_file() else {}
+        count, style = int(recorded.get("count") or 0), str(recorded.get("style"))
+    except (NavkitError, TypeError, ValueError):
+        count, style = 0, ""
+    for index in range(count):
+        scene_style = SUITE_MIXES[style][index % 2] if style in SUITE_MIXES else style
+        names.add(f"gen-{scene_style}-{index:04d}")
+    return names
+
+
 def _remove_stale_scenes(out_dir: Path, names: set) -> None:
-    """Remove the generated scenes in ``out_dir`` (a ``generator`` record in their scene.json)
-    that are not among ``names``: what ``--overwrite`` leaves of a suite it replaced. Other
-    folders and files are left alone."""
+    """Remove the scenes ``names`` of ``out_dir`` that are generated scenes (a ``generator``
+    record in their scene.json): what ``--overwrite`` leaves of the suite it replaced."""
     import shutil
 
     from navkit.artifacts import read_json
 
-    for entry in sorted(out_dir.iterdir()):
-        if entry.name in names or entry.is_symlink() or not (entry / SCENE_JSON).is_file():
+    for name in sorted(names):
+        entry = out_dir / name
+        if "/" in name or entry.is_symlink() or not (entry / SCENE_JSON).is_file():
             continue
         try:
             generated = isinstance(read_json(entry / SCENE_JSON).get("generator"), dict)

@@ -110,7 +110,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
         raise NavkitError(f"{{output}} {out} is the model itself; pass {{overwrite}} to rewrite it in place",
                           options=["output"], flags=["overwrite"])
     work = Path(work) if work is not None else out.with_suffix(".tune")
-    check_not_an_input(work, (scenes_dir, episodes, model), overwrite=overwrite)  # the candidates' runs are written under it
+    check_not_an_input(work, (scenes_dir, episodes, model))  # the candidates' runs are written under it
     trials = candidates(DEFAULT_GRID if grid is None else grid)
     from navkit.pointnav import read_episodes
 
