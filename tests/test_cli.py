@@ -654,6 +654,16 @@ def test_an_existing_output_inside_an_input_scene_is_not_replaced(pipeline, caps
              "is the input")):
         line = cli_error(capsys, *args, "--overwrite")
         assert part in line and "write the output elsewhere" in line, line
+    line = cli_error(capsys, "eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes,
+                     "-o", scene)  # a scene it reads, without --overwrite too
+    assert f"the output {scene} is the input {scene};" in line
+    lone = store / "lone"
+    shutil.copytree(pipeline["scene"], lone)
+    line = cli_error(capsys, "eval", "--planner", "optimistic", "--scenes-dir", suite, "--episodes", episodes,
+                     "-o", lone)  # a scene it does not read: --overwrite, which would delete it, is not offered
+    assert line == f"navkit: error: {lone} is a scene directory; write the eval run to another folder"
+    before[lone] = lone.stat().st_mtime_ns
+    before.update({p: p.stat().st_mtime_ns for p in lone.rglob("*")})
     assert {p: p.stat().st_mtime_ns for p in [*suite.rglob("*"), *store.rglob("*")]} == before
     for _ in range(2):  # written, then replaced: not part of a scene
         assert main(["episodes", str(suite), "-n", "1", "-o", str(suite / "test.json.gz"), "--overwrite"]) == 0

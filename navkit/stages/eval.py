@@ -549,6 +549,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     run_path = out_dir / "run.json"
     rows_path = out_dir / "episodes.jsonl"
     if not overwrite and (out_dir.is_file() or (out_dir.is_dir() and not run_path.exists() and any(out_dir.iterdir()))):
+        if (out_dir / "scene.json").is_file():  # --overwrite would delete it: not offered
+            raise NavkitError(f"{out_dir} is a scene directory; write the eval run to another folder")
         what = "a file" if out_dir.is_file() else "a folder that holds no eval run"
         raise NavkitError(f"{out_dir} exists and is {what}; use another output folder, or pass {{overwrite}} "
                           "to replace it", flags=["overwrite"])
