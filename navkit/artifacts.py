@@ -131,9 +131,11 @@ def check_not_an_input(output, inputs, *, overwrite: bool = False) -> None:
     one: the stage would delete its own input when replacing the output. With ``overwrite``,
     also refuse an existing ``output`` that is, or lies inside, a scene directory or a Zarr
     store within an input folder (a scene's ``gt_maps.zarr``, a scene of ``--scenes-dir``):
-    replacing it would damage the input. Other outputs may be written, and replaced, inside an
-    input folder (``episodes suite/ -o suite/test.json.gz``); paths are compared resolved, so
-    give the scenes a stage reads among ``inputs`` where they may be reached through links.
+    replacing it would damage the input. An output inside a Zarr store of an input is refused
+    whether or not it exists (a stray object in the store). Other outputs may be written, and
+    replaced, inside an input folder (``episodes suite/ -o suite/test.json.gz``); paths are
+    compared resolved, so give the scenes a stage reads among ``inputs`` where they may be
+    reached through links.
 
     >>> import tempfile, pathlib
     >>> suite = pathlib.Path(tempfile.mkdtemp()); (suite / "apt").mkdir(); (suite / "apt" / "scene.json").touch()
@@ -155,6 +157,11 @@ def check_not_an_input(output, inputs, *, overwrite: bool = False) -> None:
         if source == target or target in source.parents:
             how = "is" if source == target else "holds"
             raise ArtifactError(f"the output {output} {how} the input {given}; write the output elsewhere")
+        store = next((folder for folder in target.parents if (folder / "zarr.json").is_file()
+                      and (folder == source or source in folder.parents)), None)
+        if store is not None:  # anything written into a store is a stray object in its hierarchy
+            raise ArtifactError(f"the output {output} lies inside the Zarr store {store} of the input {given}; "
+                                "write the output elsewhere")
         if overwrite and exists and source in target.parents:
             part = _scene_or_store_between(target, source)
             if part is not None:

@@ -436,6 +436,11 @@ def test_wall_height_below_the_doors_and_existing_output_are_refused(tmp_path, c
     assert "--overwrite" in cli_error(capsys, "scene", "import-floorplan", plan, "-o", tmp_path / "taken")
     with pytest.raises(NavkitError, match="no free cells"):
         import_floorplan(write_plan(tmp_path / "solid", "s", np.zeros((4, 4), np.uint8)), tmp_path / "s")
+    # Centimetres read as metres: 83 x 61 pixels at 100 m would need an array of 111 GiB.
+    far = write_plan(tmp_path / "far", "f", np.full((61, 83), 254, np.uint8), resolution=100)
+    line = cli_error(capsys, "scene", "import-floorplan", far, "-o", tmp_path / "f")
+    assert "the plan is 83 x 61 pixels at 100 m a pixel, so 8300 x 6100 m, longer than a floor" in line
+    assert not (tmp_path / "f").exists()
 
 
 def test_explicit_labels_with_other_values_and_names(tmp_path):

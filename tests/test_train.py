@@ -228,6 +228,18 @@ def test_bad_datasets_are_user_errors(tmp_path):
     assert not (tmp_path / "m.pt").exists()
 
 
+def test_calibrate_refuses_to_write_inside_its_validation_store(tmp_path, capsys):
+    from conftest import cli_error
+
+    data = tiny_dataset(tmp_path / "d.zarr", 4)
+    model = tmp_path / "m.pt"
+    save_checkpoint(model, FrontierUNet(TINY))
+    before = sorted(p.name for p in data.rglob("*"))
+    line = cli_error(capsys, "calibrate", model, data, "-o", data / "x.pt")
+    assert f"lies inside the Zarr store {data.resolve()} of the input {data}" in line
+    assert sorted(p.name for p in data.rglob("*")) == before
+
+
 def test_validating_on_a_training_dataset_is_said(tmp_path, capsys):
     """train --val on one of its own training datasets trains, and says that validation and
     calibration saw training samples (as validate and calibrate do)."""

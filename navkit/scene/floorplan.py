@@ -423,12 +423,37 @@ def read_floorplan(yaml_path, *, labels=None, label_names=None, find: bool = Tru
         raise NavkitError(f"{{label_names}} {names_path} was given but there is no label image; pass {{labels}} "
                           f"or put {yaml_path.stem}.labels.png beside {yaml_path.name}",
                           options=["label_names", "labels"])
+    _check_plan_size(occupancy.shape, params["resolution"], yaml_path)
     inputs = {"yaml": _describe(yaml_path), "image": _describe(image_path), "labels": _describe(labels_path),
               "label_names": _describe(names_path) if label_array is not None else None}
     map_params = {k: v for k, v in params.items() if k != "image"}  # the image is under inputs
     return FloorPlan(name=yaml_path.stem, occupancy=occupancy, resolution=params["resolution"],
                      origin=(params["origin"][0], params["origin"][1]), labels=label_array, label_names=names,
                      params=map_params, inputs=inputs)
+
+
+#: The longest side (metres) a plan may span: a floor of a building, not a town (a plan in
+#: centimetres per pixel read as metres: minutes and gigabytes, or a MemoryError). The
+#: largest real floor of the shipped set spans 111 m.
+MAX_PLAN_SIDE_M = 1000.0
+
+
+def _check_plan_size(shape, resolution: float, yaml_path) -> None:
+    """Refuse a plan longer than :data:`MAX_PLAN_SIDE_M` (pixels times ``resolution``): its
+    resolution is almost surely in other units.
+
+    >>> _check_plan_size((61, 83), 0.05, "p.yaml")
+    >>> _check_plan_size((61, 83), 100.0, "p.yaml")
+    Traceback (most recent call last):
+    ...
+    navkit.errors.NavkitError: p.yaml: the plan is 83 x 61 pixels at 100 m a pixel, so 8300 x 6100 m, longer than a floor (at most 1000 m): check 'resolution' (metres per pixel)
+    """
+    rows, cols = int(shape[0]), int(shape[1])
+    width, depth = cols * float(resolution), rows * float(resolution)
+    if max(width, depth) > MAX_PLAN_SIDE_M:
+        raise NavkitError(f"{yaml_path}: the plan is {cols} x {rows} pixels at {resolution:g} m a pixel, so "
+                          f"{width:.4g} x {depth:.4g} m, longer than a floor (at most {MAX_PLAN_SIDE_M:g} m): check "
+                          "'resolution' (metres per pixel)")
 
 
 # --------------------------------------------------------------------------- cells and regions

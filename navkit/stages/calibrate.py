@@ -36,7 +36,8 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     path = Path(model)
     network, info = require_checkpoint(path, "model", device=device)
     if out is not None:
-        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint")
+        check_output(out, overwrite, suffixes=(".pt",), what="a model checkpoint",
+                     inputs=(path, *([val] if isinstance(val, (str, Path)) else val)))
     else:
         check_parent(path)  # in place: before the calibration, not at its write
     out = Path(out) if out is not None else path
