@@ -108,6 +108,22 @@ def test_second_call_resumes_without_rerunning(first_run, config):
     assert again == summary
 
 
+def test_a_rerun_that_spells_its_paths_otherwise_resumes(first_run, config, tmp_path, monkeypatch):
+    """--scenes-dir and --episodes given relative where the run had them absolute (or through
+    a link) name the same folder and file: the run resumes, nothing rerun."""
+    import os
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    before = (out / "episodes.jsonl").read_bytes()
+    (tmp_path / "link").symlink_to(Path(config.scenes_dir), target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    respelled = replace(config, scenes_dir="link", episodes=os.path.relpath(config.episodes, tmp_path))
+    evaluate_planner(respelled, out, workers=1, progress=False)
+    assert (out / "episodes.jsonl").read_bytes() == before
+
+
 def test_resume_after_a_torn_line(first_run, config, tmp_path):
     """A run killed while writing leaves a partial last line: the rerun drops it, reruns only that
     episode, and every line of the file is whole JSON again."""

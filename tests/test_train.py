@@ -1,6 +1,7 @@
 import itertools
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -305,6 +306,21 @@ def test_resume_continues_from_the_saved_epoch_and_matches_an_uninterrupted_run(
     for (name, a), b in zip(model_a.state_dict().items(), model_b.state_dict().values()):
         torch.testing.assert_close(a, b, msg=name)
     assert resumed["history"][2]["train_loss"] == pytest.approx(info_a["metrics"]["history"][2]["train_loss"])
+
+
+def test_a_resume_that_spells_the_datasets_otherwise_continues_the_run(tmp_path, monkeypatch):
+    """Relative, then absolute, then through a link: the same files, so the same run, and the
+    checkpoint lists each dataset once (it listed both spellings, and refused every resume after)."""
+    monkeypatch.chdir(tmp_path)
+    tiny_dataset(tmp_path / "d.zarr", 6, seed=2)
+    tiny_dataset(tmp_path / "v.zarr", 4, seed=3)
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    options = dict(batch_size=2, config=TINY, progress=False, augment=False)
+    train(["d.zarr"], val=["v.zarr"], out=Path("m.pt"), epochs=1, **options)
+    train([tmp_path / "d.zarr"], val=[tmp_path / "v.zarr"], out=Path("m.pt"), epochs=2, resume=True, **options)
+    train(["link/d.zarr"], val=["./v.zarr"], out=Path("m.pt"), epochs=3, resume=True, **options)
+    info = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]
+    assert info["epoch"] == 3 and info["datasets"] == ["d.zarr"]
 
 
 def test_training_ends_with_a_calibration_fitted_on_the_validation_frontiers(tmp_path):

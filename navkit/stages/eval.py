@@ -308,6 +308,20 @@ def _drop_torn_tail(path: Path) -> None:
             handle.truncate(data.rfind(b"\n") + 1)
 
 
+#: The fields of an eval configuration that are paths: compared resolved, so that a rerun that
+#: spells them otherwise (absolute, ``./``, through a link) resumes.
+PATH_FIELDS = ("scenes_dir", "episodes", "model")
+
+
+def _same_paths(config):
+    """``config`` (a dict, or anything else as it is) with its :data:`PATH_FIELDS` resolved
+    from the working directory."""
+    if not isinstance(config, dict):
+        return config
+    return {key: os.path.realpath(value) if key in PATH_FIELDS and isinstance(value, str) else value
+            for key, value in config.items()}
+
+
 def _stale_reason(previous: dict, config: EvalConfig, inputs: list[dict]) -> str | None:
     """Why the run recorded in ``previous`` (a run.json) cannot be resumed by ``config`` with
     ``inputs``: another configuration, or an input file (episodes, model) whose content changed
@@ -315,11 +329,11 @@ def _stale_reason(previous: dict, config: EvalConfig, inputs: list[dict]) -> str
     recorded = previous.get("config")
     if isinstance(recorded, dict) and "turn_angle" not in recorded:
         recorded = {**recorded, "turn_angle": 30.0}  # a run from before the option turned 30 degrees
-    if recorded != config.comparable():
+    if _same_paths(recorded) != _same_paths(config.comparable()):
         return f"another configuration ({describe_differences(recorded or {}, config.comparable())})"
-    before = {entry.get("path"): entry.get("sha256") for entry in previous.get("inputs", [])}
+    before = {os.path.realpath(str(entry.get("path"))): entry.get("sha256") for entry in previous.get("inputs", [])}
     changed = [entry["path"] for entry in inputs
-               if entry.get("sha256") and before.get(entry["path"]) not in (None, entry["sha256"])]
+               if entry.get("sha256") and before.get(os.path.realpath(str(entry["path"]))) not in (None, entry["sha256"])]
     if changed:
         return f"inputs whose content has changed since it began ({', '.join(changed)})"
     return None

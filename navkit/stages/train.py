@@ -27,6 +27,7 @@ Outputs beside the checkpoint ``out``: ``<stem>.metrics.json`` (the per-epoch hi
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import torch
@@ -61,14 +62,12 @@ def changed_on_resume(previous: dict, *, datasets, val, **settings) -> list[str]
     """What a resumed run would change of the run saved in ``previous`` (a checkpoint's info):
     its training or validation datasets, or a setting that shapes its batches or steps (a
     changed learning rate would be recorded while the saved optimizer kept the old one)."""
-    import os
-
     began = previous.get("training") or {}
     changed = [f"{name} {began[name]} (now {value})" for name, value in settings.items()
                if name in began and float(began[name]) != float(value)]
 
     def paths(items):
-        return [os.path.abspath(str(p)) for p in ([items] if isinstance(items, (str, Path)) else items)]
+        return [os.path.realpath(str(p)) for p in ([items] if isinstance(items, (str, Path)) else items)]
 
     if previous.get("datasets") and paths(previous["datasets"]) != paths(datasets):
         changed.append(f"the training datasets {', '.join(map(str, previous['datasets']))} (now other ones)")
@@ -265,7 +264,11 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             scheduler.load_state_dict(previous["scheduler_state"])
         history = list((previous.get("metrics") or {}).get("history", []))
         start_epoch = int(previous.get("epoch") or 0)
-        seen = list(dict.fromkeys([*(previous.get("datasets") or []), *seen]))
+        # Each dataset once, however a resumed run spells it (relative, absolute, through a link).
+        merged = {}
+        for given in [*(previous.get("datasets") or []), *seen]:
+            merged.setdefault(os.path.realpath(str(given)), str(given))
+        seen = list(merged.values())
     training = {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr), "lr_step": int(lr_step),
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
