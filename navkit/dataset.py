@@ -395,6 +395,9 @@ class FrontierDataset:
         counts, kept = [], []
         for path in self.paths:
             with open_artifact(path, "dataset") as artifact:
+                if artifact.attrs.get(WRITING):  # the label stage refuses to resume it, for the same reason
+                    raise NavkitError(f"{path} was being written when its label run was killed, and an HDF5 file "
+                                      "cannot be trusted after that; relabel it with navkit label --overwrite")
                 reader = DatasetReader(artifact)
                 grid_resolution = (artifact.attrs.get("grid") or {}).get("resolution")
                 if resolution is not None and grid_resolution is not None \

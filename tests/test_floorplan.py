@@ -33,7 +33,7 @@ from navkit.scene.floorplan import (
 )
 from navkit.scene.io import list_scenes, load_scene
 from navkit.semantics import CEILING, DOOR, FLOOR, WALL, category_index
-from navkit.stages.scene import import_floorplan
+from navkit.stages.scene import collect_stats, import_floorplan
 
 BACKGROUND, CLUTTER, DOOR_LABEL, HALLWAY, ROOM, UNKNOWN_LABEL = range(6)
 ROWS, COLS = 30, 40
@@ -195,6 +195,20 @@ def test_a_frame_renders_and_an_episode_samples(hand_scene):
     assert semantic[31, 31] == WALL
     assert (semantic[40:] == FURNITURE).any()
     assert frame["rgb"][0].std() > 1
+
+
+def test_stats_of_a_plan_imported_without_labels_show_no_rooms_rather_than_zero(tmp_path):
+    """Without labels the plan names no room or door: stats leave those values out (``None``,
+    printed "-"), as for an MP3D import, and the summary's medians skip it, not count 0."""
+    image, _ = hand_plan()
+    out = import_floorplan(write_plan(tmp_path, "bare", image), tmp_path / "bare-scene")
+    labelled = import_floorplan(write_hand_plan(tmp_path / "labelled"), tmp_path / "hall-1")
+    report = collect_stats([out, labelled], pairs=10, seed=0)
+    bare, hall = report["scenes"]
+    assert bare["metadata"] is None and bare["free_area_m2"] == pytest.approx((image == 254).sum() * 0.1 ** 2, rel=0.05)
+    assert all(bare[key] is None for key in ("rooms", "doors", "one_door_share", "hallway_share", "room_area_m2"))
+    assert (hall["rooms"], hall["doors"]) == (2, 2)
+    assert report["summary"]["rooms"]["count"] == 1 and report["summary"]["rooms"]["median"] == 2
 
 
 def test_row_zero_of_the_image_is_the_far_edge(tmp_path):

@@ -10,7 +10,7 @@ from scipy import ndimage
 from navkit.artifacts import open_artifact
 from navkit.errors import NavkitError
 from navkit.grid import GridSpec
-from navkit.dataset import ARRAYS, CELL_ARRAYS, DENSE_ARRAYS, MAP_ARRAYS, SAMPLE_ARRAYS, VECTOR_ARRAYS, DatasetReader
+from navkit.dataset import ARRAYS, CELL_ARRAYS, DENSE_ARRAYS, MAP_ARRAYS, SAMPLE_ARRAYS, VECTOR_ARRAYS, DatasetReader, FrontierDataset
 from navkit.stages.label import LabelOptions, label_scene
 from navkit.scene.io import load_scene
 
@@ -479,7 +479,11 @@ def test_an_hdf5_dataset_killed_while_writing_is_refused_unchanged(small_scene, 
     before = out.read_bytes()
     with pytest.raises(NavkitError, match="was being written when its run was killed.*overwrite.*zarr"):
         label_scene(small_scene, out, OPTIONS, progress=False)
+    with pytest.raises(NavkitError, match="was being written when its label run was killed.*--overwrite"):
+        FrontierDataset([out])  # train, validate and calibrate read through it: none may trust the file either
     assert out.read_bytes() == before
     label_scene(small_scene, out, OPTIONS, overwrite=True, progress=False)
     with open_artifact(out, "dataset") as artifact:
         assert artifact.attrs["trials_done"] == 2 and not artifact.attrs["writing"]
+        samples = int(artifact.attrs["num_samples"])
+    assert len(FrontierDataset([out])) == samples > 0

@@ -75,16 +75,19 @@ def is_hallway(region: dict) -> bool:
 
 
 def layout_section(meta: dict) -> tuple[str, dict] | tuple[None, None]:
-    """The first section of a scene.json dict that holds a ``rooms`` list, with its name.
+    """The first section of a scene.json dict that holds a non-empty ``rooms`` list, with its name.
 
-    >>> layout_section({"generator": {"rooms": []}})
-    ('generator', {'rooms': []})
-    >>> layout_section({"import": {"scan": "17DRP5sb8fy"}})
-    (None, None)
+    An empty list is no layout: a floor plan imported without labels has free space but no
+    regions, and counting it as 0 rooms and 0 doors would pull every summary down.
+
+    >>> layout_section({"generator": {"rooms": [{"id": 0, "type": "room", "area": 9.0}]}})[0]
+    'generator'
+    >>> layout_section({"import": {"scan": "17DRP5sb8fy"}}), layout_section({"import": {"rooms": [], "doors": []}})
+    ((None, None), (None, None))
     """
     for name in LAYOUT_SECTIONS:
         section = meta.get(name)
-        if isinstance(section, dict) and isinstance(section.get("rooms"), list):
+        if isinstance(section, dict) and isinstance(section.get("rooms"), list) and section["rooms"]:
             return name, section
     return None, None
 
