@@ -417,6 +417,11 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise NavkitError(f"{path} is not a complete navkit model checkpoint (its weights or settings do not "
                           f"fit the U-Net: {exc.__class__.__name__}); pass a .pt file written by navkit train") from None
+    damaged = [name for name, value in model.state_dict().items()
+               if value.is_floating_point() and not bool(torch.isfinite(value).all())]
+    if damaged:  # every prediction would be NaN: LSP would plan on garbage, validate report nonsense
+        raise NavkitError(f"{path} holds weights that are not finite (NaN or inf, in {len(damaged)} tensors such as "
+                          f"{damaged[0]}): its training diverged; train it again with a lower --lr")
     if model.symmetries not in SYMMETRY_COUNTS:
         raise NavkitError(f"{path} averages over {model.symmetries} grid symmetries, which is not one of "
                           f"{', '.join(map(str, SYMMETRY_COUNTS))}; refit it with navkit calibrate --symmetries 8")

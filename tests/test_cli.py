@@ -302,13 +302,23 @@ def test_inspect_of_a_folder_of_runs_gives_a_line_a_run(capsys, tmp_path):
         (run / "run.json").write_text(json.dumps({"kind": "eval_run", "config": config, "num_episodes": 3}))
         (run / "episodes.jsonl").write_text(json.dumps({"episode_id": "0"}) + "\n")
     (done / "summary.json").write_text(json.dumps({"planner": "optimistic", "num_valid": 3, "spl": {"mean": 81.25}}))
+    for row in range(1, 3):
+        with open(done / "episodes.jsonl", "a") as handle:
+            handle.write(json.dumps({"episode_id": str(row)}) + "\n")
+    # An earlier, shorter pass's summary beside a stopped resume, and a run whose summary is torn.
+    (stopped / "summary.json").write_text(json.dumps({"planner": "lsp", "num_valid": 1, "spl": {"mean": 50.0}}))
+    torn = tmp_path / "runs" / "torn"
+    shutil.copytree(done, torn)
+    (torn / "summary.json").write_text('{"planner": "optim')
     code, out, _ = run_main(capsys, "inspect", tmp_path / "runs", "--json")
     assert code == 0
     description = json.loads(out)
     assert description["kind"] == "eval_runs" and description["runs"] == {
         "lsp": "lsp, built map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it",
         "opt": "optimistic, oracle map: SPL 81.2 on 3 valid episodes",
-        "known": "known, known map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it"}
+        "known": "known, known map: unfinished (1 of 3 episodes): rerun the navkit eval command that wrote it to resume it",
+        "torn": description["runs"]["torn"]}
+    assert description["runs"]["torn"].startswith("unreadable: ") and "summary.json" in description["runs"]["torn"]
 
 
 def _strict_loads(text):

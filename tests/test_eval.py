@@ -124,6 +124,70 @@ def test_a_rerun_that_spells_its_paths_otherwise_resumes(first_run, config, tmp_
     assert (out / "episodes.jsonl").read_bytes() == before
 
 
+def test_a_run_begun_in_one_directory_resumes_from_another(small_scene, tmp_path, monkeypatch):
+    """run.json records absolute paths, so the same files spelled from another working
+    directory are the same run: it resumes, nothing rerun (it was refused as another
+    configuration when the record kept the first directory's relative spelling)."""
+    import os
+
+    from navkit.stages.eval import run_eval
+
+    write_json(tmp_path / "eps.json", {"episodes": episodes()[:2]})
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path)
+    common = dict(max_steps=60, progress=False, workers=1)
+    run_eval("optimistic", scenes_dir=os.path.relpath(small_scene.parent), episodes="eps.json", output="run", **common)
+    assert read_json(tmp_path / "run" / "run.json")["config"]["episodes"] == str(tmp_path / "eps.json")
+    before = (tmp_path / "run" / "episodes.jsonl").read_bytes()
+    monkeypatch.chdir(tmp_path / "sub")
+    run_eval("optimistic", scenes_dir=os.path.relpath(small_scene.parent), episodes="../eps.json", output="../run",
+             **common)
+    assert (tmp_path / "run" / "episodes.jsonl").read_bytes() == before
+
+
+def test_a_resume_killed_before_its_end_leaves_no_summary_of_the_earlier_pass(first_run, config, tmp_path,
+                                                                             monkeypatch, capsys):
+    """summary.json is a finished run's: a resume removes it before its first episode, so one
+    killed part-way leaves the folder unfinished for inspect and report, not summarised."""
+    import shutil
+
+    import navkit.stages.eval as stage
+    from navkit.cli.main import main
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    assert (out / "summary.json").is_file()
+    rows = (out / "episodes.jsonl").read_text().splitlines()
+    kept = [row for row in rows if json.loads(row)["episode_id"] != "0"]  # a valid one: it must run again
+    (out / "episodes.jsonl").write_text("\n".join(kept) + "\n")
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(stage, "run_episode", killed)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate_planner(config, out, workers=1, progress=False)
+    assert not (out / "summary.json").exists()
+    assert main(["inspect", str(out), "--json"]) == 0
+    hint = json.loads(capsys.readouterr().out)["hint"]
+    assert hint.startswith(f"unfinished ({len(rows) - 1} of {len(rows)} episodes)")
+
+
+def test_a_resume_without_a_name_keeps_the_row_name_the_run_was_given(first_run, config, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(first_run[0], out)
+    assert "name" not in read_json(out / "summary.json")
+    assert evaluate_planner(config, out, workers=1, progress=False, name="Mine")["name"] == "Mine"
+    rows = (out / "episodes.jsonl").read_text().splitlines()
+    (out / "episodes.jsonl").write_text("\n".join(r for r in rows if json.loads(r)["episode_id"] != "0") + "\n")
+    assert evaluate_planner(config, out, workers=1, progress=False)["name"] == "Mine"
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == len(rows)  # the dropped episode ran again
+    assert evaluate_planner(config, out, workers=1, progress=False, name="Other")["name"] == "Other"
+    assert read_json(out / "summary.json")["name"] == read_json(out / "run.json")["name"] == "Other"
+
+
 def test_resume_after_a_torn_line(first_run, config, tmp_path):
     """A run killed while writing leaves a partial last line: the rerun drops it, reruns only that
     episode, and every line of the file is whole JSON again."""

@@ -283,10 +283,13 @@ def test_yaml_numbers_are_read_as_map_server_reads_them_and_bad_ones_refused(tmp
     assert params["resolution"] == 0.1 and params["origin"] == [-2.5, 10.0, 0.0]
     assert params["negate"] is True and params["occupied_thresh"] == 0.7
     assert read('resolution: "5e-2"\norigin: [0, 0, 0]\nnegate: 0\n')["negate"] is False
+    assert read('resolution: 0.1\norigin: [1.5, -2]\n')["origin"] == [1.5, -2.0, 0.0]  # no yaw: yaw 0
     for text, says in (('resolution: fine\norigin: [0, 0, 0]\n', "'resolution' must be a number, got 'fine'"),
                        ('resolution: "nan"\norigin: [0, 0, 0]\n', "'resolution' must be a number"),
                        ('resolution: -1\norigin: [0, 0, 0]\n', "'resolution' must be positive"),
                        ('resolution: 0.1\norigin: [0, "x", 0]\n', "'origin' must be [x, y, yaw]"),
+                       ('resolution: 0.1\norigin: [3]\n', "'origin' must be [x, y, yaw]"),
+                       ('resolution: 0.1\norigin: [0, 0, 0, 1]\n', "'origin' must be [x, y, yaw]"),
                        ('resolution: 0.1\norigin: [0, 0, 0]\nnegate: "2"\n', "'negate' must be 0 or 1, got 2"),
                        ('resolution: 0.1\norigin: [0, 0, 0]\nnegate: "yes please"\n', "'negate' must be 0 or 1")):
         with pytest.raises(NavkitError, match=re.escape(says)):
@@ -455,6 +458,17 @@ def test_wall_height_below_the_doors_and_existing_output_are_refused(tmp_path, c
     line = cli_error(capsys, "scene", "import-floorplan", far, "-o", tmp_path / "f")
     assert "the plan is 83 x 61 pixels at 100 m a pixel, so 8300 x 6100 m, longer than a floor" in line
     assert not (tmp_path / "f").exists()
+    # Millimetres read as metres (a 6 x 4 mm room), and a corridor one 10 cm pixel wide: free
+    # cells, but none the 0.1 m-radius agent fits in.
+    walled = np.zeros((40, 60), np.uint8)
+    walled[1:-1, 1:-1] = 254
+    narrow = np.zeros((20, 40), np.uint8)
+    narrow[10, 1:-1] = 254
+    for name, image, res, area in (("mm", walled, 0.0001, 38 * 58 * 1e-8), ("narrow", narrow, 0.1, 0.38)):
+        line = cli_error(capsys, "scene", "import-floorplan", write_plan(tmp_path / name, name, image, resolution=res),
+                         "-o", tmp_path / f"{name}-scene")
+        assert f"plan {name} has no place the agent (radius 0.1 m) fits: its free space is {area:.3g} m2" in line
+        assert "'resolution'" in line and not (tmp_path / f"{name}-scene").exists()
 
 
 def test_explicit_labels_with_other_values_and_names(tmp_path):

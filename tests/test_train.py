@@ -320,7 +320,25 @@ def test_a_resume_that_spells_the_datasets_otherwise_continues_the_run(tmp_path,
     train([tmp_path / "d.zarr"], val=[tmp_path / "v.zarr"], out=Path("m.pt"), epochs=2, resume=True, **options)
     train(["link/d.zarr"], val=["./v.zarr"], out=Path("m.pt"), epochs=3, resume=True, **options)
     info = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]
-    assert info["epoch"] == 3 and info["datasets"] == ["d.zarr"]
+    assert info["epoch"] == 3 and info["datasets"] == [str(tmp_path / "d.zarr")]
+
+
+def test_a_checkpoint_records_absolute_paths_that_hold_from_another_directory(tmp_path, monkeypatch):
+    """Trained from one directory with relative paths, the run resumes from another with the
+    same files spelled from there, and validate's leak check still finds its training data."""
+    from navkit.stages.validate import trained_on
+
+    monkeypatch.chdir(tmp_path)
+    tiny_dataset(tmp_path / "d.zarr", 6, seed=2)
+    tiny_dataset(tmp_path / "v.zarr", 4, seed=3)
+    options = dict(batch_size=2, config=TINY, progress=False, augment=False)
+    train(["d.zarr"], val=["v.zarr"], out=Path("m.pt"), epochs=1, **options)
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "sub")
+    train(["../d.zarr"], val=["../v.zarr"], out=Path("../m.pt"), epochs=2, resume=True, **options)
+    info = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]
+    assert info["epoch"] == 2 and info["training"]["val"] == [str(tmp_path / "v.zarr")]
+    assert trained_on(info, ["../d.zarr", "../v.zarr"]) == ["../d.zarr"]
 
 
 def test_training_ends_with_a_calibration_fitted_on_the_validation_frontiers(tmp_path):
@@ -1253,3 +1271,34 @@ def test_loaders_give_the_batches_of_the_whole_sample_path(tmp_path):
             assert set(a) == set(b)
             for name in a:
                 np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]), err_msg=name)
+
+
+def test_a_diverging_run_stops_at_the_first_non_finite_loss_and_saves_nothing(tmp_path):
+    """At a learning rate of 1e30 the first step sends the weights past float32's range, and the
+    next loss is NaN: training stops there, with what to do, instead of saving NaN weights."""
+    data = tiny_dataset(tmp_path / "t.zarr", 6, seed=1)
+    out = tmp_path / "m.pt"
+    with pytest.raises(NavkitError, match=r"loss became nan in epoch 1 .*nothing was saved.*lower --lr"):
+        train([data], out=out, val=[data], epochs=2, batch_size=2, lr=1e30, config=TINY, progress=False,
+              augment=False)
+    assert not out.exists()
+
+
+def test_a_checkpoint_with_a_nan_weight_is_refused_where_it_is_loaded(tmp_path, capsys):
+    from navkit.cli.main import main
+
+    data = tiny_dataset(tmp_path / "t.zarr", 6, seed=1)
+    good = tmp_path / "good.pt"
+    train([data], out=good, val=[data], epochs=1, batch_size=2, config=TINY, progress=False, augment=False)
+    payload = torch.load(good, map_location="cpu", weights_only=False)
+    name = next(key for key, value in payload["state_dict"].items() if value.is_floating_point())
+    weights = payload["state_dict"][name].clone()
+    weights[(0,) * weights.dim()] = float("nan")
+    payload["state_dict"][name] = weights
+    bad = tmp_path / "bad.pt"
+    torch.save(payload, bad)
+    load_checkpoint(good, device="cpu")
+    with pytest.raises(NavkitError, match=rf"bad.pt holds weights that are not finite .*1 tensors such as {name}"):
+        load_checkpoint(bad, device="cpu")
+    assert main(["validate", str(data), "--model", str(bad)]) != 0
+    assert "not finite" in capsys.readouterr().err

@@ -10,7 +10,7 @@ A plan is ``NAME.yaml`` with map_server's keys and meaning:
   colour (averaged over its colour channels).
 - ``resolution``: metres per cell (required).
 - ``origin``: ``[x, y, yaw]`` of the lower-left corner of the image's lower-left cell in
-  the map frame (required). A non-zero yaw is refused.
+  the map frame (required). A non-zero yaw is refused; ``[x, y]`` is read as yaw 0.
 - ``negate`` (default 0), ``occupied_thresh`` (0.65), ``free_thresh`` (0.196), ``mode``
   (``trinary``): a pixel of value v (0..255) has occupancy probability
   ``p = (255 - v) / 255`` (``p = v / 255`` with ``negate: 1``); p > occupied_thresh is
@@ -772,6 +772,11 @@ def floorplan_scene(plan: FloorPlan, *, wall_height: float = 2.5, door_height: f
     mesh, summary = floorplan_mesh(plan, wall_height=wall_height, door_height=door_height, seed=seed)
     gt = compute_gt_maps(mesh, floor_y=0.0, agent_radius=DEFAULT_AGENT["radius"],
                          agent_height=DEFAULT_AGENT["height"], max_climb=DEFAULT_AGENT["max_climb"])
+    if not gt.navigable.any():  # every stage after would fail on it, with less to go on
+        free = float(((cell_kinds(plan) == FLOOR_CELL) | (cell_kinds(plan) == DOOR_CELL)).sum()) * plan.resolution ** 2
+        raise NavkitError(f"plan {plan.name} has no place the agent (radius {DEFAULT_AGENT['radius']:g} m) fits: its "
+                          f"free space is {free:.3g} m2 at {plan.resolution:g} m a pixel; check the YAML's "
+                          "'resolution' (metres per pixel) and that the free cells are light (negate, thresholds)")
     rooms, doors = plan_regions(plan)
     kinds = cell_kinds(plan)
     inside = (kinds == FLOOR_CELL) | (kinds == DOOR_CELL) | (kinds == CLUTTER_CELL)

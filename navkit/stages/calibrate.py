@@ -5,6 +5,7 @@ are dropped (``navkit calibrate``; docs/design.md section 4).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import torch
@@ -48,7 +49,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
     report = calibrate(network, data_loader(val_set, batch_size=batch_size, workers=0, config=network.config,
                                             shuffle=False), device=device, progress=progress,
                        desc=f"calibrate {path.name}")
-    report["val"] = [str(p) for p in val_set.paths]
+    report["val"] = [os.path.abspath(p) for p in val_set.paths]
     report["trained_on"] = trained_on(info, val_set.paths)
     report["skip_no_success"] = bool(skip_no_success)
     report["symmetries"] = int(network.symmetries)

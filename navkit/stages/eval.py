@@ -298,6 +298,19 @@ def read_rows(path: Path) -> list[dict]:
     return rows
 
 
+def unfinished_run(run_dir) -> tuple[int, int] | None:
+    """``(finished, planned)`` episodes of the eval run folder ``run_dir`` when it stopped before
+    its last episode (its summary.json missing, or left by an earlier, shorter pass); None when
+    it is finished or its run.json does not say how many episodes it covers (older runs)."""
+    run_dir = Path(run_dir)
+    run = run_dir / "run.json"
+    planned = read_json(run).get("num_episodes") if run.is_file() else None
+    if planned is None:
+        return None
+    done = len(read_rows(run_dir / "episodes.jsonl"))
+    return (done, int(planned)) if done < planned or not (run_dir / "summary.json").exists() else None
+
+
 def _drop_torn_tail(path: Path) -> None:
     """Cut a partial last line (a run killed mid-write) so rows appended next start on a line of their own."""
     if not path.exists():
@@ -474,9 +487,10 @@ def run_eval(planner: str, *, scenes_dir, episodes, output, model=None, truth=()
                 angle = float(network.planner_tuning.get("turn_angle", AGENT.turn_angle_deg))
                 tuned_turn_angle = angle if angle != float(turn_angle) else None
     bounds = {key: None if value is None or value == NO_SETTING else float(value) for key, value in given.items()}
-    config = EvalConfig(planner=planner, scenes_dir=str(Path(scenes_dir)), episodes=str(Path(episodes)),
-                        oracle_map=oracle_map, model=str(model) if model else None, max_steps=max_steps, video=video,
-                        depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
+    # Absolute, so that a resume, `seen_scenes` and `navkit show` read the same files from any directory.
+    config = EvalConfig(planner=planner, scenes_dir=os.path.abspath(scenes_dir), episodes=os.path.abspath(episodes),
+                        oracle_map=oracle_map, model=os.path.abspath(model) if model else None, max_steps=max_steps,
+                        video=video, depth_noise=depth_noise, initial_scan=initial_scan, truth=truth, turn_angle=turn_angle,
                         ps_noise=float(ps_noise), estimate_once=bool(estimate_once), from_model=from_model,
                         tuned_map=tuned_map, tuned_turn_angle=tuned_turn_angle, **bounds)
     return evaluate_planner(config, output, workers=workers, limit=limit, overwrite=overwrite,
@@ -589,12 +603,15 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             with atomic_path(rows_path, overwrite=True) as tmp:
                 tmp.write_text("".join(json.dumps(r) + "\n" for r in rows if int(r.get("index", 0)) < limit))
             _drop_outputs(out_dir, beyond)  # no picture or video of an episode the run no longer holds
+    if not name and not overwrite and stale is None and run_path.exists():
+        name = read_json(run_path).get("name")  # a resume without --name keeps the row name it began with
     if overwrite or stale is not None:
         check_parent(out_dir)  # before the removal, which an unwritable parent would stop half-way
         remove_path(out_dir)
     make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
-                          "video": config.video, "inputs": inputs, "num_episodes": len(episodes)}, overwrite=True)
+                          "video": config.video, "inputs": inputs, "num_episodes": len(episodes),
+                          **({"name": str(name)} if name else {})}, overwrite=True)
     _drop_torn_tail(rows_path)
     done = {episode_key(r) for r in read_rows(rows_path)}
     tasks = [(i, e, str(out_dir)) for i, e in enumerate(episodes)
@@ -608,6 +625,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     elif progress and len(tasks) < len(episodes):
         print(f"eval: resuming {out_dir}: {len(episodes) - len(tasks)} of {len(episodes)} episodes already done",
               file=sys.stderr, flush=True)
+    if tasks:  # a summary.json is of a finished run: an earlier pass's must not outlive a killed resume
+        (out_dir / "summary.json").unlink(missing_ok=True)
     bar = tqdm(total=len(episodes), initial=len(episodes) - len(tasks), desc=f"eval {config.planner}",
                unit="episode", disable=not progress)
     # The bar shows the running means over the valid episodes so far (resumed ones included).

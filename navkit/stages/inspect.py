@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from navkit.artifacts import is_hdf5, open_artifact, read_json, strict_json
-from navkit.errors import ArtifactError
+from navkit.errors import ArtifactError, NavkitError
 
 
 def _array_entry(array) -> dict:
@@ -77,15 +77,17 @@ def describe(path) -> dict:
         splits = {split: len(list_scenes(path, split)) for split in SPLITS if (path / f"{split}.txt").is_file()}
         return {"path": str(path), "kind": "suite", "scenes": len(list_scenes(path)), "splits": splits,
                 "hint": "navkit scene stats for its statistics; navkit inspect SCENE for one scene"}
-    if path.is_dir() and (path / "summary.json").exists():
+    from navkit.stages.eval import read_rows, unfinished_run
+
+    stopped = unfinished_run(path) if path.is_dir() else None
+    if path.is_dir() and (path / "summary.json").exists() and stopped is None:
         out = {"path": str(path), "kind": "eval_results", "summary": read_json(path / "summary.json")}
         if (path / "run.json").is_file():  # what it was run with: planner, model, episodes, steps
             run = read_json(path / "run.json")
             out["config"], out["inputs"] = run.get("config"), run.get("inputs")
         return out
     if path.is_dir() and (path / "run.json").is_file():
-        from navkit.stages.eval import read_rows
-
+        # Stopped before its last episode: any summary.json there is an earlier, shorter pass's.
         run = read_json(path / "run.json")
         finished = len(read_rows(path / "episodes.jsonl"))
         total = run.get("num_episodes")  # recorded since 2026-12-25
@@ -137,8 +139,12 @@ def describe(path) -> dict:
 
 
 def _run_line(run: Path) -> str:
-    """One eval run in a line: its planner, map and SPL over its episodes, or how far it got."""
-    described = describe(run)
+    """One eval run in a line: its planner, map and SPL over its episodes, how far it got, or why
+    it cannot be read (one damaged run does not hide the others)."""
+    try:
+        described = describe(run)
+    except NavkitError as exc:
+        return f"unreadable: {exc}"
     config, summary = described.get("config") or {}, described.get("summary")
     from navkit.stages.eval import run_map
 

@@ -312,15 +312,12 @@ def _read_summary(path) -> dict:
     if file.suffix == ".pt":
         raise NavkitError(f"{path} is a model checkpoint; pass it with --model, and the eval runs' folders (or "
                           "their summary.json) as the arguments")
-    run = file.parent / "run.json"
-    planned = read_json(run).get("num_episodes") if run.is_file() else None
-    if planned is not None:  # a run stopped before its last episode: its summary is missing or old
-        from navkit.stages.eval import read_rows
+    from navkit.stages.eval import unfinished_run
 
-        done = len(read_rows(file.parent / "episodes.jsonl"))
-        if done < planned or not file.exists():
-            raise NavkitError(f"{file.parent} is an unfinished eval run ({done} of {planned} episodes); rerun its "
-                              "navkit eval, which resumes it, then report it")
+    stopped = unfinished_run(file.parent)
+    if stopped is not None:  # a run stopped before its last episode: its summary is missing or old
+        raise NavkitError(f"{file.parent} is an unfinished eval run ({stopped[0]} of {stopped[1]} episodes); rerun "
+                          "its navkit eval, which resumes it, then report it")
     if path.is_dir() and not file.exists():
         raise NavkitError(f"{path} holds no summary.json; pass the results folder of a navkit eval run")
     summary = read_json(file)

@@ -256,7 +256,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=lr_step, gamma=lr_gamma)
     history: list[dict] = []
     start_epoch = 0
-    seen = [str(p) for p in datasets]
+    seen = [os.path.abspath(p) for p in datasets]  # absolute: resumes and leak warnings hold from any directory
     if previous is not None:
         if previous.get("optimizer_state"):
             optimizer.load_state_dict(previous["optimizer_state"])
@@ -271,7 +271,7 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         seen = list(merged.values())
     training = {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr), "lr_step": int(lr_step),
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
-                "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [str(p) for p in val_paths],
+                "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [os.path.abspath(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
                 "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries), "device": str(device),
                 "rank_weight": float(rank_weight)}
@@ -312,6 +312,11 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             output = model(batch["inputs"].to(device))
             loss, parts = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
                                       distance_scale=config.distance_scale, rank_weight=rank_weight)
+            if not torch.isfinite(loss):  # one NaN step turns every weight NaN; stop before it is saved
+                kept = f"{out} keeps epoch {epoch}" if epoch else "nothing was saved"
+                raise NavkitError(f"the training loss became {float(loss.detach())} in epoch {epoch + 1} (learning "
+                                  f"rate {current_lr:g}): the network diverged ({kept}); train again into a new "
+                                  "output with a lower --lr")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
