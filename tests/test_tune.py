@@ -396,3 +396,25 @@ def test_eval_warns_when_the_models_settings_were_tuned_at_another_turn_angle(se
     torch.save(payload, tuned)
     code, _, err = run_main(capsys, *base, "-o", tmp_path / "old")
     assert code == 0 and "tuned at" not in err, err
+
+
+def test_tune_says_which_episodes_were_invalid_and_records_them(setup, tmp_path):
+    """An episode whose scene is missing counts in no candidate's mean: the command warns of it,
+    as eval does, and planner_tuning keeps the lines; a clean episode file records none."""
+    from navkit.cli.main import cli
+
+    episodes = tmp_path / "episodes.json"
+    good = read_json(setup["episodes"])["episodes"]
+    write_json(episodes, {"episodes": good + [{**good[0], "episode_id": "9", "scene_id": "no_such_scene"}]})
+    out = tmp_path / "tuned.pt"
+    result = CliRunner().invoke(cli, ["tune", str(setup["model"]), "--scenes-dir", setup["scenes_dir"], "--episodes",
+                                      str(episodes), "--max-steps", "60", "--ps-bias", "none,2", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    warned = [line for line in result.output.splitlines() if line.startswith("navkit: warning: 1 episode invalid")]
+    assert len(warned) == 1 and "no_such_scene" in warned[0]
+    record = load_checkpoint(out, device="cpu")[0].planner_tuning
+    assert len(record["invalid"]) == 1 and "no_such_scene" in record["invalid"][0]
+    assert [row["episodes"] for row in record["candidates"]] == [2, 2]
+    assert "invalid" not in tune_checkpoint(setup["model"], scenes_dir=setup["scenes_dir"], episodes=setup["episodes"],
+                                            output=tmp_path / "clean.pt", grid={"ps_bias": ("none",)}, max_steps=60,
+                                            progress=False)

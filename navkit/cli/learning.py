@@ -306,6 +306,8 @@ def tune_command(model, scenes_dir, episodes_path, ps_bias, max_re, max_detour, 
                        workers=workers, overwrite=overwrite)
     for line in format_tuning(record):
         click.echo(line)
+    for line in record.get("invalid") or []:
+        click.echo(f"navkit: warning: {line}", err=True)
     if record.get("warning"):
         click.echo(f"navkit: warning: {record['warning']}", err=True)
     chosen = describe(record["chosen"]) if record["chosen"] else "its defaults (none of the settings tried)"

@@ -117,7 +117,7 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
     read_episodes(episodes, validate=False)  # a file of no episodes is refused before any candidate runs
     if progress:
         print(f"tuning {model} over {counted(len(trials), 'candidate')} on {episodes}", file=sys.stderr, flush=True)
-    rows = []
+    rows, invalid = [], []
     for number, settings in enumerate(trials, 1):
         if progress:
             print(f"candidate {number}/{len(trials)}: {describe(settings)}", flush=True)
@@ -128,6 +128,10 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
             raise NavkitError(f"no episode of {episodes} was valid for the lsp planner (reasons in "
                               f"{work / _folder(settings) / 'summary.json'}); check {{scenes_dir}} or pass other "
                               "validation episodes", options=["scenes_dir"])
+        if number == 1:  # which episodes are invalid depends on the scenes, not on the settings
+            from navkit.stages.eval import format_invalid
+
+            invalid = format_invalid(summary, scenes_dir)
         rows.append({"settings": {k: v for k, v in settings.items() if v != NO_SETTING},
                      "success": summary["success"]["mean"], "spl": summary["spl"]["mean"],
                      "spl_ci": [summary["spl"]["ci_low"], summary["spl"]["ci_high"]],
@@ -138,6 +142,8 @@ def tune_checkpoint(model, *, scenes_dir, episodes, output, grid: dict | None = 
               "max_steps": int(max_steps), "candidates": rows, "chosen": dict(rows[best]["settings"]),
               "chosen_spl": rows[best]["spl"], "navkit_version": __version__,
               "tuned_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if invalid:  # left out of every candidate's mean: the choice was made on fewer episodes
+        record["invalid"] = invalid
     if float(turn_angle) != AGENT.turn_angle_deg:  # (a record without it: 30 degrees, as before the option)
         record["turn_angle"] = float(turn_angle)
     if not any(row["spl"] > 0 for row in rows):
