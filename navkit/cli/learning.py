@@ -17,7 +17,8 @@ from navkit.metrics import MAX_STEPS
               help="Map the trials with the built or the oracle mapper.")
 @click.option("--max-steps", type=click.IntRange(min=1), default=MAX_STEPS, show_default=True, help="Steps per trial.")
 @click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
-              help="Planner that drives the trials; lsp (with --model) labels the states LSP itself reaches.")
+              help="Planner that drives the trials; lsp (with --model, default the shipped model) labels the "
+                   "states LSP itself reaches.")
 @click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Checkpoint of the lsp planner that drives the trials (with its tuned settings, as eval runs it). "
                    "[default: the model shipped with navkit]")

@@ -201,7 +201,8 @@ def plan_command(maps, goal, robot, model, step, output, png, overwrite):
 @output_opt("Folder for table1.json, table1.md and table1.png.")
 @overwrite_opt
 def report_command(summaries, model, names, add, output, overwrite):
-    """Collect eval summaries into the results table (Markdown, JSON) and a bar plot.
+    """Collect eval summaries into the results table (Markdown, JSON) and a plot of each row's
+    metrics with their intervals.
 
     \b
     Example:
@@ -229,7 +230,7 @@ def report_command(summaries, model, names, add, output, overwrite):
               help="Also split the figures by group: the first capture group of REGEX in each episode's scene_id "
                    "(the whole match without one), e.g. '(home|campus)', '^([^/]+)/' for the suites of a mixed file, "
                    "'(.*)' for each scene.")
-@click.option("--margin", type=FiniteFloat(min=0.0), default=0.01, show_default=True,
+@click.option("--margin", type=FiniteFloat(min=0.0, max=1.0, max_open=True), default=0.01, show_default=True,
               help="An episode counts as ahead or behind when its SPL differs by more than this (0.01: one point).")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 @click.option("--png", type=click.Path(dir_okay=False), default=None,
