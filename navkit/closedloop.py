@@ -57,6 +57,15 @@ def scan_turns(hfov_deg: float, turn_angle_deg: float = AGENT.turn_angle_deg) ->
     return max(0, math.ceil((360.0 - float(hfov_deg)) / float(turn_angle_deg) - 1e-9))
 
 
+#: How far (relative, and at least in metres) the start-goal distance measured on the scene may
+#: differ from the episode's recorded ``info.geodesic_distance`` before the episode is invalid:
+#: it was sampled on another scene. navkit's own episodes agree exactly (100 of 100 on four
+#: generated floors); the margin is wide so that episodes measured on another navigation mesh
+#: (Habitat's) still run.
+GEODESIC_AGREEMENT = 0.25
+GEODESIC_AGREEMENT_M = 1.0
+
+
 @dataclass
 class EpisodeSetup:
     start: np.ndarray
@@ -88,6 +97,12 @@ def prepare_episode(scene, episode) -> EpisodeSetup:
     d0 = geodesic_to_goal(goal_field, gt.grid, start, goal, gt.navigable)
     if d0 <= 0:
         raise InvalidEpisode("start and goal coincide")
+    recorded = (episode.get("info") or {}).get("geodesic_distance")
+    if isinstance(recorded, (int, float)) and not isinstance(recorded, bool) and math.isfinite(recorded) \
+            and abs(d0 - recorded) > max(GEODESIC_AGREEMENT_M, GEODESIC_AGREEMENT * recorded):
+        raise InvalidEpisode(f"the recorded geodesic distance {recorded:.2f} m is {d0:.2f} m in scene {scene.name}: "
+                             "the episode was made on another scene of that name (or before the scene changed); "
+                             "pass the --scenes-dir it was made with, or make the episodes again")
     return EpisodeSetup(start, quat_to_yaw(rotation), goal, d0, goal_field)
 
 

@@ -434,6 +434,22 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     return model, info
 
 
+def unfinished_training(info: dict) -> tuple[int, int] | None:
+    """``(epoch, epochs)`` of a checkpoint whose training stopped before its last epoch (a
+    killed or interrupted ``navkit train``: the checkpoint of each finished epoch is kept, and
+    the P_S calibration is fitted only after the last); None for a finished one.
+
+    >>> unfinished_training({"epoch": 1, "training": {"epochs": 4}})
+    (1, 4)
+    >>> unfinished_training({"epoch": 4, "training": {"epochs": 4}}) is None
+    True
+    """
+    epochs, epoch = (info.get("training") or {}).get("epochs"), info.get("epoch")
+    if isinstance(epochs, int) and isinstance(epoch, int) and epoch < epochs:
+        return epoch, epochs
+    return None
+
+
 def checkpoint_info(path) -> dict:
     """A checkpoint's configuration, training parameters, datasets and metrics as plain data
     (for ``navkit inspect model.pt``); weights and optimizer state are left out."""

@@ -74,13 +74,19 @@ def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path,
     episodes = episodes_file(tmp_path / "e.json", [
         pointnav_episode("0", B, A, FACING_PLUS_X), pointnav_episode("1", [3.05, 0.0, 0.6], B, FACING_PLUS_X),
         pointnav_episode("2", IN_THE_WALL, B, FACING_PLUS_X),
-        pointnav_episode("3", A, B, FACING_PLUS_X, scene_id="no_such_scene"), malformed])
+        pointnav_episode("3", A, B, FACING_PLUS_X, scene_id="no_such_scene"), malformed,
+        *[{**pointnav_episode(str(i), B, A, FACING_PLUS_X), "info": {"geodesic_distance": d}}
+          for i, d in ((5, 20.0), (6, 25.0))]])  # recorded on another scene: the door is about 5 m off
     code, out, err = run_main(capsys, "eval", "--planner", "optimistic", "--scenes-dir", small_scene.parent,
                               "--episodes", episodes, "--max-steps", 60, "-o", tmp_path / "results")
     assert code == 0, err
-    assert "1 valid episode, 4 invalid" in out
+    assert "1 valid episode, 6 invalid" in out
     warnings = [line for line in err.splitlines() if line.startswith("navkit: warning: ")]
-    assert len(warnings) == 3, err
+    assert len(warnings) == 4, err
+    other = next(w for w in warnings if "made on another scene" in w)
+    assert other.startswith("navkit: warning: 2 episodes invalid: the recorded geodesic distance 20.00 m is ")
+    assert other.endswith("(and alike); the other episodes of small were run on that scene too, and their figures "
+                          "are suspect")
     # The two starts in the wall are one kind, counted, shown by the first.
     assert warnings[0].startswith("navkit: warning: 2 episodes invalid: start [3.05, 0.0, 0.6] is not navigable")
     assert warnings[0].endswith("(and alike)")

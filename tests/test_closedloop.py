@@ -350,6 +350,33 @@ def test_goal_on_another_island_is_invalid():
                     OptimisticPlanner())
 
 
+def test_an_episode_whose_recorded_distance_the_scene_does_not_have_is_invalid():
+    """Episodes run on another scene of the same name (a wrong --scenes-dir) start and end on
+    free cells, but their recorded geodesic distance is not the scene's: beyond a quarter (and
+    1 m) they are invalid, saying so; within it, as a navmesh's measure may differ, they run."""
+    grid = GridSpec(0.0, 0.0, 0.05, 20, 300)  # a straight corridor, 1 x 15 m: d0 is the segment
+    navigable = np.zeros(grid.shape, bool)
+    navigable[2:18, 2:298] = True
+    gt = GroundTruthMaps(grid, np.where(navigable, FREE, OCCUPIED).astype(np.uint8),
+                         np.zeros(grid.shape, np.uint8), navigable)
+    corridor = SimpleNamespace(gt=gt, name="corridor", floor_y=0.0)
+
+    def episode(recorded, goal_x=12.5):
+        ep = pointnav_episode("0", (0.5, 0.0, 0.5), (goal_x, 0.0, 0.5), FACING_MINUS_Z)
+        ep["info"] = {} if recorded is None else {"geodesic_distance": recorded}
+        return ep
+
+    for recorded in (None, 12.0, 14.9, 9.7):  # 2.9 < 14.9 / 4; 2.3 < 9.7 / 4
+        assert prepare_episode(corridor, episode(recorded)).d0 == pytest.approx(12.0, abs=1e-6)
+    for recorded in (16.5, 9.26):  # 4.5 > 16.5 / 4; 2.74 > max(1, 9.26 / 4)
+        with pytest.raises(InvalidEpisode, match=rf"recorded geodesic distance {recorded:.2f} m is 12.00 m in scene "
+                                                 "corridor: the episode was made on another scene.*--scenes-dir"):
+            prepare_episode(corridor, episode(recorded))
+    assert prepare_episode(corridor, episode(1.1, goal_x=0.7)).d0 == pytest.approx(0.2)  # short: 1 m slack
+    with pytest.raises(InvalidEpisode, match="recorded geodesic distance 1.30 m is 0.20 m"):
+        prepare_episode(corridor, episode(1.3, goal_x=0.7))
+
+
 def test_start_equal_to_goal_is_invalid(scene):
     with pytest.raises(InvalidEpisode, match="coincide"):
         prepare_episode(scene, pointnav_episode("0", A, A, FACING_MINUS_Z))

@@ -1302,3 +1302,27 @@ def test_a_checkpoint_with_a_nan_weight_is_refused_where_it_is_loaded(tmp_path, 
         load_checkpoint(bad, device="cpu")
     assert main(["validate", str(data), "--model", str(bad)]) != 0
     assert "not finite" in capsys.readouterr().err
+
+
+def test_an_interrupted_runs_checkpoint_is_flagged_where_it_is_used(tmp_path, capsys):
+    """Killed after its first of four epochs, train leaves that epoch's checkpoint (whole, not
+    calibrated): inspect says it is unfinished and every stage taking a model warns of it."""
+    import json
+
+    from navkit.cli.main import main
+
+    data = tiny_dataset(tmp_path / "t.zarr", 6, seed=1)
+    done = tmp_path / "done.pt"
+    train([data], out=done, val=[data], epochs=1, batch_size=2, config=TINY, progress=False, augment=False)
+    payload = torch.load(done, map_location="cpu", weights_only=False)
+    payload["training"]["epochs"] = 4  # what an interrupt after epoch 1 of 4 leaves on disk
+    stopped = tmp_path / "stopped.pt"
+    torch.save(payload, stopped)
+    assert main(["inspect", str(stopped), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["hint"].startswith("unfinished (epoch 1 of 4, its P_S not calibrated)")
+    assert main(["inspect", str(done), "--json"]) == 0
+    assert "hint" not in json.loads(capsys.readouterr().out)
+    assert main(["validate", str(data), "--model", str(done), "--model", str(stopped), "--json"]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "unfinished" in line]
+    assert warned == [f"navkit: warning: --model {stopped} is an unfinished training run (epoch 1 of 4, its P_S not "
+                      "calibrated); finish it by rerunning its navkit train command with --resume"]

@@ -2,7 +2,8 @@
 
 import click
 
-from navkit.cli.options import FiniteFloat, SettingList, output_opt, overwrite_opt, run_stage, seed_opt, workers_opt
+from navkit.cli.options import (FiniteFloat, SettingList, check_model, output_opt, overwrite_opt, run_stage, seed_opt,
+                                workers_opt)
 from navkit.geometry import AGENT
 from navkit.metrics import MAX_STEPS
 
@@ -19,7 +20,7 @@ from navkit.metrics import MAX_STEPS
 @click.option("--planner", type=click.Choice(["optimistic", "lsp"]), default="optimistic", show_default=True,
               help="Planner that drives the trials; lsp (with --model, default the shipped model) labels the "
                    "states LSP itself reaches.")
-@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None,
+@click.option("--model", type=click.Path(exists=True, dir_okay=False), default=None, callback=check_model,
               help="Checkpoint of the lsp planner that drives the trials (with its tuned settings, as eval runs it). "
                    "[default: the model shipped with navkit]")
 @seed_opt
@@ -146,6 +147,7 @@ FEW_CALIBRATION_FRONTIERS = 100
 @click.command("validate")
 @click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("--model", "models", multiple=True, type=click.Path(exists=True, dir_okay=False),
+              callback=check_model,
               help="Checkpoint to validate; repeat it to compare models (default: the shipped model).")
 @click.option("--skip-no-success", is_flag=True,
               help="Leave out samples in which no frontier leads to the goal (as train and calibrate do with it).")
@@ -187,7 +189,7 @@ def validate_command(val, models, skip_no_success, as_json):
 
 
 @click.command("calibrate")
-@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("model", type=click.Path(exists=True, dir_okay=False), callback=check_model)
 @click.argument("val", nargs=-1, required=True, type=click.Path(exists=True))
 @output_opt("Calibrated checkpoint to write; without it, --overwrite rewrites MODEL in place.", required=False)
 @click.option("--skip-no-success", is_flag=True,
@@ -253,7 +255,7 @@ def calibrate_command(model, val, output, skip_no_success, symmetries, overwrite
 
 
 @click.command("tune")
-@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("model", type=click.Path(exists=True, dir_okay=False), callback=check_model)
 @click.option("--scenes-dir", type=click.Path(exists=True, file_okay=False), required=True,
               help="Folder holding the scene directories the episodes name.")
 @click.option("--episodes", "episodes_path", type=click.Path(exists=True, dir_okay=False), required=True,

@@ -74,8 +74,9 @@ def _register():
 _register()
 
 
-INTERRUPTED = ("navkit: {how}; outputs are written whole or not at all; eval, label, tune and "
-               "scene generate --count resume when rerun with the same arguments, train when rerun with --resume")
+INTERRUPTED = ("navkit: {how}; outputs are written whole or not at all (a train checkpoint holds its last finished "
+               "epoch); eval, label, tune and scene generate --count resume when rerun with the same arguments, "
+               "train when rerun with --resume")
 
 
 class Terminated(KeyboardInterrupt):

@@ -5,9 +5,9 @@
 - ``output_opt``: the output path, ``-o/--output``, same commands.
 - ``workers_opt``: commands that fan out over processes (eval, label, train).
 - ``seed_opt``: commands that sample (scene generate, episodes, label, train).
-- ``check_model``: the callback of eval's and plan's ``--model``, so a file that is not a
-  checkpoint is refused while the arguments are parsed, before any output exists (label,
-  train and calibrate check theirs in the stage, before they write anything).
+- ``check_model``: the callback of every model argument but train's (eval, plan, label,
+  validate, calibrate, tune), so a file that is not a checkpoint is refused while the arguments
+  are parsed, before any output exists, and an unfinished training run is warned of.
 - ``Setting`` / ``SettingList``: an LSP planner setting (a number or ``none``), one or a list
   (eval's and tune's ``--max-re`` and the like).
 - ``run_stage``: how a command makes its one library call.
@@ -47,17 +47,25 @@ seed_opt = click.option("--seed", type=int, default=0, show_default=True, help="
 
 def check_model(ctx, param, value):
     """Click callback: refuse a path that is not a readable navkit model checkpoint, naming the
-    option (``--model model.txt is not a navkit model checkpoint ...``)."""
-    if value is None:
+    option (``--model model.txt is not a navkit model checkpoint ...``), and warn of one whose
+    training stopped before its last epoch. ``value`` may be one path or several (``multiple``)."""
+    if value is None or value == ():
         return value
     from navkit.errors import NavkitError
-    from navkit.model import require_checkpoint
+    from navkit.model import require_checkpoint, unfinished_training
 
-    try:  # a file of the wrong content, like an artifact of the wrong kind: exit 1
-        require_checkpoint(value, param.name, device="cpu")
-    except NavkitError as exc:
-        exc.cli_names = {param.name: param.opts[0] if isinstance(param, click.Option) else param.human_readable_name}
-        raise
+    name = param.opts[0] if isinstance(param, click.Option) else param.human_readable_name
+    for path in (value if isinstance(value, (tuple, list)) else [value]):
+        try:  # a file of the wrong content, like an artifact of the wrong kind: exit 1
+            info = require_checkpoint(path, param.name, device="cpu")[1]
+        except NavkitError as exc:
+            exc.cli_names = {param.name: name}
+            raise
+        stopped = unfinished_training(info)
+        if stopped is not None:  # an intermediate epoch may be wanted; a forgotten interrupt is not
+            click.echo(f"navkit: warning: {name} {path} is an unfinished training run (epoch {stopped[0]} of "
+                       f"{stopped[1]}, its P_S not calibrated); finish it by rerunning its navkit train command "
+                       "with --resume", err=True)
     return value
 
 

@@ -709,13 +709,20 @@ def format_invalid(summary: dict, scenes_dir=None, *, cli: bool = False) -> list
     import re
 
     kinds: dict[str, list[str]] = {}
+    scenes: dict[str, set] = {}
     for entry in summary.get("invalid", []):
         reason = str(entry.get("reason") or "no reason recorded")
-        kinds.setdefault(re.sub(r"\[[^\]]*\]", "[...]", reason), []).append(reason)
+        kind = re.sub(r"\d+(\.\d+)? m\b", "N m", re.sub(r"\[[^\]]*\]", "[...]", reason))
+        kinds.setdefault(kind, []).append(reason)
+        scenes.setdefault(kind, set()).add(str(entry.get("scene_id")))
     lines = []
     for kind, reasons in sorted(kinds.items(), key=lambda item: -len(item[1])):
         n = len(reasons)
         hint = scenes_dir_hint(scenes_dir) if scenes_dir is not None and "not found under" in kind else ""
+        if "made on another scene" in kind:  # the same scene's episodes that still agreed ran there too
+            named = sorted(scenes[kind])
+            hint = (f"; the other episodes of {', '.join(named[:3])}{', ...' if len(named) > 3 else ''} were run "
+                    "on that scene too, and their figures are suspect")
         hint = NavkitError(hint, options=["scenes_dir"]).render(cli=cli)
         lines.append(f"{n} episode{'s' if n != 1 else ''} invalid: {reasons[0]}"
                      f"{' (and alike)' if len(set(reasons)) > 1 else ''}{hint}")

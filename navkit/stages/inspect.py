@@ -102,9 +102,14 @@ def describe(path) -> dict:
         return {"path": str(path), "kind": "eval_runs", "runs": {run.name: _run_line(run) for run in runs},
                 "hint": f"navkit inspect {path}/RUN for one; navkit report {path}/*/summary.json -o DIR tabulates them"}
     if path.suffix == ".pt":
-        from navkit.model import checkpoint_info
+        from navkit.model import checkpoint_info, unfinished_training
 
-        return {"path": str(path), "kind": "model", **checkpoint_info(path)}
+        out = {"path": str(path), "kind": "model", **checkpoint_info(path)}
+        stopped = unfinished_training(out)
+        if stopped is not None:
+            out["hint"] = (f"unfinished (epoch {stopped[0]} of {stopped[1]}, its P_S not calibrated): rerun the "
+                           "navkit train command that wrote it with --resume to finish it")
+        return out
     if path.name.endswith((".json", ".json.gz")):
         data = read_json(path)
         if isinstance(data, dict) and "episodes" in data:
