@@ -21,11 +21,11 @@ SNAKEMAKE = shutil.which("snakemake", path=str(Path(sys.executable).parent)) or 
 pytestmark = pytest.mark.skipif(SNAKEMAKE is None, reason="snakemake is not installed (pip install -e .[pipeline])")
 
 
-def snakemake(out: Path, *args, env: dict | None = None):
+def snakemake(out: Path, *args, env: dict | None = None, cores: str | None = "2"):
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}", **(env or {}))
     command = [SNAKEMAKE, "-s", str(ROOT / "pipelines" / "Snakefile"), "--configfile",
-               str(ROOT / "pipelines" / "config" / "smoke.yaml"), "--config", f"out={out}", "-c", "2",
-               "--directory", str(out.parent), *args]
+               str(ROOT / "pipelines" / "config" / "smoke.yaml"), "--config", f"out={out}",
+               *(["-c", cores] if cores else []), "--directory", str(out.parent), *args]
     return subprocess.run(command, capture_output=True, text=True, env=env, cwd=out.parent)
 
 
@@ -146,6 +146,14 @@ def test_a_changed_scenes_block_reruns_the_suite_and_what_follows(smoke):
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     planned = planned_rules(result)
     assert "scenes" in planned and "episodes" in planned and planned.count("eval") == 6, planned
+    # The configuration's own blocks given on the command line (where Snakemake passes them as
+    # text) are the same suite and the same runs: no job more than without them, and no type error.
+    baseline = planned_rules(snakemake(smoke, "--dry-run"))  # an earlier test removed one eval's summary
+    result = snakemake(smoke, "--dry-run", "--config", f"out={smoke}",
+                       "scenes={count: 3, split: [1, 1, 1], seed: 7, style: apartment}", "eval={workers: 1, limit: 2}",
+                       "train={epochs: 1, batch_size: 4}")
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "scenes" not in baseline and planned_rules(result) == baseline
     # Another navkit (a moved checkout, another environment) is not another suite.
     result = snakemake(smoke, "--dry-run", "--config", f"out={smoke}", "navkit=/elsewhere/bin/navkit")
     assert result.returncode == 0 and "scenes" not in planned_rules(result), result.stdout[-2000:]
@@ -225,9 +233,10 @@ def test_jobs_run_through_a_cluster_executor(tmp_path):
 
     profile = ROOT / "pipelines" / "profiles" / "local-cluster"
     out, logs = tmp_path / "smoke", tmp_path / "logs"
+    # No -c, as the profile's comment has it: a cluster executor knows no total of cores.
     result = snakemake(out, "--profile", str(profile), "--cluster-generic-submit-cmd", str(profile / "submit.sh"),
                        "--latency-wait", "5", str(out / "episodes" / "test.json.gz"),
-                       env={"NAVKIT_CLUSTER_LOGS": str(logs)})
+                       env={"NAVKIT_CLUSTER_LOGS": str(logs)}, cores=None)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     submitted = (logs / "submitted.txt").read_text().splitlines()
     assert sorted(Path(line.split()[1]).name.split(".")[1] for line in submitted) == ["episodes", "scenes"]

@@ -44,10 +44,12 @@ def test_the_readme_tour_runs_in_order(tmp_path):
     result = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["examples", "out"]  # the clone's root stays clean
+    tour = tmp_path / "out" / "tour"
     for name in ("apt0.png", "frames.png", "map.png", "sample.png", "plan.png", "model.pt", "model-r1.pt",
                  "model-s8.pt", "model-tuned.pt", "results/table1.md", "results/table1.png", "scenes/office/scene.json"):
-        assert (tmp_path / name).exists(), name
-    table = (tmp_path / "results" / "table1.md").read_text()
+        assert (tour / name).exists(), name
+    table = (tour / "results" / "table1.md").read_text()
     for row in ("| Optimistic |", "| LSP-UNet |", "| Optimistic* |", "| Known map (upper bound) |",
                 "| LSP, true P_S/R_S/R_E |", "| LSP, true P_S |"):
         assert row in table, row
