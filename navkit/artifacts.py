@@ -191,6 +191,29 @@ def check_suffix(path, suffixes, what: str = "this output") -> None:
                             f"(e.g. {path.name.split('.')[0] or 'out'}{suffixes[0]})")
 
 
+def relative_record(path, base) -> str:
+    """``path`` relative to the folder ``base`` (an output's folder), recorded beside its
+    absolute path so that a project moved whole, or mounted elsewhere, still names its inputs."""
+    return os.path.relpath(os.path.abspath(str(path)), os.path.abspath(str(base)))
+
+
+def names_same_file(now, recorded, relative=None, base=None) -> bool:
+    """Whether the path ``now`` names the file a run recorded as ``recorded`` (as given, or
+    absolute) and ``relative`` (to the folder ``base`` of its output, as it is now): resolved
+    from here, or through ``base`` (the project moved as a whole since).
+
+    >>> names_same_file("/p2/data/d.zarr", "/p1/data/d.zarr", "../data/d.zarr", "/p2/models")
+    True
+    >>> names_same_file("/p2/data/e.zarr", "/p1/data/d.zarr", "../data/d.zarr", "/p2/models")
+    False
+    """
+    target = os.path.realpath(str(now))
+    if target == os.path.realpath(str(recorded)):
+        return True
+    return relative is not None and base is not None and \
+        target == os.path.realpath(os.path.join(str(base), str(relative)))
+
+
 def first_repeated(paths) -> Path | None:
     """The first of ``paths`` that names the same file as another of them (after resolving
     each), or None: an input given twice would count twice."""

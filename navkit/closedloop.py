@@ -61,7 +61,8 @@ def scan_turns(hfov_deg: float, turn_angle_deg: float = AGENT.turn_angle_deg) ->
 #: differ from the episode's recorded ``info.geodesic_distance`` before the episode is invalid:
 #: it was sampled on another scene. navkit's own episodes agree exactly (100 of 100 on four
 #: generated floors); the margin is wide so that episodes measured on another navigation mesh
-#: (Habitat's) still run.
+#: (Habitat's) still run. Episodes of several goals, whose recorded distance is to the nearest
+#: while navkit heads for the first, are not compared.
 GEODESIC_AGREEMENT = 0.25
 GEODESIC_AGREEMENT_M = 1.0
 
@@ -98,7 +99,7 @@ def prepare_episode(scene, episode) -> EpisodeSetup:
     if d0 <= 0:
         raise InvalidEpisode("start and goal coincide")
     recorded = (episode.get("info") or {}).get("geodesic_distance")
-    if isinstance(recorded, (int, float)) and not isinstance(recorded, bool) and math.isfinite(recorded) \
+    if len(episode["goals"]) == 1 and isinstance(recorded, (int, float)) and not isinstance(recorded, bool) and math.isfinite(recorded) \
             and abs(d0 - recorded) > max(GEODESIC_AGREEMENT_M, GEODESIC_AGREEMENT * recorded):
         raise InvalidEpisode(f"the recorded geodesic distance {recorded:.2f} m is {d0:.2f} m in scene {scene.name}: "
                              "the episode was made on another scene of that name (or before the scene changed); "

@@ -444,10 +444,20 @@ def unfinished_training(info: dict) -> tuple[int, int] | None:
     >>> unfinished_training({"epoch": 4, "training": {"epochs": 4}}) is None
     True
     """
+    if (info.get("metrics") or {}).get("calibration"):  # calibrated since (navkit calibrate): meant for use
+        return None
     epochs, epoch = (info.get("training") or {}).get("epochs"), info.get("epoch")
     if isinstance(epochs, int) and isinstance(epoch, int) and epoch < epochs:
         return epoch, epochs
     return None
+
+
+def finish_training_hint(info: dict) -> str:
+    """How to finish the training run of an unfinished checkpoint (:func:`unfinished_training`):
+    a fine-tune (``train --init``) resumes with ``--resume`` in place of ``--init``."""
+    if (info.get("training") or {}).get("init"):
+        return "rerun its navkit train command with --resume in place of --init"
+    return "rerun its navkit train command with --resume"
 
 
 def checkpoint_info(path) -> dict:

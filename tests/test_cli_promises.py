@@ -85,7 +85,7 @@ def test_eval_prints_one_line_per_kind_of_invalid_episode(small_scene, tmp_path,
     assert len(warnings) == 4, err
     other = next(w for w in warnings if "made on another scene" in w)
     assert other.startswith("navkit: warning: 2 episodes invalid: the recorded geodesic distance 20.00 m is ")
-    assert other.endswith("(and alike); the other episodes of small were run on that scene too, and their figures "
+    assert other.endswith("(and alike); the other episodes of small were run there too, and their figures "
                           "are suspect")
     # The two starts in the wall are one kind, counted, shown by the first.
     assert warnings[0].startswith("navkit: warning: 2 episodes invalid: start [3.05, 0.0, 0.6] is not navigable")

@@ -372,6 +372,9 @@ def test_an_episode_whose_recorded_distance_the_scene_does_not_have_is_invalid()
         with pytest.raises(InvalidEpisode, match=rf"recorded geodesic distance {recorded:.2f} m is 12.00 m in scene "
                                                  "corridor: the episode was made on another scene.*--scenes-dir"):
             prepare_episode(corridor, episode(recorded))
+    two_goals = episode(1.2)  # Habitat records the distance to the nearest goal; navkit heads for the first
+    two_goals["goals"].append({"position": [1.7, 0.0, 0.5], "radius": 0.2})
+    assert prepare_episode(corridor, two_goals).d0 == pytest.approx(12.0, abs=1e-6)
     assert prepare_episode(corridor, episode(1.1, goal_x=0.7)).d0 == pytest.approx(0.2)  # short: 1 m slack
     with pytest.raises(InvalidEpisode, match="recorded geodesic distance 1.30 m is 0.20 m"):
         prepare_episode(corridor, episode(1.3, goal_x=0.7))

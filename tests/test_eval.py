@@ -145,6 +145,29 @@ def test_a_run_begun_in_one_directory_resumes_from_another(small_scene, tmp_path
     assert (tmp_path / "run" / "episodes.jsonl").read_bytes() == before
 
 
+def test_a_run_in_a_project_moved_whole_resumes(small_scene, tmp_path, monkeypatch):
+    """run.json records its inputs' paths from the run folder too: after `mv p1 p2` (or a
+    cluster node mounting the project elsewhere) the run resumes instead of starting over."""
+    import shutil
+
+    from navkit.stages.eval import run_eval
+
+    first = tmp_path / "p1"
+    shutil.copytree(small_scene.parent, first / "scenes", symlinks=True)
+    write_json(first / "eps.json", {"episodes": episodes()[:2]})
+    monkeypatch.chdir(first)
+    common = dict(scenes_dir="scenes", episodes="eps.json", output="runs/a", max_steps=60, progress=False)
+    run_eval("optimistic", **common)
+    rows = (first / "runs" / "a" / "episodes.jsonl").read_text().splitlines()
+    (first / "runs" / "a" / "episodes.jsonl").write_text(rows[0] + "\n")  # one episode left to run
+    monkeypatch.chdir(tmp_path)
+    first.rename(tmp_path / "p2")
+    monkeypatch.chdir(tmp_path / "p2")
+    run_eval("optimistic", **common)
+    after = (tmp_path / "p2" / "runs" / "a" / "episodes.jsonl").read_text().splitlines()
+    assert after[0] == rows[0] and len(after) == len(rows)  # resumed: the kept row is the first still
+
+
 def test_a_resume_killed_before_its_end_leaves_no_summary_of_the_earlier_pass(first_run, config, tmp_path,
                                                                              monkeypatch, capsys):
     """summary.json is a finished run's: a resume removes it before its first episode, so one
@@ -674,3 +697,17 @@ def test_videos_of_scenes_named_with_dots_keep_one_file_an_episode(tmp_path):
     assert written[0].suffix in (".mp4", ".gif") and all(p.exists() for p in written)
     _drop_outputs(tmp_path, rows[1:])
     assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == [written[0].name]
+
+
+def test_episodes_made_on_other_scenes_are_one_warning_over_every_scene():
+    from navkit.stages.eval import format_invalid
+
+    invalid = [{"episode_id": "0", "scene_id": f"s{i}",
+                "reason": f"the recorded geodesic distance {5 + i}.00 m is {9 + i}.50 m in scene s{i}: the episode was "
+                          "made on another scene of that name (or before the scene changed); pass the --scenes-dir "
+                          "it was made with, or make the episodes again"} for i in range(5)]
+    invalid.append({"episode_id": "1", "scene_id": "s0", "reason": "start [1.0, 0.0, 2.0] is not navigable in scene s0"})
+    lines = format_invalid({"invalid": invalid})
+    assert len(lines) == 2 and lines[0].startswith("5 episodes invalid: the recorded geodesic distance 5.00 m is 9.50 m")
+    assert lines[0].endswith("(and alike); the other episodes of s0, s1, s2, ... were run there too, and their "
+                             "figures are suspect")

@@ -320,7 +320,7 @@ def test_a_resume_that_spells_the_datasets_otherwise_continues_the_run(tmp_path,
     train([tmp_path / "d.zarr"], val=[tmp_path / "v.zarr"], out=Path("m.pt"), epochs=2, resume=True, **options)
     train(["link/d.zarr"], val=["./v.zarr"], out=Path("m.pt"), epochs=3, resume=True, **options)
     info = load_checkpoint(tmp_path / "m.pt", device="cpu")[1]
-    assert info["epoch"] == 3 and info["datasets"] == [str(tmp_path / "d.zarr")]
+    assert info["epoch"] == 3 and info["datasets"] == [str(tmp_path / "link" / "d.zarr")]  # as the last run named it
 
 
 def test_a_checkpoint_records_absolute_paths_that_hold_from_another_directory(tmp_path, monkeypatch):
@@ -1273,6 +1273,27 @@ def test_loaders_give_the_batches_of_the_whole_sample_path(tmp_path):
                 np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]), err_msg=name)
 
 
+def test_a_run_in_a_project_moved_whole_resumes_and_still_knows_its_data(tmp_path, monkeypatch):
+    from navkit.stages.validate import trained_on
+
+    first = tmp_path / "p1"
+    tiny_dataset(first / "data" / "d.zarr", 6, seed=2)
+    tiny_dataset(first / "data" / "v.zarr", 4, seed=3)
+    monkeypatch.chdir(first)
+    options = dict(batch_size=2, config=TINY, progress=False, augment=False)
+    train(["data/d.zarr"], val=["data/v.zarr"], out=Path("models/m.pt"), epochs=1, **options)
+    monkeypatch.chdir(tmp_path)
+    first.rename(tmp_path / "p2")
+    monkeypatch.chdir(tmp_path / "p2")
+    train(["data/d.zarr"], val=["data/v.zarr"], out=Path("models/m.pt"), epochs=2, resume=True, **options)
+    info = load_checkpoint(tmp_path / "p2" / "models" / "m.pt", device="cpu")[1]
+    assert info["epoch"] == 2 and info["datasets"] == [str(tmp_path / "p2" / "data" / "d.zarr")]
+    assert info["training"]["datasets_relative"] == ["../data/d.zarr"]
+    tmp_path.joinpath("p2").rename(tmp_path / "p3")
+    monkeypatch.chdir(tmp_path / "p3")
+    assert trained_on(info, ["data/d.zarr", "data/v.zarr"], base=Path("models")) == ["data/d.zarr"]
+
+
 def test_a_diverging_run_stops_at_the_first_non_finite_loss_and_saves_nothing(tmp_path):
     """At a learning rate of 1e30 the first step sends the weights past float32's range, and the
     next loss is NaN: training stops there, with what to do, instead of saving NaN weights."""
@@ -1282,6 +1303,16 @@ def test_a_diverging_run_stops_at_the_first_non_finite_loss_and_saves_nothing(tm
         train([data], out=out, val=[data], epochs=2, batch_size=2, lr=1e30, config=TINY, progress=False,
               augment=False)
     assert not out.exists()
+
+
+def test_a_run_diverging_on_its_last_step_saves_nothing(tmp_path):
+    """Two samples, batch 2: the epoch's one step sends the weights to about 1e30, finite, yet
+    the network's outputs overflow and the validation loss is NaN: refused, not saved."""
+    data = tiny_dataset(tmp_path / "t.zarr", 2, seed=1)
+    with pytest.raises(NavkitError, match=r"validation loss after epoch 1 is nan .*nothing was saved.*lower --lr"):
+        train([data], out=tmp_path / "m.pt", val=[data], epochs=1, batch_size=2, lr=1e30, config=TINY,
+              progress=False, augment=False)
+    assert not (tmp_path / "m.pt").exists()
 
 
 def test_a_checkpoint_with_a_nan_weight_is_refused_where_it_is_loaded(tmp_path, capsys):
@@ -1315,7 +1346,9 @@ def test_an_interrupted_runs_checkpoint_is_flagged_where_it_is_used(tmp_path, ca
     done = tmp_path / "done.pt"
     train([data], out=done, val=[data], epochs=1, batch_size=2, config=TINY, progress=False, augment=False)
     payload = torch.load(done, map_location="cpu", weights_only=False)
-    payload["training"]["epochs"] = 4  # what an interrupt after epoch 1 of 4 leaves on disk
+    payload["training"]["epochs"] = 4  # what an interrupt after epoch 1 of 4 leaves on disk: no calibration yet
+    payload["metrics"].pop("calibration")
+    payload["calibration"] = None
     stopped = tmp_path / "stopped.pt"
     torch.save(payload, stopped)
     assert main(["inspect", str(stopped), "--json"]) == 0
@@ -1325,4 +1358,13 @@ def test_an_interrupted_runs_checkpoint_is_flagged_where_it_is_used(tmp_path, ca
     assert main(["validate", str(data), "--model", str(done), "--model", str(stopped), "--json"]) == 0
     warned = [line for line in capsys.readouterr().err.splitlines() if "unfinished" in line]
     assert warned == [f"navkit: warning: --model {stopped} is an unfinished training run (epoch 1 of 4, its P_S not "
-                      "calibrated); finish it by rerunning its navkit train command with --resume"]
+                      "calibrated); to finish it, rerun its navkit train command with --resume"]
+    # Calibrated since (navkit calibrate), it is meant for use: no warning; a fine-tune resumes in place of --init.
+    assert main(["calibrate", str(stopped), str(data), "-o", str(tmp_path / "cal.pt")]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(tmp_path / "cal.pt"), "--json"]) == 0
+    assert "hint" not in json.loads(capsys.readouterr().out)
+    payload["training"]["init"] = {"path": str(done), "sha256": "0" * 64}
+    torch.save(payload, tmp_path / "tuning.pt")
+    assert main(["inspect", str(tmp_path / "tuning.pt"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["hint"].endswith("with --resume in place of --init")

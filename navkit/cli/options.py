@@ -52,7 +52,7 @@ def check_model(ctx, param, value):
     if value is None or value == ():
         return value
     from navkit.errors import NavkitError
-    from navkit.model import require_checkpoint, unfinished_training
+    from navkit.model import finish_training_hint, require_checkpoint, unfinished_training
 
     name = param.opts[0] if isinstance(param, click.Option) else param.human_readable_name
     for path in (value if isinstance(value, (tuple, list)) else [value]):
@@ -64,8 +64,7 @@ def check_model(ctx, param, value):
         stopped = unfinished_training(info)
         if stopped is not None:  # an intermediate epoch may be wanted; a forgotten interrupt is not
             click.echo(f"navkit: warning: {name} {path} is an unfinished training run (epoch {stopped[0]} of "
-                       f"{stopped[1]}, its P_S not calibrated); finish it by rerunning its navkit train command "
-                       "with --resume", err=True)
+                       f"{stopped[1]}, its P_S not calibrated); to finish it, {finish_training_hint(info)}", err=True)
     return value
 
 

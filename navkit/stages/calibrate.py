@@ -50,7 +50,7 @@ def calibrate_checkpoint(model, val, *, out=None, batch_size: int = 8, overwrite
                                             shuffle=False), device=device, progress=progress,
                        desc=f"calibrate {path.name}")
     report["val"] = [os.path.abspath(p) for p in val_set.paths]
-    report["trained_on"] = trained_on(info, val_set.paths)
+    report["trained_on"] = trained_on(info, val_set.paths, base=Path(path).parent)
     report["skip_no_success"] = bool(skip_no_success)
     report["symmetries"] = int(network.symmetries)
     payload = torch.load(path, map_location="cpu", weights_only=True)

@@ -26,7 +26,7 @@ import numpy as np
 
 from navkit import __version__
 from navkit.artifacts import (atomic_path, check_not_an_input, check_parent, describe_differences, describe_input,
-                              make_folder, read_json, remove_path, write_json)
+                              make_folder, names_same_file, read_json, relative_record, remove_path, write_json)
 from navkit.closedloop import MAX_STEPS, InvalidEpisode, LoopOptions, run_episode
 from navkit.geometry import AGENT, AgentSpec
 from navkit.errors import NavkitError, counted
@@ -326,23 +326,30 @@ def _drop_torn_tail(path: Path) -> None:
 PATH_FIELDS = ("scenes_dir", "episodes", "model")
 
 
-def _same_paths(config):
-    """``config`` (a dict, or anything else as it is) with its :data:`PATH_FIELDS` resolved
-    from the working directory."""
-    if not isinstance(config, dict):
-        return config
-    return {key: os.path.realpath(value) if key in PATH_FIELDS and isinstance(value, str) else value
-            for key, value in config.items()}
+def _same_paths(recorded, current: dict, relative: dict, base):
+    """``recorded`` (a run.json's config, or anything else as it is) with each of its
+    :data:`PATH_FIELDS` that names the file ``current`` names (:func:`names_same_file`: from
+    here, or through ``relative``, its path from the run folder ``base``) spelled as
+    ``current`` spells it."""
+    if not isinstance(recorded, dict):
+        return recorded
+    same = {key: current.get(key) for key in PATH_FIELDS
+            if isinstance(recorded.get(key), str) and isinstance(current.get(key), str)
+            and names_same_file(current[key], recorded[key], (relative or {}).get(key), base)}
+    return {**recorded, **same}
 
 
-def _stale_reason(previous: dict, config: EvalConfig, inputs: list[dict]) -> str | None:
+def _stale_reason(previous: dict, config: EvalConfig, inputs: list[dict], out_dir=None) -> str | None:
     """Why the run recorded in ``previous`` (a run.json) cannot be resumed by ``config`` with
     ``inputs``: another configuration, or an input file (episodes, model) whose content changed
-    at the same path since that run began. None when it can."""
+    at the same path since that run began. None when it can. Paths match from any working
+    directory, and after the project was moved whole (through run.json's ``relative``, from
+    ``out_dir``)."""
     recorded = previous.get("config")
     if isinstance(recorded, dict) and "turn_angle" not in recorded:
         recorded = {**recorded, "turn_angle": 30.0}  # a run from before the option turned 30 degrees
-    if _same_paths(recorded) != _same_paths(config.comparable()):
+    recorded = _same_paths(recorded, config.comparable(), previous.get("relative"), out_dir)
+    if recorded != config.comparable():
         return f"another configuration ({describe_differences(recorded or {}, config.comparable())})"
     before = {os.path.realpath(str(entry.get("path"))): entry.get("sha256") for entry in previous.get("inputs", [])}
     changed = [entry["path"] for entry in inputs
@@ -583,7 +590,7 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         raise NavkitError(f"{out_dir} exists and is {what}; use another output folder, or pass {{overwrite}} "
                           "to replace it", flags=["overwrite"])
     inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
-    stale = _stale_reason(read_json(run_path), config, inputs) if run_path.exists() and not overwrite else None
+    stale = _stale_reason(read_json(run_path), config, inputs, out_dir) if run_path.exists() and not overwrite else None
     if stale is not None and not replace_stale:
         raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
                           "or pass {overwrite} (or {replace_stale}) to start over", flags=["overwrite", "replace_stale"])
@@ -611,6 +618,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
     make_folder(out_dir)
     write_json(run_path, {"kind": "eval_run", "navkit_version": __version__, "config": config.comparable(),
                           "video": config.video, "inputs": inputs, "num_episodes": len(episodes),
+                          "relative": {key: relative_record(getattr(config, key), out_dir) for key in PATH_FIELDS
+                                       if getattr(config, key)},
                           **({"name": str(name)} if name else {})}, overwrite=True)
     _drop_torn_tail(rows_path)
     done = {episode_key(r) for r in read_rows(rows_path)}
@@ -712,7 +721,9 @@ def format_invalid(summary: dict, scenes_dir=None, *, cli: bool = False) -> list
     scenes: dict[str, set] = {}
     for entry in summary.get("invalid", []):
         reason = str(entry.get("reason") or "no reason recorded")
-        kind = re.sub(r"\d+(\.\d+)? m\b", "N m", re.sub(r"\[[^\]]*\]", "[...]", reason))
+        kind = re.sub(r"\[[^\]]*\]", "[...]", reason)
+        if "made on another scene" in kind:  # one kind over every scene and distance
+            kind = re.sub(r"\d+(\.\d+)? m\b", "N m", re.sub(r" in scene .*?: the episode", ": the episode", kind))
         kinds.setdefault(kind, []).append(reason)
         scenes.setdefault(kind, set()).add(str(entry.get("scene_id")))
     lines = []
@@ -722,7 +733,7 @@ def format_invalid(summary: dict, scenes_dir=None, *, cli: bool = False) -> list
         if "made on another scene" in kind:  # the same scene's episodes that still agreed ran there too
             named = sorted(scenes[kind])
             hint = (f"; the other episodes of {', '.join(named[:3])}{', ...' if len(named) > 3 else ''} were run "
-                    "on that scene too, and their figures are suspect")
+                    "there too, and their figures are suspect")
         hint = NavkitError(hint, options=["scenes_dir"]).render(cli=cli)
         lines.append(f"{n} episode{'s' if n != 1 else ''} invalid: {reasons[0]}"
                      f"{' (and alike)' if len(set(reasons)) > 1 else ''}{hint}")

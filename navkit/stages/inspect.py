@@ -102,13 +102,13 @@ def describe(path) -> dict:
         return {"path": str(path), "kind": "eval_runs", "runs": {run.name: _run_line(run) for run in runs},
                 "hint": f"navkit inspect {path}/RUN for one; navkit report {path}/*/summary.json -o DIR tabulates them"}
     if path.suffix == ".pt":
-        from navkit.model import checkpoint_info, unfinished_training
+        from navkit.model import checkpoint_info, finish_training_hint, unfinished_training
 
         out = {"path": str(path), "kind": "model", **checkpoint_info(path)}
         stopped = unfinished_training(out)
         if stopped is not None:
-            out["hint"] = (f"unfinished (epoch {stopped[0]} of {stopped[1]}, its P_S not calibrated): rerun the "
-                           "navkit train command that wrote it with --resume to finish it")
+            out["hint"] = (f"unfinished (epoch {stopped[0]} of {stopped[1]}, its P_S not calibrated): to finish it, "
+                           f"{finish_training_hint(out)}")
         return out
     if path.name.endswith((".json", ".json.gz")):
         data = read_json(path)

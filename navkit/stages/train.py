@@ -27,12 +27,14 @@ Outputs beside the checkpoint ``out``: ``<stem>.metrics.json`` (the per-epoch hi
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
 import torch
 
-from navkit.artifacts import check_parent, check_suffix, describe_input, first_repeated, json_safe, write_json
+from navkit.artifacts import (check_parent, check_suffix, describe_input, first_repeated, json_safe, names_same_file,
+                              relative_record, write_json)
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -58,20 +60,25 @@ from navkit.training import (
 )
 
 
-def changed_on_resume(previous: dict, *, datasets, val, **settings) -> list[str]:
+def changed_on_resume(previous: dict, *, datasets, val, base=None, **settings) -> list[str]:
     """What a resumed run would change of the run saved in ``previous`` (a checkpoint's info):
     its training or validation datasets, or a setting that shapes its batches or steps (a
-    changed learning rate would be recorded while the saved optimizer kept the old one)."""
+    changed learning rate would be recorded while the saved optimizer kept the old one).
+    Datasets match from any working directory, and, through the paths the checkpoint records
+    relative to its folder ``base``, after the project was moved whole."""
     began = previous.get("training") or {}
     changed = [f"{name} {began[name]} (now {value})" for name, value in settings.items()
                if name in began and float(began[name]) != float(value)]
 
-    def paths(items):
-        return [os.path.realpath(str(p)) for p in ([items] if isinstance(items, (str, Path)) else items)]
+    def same(now, recorded, relative):
+        now = [now] if isinstance(now, (str, Path)) else list(now)
+        relative = list(relative or []) if relative and len(relative) == len(recorded) else [None] * len(recorded)
+        return len(now) == len(recorded) and all(names_same_file(n, r, rel, base)
+                                                 for n, r, rel in zip(now, recorded, relative))
 
-    if previous.get("datasets") and paths(previous["datasets"]) != paths(datasets):
+    if previous.get("datasets") and not same(datasets, previous["datasets"], began.get("datasets_relative")):
         changed.append(f"the training datasets {', '.join(map(str, previous['datasets']))} (now other ones)")
-    if "val" in began and paths(began["val"]) != paths(val):
+    if "val" in began and not same(val, began["val"], began.get("val_relative")):
         changed.append(f"the validation datasets {', '.join(map(str, began['val'])) or '(none: a held-out part)'} "
                        "(now other ones)")
     return changed
@@ -220,8 +227,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             model = FrontierUNet(config).to(device)
 
     if previous is not None:
-        changed = changed_on_resume(previous, datasets=datasets, val=val or [], batch_size=batch_size, lr=lr,
-                                    lr_step=lr_step, lr_gamma=lr_gamma, seed=seed)
+        changed = changed_on_resume(previous, datasets=datasets, val=val or [], base=Path(out).parent,
+                                    batch_size=batch_size, lr=lr, lr_step=lr_step, lr_gamma=lr_gamma, seed=seed)
         if changed:
             raise NavkitError(f"{given} began with {'; '.join(changed)}; a resumed run keeps what it began with: "
                               "pass the same, or {overwrite} to start over (or {init} it with another output to "
@@ -264,17 +271,18 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             scheduler.load_state_dict(previous["scheduler_state"])
         history = list((previous.get("metrics") or {}).get("history", []))
         start_epoch = int(previous.get("epoch") or 0)
-        # Each dataset once, however a resumed run spells it (relative, absolute, through a link).
-        merged = {}
-        for given in [*(previous.get("datasets") or []), *seen]:
-            merged.setdefault(os.path.realpath(str(given)), str(given))
-        seen = list(merged.values())
+        # The resume was refused unless these are the run's datasets, however spelled: each
+        # once, as this run names them (from here, after a move of the project too).
     training = {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr), "lr_step": int(lr_step),
                 "lr_gamma": float(lr_gamma), "seed": int(seed), "workers": int(workers),
                 "distance_loss_weight": DISTANCE_LOSS_WEIGHT, "val": [os.path.abspath(p) for p in val_paths],
                 "validation": validation, "val_fraction": VAL_FRACTION, "augment": bool(augment),
                 "skip_no_success": bool(skip_no_success), "symmetries": int(symmetries), "device": str(device),
-                "rank_weight": float(rank_weight)}
+                "rank_weight": float(rank_weight),
+                # Beside the absolute paths, relative to the checkpoint's folder: a project moved
+                # whole (or mounted elsewhere) still resumes.
+                "datasets_relative": [relative_record(p, Path(out).parent) for p in seen],
+                "val_relative": [relative_record(p, Path(out).parent) for p in val_paths]}
     if init is not None:
         training["init"] = describe_input(init)
     elif previous is not None and (previous.get("training") or {}).get("init"):
@@ -333,6 +341,13 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         frontiers: dict = {}
         record.update({f"val_{key}": value
                        for key, value in validate(model, val_loader, device=device, frontiers=frontiers).items()})
+        if not all(bool(torch.isfinite(value).all()) for value in model.state_dict().values()
+                   if value.is_floating_point()) or (len(val_set) and not math.isfinite(record.get("val_loss", 0.0))):
+            # The last step of the epoch diverged, or its weights overflow the network: not saved.
+            kept = f"{out} keeps epoch {epoch}" if epoch else "nothing was saved"
+            raise NavkitError(f"the validation loss after epoch {epoch + 1} is {record.get('val_loss')} (learning "
+                              f"rate {current_lr:g}): the network diverged ({kept}); train again into a new output "
+                              "with a lower --lr")
         history.append(record)
         if epoch + 1 == epochs:
             # Post-hoc P_S calibration, fitted on this last validation pass's frontiers (or on

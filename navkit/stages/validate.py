@@ -5,10 +5,9 @@ same samples before any closed-loop run (docs/artifacts.md, the metrics of a mod
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-from navkit.artifacts import json_safe
+from navkit.artifacts import json_safe, names_same_file
 from navkit.dataset import validation_dataset
 from navkit.model import require_checkpoint, shipped_model_path
 from navkit.training import data_loader, validate
@@ -19,14 +18,18 @@ PRINTED = (("ps_auc", "P_S AUC"), ("ps_top1", "P_S top-1 per decision"), ("ps_au
            ("loss", "loss"), ("decisions", "decisions"), ("frontiers", "frontiers"))
 
 
-def trained_on(info: dict, paths) -> list[str]:
+def trained_on(info: dict, paths, base=None) -> list[str]:
     """The datasets among ``paths`` that are training datasets of the checkpoint whose
-    :func:`navkit.model.load_checkpoint` info is ``info`` (its ``datasets``, the paths it was
-    trained on, read from the working directory as every relative path is): on those the
-    model's metrics measure how well it fits, not how well it generalises. Its validation
-    datasets are not among them; a dataset elsewhere under the same path is missed."""
-    trained = {os.path.realpath(str(p)) for p in info.get("datasets") or ()}
-    return [str(p) for p in paths if os.path.realpath(str(p)) in trained]
+    :func:`navkit.model.load_checkpoint` info is ``info`` (its ``datasets``, absolute since
+    2026-12-25, and their paths relative to the checkpoint's folder ``base``, which hold after
+    the project was moved): on those the model's metrics measure how well it fits, not how well
+    it generalises. Its validation datasets are not among them."""
+    recorded = list(info.get("datasets") or ())
+    relative = list((info.get("training") or {}).get("datasets_relative") or [])
+    if len(relative) != len(recorded):
+        relative = [None] * len(recorded)
+    return [str(p) for p in paths
+            if any(names_same_file(p, r, rel, base) for r, rel in zip(recorded, relative))]
 
 
 def training_data_warning(model, seen) -> str:
@@ -63,5 +66,5 @@ def validate_checkpoints(val, *, models=(), batch_size: int = 8, device=None, sk
         batches = tqdm(loader, desc=f"validate [{number}] {path.name}", unit="batch", disable=not progress)
         metrics = validate(network, batches, device=device)
         rows.append(json_safe({"model": str(path), "samples": len(val_set), **metrics,
-                               "trained_on": trained_on(info, val_set.paths)}))
+                               "trained_on": trained_on(info, val_set.paths, base=path.parent)}))
     return rows
