@@ -214,6 +214,14 @@ def names_same_file(now, recorded, relative=None, base=None) -> bool:
         target == os.path.realpath(os.path.join(str(base), str(relative)))
 
 
+def recorded_pairs(recorded, relative) -> list[tuple]:
+    """``(path, relative path)`` of each recorded path, the relative one None where the record
+    lacks them (older records) or holds a list of another length."""
+    recorded = list(recorded or ())
+    relative = list(relative or ())
+    return list(zip(recorded, relative if len(relative) == len(recorded) else [None] * len(recorded)))
+
+
 def first_repeated(paths) -> Path | None:
     """The first of ``paths`` that names the same file as another of them (after resolving
     each), or None: an input given twice would count twice."""

@@ -376,6 +376,12 @@ def save_checkpoint(path, model: FrontierUNet, *, config: ModelConfig | None = N
     return path
 
 
+def non_finite_tensors(model) -> list[str]:
+    """The names of ``model``'s floating-point weights and buffers that hold NaN or inf."""
+    return [name for name, value in model.state_dict().items()
+            if value.is_floating_point() and not bool(torch.isfinite(value).all())]
+
+
 def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     """Load a checkpoint written by :func:`save_checkpoint` (``weights_only=True``: no code runs).
 
@@ -417,8 +423,7 @@ def load_checkpoint(path, *, device=None) -> tuple[FrontierUNet, dict]:
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise NavkitError(f"{path} is not a complete navkit model checkpoint (its weights or settings do not "
                           f"fit the U-Net: {exc.__class__.__name__}); pass a .pt file written by navkit train") from None
-    damaged = [name for name, value in model.state_dict().items()
-               if value.is_floating_point() and not bool(torch.isfinite(value).all())]
+    damaged = non_finite_tensors(model)
     if damaged:  # every prediction would be NaN: LSP would plan on garbage, validate report nonsense
         raise NavkitError(f"{path} holds weights that are not finite (NaN or inf, in {len(damaged)} tensors such as "
                           f"{damaged[0]}): its training diverged; train it again with a lower --lr")

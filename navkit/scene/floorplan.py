@@ -772,13 +772,13 @@ def floorplan_scene(plan: FloorPlan, *, wall_height: float = 2.5, door_height: f
     mesh, summary = floorplan_mesh(plan, wall_height=wall_height, door_height=door_height, seed=seed)
     gt = compute_gt_maps(mesh, floor_y=0.0, agent_radius=DEFAULT_AGENT["radius"],
                          agent_height=DEFAULT_AGENT["height"], max_climb=DEFAULT_AGENT["max_climb"])
+    kinds = cell_kinds(plan)
     if not gt.navigable.any():  # every stage after would fail on it, with less to go on
-        free = float(((cell_kinds(plan) == FLOOR_CELL) | (cell_kinds(plan) == DOOR_CELL)).sum()) * plan.resolution ** 2
+        free = float(((kinds == FLOOR_CELL) | (kinds == DOOR_CELL)).sum()) * plan.resolution ** 2
         raise NavkitError(f"plan {plan.name} has no place the agent (radius {DEFAULT_AGENT['radius']:g} m) fits: its "
                           f"free space is {free:.3g} m2 at {plan.resolution:g} m a pixel; check the YAML's "
                           "'resolution' (metres per pixel) and that the free cells are light (negate, thresholds)")
     rooms, doors = plan_regions(plan)
-    kinds = cell_kinds(plan)
     inside = (kinds == FLOOR_CELL) | (kinds == DOOR_CELL) | (kinds == CLUTTER_CELL)
     rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
     bounds = _cell_rect(plan, rows[0], cols[0], rows[-1] + 1, cols[-1] + 1)

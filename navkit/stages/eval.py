@@ -590,7 +590,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
         raise NavkitError(f"{out_dir} exists and is {what}; use another output folder, or pass {{overwrite}} "
                           "to replace it", flags=["overwrite"])
     inputs = [describe_input(config.episodes)] + ([describe_input(config.model)] if config.model else [])
-    stale = _stale_reason(read_json(run_path), config, inputs, out_dir) if run_path.exists() and not overwrite else None
+    previous = read_json(run_path) if run_path.exists() and not overwrite else None
+    stale = _stale_reason(previous, config, inputs, out_dir) if previous is not None else None
     if stale is not None and not replace_stale:
         raise NavkitError(f"{out_dir} holds a run with {stale}; use another output folder, "
                           "or pass {overwrite} (or {replace_stale}) to start over", flags=["overwrite", "replace_stale"])
@@ -610,8 +611,8 @@ def evaluate_planner(config: EvalConfig, out_dir, *, workers=1, limit=None, over
             with atomic_path(rows_path, overwrite=True) as tmp:
                 tmp.write_text("".join(json.dumps(r) + "\n" for r in rows if int(r.get("index", 0)) < limit))
             _drop_outputs(out_dir, beyond)  # no picture or video of an episode the run no longer holds
-    if not name and not overwrite and stale is None and run_path.exists():
-        name = read_json(run_path).get("name")  # a resume without --name keeps the row name it began with
+    if not name and previous is not None and stale is None:
+        name = previous.get("name")  # a resume without --name keeps the row name it began with
     if overwrite or stale is not None:
         check_parent(out_dir)  # before the removal, which an unwritable parent would stop half-way
         remove_path(out_dir)

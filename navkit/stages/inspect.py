@@ -89,8 +89,8 @@ def describe(path) -> dict:
     if path.is_dir() and (path / "run.json").is_file():
         # Stopped before its last episode: any summary.json there is an earlier, shorter pass's.
         run = read_json(path / "run.json")
-        finished = len(read_rows(path / "episodes.jsonl"))
-        total = run.get("num_episodes")  # recorded since 2026-12-25
+        # num_episodes is recorded since 2026-12-25; without it, no summary says unfinished
+        finished, total = stopped or (len(read_rows(path / "episodes.jsonl")), None)
         return {"path": str(path), "kind": "eval_results", "finished_episodes": finished, "num_episodes": total,
                 "summary": None, "config": run.get("config"),
                 "hint": f"unfinished{'' if total is None else f' ({finished} of {total} episodes)'}: rerun the "

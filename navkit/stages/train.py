@@ -34,7 +34,7 @@ from pathlib import Path
 import torch
 
 from navkit.artifacts import (check_parent, check_suffix, describe_input, first_repeated, json_safe, names_same_file,
-                              relative_record, write_json)
+                              recorded_pairs, relative_record, write_json)
 from navkit.calibration import calibrate, calibration_report, fit_calibration
 from navkit.dataset import FrontierDataset, validation_dataset
 from navkit.errors import NavkitError
@@ -43,6 +43,7 @@ from navkit.model import (
     ModelConfig,
     check_symmetries,
     load_checkpoint,
+    non_finite_tensors,
     require_checkpoint,
     save_checkpoint,
     select_device,
@@ -72,9 +73,8 @@ def changed_on_resume(previous: dict, *, datasets, val, base=None, **settings) -
 
     def same(now, recorded, relative):
         now = [now] if isinstance(now, (str, Path)) else list(now)
-        relative = list(relative or []) if relative and len(relative) == len(recorded) else [None] * len(recorded)
-        return len(now) == len(recorded) and all(names_same_file(n, r, rel, base)
-                                                 for n, r, rel in zip(now, recorded, relative))
+        pairs = recorded_pairs(recorded, relative)
+        return len(now) == len(pairs) and all(names_same_file(n, r, rel, base) for n, (r, rel) in zip(now, pairs))
 
     if previous.get("datasets") and not same(datasets, previous["datasets"], began.get("datasets_relative")):
         changed.append(f"the training datasets {', '.join(map(str, previous['datasets']))} (now other ones)")
@@ -305,6 +305,12 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             result["val_trained_on"] = val_trained_on
         return result
 
+    def diverged(what: str, epoch: int, lr_now: float) -> NavkitError:
+        """The error that stops a diverging run before it saves epoch ``epoch + 1``."""
+        kept = f"{out} keeps epoch {epoch}" if epoch else "nothing was saved"
+        return NavkitError(f"{what} (learning rate {lr_now:g}): the network diverged ({kept}); train again into a "
+                           "new output with a lower --lr")
+
     for epoch in range(start_epoch, epochs):
         generator = torch.Generator().manual_seed(seed * 1_000_003 + epoch)
         if augment:
@@ -321,10 +327,8 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
             loss, parts = masked_loss(output, batch["targets"].to(device), batch["masks"].to(device),
                                       distance_scale=config.distance_scale, rank_weight=rank_weight)
             if not torch.isfinite(loss):  # one NaN step turns every weight NaN; stop before it is saved
-                kept = f"{out} keeps epoch {epoch}" if epoch else "nothing was saved"
-                raise NavkitError(f"the training loss became {float(loss.detach())} in epoch {epoch + 1} (learning "
-                                  f"rate {current_lr:g}): the network diverged ({kept}); train again into a new "
-                                  "output with a lower --lr")
+                raise diverged(f"the training loss became {float(loss.detach())} in epoch {epoch + 1}", epoch,
+                               current_lr)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -341,13 +345,10 @@ def train(datasets, *, out, val=None, epochs: int = 6, batch_size: int = 8, lr: 
         frontiers: dict = {}
         record.update({f"val_{key}": value
                        for key, value in validate(model, val_loader, device=device, frontiers=frontiers).items()})
-        if not all(bool(torch.isfinite(value).all()) for value in model.state_dict().values()
-                   if value.is_floating_point()) or (len(val_set) and not math.isfinite(record.get("val_loss", 0.0))):
+        if non_finite_tensors(model) or (len(val_set) and not math.isfinite(record.get("val_loss", 0.0))):
             # The last step of the epoch diverged, or its weights overflow the network: not saved.
-            kept = f"{out} keeps epoch {epoch}" if epoch else "nothing was saved"
-            raise NavkitError(f"the validation loss after epoch {epoch + 1} is {record.get('val_loss')} (learning "
-                              f"rate {current_lr:g}): the network diverged ({kept}); train again into a new output "
-                              "with a lower --lr")
+            raise diverged(f"the validation loss after epoch {epoch + 1} is {record.get('val_loss')}", epoch,
+                           current_lr)
         history.append(record)
         if epoch + 1 == epochs:
             # Post-hoc P_S calibration, fitted on this last validation pass's frontiers (or on

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from navkit.artifacts import json_safe, names_same_file
+from navkit.artifacts import json_safe, names_same_file, recorded_pairs
 from navkit.dataset import validation_dataset
 from navkit.model import require_checkpoint, shipped_model_path
 from navkit.training import data_loader, validate
@@ -24,12 +24,8 @@ def trained_on(info: dict, paths, base=None) -> list[str]:
     2026-12-25, and their paths relative to the checkpoint's folder ``base``, which hold after
     the project was moved): on those the model's metrics measure how well it fits, not how well
     it generalises. Its validation datasets are not among them."""
-    recorded = list(info.get("datasets") or ())
-    relative = list((info.get("training") or {}).get("datasets_relative") or [])
-    if len(relative) != len(recorded):
-        relative = [None] * len(recorded)
-    return [str(p) for p in paths
-            if any(names_same_file(p, r, rel, base) for r, rel in zip(recorded, relative))]
+    pairs = recorded_pairs(info.get("datasets"), (info.get("training") or {}).get("datasets_relative"))
+    return [str(p) for p in paths if any(names_same_file(p, r, rel, base) for r, rel in pairs)]
 
 
 def training_data_warning(model, seen) -> str:
